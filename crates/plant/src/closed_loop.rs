@@ -1,0 +1,272 @@
+//! The closed loop advanced one sample period at a time: command, prefilter, fault timeline
+//! and the fixed-step integrator.
+//!
+//! Integrator: classical Runge-Kutta 4 with `substeps` equal steps per sample period. The
+//! full plant's fast pair (|lambda| 3.8e3-5.8e3 rad/s) puts `|lambda| h` near 1 at
+//! `h = T_s / 4`, inside RK4's stability region (2.8 on the imaginary axis) and accurate to
+//! the spec's tolerance there; the test `integrator_converges_on_the_paper_run` proves it
+//! against the same scheme at 1/16 of the step. The prefilter is solved exactly inside each
+//! step (the command is held over the sample), so the reference has no integration error.
+//!
+//! Events fall on step boundaries: a fault engages or releases at the first step boundary at
+//! or after its time, and a jam at a given position engages at the end of the step in which
+//! the rod reaches that position, locking it exactly there. The step is T_s / substeps
+//! (0.25 ms by default), which bounds the timing error of every event.
+
+use nalgebra::SVector;
+
+use crate::command::{Prefilter, SquareWave};
+use crate::fault::{Effect, Fault, FaultKind, Phase};
+use crate::model::Plant;
+
+/// Why a run stopped being physical.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DivergenceReason {
+    /// The rod left the stroke: `|x| > L/2`.
+    LeftStroke { x: f64, half_stroke: f64 },
+    /// A state became NaN or infinite.
+    NonFinite,
+}
+
+/// A run that diverged: when and why. It is data, recorded with the run, not a crash.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("plant diverged at t = {t:.6} s: {reason}")]
+pub struct Divergence {
+    /// Simulated time, s.
+    pub t: f64,
+    pub reason: DivergenceReason,
+}
+
+impl std::fmt::Display for DivergenceReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::LeftStroke { x, half_stroke } => {
+                write!(f, "rod left the stroke (x = {x:.4} m, |x| > L/2 = {half_stroke} m)")
+            }
+            Self::NonFinite => write!(f, "state is not finite"),
+        }
+    }
+}
+
+impl DivergenceReason {
+    /// Short machine-readable name: `left_stroke`, `non_finite`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::LeftStroke { .. } => "left_stroke",
+            Self::NonFinite => "non_finite",
+        }
+    }
+}
+
+/// A plant in its loop: command, prefilter, optional fault, and the integrator state.
+#[derive(Clone, Debug)]
+pub struct ClosedLoop<P, const N: usize> {
+    plant: P,
+    command: SquareWave,
+    fault: Option<Fault>,
+    phase: Phase,
+    z: SVector<f64, N>,
+    x_r: f64,
+    sample: u64,
+    t_s: f64,
+    substeps: u32,
+    h: f64,
+    decay_half: f64,
+    decay_full: f64,
+}
+
+impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
+    /// A loop at rest at mid-stroke at `t = 0` (all states zero), sampled every `t_s` seconds
+    /// and integrated with `substeps` RK4 steps per sample.
+    pub fn new(
+        plant: P,
+        command: SquareWave,
+        prefilter: Prefilter,
+        fault: Option<Fault>,
+        t_s: f64,
+        substeps: u32,
+    ) -> Self {
+        assert!(t_s > 0.0 && substeps > 0, "sample period and substeps must be positive");
+        let h = t_s / f64::from(substeps);
+        let mut sim = Self {
+            plant,
+            command,
+            fault,
+            phase: Phase::Pending,
+            z: SVector::zeros(),
+            x_r: 0.0,
+            sample: 0,
+            t_s,
+            substeps,
+            h,
+            decay_half: prefilter.decay(0.5 * h),
+            decay_full: prefilter.decay(h),
+        };
+        sim.update_fault(0.0);
+        sim
+    }
+
+    /// Integrate from `t_k` to `t_{k+1}`.
+    pub fn advance(&mut self) -> Result<(), Divergence> {
+        let x_c = self.command.at(self.time());
+        let first = self.sample * u64::from(self.substeps);
+        for i in 0..u64::from(self.substeps) {
+            let t_end = (first + i + 1) as f64 * self.h;
+            let effect = self.effect();
+            let x_before = self.z[0];
+            self.rk4(x_c, &effect);
+            if effect.locked {
+                self.z[1] = 0.0;
+            }
+            self.catch_jam_position(x_before, t_end);
+            self.update_fault(t_end);
+            self.check(t_end)?;
+        }
+        self.sample += 1;
+        Ok(())
+    }
+
+    fn rk4(&mut self, x_c: f64, effect: &Effect) {
+        let (h, z) = (self.h, self.z);
+        let xr_half = x_c + (self.x_r - x_c) * self.decay_half;
+        let xr_full = x_c + (self.x_r - x_c) * self.decay_full;
+        let f = |z: &SVector<f64, N>, x_r| self.plant.derivative(z, x_r, effect);
+        let k1 = f(&z, self.x_r);
+        let k2 = f(&(z + k1 * (0.5 * h)), xr_half);
+        let k3 = f(&(z + k2 * (0.5 * h)), xr_half);
+        let k4 = f(&(z + k3 * h), xr_full);
+        self.z = z + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        self.x_r = xr_full;
+    }
+
+    /// A jam at a given position engages at the end of the step in which the rod reaches it.
+    fn catch_jam_position(&mut self, x_before: f64, t_end: f64) {
+        let Some(Fault { kind: FaultKind::Jam { position: Some(x_j), .. }, onset, .. }) =
+            self.fault
+        else {
+            return;
+        };
+        let started = t_end - self.h >= onset - 1e-6 * self.h;
+        let reached = (x_before - x_j) * (self.z[0] - x_j) <= 0.0;
+        if self.phase == Phase::Pending && started && reached {
+            self.z[0] = x_j;
+            self.z[1] = 0.0;
+            self.phase = Phase::Engaged { since: t_end, at: x_j };
+        }
+    }
+
+    /// Apply the transitions due at time `t`: onset of faults that engage at onset, release.
+    fn update_fault(&mut self, t: f64) {
+        let Some(fault) = self.fault else { return };
+        let due = |event: f64| t >= event - 1e-6 * self.h;
+        self.phase = match self.phase {
+            Phase::Pending if due(fault.release()) => Phase::Missed,
+            Phase::Pending if due(fault.onset) => match fault.kind {
+                FaultKind::Jam { position: Some(_), .. } => Phase::Pending,
+                FaultKind::Jam { position: None, .. } => {
+                    self.z[1] = 0.0;
+                    Phase::Engaged { since: t, at: self.z[0] }
+                }
+                _ => Phase::Engaged { since: t, at: self.z[0] },
+            },
+            Phase::Engaged { since, .. } if due(fault.release()) => {
+                // The rod is free again from rest (its velocity is already zero if jammed).
+                Phase::Released { since, at: t }
+            }
+            phase => phase,
+        };
+    }
+
+    fn check(&self, t: f64) -> Result<(), Divergence> {
+        if !self.z.iter().all(|v| v.is_finite()) {
+            return Err(Divergence { t, reason: DivergenceReason::NonFinite });
+        }
+        let half_stroke = self.plant.half_stroke();
+        if self.z[0].abs() > half_stroke {
+            let reason = DivergenceReason::LeftStroke { x: self.z[0], half_stroke };
+            return Err(Divergence { t, reason });
+        }
+        Ok(())
+    }
+
+    /// What the fault does to the plant now.
+    pub fn effect(&self) -> Effect {
+        match (self.phase, self.fault) {
+            (Phase::Engaged { .. }, Some(fault)) => match fault.kind {
+                FaultKind::Jam { .. } => Effect { locked: true, ..Effect::NONE },
+                FaultKind::Friction { multiplier } => Effect { friction: multiplier, ..Effect::NONE },
+                FaultKind::Force { force } => Effect { load: force, ..Effect::NONE },
+            },
+            _ => Effect::NONE,
+        }
+    }
+
+    /// Time of the current sample `t_k = k T_s`, s.
+    pub fn time(&self) -> f64 {
+        self.sample as f64 * self.t_s
+    }
+
+    /// Index `k` of the current sample.
+    pub fn sample(&self) -> u64 {
+        self.sample
+    }
+
+    /// The full state now.
+    pub fn state(&self) -> &SVector<f64, N> {
+        &self.z
+    }
+
+    /// Rod position `x`, m.
+    pub fn position(&self) -> f64 {
+        self.z[0]
+    }
+
+    /// Rod velocity `v`, m/s.
+    pub fn velocity(&self) -> f64 {
+        self.z[1]
+    }
+
+    /// Chamber pressure difference `p`, Pa, where the plant models it.
+    pub fn pressure(&self) -> Option<f64> {
+        self.plant.pressure(&self.z)
+    }
+
+    /// Prefiltered reference `x_r`, m: the detectors' input `u`.
+    pub fn reference(&self) -> f64 {
+        self.x_r
+    }
+
+    /// Raw command `x_c` at the current sample, m.
+    pub fn command(&self) -> f64 {
+        self.command.at(self.time())
+    }
+
+    /// Where the fault is in its life.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The fault, if the run has one.
+    pub fn fault(&self) -> Option<&Fault> {
+        self.fault.as_ref()
+    }
+
+    /// A fault is engaged now (any kind).
+    pub fn fault_active(&self) -> bool {
+        matches!(self.phase, Phase::Engaged { .. })
+    }
+
+    /// The rod is locked by a jam now.
+    pub fn jammed(&self) -> bool {
+        self.effect().locked
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &P {
+        &self.plant
+    }
+}
+
+#[cfg(test)]
+#[path = "closed_loop_tests.rs"]
+mod tests;

@@ -1,0 +1,74 @@
+//! Fault kinds and their timeline (spec section 5).
+
+/// What goes wrong.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FaultKind {
+    /// The rod locks: at its position at the onset time (`position: None`) or at the first
+    /// instant after onset at which it reaches `position` (m). While jammed the measured
+    /// position vibrates uniformly in `[-vibration, vibration]` (m) around the lock.
+    Jam { position: Option<f64>, vibration: f64 },
+    /// Viscous friction becomes `multiplier * F_V` (`multiplier > 1`).
+    Friction { multiplier: f64 },
+    /// An extra load `force` (N) on the rod, with the sign convention of `F_aero`: positive
+    /// opposes extension. (**Assumed** convention, so that the detectors' load estimate reads
+    /// `F_aero + force`.)
+    Force { force: f64 },
+}
+
+impl FaultKind {
+    /// Short name used in results: `jam`, `friction`, `force`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            FaultKind::Jam { .. } => "jam",
+            FaultKind::Friction { .. } => "friction",
+            FaultKind::Force { .. } => "force",
+        }
+    }
+}
+
+/// A fault with its onset and duration; release time is `onset + duration` (the fault may
+/// outlast the run).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fault {
+    pub kind: FaultKind,
+    /// Onset time, s.
+    pub onset: f64,
+    /// Duration, s (`f64::INFINITY` for a fault that is never released).
+    pub duration: f64,
+}
+
+impl Fault {
+    /// Release time `onset + duration`, s.
+    pub fn release(&self) -> f64 {
+        self.onset + self.duration
+    }
+}
+
+/// What the fault does to the plant right now, constant over one integration step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Effect {
+    /// The rod is locked: `x' = 0`, `v = 0`.
+    pub locked: bool,
+    /// Multiplier on the viscous friction `F_V`.
+    pub friction: f64,
+    /// Extra load in N, sign convention of `F_aero`.
+    pub load: f64,
+}
+
+impl Effect {
+    /// No fault engaged.
+    pub const NONE: Self = Self { locked: false, friction: 1.0, load: 0.0 };
+}
+
+/// Where a fault is in its life during a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Phase {
+    /// Before onset, or after onset while waiting for the rod to reach a jam position.
+    Pending,
+    /// Engaged at `since` (s); for a jam, locked at `at` (m).
+    Engaged { since: f64, at: f64 },
+    /// Released at `at` (s), after engaging at `since` (s).
+    Released { since: f64, at: f64 },
+    /// Released before it ever engaged (the rod never reached the jam position).
+    Missed,
+}

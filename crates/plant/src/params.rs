@@ -1,0 +1,185 @@
+//! Physical parameters of the actuator and its load (spec sections 3-4).
+
+/// Parameters of the electro-hydrostatic actuator and its PD position loop.
+///
+/// The table in `shared/spec/eha-model.md` section 4 reads straight off this struct:
+/// every field documents its unit, default and source.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    /// Motor winding resistance `R`, ohm. Default 1.5 (paper).
+    pub r: f64,
+    /// Motor torque constant `K_i`, N m/A. Default 0.2 (paper).
+    pub k_i: f64,
+    /// Motor back-EMF constant `K_emf`, V s/rad. Default 4.2e-4 (paper; likely a unit slip
+    /// since an ideal motor has `K_emf = K_i`, kept as printed).
+    pub k_emf: f64,
+    /// Pump displacement `D`, m^3/rad. Default 1.2e-6 / (2 pi) (paper).
+    pub d: f64,
+    /// Moving mass of rod and surface `M`, kg. Default 100 (paper).
+    pub m: f64,
+    /// Piston area `S`, m^2. Default 71e-4 (paper).
+    pub s: f64,
+    /// Viscous friction coefficient `F_V`, N s/m. Default 150 (paper).
+    pub f_v: f64,
+    /// Pressure-to-torque coefficient `K_dP`, m. Default 0.01 (paper).
+    pub k_dp: f64,
+    /// Proportional gain of the position loop `K_P`, V/m. Default 20 000 (paper).
+    pub k_p: f64,
+    /// Derivative gain of the position loop `K_D`, V s/m. Default 2 000 (paper).
+    pub k_d: f64,
+    /// Motor inductance `L_m`, H. Default 2.3e-3 (paper). Neglected by both plants, as in the
+    /// paper: `L_m / R` is small next to the mechanical time constant.
+    pub l_m: f64,
+    /// Effective bulk modulus `B`, Pa. Default 1.0e9 (**assumed**: fluid with entrained air;
+    /// published EHA sets span 0.2-1.7 GPa).
+    pub b: f64,
+    /// Dead volume of each chamber with its lines `V_0`, m^3. Default 1.0e-4 (**assumed**).
+    pub v_0: f64,
+    /// Stroke `L`, m; the rod moves in `[-L/2, L/2]` around neutral. Default 0.5 (**assumed**:
+    /// the paper's command reaches 0.2 m from neutral).
+    pub l: f64,
+    /// Effective rotor inertia `J`, kg m^2. Default 1.0e-6 (**assumed**: with the paper's
+    /// `K_dP` and PD gains a physically sized rotor makes eq. 16 unstable; see the spec).
+    pub j: f64,
+    /// Refeeding/leakage coefficient `K_L`, m^3/(s Pa). Default 1.0e-9 (**assumed**, see `j`).
+    pub k_l: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            r: 1.5,
+            k_i: 0.2,
+            k_emf: 4.2e-4,
+            d: 1.2e-6 / (2.0 * std::f64::consts::PI),
+            m: 100.0,
+            s: 71e-4,
+            f_v: 150.0,
+            k_dp: 0.01,
+            k_p: 20_000.0,
+            k_d: 2_000.0,
+            l_m: 2.3e-3,
+            b: 1.0e9,
+            v_0: 1.0e-4,
+            l: 0.5,
+            j: 1.0e-6,
+            k_l: 1.0e-9,
+        }
+    }
+}
+
+/// Coefficients of the reduced closed loop `M x'' + c x' + k x = k x_r - F_aero + f`
+/// (paper eq. 17-18, with `K_i` where the paper prints `K_f` inside `K_SDP`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reduced {
+    /// `g = K_i / (R K_SDP)`, N/V.
+    pub g: f64,
+    /// `K_SDP = K_dP + K_i K_emf K_L / (R S D)`, m.
+    pub k_sdp: f64,
+    /// Closed-loop damping `c = F_V + (K_D + K_emf S / D) g`, N s/m.
+    pub c: f64,
+    /// Closed-loop stiffness `k = K_P g`, N/m.
+    pub k: f64,
+}
+
+impl Params {
+    /// The reduced closed-loop coefficients these parameters give.
+    pub fn reduced(&self) -> Reduced {
+        let k_sdp = self.k_dp + self.k_i * self.k_emf * self.k_l / (self.r * self.s * self.d);
+        let g = self.k_i / (self.r * k_sdp);
+        Reduced {
+            g,
+            k_sdp,
+            c: self.f_v + (self.k_d + self.k_emf * self.s / self.d) * g,
+            k: self.k_p * g,
+        }
+    }
+
+    /// Hydraulic capacity `C_H(x)` of the two chambers in series, m^3/Pa, with `x` measured
+    /// from mid-stroke (**assumed** origin, see the spec section 1).
+    pub fn inverse_capacity(&self, x: f64) -> f64 {
+        let half = 0.5 * self.l * self.s;
+        self.b / (self.v_0 + half + self.s * x) + self.b / (self.v_0 + half - self.s * x)
+    }
+}
+
+/// Aerodynamic hinge load on the rod (paper eq. 19):
+/// `F_aero = K_aero |x|^alpha sgn(x) sgn(v) + F_0`, braking motion away from neutral.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AeroLoad {
+    /// Load gradient `K_aero`, N/m^alpha. Default 4 (paper simulation value).
+    pub k_aero: f64,
+    /// Exponent `alpha`, dimensionless. Default 1 (paper simulation value).
+    pub alpha: f64,
+    /// Constant load `F_0`, N. Default 25 (paper simulation value).
+    pub f_0: f64,
+    /// Sign smoothing velocity `v_s`, m/s: when positive, `sgn(v)` becomes `tanh(v / v_s)`.
+    /// Default 0, the exact sign (spec section 3).
+    pub v_s: f64,
+}
+
+impl Default for AeroLoad {
+    fn default() -> Self {
+        Self { k_aero: 4.0, alpha: 1.0, f_0: 25.0, v_s: 0.0 }
+    }
+}
+
+impl AeroLoad {
+    /// No load at all: for linearisation and static-gain checks.
+    pub const NONE: Self = Self { k_aero: 0.0, alpha: 1.0, f_0: 0.0, v_s: 0.0 };
+
+    /// The load force in N at rod position `x` (m) and velocity `v` (m/s).
+    #[inline]
+    pub fn force(&self, x: f64, v: f64) -> f64 {
+        if self.k_aero == 0.0 {
+            return self.f_0;
+        }
+        let direction = if self.v_s > 0.0 { (v / self.v_s).tanh() } else { sgn(v) };
+        let magnitude = if self.alpha == 1.0 { x.abs() } else { x.abs().powf(self.alpha) };
+        self.k_aero * magnitude * sgn(x) * direction + self.f_0
+    }
+}
+
+/// `sgn` with `sgn(0) = 0`, as the spec requires (`f64::signum(0.0)` is 1).
+#[inline]
+pub fn sgn(v: f64) -> f64 {
+    if v > 0.0 {
+        1.0
+    } else if v < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reduced_coefficients_match_the_spec() {
+        let red = Params::default().reduced();
+        // Spec section 2: k = 265 570 N/m, c = 26 914 N s/m (printed to 5 figures).
+        assert!((red.k - 265_570.0).abs() < 1.0, "k = {}", red.k);
+        assert!((red.c - 26_914.0).abs() < 1.0, "c = {}", red.c);
+    }
+
+    #[test]
+    fn aero_load_brakes_motion_away_from_neutral() {
+        let load = AeroLoad { f_0: 0.0, ..AeroLoad::default() };
+        assert!(load.force(0.1, 0.5) > 0.0, "moving out at x > 0 is braked");
+        assert!(load.force(0.1, -0.5) < 0.0, "moving in at x > 0 is helped");
+        assert!(load.force(-0.1, -0.5) > 0.0, "moving out at x < 0 is braked");
+        assert!((load.force(0.1, 0.5) - 0.4).abs() < 1e-15);
+        assert_eq!(load.force(0.1, 0.0), 0.0, "sgn(0) = 0");
+        let smooth = AeroLoad { v_s: 0.01, ..load };
+        assert!((smooth.force(0.1, 0.01) - 0.4 * 1.0f64.tanh()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn capacity_is_symmetric_and_stiffens_towards_the_ends() {
+        let p = Params::default();
+        assert!((p.inverse_capacity(0.1) - p.inverse_capacity(-0.1)).abs() < 1e-3);
+        assert!(p.inverse_capacity(0.2) > p.inverse_capacity(0.0));
+    }
+}
