@@ -1,1 +1,31 @@
-//! placeholder
+//! One run of the harness: truth plant, measurement, detectors, decision and scoring.
+//!
+//! A [`Scenario`] fixes everything about a run (plant, parameters, load, command, fault,
+//! noise seed); [`run`] is a pure function of it, the campaign's [`Detectors`] and the
+//! threshold [`Grid`], so runs can be sampled, sharded, replayed and searched independently.
+//!
+//! ```
+//! use eha_sim::{run, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Scenario};
+//!
+//! let scenario = Scenario { duration: 22.0, ..Scenario::paper(PlantKind::Reduced) };
+//! let detectors = Detectors::design(&scenario.params, &DetectorSettings::default(), scenario.t_s)?;
+//! let outcome = run(&scenario, &detectors, &Grid::default(), None);
+//! let pi = &outcome.detectors[0];
+//! assert_eq!(pi.id, DetectorId::Pi);
+//! assert_eq!(pi.scores[0].detected, Some(true), "the PI observer sees the jam");
+//! # Ok::<(), eha_detect::DetectError>(())
+//! ```
+
+mod decision;
+mod detectors;
+mod run;
+mod scenario;
+mod score;
+mod trace;
+
+pub use decision::{Decision, Grid, LoadBounds};
+pub use detectors::{AnyDetector, DetectorId, DetectorSettings, Detectors};
+pub use run::{DetectorOutcome, Outcome, run};
+pub use scenario::{PlantKind, Scenario};
+pub use score::{Region, Score, Scorer};
+pub use trace::{Sample, Trace};

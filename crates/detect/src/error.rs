@@ -1,0 +1,115 @@
+//! The crate's error type.
+
+/// Why a detector could not be built.
+///
+/// Every variant says which quantity was at fault, so a campaign can report the field of the
+/// file that produced it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectError {
+    /// A parameter that must be strictly positive (and finite) was not.
+    #[error("{name} must be positive and finite, got {value}")]
+    NonPositive {
+        /// Name of the parameter, as in the spec (`k_f`, `t_s`, `r_y`, `mass`, ...).
+        name: &'static str,
+        /// The rejected value.
+        value: f64,
+    },
+    /// A parameter that must be non-negative (and finite) was not.
+    #[error("{name} must be non-negative and finite, got {value}")]
+    Negative {
+        /// Name of the parameter (`q_x`, `q_v`, `damping`, ...).
+        name: &'static str,
+        /// The rejected value.
+        value: f64,
+    },
+    /// A matrix handed to the Riccati solver has a NaN or infinite entry.
+    #[error("{name} has a non-finite entry")]
+    NonFinite {
+        /// Which argument (`phi`, `c`, `q`).
+        name: &'static str,
+    },
+    /// A matrix that must be a covariance is not symmetric positive semi-definite.
+    #[error("{name} is not a covariance (symmetric positive semi-definite)")]
+    NotCovariance {
+        /// Which argument (`q`).
+        name: &'static str,
+    },
+    /// The Riccati solver stopped without an accurate solution.
+    #[error(
+        "discrete Riccati equation did not converge after {iterations} iterations \
+         (relative residual {residual:e})"
+    )]
+    RiccatiNotConverged {
+        /// Doubling iterations performed.
+        iterations: usize,
+        /// Relative residual `||P - F(P)|| / ||P||` of the last iterate (may be NaN).
+        residual: f64,
+    },
+    /// The Riccati solution does not make the filter's error dynamics stable, so the gain would
+    /// not track: typically a mode on the unit circle that no process noise reaches.
+    #[error(
+        "Riccati solution is not stabilising: spectral radius of the error dynamics is \
+         {spectral_radius}"
+    )]
+    NotStabilising {
+        /// Largest eigenvalue modulus of `Phi (I - L C)`; must be below 1.
+        spectral_radius: f64,
+    },
+    /// A matrix that has to be inverted was singular.
+    #[error("singular matrix while computing {context}")]
+    Singular {
+        /// What was being computed.
+        context: &'static str,
+    },
+    /// The eigenvalue iteration for the error dynamics did not converge.
+    #[error("eigenvalues of the error dynamics did not converge")]
+    Eigenvalues,
+}
+
+/// `value`, if it is finite and strictly positive.
+pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64, DetectError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(DetectError::NonPositive { name, value })
+    }
+}
+
+/// `value`, if it is finite and non-negative.
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64, DetectError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(DetectError::Negative { name, value })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn error_crosses_threads() {
+        fn assert_send_sync_static<T: Send + Sync + 'static>() {}
+        assert_send_sync_static::<DetectError>();
+        // Usable as a boxed error from a worker thread.
+        let err: Box<dyn std::error::Error + Send + Sync + 'static> =
+            Box::new(DetectError::NonPositive {
+                name: "t_s",
+                value: 0.0,
+            });
+        let message = std::thread::spawn(move || err.to_string()).join().unwrap();
+        assert_eq!(message, "t_s must be positive and finite, got 0");
+    }
+
+    #[test]
+    fn validators_reject_nan_and_infinity() {
+        assert!(positive("x", f64::NAN).is_err());
+        assert!(positive("x", f64::INFINITY).is_err());
+        assert!(positive("x", 0.0).is_err());
+        assert!(positive("x", 1e-300).is_ok());
+        assert!(non_negative("x", f64::NAN).is_err());
+        assert!(non_negative("x", -0.0).is_ok());
+        assert!(non_negative("x", -1e-300).is_err());
+    }
+}
