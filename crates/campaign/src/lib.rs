@@ -1,1 +1,38 @@
-//! placeholder
+//! Campaign files: what to run, how to randomise it, how to score it.
+//!
+//! A campaign file (`campaigns/*.toml`) is read with serde into a raw [`CampaignSpec`]
+//! (unknown keys rejected), then validated into a [`Campaign`]: every error names the file,
+//! the key and the allowed range. [`Campaign::scenario`] turns a run id into a fully resolved
+//! [`eha_sim::Scenario`], from (campaign seed, run id) only.
+//!
+//! ```
+//! use std::path::Path;
+//! use eha_campaign::Campaign;
+//!
+//! let text = r#"
+//!     name = "demo"
+//!     seed = 1
+//!     runs = 10
+//!     duration_s = 40.0
+//!     [load]
+//!     f_0 = { dist = "uniform", min = 0.0, max = 50.0 }
+//!     [fault.mix]
+//!     none = 1.0
+//!     jam = 1.0
+//! "#;
+//! let campaign = Campaign::parse(text, Path::new("demo.toml"))?;
+//! let a = campaign.scenario(3);
+//! assert_eq!(a, campaign.scenario(3), "a run's scenario depends on (seed, run id) only");
+//! assert!((0.0..=50.0).contains(&a.load.f_0));
+//! # Ok::<(), eha_campaign::ConfigError>(())
+//! ```
+
+mod campaign;
+mod dist;
+mod error;
+mod spec;
+
+pub use campaign::Campaign;
+pub use dist::{Dist, Param};
+pub use error::ConfigError;
+pub use spec::CampaignSpec;

@@ -10,14 +10,24 @@ use eha_plant::{AeroLoad, ClosedLoop, Fault, FaultKind, FullPlant, Params, Prefi
 
 fn main() {
     let fault = Fault {
-        kind: FaultKind::Jam { position: None, vibration: 0.0 },
+        kind: FaultKind::Jam {
+            position: None,
+            vibration: 0.0,
+        },
         onset: 20.0,
         duration: 10.0,
     };
     let plant = FullPlant::new(Params::default(), AeroLoad::default());
     let new = |substeps| {
         let cmd = SquareWave::default();
-        ClosedLoop::new(plant, cmd, Prefilter::default(), Some(fault), 1e-3, substeps)
+        ClosedLoop::new(
+            plant,
+            cmd,
+            Prefilter::default(),
+            Some(fault),
+            1e-3,
+            substeps,
+        )
     };
     println!("substeps  max|dx| (m)  at t (s)  max|dp|/peak");
     for n in [2, 3, 4, 5, 6, 8, 16] {
@@ -30,10 +40,16 @@ fn main() {
             if dx > dx_max {
                 (dx_max, t_max) = (dx, coarse.time());
             }
-            let (pc, pf) = (coarse.pressure().unwrap_or(0.0), fine.pressure().unwrap_or(0.0));
+            let (pc, pf) = (
+                coarse.pressure().unwrap_or(0.0),
+                fine.pressure().unwrap_or(0.0),
+            );
             dp_max = dp_max.max((pc - pf).abs());
             p_peak = p_peak.max(pf.abs());
         }
-        println!("{n:8}  {dx_max:11.3e}  {t_max:8.3}  {:12.3e}", dp_max / p_peak);
+        println!(
+            "{n:8}  {dx_max:11.3e}  {t_max:8.3}  {:12.3e}",
+            dp_max / p_peak
+        );
     }
 }

@@ -41,7 +41,10 @@ impl std::fmt::Display for DivergenceReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::LeftStroke { x, half_stroke } => {
-                write!(f, "rod left the stroke (x = {x:.4} m, |x| > L/2 = {half_stroke} m)")
+                write!(
+                    f,
+                    "rod left the stroke (x = {x:.4} m, |x| > L/2 = {half_stroke} m)"
+                )
             }
             Self::NonFinite => write!(f, "state is not finite"),
         }
@@ -86,7 +89,10 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         t_s: f64,
         substeps: u32,
     ) -> Self {
-        assert!(t_s > 0.0 && substeps > 0, "sample period and substeps must be positive");
+        assert!(
+            t_s > 0.0 && substeps > 0,
+            "sample period and substeps must be positive"
+        );
         let h = t_s / f64::from(substeps);
         let mut sim = Self {
             plant,
@@ -141,8 +147,15 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
 
     /// A jam at a given position engages at the end of the step in which the rod reaches it.
     fn catch_jam_position(&mut self, x_before: f64, t_end: f64) {
-        let Some(Fault { kind: FaultKind::Jam { position: Some(x_j), .. }, onset, .. }) =
-            self.fault
+        let Some(Fault {
+            kind:
+                FaultKind::Jam {
+                    position: Some(x_j),
+                    ..
+                },
+            onset,
+            ..
+        }) = self.fault
         else {
             return;
         };
@@ -151,7 +164,10 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         if self.phase == Phase::Pending && started && reached {
             self.z[0] = x_j;
             self.z[1] = 0.0;
-            self.phase = Phase::Engaged { since: t_end, at: x_j };
+            self.phase = Phase::Engaged {
+                since: t_end,
+                at: x_j,
+            };
         }
     }
 
@@ -162,12 +178,20 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         self.phase = match self.phase {
             Phase::Pending if due(fault.release()) => Phase::Missed,
             Phase::Pending if due(fault.onset) => match fault.kind {
-                FaultKind::Jam { position: Some(_), .. } => Phase::Pending,
+                FaultKind::Jam {
+                    position: Some(_), ..
+                } => Phase::Pending,
                 FaultKind::Jam { position: None, .. } => {
                     self.z[1] = 0.0;
-                    Phase::Engaged { since: t, at: self.z[0] }
+                    Phase::Engaged {
+                        since: t,
+                        at: self.z[0],
+                    }
                 }
-                _ => Phase::Engaged { since: t, at: self.z[0] },
+                _ => Phase::Engaged {
+                    since: t,
+                    at: self.z[0],
+                },
             },
             Phase::Engaged { since, .. } if due(fault.release()) => {
                 // The rod is free again from rest (its velocity is already zero if jammed).
@@ -179,11 +203,17 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
 
     fn check(&self, t: f64) -> Result<(), Divergence> {
         if !self.z.iter().all(|v| v.is_finite()) {
-            return Err(Divergence { t, reason: DivergenceReason::NonFinite });
+            return Err(Divergence {
+                t,
+                reason: DivergenceReason::NonFinite,
+            });
         }
         let half_stroke = self.plant.half_stroke();
         if self.z[0].abs() > half_stroke {
-            let reason = DivergenceReason::LeftStroke { x: self.z[0], half_stroke };
+            let reason = DivergenceReason::LeftStroke {
+                x: self.z[0],
+                half_stroke,
+            };
             return Err(Divergence { t, reason });
         }
         Ok(())
@@ -193,9 +223,18 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     pub fn effect(&self) -> Effect {
         match (self.phase, self.fault) {
             (Phase::Engaged { .. }, Some(fault)) => match fault.kind {
-                FaultKind::Jam { .. } => Effect { locked: true, ..Effect::NONE },
-                FaultKind::Friction { multiplier } => Effect { friction: multiplier, ..Effect::NONE },
-                FaultKind::Force { force } => Effect { load: force, ..Effect::NONE },
+                FaultKind::Jam { .. } => Effect {
+                    locked: true,
+                    ..Effect::NONE
+                },
+                FaultKind::Friction { multiplier } => Effect {
+                    friction: multiplier,
+                    ..Effect::NONE
+                },
+                FaultKind::Force { force } => Effect {
+                    load: force,
+                    ..Effect::NONE
+                },
             },
             _ => Effect::NONE,
         }

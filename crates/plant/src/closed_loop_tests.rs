@@ -6,7 +6,10 @@ const T_S: f64 = 1e-3;
 
 /// A command that holds `amplitude` for the whole test.
 fn hold(amplitude: f64) -> SquareWave {
-    SquareWave { amplitude, period: 1e9 }
+    SquareWave {
+        amplitude,
+        period: 1e9,
+    }
 }
 
 fn run_for<P: Plant<N>, const N: usize>(sim: &mut ClosedLoop<P, N>, seconds: f64) {
@@ -17,7 +20,10 @@ fn run_for<P: Plant<N>, const N: usize>(sim: &mut ClosedLoop<P, N>, seconds: f64
 }
 
 fn constant_load() -> AeroLoad {
-    AeroLoad { k_aero: 0.0, ..AeroLoad::default() }
+    AeroLoad {
+        k_aero: 0.0,
+        ..AeroLoad::default()
+    }
 }
 
 #[test]
@@ -26,7 +32,11 @@ fn reduced_plant_has_static_gain_one() {
     let mut sim = ClosedLoop::new(plant, hold(0.15), Prefilter::default(), None, T_S, 4);
     // The prefilter (0.3 s) and the slow pole (0.1 s) have both decayed below 1e-14 by 10 s.
     run_for(&mut sim, 10.0);
-    assert!((sim.position() - 0.15).abs() < 1e-10, "x = {}", sim.position());
+    assert!(
+        (sim.position() - 0.15).abs() < 1e-10,
+        "x = {}",
+        sim.position()
+    );
     assert!((sim.reference() - 0.15).abs() < 1e-6);
 }
 
@@ -37,7 +47,11 @@ fn reduced_plant_offset_under_constant_load_is_f0_over_k() {
     let mut sim = ClosedLoop::new(plant, hold(0.1), Prefilter::default(), None, T_S, 4);
     run_for(&mut sim, 10.0);
     let expected = 0.1 - load.f_0 / plant.k;
-    assert!((sim.position() - expected).abs() < 1e-10, "x = {}", sim.position());
+    assert!(
+        (sim.position() - expected).abs() < 1e-10,
+        "x = {}",
+        sim.position()
+    );
 }
 
 #[test]
@@ -66,53 +80,100 @@ fn full_plant_steady_state_agrees_with_the_reduced_model() {
     assert!((full.position() - reduced.position()).abs() < 1e-9);
     // And the full plant carries the load in its chambers: S p = F_0.
     let p = full.pressure().unwrap();
-    assert!((params.s * p - load.f_0).abs() < 1e-6 * load.f_0, "S p = {}", params.s * p);
+    assert!(
+        (params.s * p - load.f_0).abs() < 1e-6 * load.f_0,
+        "S p = {}",
+        params.s * p
+    );
 }
 
 fn paper_jam() -> Fault {
-    Fault { kind: FaultKind::Jam { position: None, vibration: 0.0 }, onset: 2.0, duration: 1.0 }
+    Fault {
+        kind: FaultKind::Jam {
+            position: None,
+            vibration: 0.0,
+        },
+        onset: 2.0,
+        duration: 1.0,
+    }
 }
 
 #[test]
 fn jam_holds_the_rod_while_pressure_builds_and_release_frees_it() {
     let plant = FullPlant::new(Params::default(), AeroLoad::default());
     // Command high until 2.5 s, then 0; jam from 2 s to 3 s: pushing back to 0 while locked.
-    let command = SquareWave { amplitude: 0.2, period: 5.0 };
-    let mut sim = ClosedLoop::new(plant, command, Prefilter::default(), Some(paper_jam()), T_S, 4);
+    let command = SquareWave {
+        amplitude: 0.2,
+        period: 5.0,
+    };
+    let mut sim = ClosedLoop::new(
+        plant,
+        command,
+        Prefilter::default(),
+        Some(paper_jam()),
+        T_S,
+        4,
+    );
     run_for(&mut sim, 2.0);
     assert!(sim.jammed(), "jam engages at its onset sample");
     let x_j = sim.position();
     assert!((x_j - 0.2).abs() < 1e-3);
-    assert_eq!(sim.phase(), Phase::Engaged { since: 2.0, at: x_j });
+    assert_eq!(
+        sim.phase(),
+        Phase::Engaged {
+            since: 2.0,
+            at: x_j
+        }
+    );
     let p_at_lock = sim.pressure().unwrap();
     run_for(&mut sim, 0.9);
     assert_eq!(sim.position(), x_j, "x held exactly");
     assert_eq!(sim.velocity(), 0.0, "v = 0 while locked");
     let p_late = sim.pressure().unwrap();
     // The PD loop pushes towards x_r ~ 0: pressure builds in the retracting direction.
-    assert!(p_late < p_at_lock - 1e6, "pressure builds: {p_at_lock} -> {p_late} Pa");
+    assert!(
+        p_late < p_at_lock - 1e6,
+        "pressure builds: {p_at_lock} -> {p_late} Pa"
+    );
     run_for(&mut sim, 0.1);
     assert!(!sim.jammed());
     assert!(matches!(sim.phase(), Phase::Released { .. }));
     run_for(&mut sim, 0.01);
-    assert!(sim.velocity() < -1e-3, "released rod moves: v = {}", sim.velocity());
+    assert!(
+        sim.velocity() < -1e-3,
+        "released rod moves: v = {}",
+        sim.velocity()
+    );
     run_for(&mut sim, 1.5);
-    assert!(sim.position().abs() < 1e-3, "rod returns to the command: {}", sim.position());
+    assert!(
+        sim.position().abs() < 1e-3,
+        "rod returns to the command: {}",
+        sim.position()
+    );
 }
 
 #[test]
 fn jam_at_a_position_engages_when_the_rod_gets_there() {
     let plant = ReducedPlant::new(Params::default(), AeroLoad::default());
     let fault = Fault {
-        kind: FaultKind::Jam { position: Some(0.1), vibration: 0.0 },
+        kind: FaultKind::Jam {
+            position: Some(0.1),
+            vibration: 0.0,
+        },
         onset: 0.01,
         duration: 5.0,
     };
     let mut sim = ClosedLoop::new(plant, hold(0.2), Prefilter::default(), Some(fault), T_S, 4);
     run_for(&mut sim, 0.1);
-    assert!(!sim.jammed(), "not there yet at 0.1 s: x = {}", sim.position());
+    assert!(
+        !sim.jammed(),
+        "not there yet at 0.1 s: x = {}",
+        sim.position()
+    );
     run_for(&mut sim, 1.0);
-    let Phase::Engaged { since, at } = sim.phase() else { panic!("{:?}", sim.phase()) };
+    let Phase::Engaged { since, at } = sim.phase() else {
+        panic!("{:?}", sim.phase())
+    };
     assert_eq!(at, 0.1);
     assert!(since > 0.1 && since < 1.0);
     assert_eq!(sim.position(), 0.1);
@@ -122,7 +183,10 @@ fn jam_at_a_position_engages_when_the_rod_gets_there() {
 fn jam_position_never_reached_is_missed() {
     let plant = ReducedPlant::new(Params::default(), AeroLoad::default());
     let fault = Fault {
-        kind: FaultKind::Jam { position: Some(-0.1), vibration: 0.0 },
+        kind: FaultKind::Jam {
+            position: Some(-0.1),
+            vibration: 0.0,
+        },
         onset: 0.5,
         duration: 1.0,
     };
@@ -134,7 +198,11 @@ fn jam_position_never_reached_is_missed() {
 #[test]
 fn friction_and_force_faults_act_only_in_their_window() {
     let params = Params::default();
-    let fault = Fault { kind: FaultKind::Force { force: 500.0 }, onset: 10.0, duration: 4.0 };
+    let fault = Fault {
+        kind: FaultKind::Force { force: 500.0 },
+        onset: 10.0,
+        duration: 4.0,
+    };
     let plant = ReducedPlant::new(params, AeroLoad::NONE);
     let mut sim = ClosedLoop::new(plant, hold(0.1), Prefilter::default(), Some(fault), T_S, 4);
     run_for(&mut sim, 9.999);
@@ -151,8 +219,15 @@ fn friction_and_force_faults_act_only_in_their_window() {
     assert!((sim.position() - 0.1).abs() < 1e-12);
 
     // Friction changes nothing at rest and slows the response in motion.
-    let friction = Fault { kind: FaultKind::Friction { multiplier: 50.0 }, onset: 0.0, duration: 9.0 };
-    let step = SquareWave { amplitude: 0.1, period: 2.0 };
+    let friction = Fault {
+        kind: FaultKind::Friction { multiplier: 50.0 },
+        onset: 0.0,
+        duration: 9.0,
+    };
+    let step = SquareWave {
+        amplitude: 0.1,
+        period: 2.0,
+    };
     let mut healthy = ClosedLoop::new(plant, step, Prefilter::default(), None, T_S, 4);
     let mut slowed = ClosedLoop::new(plant, step, Prefilter::default(), Some(friction), T_S, 4);
     run_for(&mut healthy, 0.3);
@@ -163,10 +238,23 @@ fn friction_and_force_faults_act_only_in_their_window() {
 #[test]
 fn unstable_physics_is_reported_as_divergence() {
     // A physically sized rotor with no leakage: the paper's gains make eq. 16 unstable.
-    let params = Params { j: 1e-3, k_l: 0.0, ..Params::default() };
+    let params = Params {
+        j: 1e-3,
+        k_l: 0.0,
+        ..Params::default()
+    };
     let plant = FullPlant::new(params, AeroLoad::default());
-    let mut sim = ClosedLoop::new(plant, SquareWave::default(), Prefilter::default(), None, T_S, 4);
-    let err = (0..40_000).find_map(|_| sim.advance().err()).expect("must diverge");
+    let mut sim = ClosedLoop::new(
+        plant,
+        SquareWave::default(),
+        Prefilter::default(),
+        None,
+        T_S,
+        4,
+    );
+    let err = (0..40_000)
+        .find_map(|_| sim.advance().err())
+        .expect("must diverge");
     assert!(err.t > 0.0 && err.t < 40.0);
     let text = err.to_string();
     assert!(text.contains("diverged at t ="), "{text}");
@@ -178,13 +266,23 @@ fn unstable_physics_is_reported_as_divergence() {
 #[test]
 fn integrator_converges_on_the_paper_run() {
     let fault = Fault {
-        kind: FaultKind::Jam { position: None, vibration: 0.0 },
+        kind: FaultKind::Jam {
+            position: None,
+            vibration: 0.0,
+        },
         onset: 20.0,
         duration: 10.0,
     };
     let plant = FullPlant::new(Params::default(), AeroLoad::default());
     let new = |substeps| {
-        ClosedLoop::new(plant, SquareWave::default(), Prefilter::default(), Some(fault), T_S, substeps)
+        ClosedLoop::new(
+            plant,
+            SquareWave::default(),
+            Prefilter::default(),
+            Some(fault),
+            T_S,
+            substeps,
+        )
     };
     let (mut coarse, mut fine) = (new(4), new(64));
     let (mut dx_max, mut dp_max, mut p_peak) = (0.0f64, 0.0f64, 0.0f64);
@@ -196,8 +294,13 @@ fn integrator_converges_on_the_paper_run() {
         dp_max = dp_max.max((pc - pf).abs());
         p_peak = p_peak.max(pf.abs());
     }
-    eprintln!("max |dx| = {dx_max:.3e} m, max |dp| / peak = {:.3e}", dp_max / p_peak);
+    eprintln!(
+        "max |dx| = {dx_max:.3e} m, max |dp| / peak = {:.3e}",
+        dp_max / p_peak
+    );
     assert!(dx_max < 1e-8, "max |dx| = {dx_max:e} m");
-    assert!(dp_max < 1e-4 * p_peak, "max |dp| = {dp_max:e} Pa of peak {p_peak:e} Pa");
+    assert!(
+        dp_max < 1e-4 * p_peak,
+        "max |dp| = {dp_max:e} Pa of peak {p_peak:e} Pa"
+    );
 }
-

@@ -12,7 +12,10 @@ pub struct SquareWave {
 
 impl Default for SquareWave {
     fn default() -> Self {
-        Self { amplitude: 0.2, period: 10.0 }
+        Self {
+            amplitude: 0.2,
+            period: 10.0,
+        }
     }
 }
 
@@ -23,7 +26,11 @@ impl SquareWave {
     #[inline]
     pub fn at(&self, t: f64) -> f64 {
         let half_periods = (2.0 * t / self.period * (1.0 + 1e-9)).floor();
-        if half_periods.rem_euclid(2.0) < 0.5 { self.amplitude } else { 0.0 }
+        if half_periods.rem_euclid(2.0) < 0.5 {
+            self.amplitude
+        } else {
+            0.0
+        }
     }
 }
 

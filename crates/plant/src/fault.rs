@@ -6,7 +6,10 @@ pub enum FaultKind {
     /// The rod locks: at its position at the onset time (`position: None`) or at the first
     /// instant after onset at which it reaches `position` (m). While jammed the measured
     /// position vibrates uniformly in `[-vibration, vibration]` (m) around the lock.
-    Jam { position: Option<f64>, vibration: f64 },
+    Jam {
+        position: Option<f64>,
+        vibration: f64,
+    },
     /// Viscous friction becomes `multiplier * F_V` (`multiplier > 1`).
     Friction { multiplier: f64 },
     /// An extra load `force` (N) on the rod, with the sign convention of `F_aero`: positive
@@ -57,7 +60,11 @@ pub struct Effect {
 
 impl Effect {
     /// No fault engaged.
-    pub const NONE: Self = Self { locked: false, friction: 1.0, load: 0.0 };
+    pub const NONE: Self = Self {
+        locked: false,
+        friction: 1.0,
+        load: 0.0,
+    };
 }
 
 /// Where a fault is in its life during a run.

@@ -84,7 +84,12 @@ pub struct ReducedPlant {
 impl ReducedPlant {
     pub fn new(params: Params, load: AeroLoad) -> Self {
         let red = params.reduced();
-        Self { params, load, c: red.c, k: red.k }
+        Self {
+            params,
+            load,
+            c: red.c,
+            k: red.k,
+        }
     }
 }
 
@@ -154,8 +159,14 @@ mod tests {
         let plant = FullPlant::new(Params::default(), AeroLoad::NONE);
         let ev = sorted_eigenvalues(jacobian(&plant, &FullState::zeros()));
         // Spec section 4: -10.3, about -253, and a pair near -430 +- 3830j rad/s.
-        assert!((ev[0].re + 10.3).abs() < 0.05 && ev[0].im.abs() < 1e-6, "{ev:?}");
-        assert!((ev[1].re + 253.0).abs() < 2.0 && ev[1].im.abs() < 1e-6, "{ev:?}");
+        assert!(
+            (ev[0].re + 10.3).abs() < 0.05 && ev[0].im.abs() < 1e-6,
+            "{ev:?}"
+        );
+        assert!(
+            (ev[1].re + 253.0).abs() < 2.0 && ev[1].im.abs() < 1e-6,
+            "{ev:?}"
+        );
         for pair in &ev[2..] {
             assert!((pair.re + 430.0).abs() < 5.0, "{ev:?}");
             assert!((pair.im.abs() - 3830.0).abs() < 20.0, "{ev:?}");
@@ -174,7 +185,10 @@ mod tests {
         // 3.85e3 at 0, 4.29e3 at 0.15 m, 7.61e3 at the paper's 0.2 m (the spec's "5.8e3" is
         // passed near 0.18 m; see docs/model-notes.md), 1.19e4 at 0.24 m.
         let (mid, end) = (at(0.0), at(0.2));
-        assert!((mid - 3.85e3).abs() < 50.0, "|lambda| = {mid} at mid-stroke");
+        assert!(
+            (mid - 3.85e3).abs() < 50.0,
+            "|lambda| = {mid} at mid-stroke"
+        );
         assert!(end > 1.5 * mid && end < 8.0e3, "|lambda| = {end} at 0.2 m");
         assert!((at(-0.2) - end).abs() < 1e-6 * end, "symmetric");
     }

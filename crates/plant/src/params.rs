@@ -120,13 +120,23 @@ pub struct AeroLoad {
 
 impl Default for AeroLoad {
     fn default() -> Self {
-        Self { k_aero: 4.0, alpha: 1.0, f_0: 25.0, v_s: 0.0 }
+        Self {
+            k_aero: 4.0,
+            alpha: 1.0,
+            f_0: 25.0,
+            v_s: 0.0,
+        }
     }
 }
 
 impl AeroLoad {
     /// No load at all: for linearisation and static-gain checks.
-    pub const NONE: Self = Self { k_aero: 0.0, alpha: 1.0, f_0: 0.0, v_s: 0.0 };
+    pub const NONE: Self = Self {
+        k_aero: 0.0,
+        alpha: 1.0,
+        f_0: 0.0,
+        v_s: 0.0,
+    };
 
     /// The load force in N at rod position `x` (m) and velocity `v` (m/s).
     #[inline]
@@ -134,8 +144,16 @@ impl AeroLoad {
         if self.k_aero == 0.0 {
             return self.f_0;
         }
-        let direction = if self.v_s > 0.0 { (v / self.v_s).tanh() } else { sgn(v) };
-        let magnitude = if self.alpha == 1.0 { x.abs() } else { x.abs().powf(self.alpha) };
+        let direction = if self.v_s > 0.0 {
+            (v / self.v_s).tanh()
+        } else {
+            sgn(v)
+        };
+        let magnitude = if self.alpha == 1.0 {
+            x.abs()
+        } else {
+            x.abs().powf(self.alpha)
+        };
         self.k_aero * magnitude * sgn(x) * direction + self.f_0
     }
 }
@@ -166,10 +184,16 @@ mod tests {
 
     #[test]
     fn aero_load_brakes_motion_away_from_neutral() {
-        let load = AeroLoad { f_0: 0.0, ..AeroLoad::default() };
+        let load = AeroLoad {
+            f_0: 0.0,
+            ..AeroLoad::default()
+        };
         assert!(load.force(0.1, 0.5) > 0.0, "moving out at x > 0 is braked");
         assert!(load.force(0.1, -0.5) < 0.0, "moving in at x > 0 is helped");
-        assert!(load.force(-0.1, -0.5) > 0.0, "moving out at x < 0 is braked");
+        assert!(
+            load.force(-0.1, -0.5) > 0.0,
+            "moving out at x < 0 is braked"
+        );
         assert!((load.force(0.1, 0.5) - 0.4).abs() < 1e-15);
         assert_eq!(load.force(0.1, 0.0), 0.0, "sgn(0) = 0");
         let smooth = AeroLoad { v_s: 0.01, ..load };

@@ -12,7 +12,10 @@ pub struct LoadBounds {
 
 impl Default for LoadBounds {
     fn default() -> Self {
-        Self { k_max: 5.0, f_0max: 100.0 }
+        Self {
+            k_max: 5.0,
+            f_0max: 100.0,
+        }
     }
 }
 
@@ -37,7 +40,10 @@ pub struct Grid {
 impl Default for Grid {
     /// The paper's single threshold: `gamma = 1`, `n_c = 1`.
     fn default() -> Self {
-        Self { gammas: vec![1.0], confirmations: vec![1] }
+        Self {
+            gammas: vec![1.0],
+            confirmations: vec![1],
+        }
     }
 }
 
@@ -54,7 +60,9 @@ impl Grid {
 
     /// The (gamma, n_c) points in order.
     pub fn points(&self) -> impl Iterator<Item = (f64, u32)> + '_ {
-        self.gammas.iter().flat_map(|&g| self.confirmations.iter().map(move |&n| (g, n)))
+        self.gammas
+            .iter()
+            .flat_map(|&g| self.confirmations.iter().map(move |&n| (g, n)))
     }
 }
 
@@ -74,7 +82,11 @@ impl Decision {
     /// Feed one sample; returns the decision `a_k`.
     #[inline]
     pub fn update(&mut self, f_hat: f64, bound: f64) -> bool {
-        self.run = if f_hat.abs() > self.gamma * bound { self.run.saturating_add(1) } else { 0 };
+        self.run = if f_hat.abs() > self.gamma * bound {
+            self.run.saturating_add(1)
+        } else {
+            0
+        };
         self.run >= self.n_c
     }
 }
@@ -90,7 +102,10 @@ mod tests {
             .iter()
             .map(|&f| d.update(f, 100.0))
             .collect();
-        assert_eq!(out, [false, false, false, false, false, true, true, true, false]);
+        assert_eq!(
+            out,
+            [false, false, false, false, false, true, true, true, false]
+        );
     }
 
     #[test]
@@ -98,13 +113,19 @@ mod tests {
         let bounds = LoadBounds::default();
         assert_eq!(bounds.at(-0.2), 101.0);
         let mut d = Decision::new(2.0, 1);
-        assert!(!d.update(202.0, bounds.at(0.2)), "|F| = gamma * bound is not an alarm");
+        assert!(
+            !d.update(202.0, bounds.at(0.2)),
+            "|F| = gamma * bound is not an alarm"
+        );
         assert!(d.update(202.5, bounds.at(0.2)));
     }
 
     #[test]
     fn grid_points_are_gamma_major() {
-        let grid = Grid { gammas: vec![1.0, 2.0], confirmations: vec![1, 5, 10] };
+        let grid = Grid {
+            gammas: vec![1.0, 2.0],
+            confirmations: vec![1, 5, 10],
+        };
         let pts: Vec<_> = grid.points().collect();
         assert_eq!(grid.len(), 6);
         assert_eq!(pts[1], (1.0, 5));

@@ -25,6 +25,10 @@ impl DetectorId {
 /// Any of the detectors, dispatched statically (one match per sample, no allocation).
 /// A new detector is a new variant here and in [`DetectorId`].
 #[derive(Clone, Debug)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "a bank holds one of each; boxing would add a pointer chase per sample"
+)]
 pub enum AnyDetector {
     Pi(PiObserver),
     Fo(FirstOrder),
@@ -56,13 +60,27 @@ pub struct Detectors {
 
 impl Detectors {
     /// Design both detectors on the reduced model of `nominal` at sample period `t_s`.
-    pub fn design(nominal: &Params, settings: &DetectorSettings, t_s: f64) -> Result<Self, DetectError> {
+    pub fn design(
+        nominal: &Params,
+        settings: &DetectorSettings,
+        t_s: f64,
+    ) -> Result<Self, DetectError> {
         let red = nominal.reduced();
-        let design = DesignModel { mass: nominal.m, damping: red.c, stiffness: red.k };
+        let design = DesignModel {
+            mass: nominal.m,
+            damping: red.c,
+            stiffness: red.k,
+        };
         Ok(Self {
             list: vec![
-                (DetectorId::Pi, AnyDetector::Pi(PiObserver::new(design, settings.pi, t_s)?)),
-                (DetectorId::Fo, AnyDetector::Fo(FirstOrder::new(design, settings.first_order, t_s)?)),
+                (
+                    DetectorId::Pi,
+                    AnyDetector::Pi(PiObserver::new(design, settings.pi, t_s)?),
+                ),
+                (
+                    DetectorId::Fo,
+                    AnyDetector::Fo(FirstOrder::new(design, settings.first_order, t_s)?),
+                ),
             ],
         })
     }

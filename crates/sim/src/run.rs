@@ -52,11 +52,23 @@ pub fn run(
     match s.plant {
         PlantKind::Full => {
             let plant = FullPlant::new(s.params, s.load);
-            drive(ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps), s, detectors, grid, trace)
+            drive(
+                ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps),
+                s,
+                detectors,
+                grid,
+                trace,
+            )
         }
         PlantKind::Reduced => {
             let plant = ReducedPlant::new(s.params, s.load);
-            drive(ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps), s, detectors, grid, trace)
+            drive(
+                ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps),
+                s,
+                detectors,
+                grid,
+                trace,
+            )
         }
     }
 }

@@ -12,13 +12,19 @@ fn run_is_a_pure_function_of_its_scenario() {
     let (mut s, d) = paper(PlantKind::Reduced);
     s.sigma_y = 1e-4;
     s.duration = 25.0;
-    let grid = Grid { gammas: vec![1.0, 2.0], confirmations: vec![1, 10] };
+    let grid = Grid {
+        gammas: vec![1.0, 2.0],
+        confirmations: vec![1, 10],
+    };
     let a = run(&s, &d, &grid, None);
     let b = run(&s, &d, &grid, None);
     assert_eq!(a, b);
     s.noise_seed = 1;
     let c = run(&s, &d, &grid, None);
-    assert_ne!(a.detectors[0].peak_ratio, c.detectors[0].peak_ratio, "noise follows the seed");
+    assert_ne!(
+        a.detectors[0].peak_ratio, c.detectors[0].peak_ratio,
+        "noise follows the seed"
+    );
 }
 
 #[test]
@@ -26,24 +32,42 @@ fn trace_records_every_sample_and_the_first_threshold() {
     let (mut s, d) = paper(PlantKind::Full);
     s.duration = 21.0;
     let mut trace = Trace::default();
-    let grid = Grid { gammas: vec![1.0, 5.0], confirmations: vec![1] };
+    let grid = Grid {
+        gammas: vec![1.0, 5.0],
+        confirmations: vec![1],
+    };
     let out = run(&s, &d, &grid, Some(&mut trace));
     assert_eq!(trace.len(), 21_000);
     assert_eq!(out.samples, 21_000);
     assert!((trace.t[20_000] - 20.0).abs() < 1e-9);
-    assert!(trace.jammed[20_000] && !trace.jammed[19_999], "jam engages at the 20 s sample");
+    assert!(
+        trace.jammed[20_000] && !trace.jammed[19_999],
+        "jam engages at the 20 s sample"
+    );
     assert!(trace.fault_active[20_000]);
     // While jammed the measurement vibrates around the lock by at most a_v.
     let x_j = trace.x[20_000];
-    let spread = trace.y[20_000..].iter().map(|y| (y - x_j).abs()).fold(0.0, f64::max);
-    assert!(spread > 0.01 && spread <= 0.015, "vibration amplitude {spread}");
+    let spread = trace.y[20_000..]
+        .iter()
+        .map(|y| (y - x_j).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        spread > 0.01 && spread <= 0.015,
+        "vibration amplitude {spread}"
+    );
     assert!(trace.p.iter().all(Option::is_some));
     let alarm = trace.alarms(DetectorId::Pi).unwrap();
     let latency = out.detectors[0].scores[0].latency;
-    let t_first_in_window = alarm[20_000..].iter().position(|&a| a).map(|i| i as f64 * 1e-3);
+    let t_first_in_window = alarm[20_000..]
+        .iter()
+        .position(|&a| a)
+        .map(|i| i as f64 * 1e-3);
     assert_eq!(latency.is_some(), t_first_in_window.is_some());
     if let (Some(l), Some(t)) = (latency, t_first_in_window) {
-        assert!((l - t).abs() < 1e-9, "trace alarms are the first grid point's: {l} vs {t}");
+        assert!(
+            (l - t).abs() < 1e-9,
+            "trace alarms are the first grid point's: {l} vs {t}"
+        );
     }
 }
 

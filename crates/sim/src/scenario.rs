@@ -63,7 +63,10 @@ impl Scenario {
             command: SquareWave::default(),
             prefilter: Prefilter::default(),
             fault: Some(Fault {
-                kind: FaultKind::Jam { position: None, vibration: 0.015 },
+                kind: FaultKind::Jam {
+                    position: None,
+                    vibration: 0.015,
+                },
                 onset: 20.0,
                 duration: 10.0,
             }),
@@ -81,7 +84,11 @@ impl Scenario {
     pub fn samples(&self) -> u64 {
         let n = self.duration / self.t_s;
         // A duration on the sample grid (up to rounding) gives exactly that many samples.
-        let n = if (n - n.round()).abs() < 1e-6 { n.round() } else { n.ceil() };
+        let n = if (n - n.round()).abs() < 1e-6 {
+            n.round()
+        } else {
+            n.ceil()
+        };
         n.max(0.0) as u64
     }
 }

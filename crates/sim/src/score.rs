@@ -90,7 +90,13 @@ impl Scorer {
                 fa_episodes: 0,
             })
             .collect();
-        Self { tallies, t_s, engaged: false, t_on: None, peak_ratio: None }
+        Self {
+            tallies,
+            t_s,
+            engaged: false,
+            t_on: None,
+            peak_ratio: None,
+        }
     }
 
     /// Feed the sample at `t` (s): the estimate (N), the bound (N) and the sample's region.
@@ -170,7 +176,10 @@ impl Scorer {
                 gamma: t.decision.gamma,
                 n_c: t.decision.n_c,
                 detected: self.engaged.then_some(t.detected_at.is_some()),
-                latency: t.detected_at.zip(self.t_on).map(|(t_det, t_on)| t_det - t_on),
+                latency: t
+                    .detected_at
+                    .zip(self.t_on)
+                    .map(|(t_det, t_on)| t_det - t_on),
                 false_alarm: t.fa_episodes > 0,
                 fa_episodes: t.fa_episodes,
                 fa_time: t.fa_samples as f64 * self.t_s,

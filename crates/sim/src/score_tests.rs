@@ -18,7 +18,10 @@ fn region(t: f64) -> Region {
 
 /// Feed `alarms` (true = estimate above gamma * bound) at 0, 0.1, 0.2, ... s.
 fn score(alarms: &str, n_c: u32, region: impl Fn(f64) -> Region) -> (Score, Option<f64>) {
-    let grid = Grid { gammas: vec![2.0], confirmations: vec![n_c] };
+    let grid = Grid {
+        gammas: vec![2.0],
+        confirmations: vec![n_c],
+    };
     let mut scorer = Scorer::new(&grid, T_S);
     for (k, c) in alarms.chars().filter(|c| !c.is_whitespace()).enumerate() {
         let t = k as f64 * T_S;
@@ -34,13 +37,25 @@ fn alarm_inside_the_window_is_a_detection_with_its_latency() {
     assert_eq!(s.detected, Some(true));
     assert!((s.latency.unwrap() - 0.3).abs() < 1e-12);
     assert!(!s.false_alarm && s.fa_episodes == 0 && s.fa_time == 0.0);
-    assert!((s.fall.unwrap() - 1.7).abs() < 1e-12, "alarm falls at 1.7 s");
+    assert!(
+        (s.fall.unwrap() - 1.7).abs() < 1e-12,
+        "alarm falls at 1.7 s"
+    );
     let (chatter, _) = score("0000000000 0011011010 00000 00000", 1, region);
-    assert!((chatter.fall.unwrap() - 1.9).abs() < 1e-12, "the last fall counts: {chatter:?}");
+    assert!(
+        (chatter.fall.unwrap() - 1.9).abs() < 1e-12,
+        "the last fall counts: {chatter:?}"
+    );
     let (held, _) = score("0000000000 0011111111 00000 00000", 1, region);
-    assert_eq!(held.fall, None, "on at the window's end: it never fell inside");
+    assert_eq!(
+        held.fall, None,
+        "on at the window's end: it never fell inside"
+    );
     assert_eq!(s.clear_after_release, Some(0.0));
-    assert!((peak.unwrap() - 1.0).abs() < 1e-12, "peak ratio over healthy samples only");
+    assert!(
+        (peak.unwrap() - 1.0).abs() < 1e-12,
+        "peak ratio over healthy samples only"
+    );
 }
 
 #[test]
@@ -72,7 +87,10 @@ fn confirmation_count_delays_detection_and_suppresses_short_blips() {
     assert!(s1.false_alarm);
     assert!(!s3.false_alarm, "a 2-sample blip does not survive n_c = 3");
     assert!((s1.latency.unwrap() - 0.1).abs() < 1e-12);
-    assert!((s3.latency.unwrap() - 0.3).abs() < 1e-12, "two more samples to confirm");
+    assert!(
+        (s3.latency.unwrap() - 0.3).abs() < 1e-12,
+        "two more samples to confirm"
+    );
 }
 
 #[test]

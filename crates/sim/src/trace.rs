@@ -57,7 +57,10 @@ pub struct Trace {
 impl Trace {
     /// Empty the trace for a run with these detectors, reserving `samples` entries.
     pub fn reset(&mut self, detectors: &[DetectorId], samples: usize) {
-        *self = Trace { detectors: detectors.to_vec(), ..Trace::default() };
+        *self = Trace {
+            detectors: detectors.to_vec(),
+            ..Trace::default()
+        };
         for col in [
             &mut self.t,
             &mut self.x_c,
@@ -70,8 +73,14 @@ impl Trace {
         ] {
             col.reserve(samples);
         }
-        self.f_hat = detectors.iter().map(|_| Vec::with_capacity(samples)).collect();
-        self.alarm = detectors.iter().map(|_| Vec::with_capacity(samples)).collect();
+        self.f_hat = detectors
+            .iter()
+            .map(|_| Vec::with_capacity(samples))
+            .collect();
+        self.alarm = detectors
+            .iter()
+            .map(|_| Vec::with_capacity(samples))
+            .collect();
     }
 
     /// Append one sample.

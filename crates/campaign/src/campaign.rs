@@ -1,0 +1,425 @@
+//! Validation of a campaign file into a resolved [`Campaign`], and sampling of its runs.
+
+use std::path::{Path, PathBuf};
+
+use eha_detect::{FirstOrderSettings, KalmanWeights};
+use eha_plant::{AeroLoad, Fault, FaultKind, Params, Prefilter, SquareWave};
+use eha_sim::{DetectorSettings, Detectors, Grid, LoadBounds, PlantKind, Scenario};
+use rand::{Rng, RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::dist::{Dist, check_weights, pick};
+use crate::error::ConfigError;
+use crate::spec::CampaignSpec;
+
+/// Allowed range of each plant parameter: (name, lowest, highest). "Positive" is written as
+/// the smallest positive double.
+const POSITIVE: f64 = f64::MIN_POSITIVE;
+const PARAM_RANGES: [(&str, f64, f64); 16] = [
+    ("r", POSITIVE, f64::INFINITY),
+    ("k_i", POSITIVE, f64::INFINITY),
+    ("k_emf", 0.0, f64::INFINITY),
+    ("d", POSITIVE, f64::INFINITY),
+    ("m", POSITIVE, f64::INFINITY),
+    ("s", POSITIVE, f64::INFINITY),
+    ("f_v", 0.0, f64::INFINITY),
+    ("k_dp", 0.0, f64::INFINITY),
+    ("k_p", POSITIVE, f64::INFINITY),
+    ("k_d", 0.0, f64::INFINITY),
+    ("l_m", 0.0, f64::INFINITY),
+    ("b", POSITIVE, f64::INFINITY),
+    ("v_0", POSITIVE, f64::INFINITY),
+    ("l", POSITIVE, f64::INFINITY),
+    ("j", POSITIVE, f64::INFINITY),
+    ("k_l", 0.0, f64::INFINITY),
+];
+
+/// Fault kinds in the order of the mix weights.
+const KINDS: [&str; 4] = ["none", "jam", "friction", "force"];
+
+/// A validated campaign: everything needed to produce run `i`'s scenario.
+#[derive(Clone, Debug)]
+pub struct Campaign {
+    /// The file it came from.
+    pub source: PathBuf,
+    /// The file as read, with every default filled in (written next to the results).
+    pub spec: CampaignSpec,
+    pub name: String,
+    pub seed: u64,
+    pub runs: u64,
+    pub plant: PlantKind,
+    /// The nominal parameters: the detectors are designed on these.
+    pub nominal: Params,
+    truth: Vec<(&'static str, Dist)>,
+    pub detector_settings: DetectorSettings,
+    pub grid: Grid,
+    pub bounds: LoadBounds,
+    fault_weights: [f64; 4],
+}
+
+impl Campaign {
+    /// Read and validate a campaign file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse and validate campaign text; `path` is only used in messages.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let spec: CampaignSpec = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        Self::resolve(spec, path)
+    }
+
+    /// Validate a parsed campaign.
+    pub fn resolve(spec: CampaignSpec, path: &Path) -> Result<Self, ConfigError> {
+        let invalid = |key: &str, message: String| ConfigError::Invalid {
+            path: path.to_owned(),
+            key: key.to_owned(),
+            message,
+        };
+        let check = |key: &str, dist: &Dist, lo: f64, hi: f64| {
+            dist.check(lo, hi).map_err(|m| invalid(key, m))
+        };
+        let in_range = |key: &str, v: f64, lo: f64, hi: f64| check(key, &Dist::fixed(v), lo, hi);
+
+        if spec.name.trim().is_empty() {
+            return Err(invalid("name", "must not be empty".into()));
+        }
+        if spec.runs == 0 {
+            return Err(invalid("runs", "must be at least 1".into()));
+        }
+        let sim = &spec.simulation;
+        let plant = match sim.plant.as_str() {
+            "full" => PlantKind::Full,
+            "reduced" => PlantKind::Reduced,
+            other => {
+                return Err(invalid(
+                    "simulation.plant",
+                    format!("`{other}`: allowed `full` or `reduced`"),
+                ));
+            }
+        };
+        in_range("simulation.t_s", sim.t_s, 1e-6, 0.1)?;
+        if !(1..=1024).contains(&sim.substeps) {
+            return Err(invalid(
+                "simulation.substeps",
+                format!("{}: allowed 1 to 1024", sim.substeps),
+            ));
+        }
+        in_range("duration_s", spec.duration_s, sim.t_s, 1e6)?;
+
+        // Nominal parameters: defaults overridden by the file.
+        let mut nominal = Params::default();
+        let overrides = param_overrides(&spec);
+        for (name, value) in overrides {
+            let (_, lo, hi) = range_of(name);
+            in_range(&format!("nominal.{name}"), value, lo, hi)?;
+            *param_mut(&mut nominal, name) = value;
+        }
+        let mut truth = Vec::new();
+        for (name, dist) in truth_dists(&spec) {
+            let (_, lo, hi) = range_of(name);
+            check(&format!("truth.{name}"), &dist, lo, hi)?;
+            truth.push((name, dist));
+        }
+        let half_stroke = 0.5 * nominal.l;
+
+        let load = &spec.load;
+        check("load.k_aero", &load.k_aero.0, 0.0, 1e6)?;
+        check("load.alpha", &load.alpha.0, 0.1, 4.0)?;
+        check("load.f_0", &load.f_0.0, -1e5, 1e5)?;
+        in_range("load.v_s", load.v_s, 0.0, 10.0)?;
+
+        let cmd = &spec.command;
+        // The command must stay inside the stroke with room for the load's static deflection.
+        check(
+            "command.amplitude",
+            &cmd.amplitude.0,
+            -0.95 * half_stroke,
+            0.95 * half_stroke,
+        )?;
+        check("command.period", &cmd.period.0, 2.0 * sim.t_s, 1e6)?;
+        in_range("command.tau_r", spec.command.tau_r, 1e-4, 100.0)?;
+        check(
+            "sensor.sigma_y",
+            &spec.sensor.sigma_y.0,
+            0.0,
+            0.1 * half_stroke,
+        )?;
+
+        let f = &spec.fault;
+        let weights = [f.mix.none, f.mix.jam, f.mix.friction, f.mix.force];
+        check_weights(&weights, 4).map_err(|m| {
+            invalid(
+                "fault.mix",
+                format!("{m} (keys: none, jam, friction, force)"),
+            )
+        })?;
+        check("fault.onset_s", &f.onset_s.0, 0.0, 1e6)?;
+        check("fault.duration_s", &f.duration_s.0, sim.t_s, 1e9)?;
+        in_range("fault.jam.lock_at_onset", f.jam.lock_at_onset, 0.0, 1.0)?;
+        check(
+            "fault.jam.position",
+            &f.jam.position.0,
+            -0.95 * half_stroke,
+            0.95 * half_stroke,
+        )?;
+        check(
+            "fault.jam.vibration",
+            &f.jam.vibration.0,
+            0.0,
+            0.5 * half_stroke,
+        )?;
+        check(
+            "fault.friction.multiplier",
+            &f.friction.multiplier.0,
+            1.0,
+            1e4,
+        )?;
+        check("fault.force.force", &f.force.force.0, -1e6, 1e6)?;
+
+        let d = &spec.detectors;
+        in_range("detectors.k_f", d.k_f, 1e-3, 0.5 / sim.t_s)?;
+        in_range("detectors.q_x", d.q_x, 0.0, 1e6)?;
+        in_range("detectors.q_v", d.q_v, 0.0, 1e6)?;
+        in_range("detectors.q_d", d.q_d, 1e-30, 1e6)?;
+        in_range("detectors.r_y", d.r_y, 1e-30, 1e6)?;
+        let detector_settings = DetectorSettings {
+            first_order: FirstOrderSettings { k_f: d.k_f },
+            pi: KalmanWeights {
+                q_x: d.q_x,
+                q_v: d.q_v,
+                q_d: d.q_d,
+                r_y: d.r_y,
+            },
+        };
+
+        let dec = &spec.decision;
+        in_range("decision.k_max", dec.k_max, 0.0, 1e9)?;
+        in_range("decision.f_0max", dec.f_0max, 1e-9, 1e9)?;
+        in_range("decision.t_grace_s", dec.t_grace_s, 0.0, 1e6)?;
+        if dec.gammas.is_empty() {
+            return Err(invalid(
+                "decision.gammas",
+                "the threshold grid is empty: give at least one gamma > 0".into(),
+            ));
+        }
+        for g in &dec.gammas {
+            in_range("decision.gammas", *g, 1e-9, 1e9)?;
+        }
+        if dec.confirmations.is_empty() || dec.confirmations.contains(&0) {
+            return Err(invalid(
+                "decision.confirmations",
+                "give at least one confirmation count, each >= 1 sample".into(),
+            ));
+        }
+        let grid = Grid {
+            gammas: dec.gammas.clone(),
+            confirmations: dec.confirmations.clone(),
+        };
+        let bounds = LoadBounds {
+            k_max: dec.k_max,
+            f_0max: dec.f_0max,
+        };
+
+        let campaign = Self {
+            source: path.to_owned(),
+            name: spec.name.clone(),
+            seed: spec.seed,
+            runs: spec.runs,
+            plant,
+            nominal,
+            truth,
+            detector_settings,
+            grid,
+            bounds,
+            fault_weights: weights,
+            spec,
+        };
+        // The observer's Riccati equation must be solvable for these settings.
+        campaign
+            .detectors()
+            .map_err(|e| invalid("detectors", e.to_string()))?;
+        Ok(campaign)
+    }
+
+    /// The campaign's detectors, designed once on the nominal model.
+    pub fn detectors(&self) -> Result<Detectors, eha_detect::DetectError> {
+        Detectors::design(
+            &self.nominal,
+            &self.detector_settings,
+            self.spec.simulation.t_s,
+        )
+    }
+
+    /// The resolved campaign as TOML, every default written out.
+    pub fn resolved_toml(&self) -> String {
+        toml::to_string(&self.spec).expect("a campaign spec always serialises")
+    }
+
+    /// The scenario of run `run_id`: a function of (seed, run id) only. Each quantity draws
+    /// from its own generator (ChaCha8 keyed by the seed and the quantity's name, stream =
+    /// run id), so making one quantity random leaves every other draw unchanged.
+    pub fn scenario(&self, run_id: u64) -> Scenario {
+        let s = &self.spec;
+        let draw = |key: &str, dist: &Dist| dist.sample(&mut self.rng(run_id, key));
+        let mut params = self.nominal;
+        for (name, dist) in &self.truth {
+            *param_mut(&mut params, name) = draw(name, dist);
+        }
+        let load = AeroLoad {
+            k_aero: draw("load.k_aero", &s.load.k_aero.0),
+            alpha: draw("load.alpha", &s.load.alpha.0),
+            f_0: draw("load.f_0", &s.load.f_0.0),
+            v_s: s.load.v_s,
+        };
+        let command = SquareWave {
+            amplitude: draw("command.amplitude", &s.command.amplitude.0),
+            period: draw("command.period", &s.command.period.0),
+        };
+        let f = &s.fault;
+        let kind = pick(
+            &mut self.rng(run_id, "fault.kind"),
+            Some(&self.fault_weights),
+            4,
+        );
+        let kind = match KINDS[kind] {
+            "jam" => {
+                let at_onset = self
+                    .rng(run_id, "fault.jam.lock")
+                    .random_bool(f.jam.lock_at_onset);
+                Some(FaultKind::Jam {
+                    position: (!at_onset).then(|| draw("fault.jam.position", &f.jam.position.0)),
+                    vibration: draw("fault.jam.vibration", &f.jam.vibration.0),
+                })
+            }
+            "friction" => Some(FaultKind::Friction {
+                multiplier: draw("fault.friction.multiplier", &f.friction.multiplier.0),
+            }),
+            "force" => Some(FaultKind::Force {
+                force: draw("fault.force.force", &f.force.force.0),
+            }),
+            _ => None,
+        };
+        let fault = kind.map(|kind| Fault {
+            kind,
+            onset: draw("fault.onset_s", &f.onset_s.0),
+            duration: draw("fault.duration_s", &f.duration_s.0),
+        });
+        Scenario {
+            plant: self.plant,
+            params,
+            load,
+            command,
+            prefilter: Prefilter {
+                tau_r: s.command.tau_r,
+            },
+            fault,
+            sigma_y: draw("sensor.sigma_y", &s.sensor.sigma_y.0),
+            duration: s.duration_s,
+            t_s: s.simulation.t_s,
+            substeps: s.simulation.substeps,
+            noise_seed: self.rng(run_id, "noise").next_u64(),
+            bounds: self.bounds,
+            t_grace: s.decision.t_grace_s,
+        }
+    }
+
+    fn rng(&self, run_id: u64, key: &str) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ fnv1a(key));
+        rng.set_stream(run_id);
+        rng
+    }
+}
+
+/// FNV-1a: a stable 64-bit hash of a quantity's name (std's hasher may change).
+fn fnv1a(key: &str) -> u64 {
+    key.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+    })
+}
+
+fn range_of(name: &str) -> (&'static str, f64, f64) {
+    *PARAM_RANGES
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .expect("every parameter has a range")
+}
+
+fn param_mut<'a>(p: &'a mut Params, name: &str) -> &'a mut f64 {
+    match name {
+        "r" => &mut p.r,
+        "k_i" => &mut p.k_i,
+        "k_emf" => &mut p.k_emf,
+        "d" => &mut p.d,
+        "m" => &mut p.m,
+        "s" => &mut p.s,
+        "f_v" => &mut p.f_v,
+        "k_dp" => &mut p.k_dp,
+        "k_p" => &mut p.k_p,
+        "k_d" => &mut p.k_d,
+        "l_m" => &mut p.l_m,
+        "b" => &mut p.b,
+        "v_0" => &mut p.v_0,
+        "l" => &mut p.l,
+        "j" => &mut p.j,
+        "k_l" => &mut p.k_l,
+        _ => unreachable!("unknown parameter {name}"),
+    }
+}
+
+fn param_overrides(spec: &CampaignSpec) -> Vec<(&'static str, f64)> {
+    let n = &spec.nominal;
+    [
+        ("r", n.r),
+        ("k_i", n.k_i),
+        ("k_emf", n.k_emf),
+        ("d", n.d),
+        ("m", n.m),
+        ("s", n.s),
+        ("f_v", n.f_v),
+        ("k_dp", n.k_dp),
+        ("k_p", n.k_p),
+        ("k_d", n.k_d),
+        ("l_m", n.l_m),
+        ("b", n.b),
+        ("v_0", n.v_0),
+        ("l", n.l),
+        ("j", n.j),
+        ("k_l", n.k_l),
+    ]
+    .into_iter()
+    .filter_map(|(k, v)| v.map(|v| (k, v)))
+    .collect()
+}
+
+fn truth_dists(spec: &CampaignSpec) -> Vec<(&'static str, Dist)> {
+    let t = &spec.truth;
+    [
+        ("r", &t.r),
+        ("k_i", &t.k_i),
+        ("k_emf", &t.k_emf),
+        ("d", &t.d),
+        ("m", &t.m),
+        ("s", &t.s),
+        ("f_v", &t.f_v),
+        ("k_dp", &t.k_dp),
+        ("b", &t.b),
+        ("v_0", &t.v_0),
+        ("j", &t.j),
+        ("k_l", &t.k_l),
+    ]
+    .into_iter()
+    .filter_map(|(k, v)| v.as_ref().map(|p| (k, p.0.clone())))
+    .collect()
+}
+
+#[cfg(test)]
+#[path = "campaign_tests.rs"]
+mod tests;

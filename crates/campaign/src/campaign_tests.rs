@@ -1,0 +1,146 @@
+use super::*;
+
+const PAPER: &str = include_str!("../../../campaigns/paper.toml");
+
+fn parse(text: &str) -> Result<Campaign, ConfigError> {
+    Campaign::parse(text, Path::new("test.toml"))
+}
+
+/// The paper file with one line replaced (or appended when `old` is empty).
+fn paper_with(old: &str, new: &str) -> String {
+    if old.is_empty() {
+        format!("{PAPER}\n{new}\n")
+    } else {
+        assert!(PAPER.contains(old), "{old}");
+        PAPER.replacen(old, new, 1)
+    }
+}
+
+#[test]
+fn paper_file_gives_the_paper_scenario() {
+    let c = parse(PAPER).unwrap();
+    let s = c.scenario(0);
+    let expected = Scenario {
+        noise_seed: s.noise_seed,
+        ..Scenario::paper(PlantKind::Full)
+    };
+    assert_eq!(s, expected);
+    assert_eq!(c.grid.gammas[0], 1.0);
+}
+
+#[test]
+fn resolved_copy_reads_back_to_the_same_campaign() {
+    let c = parse(PAPER).unwrap();
+    let again = parse(&c.resolved_toml()).unwrap();
+    assert_eq!(again.scenario(0), c.scenario(0));
+    assert_eq!(again.grid, c.grid);
+}
+
+#[test]
+fn scenarios_depend_on_seed_and_run_id_only() {
+    let text = paper_with(
+        "f_0 = 25.0",
+        "f_0 = { dist = \"uniform\", min = 0.0, max = 50.0 }",
+    );
+    let c = parse(&text).unwrap();
+    assert_eq!(c.scenario(5), c.scenario(5));
+    assert_ne!(c.scenario(5).load.f_0, c.scenario(6).load.f_0);
+    let other_seed = parse(&text.replace("seed = 1", "seed = 2")).unwrap();
+    assert_ne!(c.scenario(5).load.f_0, other_seed.scenario(5).load.f_0);
+    // Making another quantity random leaves this one's draws unchanged.
+    let more = parse(&text.replace(
+        "k_aero = 4.0",
+        "k_aero = { dist = \"uniform\", min = 1, max = 8 }",
+    ))
+    .unwrap();
+    assert_eq!(c.scenario(5).load.f_0, more.scenario(5).load.f_0);
+    assert_ne!(c.scenario(5).load.k_aero, more.scenario(5).load.k_aero);
+}
+
+#[test]
+fn fault_mix_follows_its_weights() {
+    let text = paper_with("jam = 1.0", "jam = 1.0\nnone = 1.0\nforce = 2.0");
+    let c = parse(&text).unwrap();
+    let n = 4000;
+    let (mut none, mut force) = (0, 0);
+    for i in 0..n {
+        match c.scenario(i).fault.map(|f| f.kind) {
+            None => none += 1,
+            Some(FaultKind::Force { .. }) => force += 1,
+            _ => {}
+        }
+    }
+    assert!((none as f64 / n as f64 - 0.25).abs() < 0.03, "{none}");
+    assert!((force as f64 / n as f64 - 0.5).abs() < 0.03, "{force}");
+}
+
+fn message(text: &str) -> String {
+    parse(text).unwrap_err().to_string()
+}
+
+#[test]
+fn bad_files_name_the_file_and_the_key() {
+    let unknown = message(&paper_with("k_aero = 4.0", "k_aer = 4.0"));
+    assert!(
+        unknown.contains("test.toml") && unknown.contains("k_aer"),
+        "{unknown}"
+    );
+    let malformed = message("name = \"x\"\nseed = [");
+    assert!(
+        malformed.contains("test.toml") && malformed.contains("line"),
+        "{malformed}"
+    );
+    let wrong_type = message(&paper_with("runs = 1", "runs = \"many\""));
+    assert!(wrong_type.contains("runs"), "{wrong_type}");
+    let negative = message(&paper_with("runs = 1", "runs = -5"));
+    assert!(negative.contains("runs"), "{negative}");
+    let cases = [
+        ("duration_s = 40.0", "duration_s = -1.0", "duration_s"),
+        ("t_s = 1e-3", "t_s = 0.0", "simulation.t_s"),
+        ("plant = \"full\"", "plant = \"fast\"", "simulation.plant"),
+        ("amplitude = 0.2", "amplitude = 0.3", "command.amplitude"),
+        (
+            "gammas = [1.0, 1.5, 2.0, 3.0]",
+            "gammas = []",
+            "decision.gammas",
+        ),
+        (
+            "confirmations = [1, 10]",
+            "confirmations = [0]",
+            "decision.confirmations",
+        ),
+        ("jam = 1.0", "jam = 0.0", "fault.mix"),
+        (
+            "f_0 = 25.0",
+            "f_0 = { dist = \"uniform\", min = 50.0, max = 0.0 }",
+            "load.f_0",
+        ),
+        ("sigma_y = 0.0", "sigma_y = -1e-3", "sensor.sigma_y"),
+        ("q_d = 1e-7", "q_d = 0.0", "detectors.q_d"),
+    ];
+    for (old, new, key) in cases {
+        let msg = message(&paper_with(old, new));
+        assert!(
+            msg.contains("test.toml") && msg.contains(key),
+            "{new}: {msg}"
+        );
+    }
+    let bulk = message(&paper_with(
+        "",
+        "[truth]\nb = { dist = \"normal\", mean = 1e9, sd = 4e8 }",
+    ));
+    assert!(
+        bulk.contains("truth.b") && bulk.contains("truncate"),
+        "{bulk}"
+    );
+    let missing = Campaign::load(Path::new("/nonexistent/campaign.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(missing.contains("/nonexistent/campaign.toml"), "{missing}");
+}
+
+#[test]
+fn errors_cross_threads() {
+    fn send_sync<T: Send + Sync + 'static>() {}
+    send_sync::<ConfigError>();
+}

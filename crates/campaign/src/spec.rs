@@ -1,0 +1,286 @@
+//! The campaign file as written: serde reads it into these raw structs, rejecting unknown
+//! keys; [`crate::resolve`] then validates it into a [`crate::Campaign`].
+
+use serde::{Deserialize, Serialize};
+
+use crate::dist::Param;
+
+/// A whole campaign file.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignSpec {
+    pub name: String,
+    pub seed: u64,
+    pub runs: u64,
+    pub duration_s: f64,
+    #[serde(default)]
+    pub simulation: SimulationSpec,
+    /// Nominal parameters (defaults: spec section 4). The detectors are designed on these.
+    #[serde(default)]
+    pub nominal: ParamsSpec,
+    /// Distributions of the truth plant's parameters; an absent key is the nominal value.
+    #[serde(default)]
+    pub truth: TruthSpec,
+    #[serde(default)]
+    pub load: LoadSpec,
+    #[serde(default)]
+    pub command: CommandSpec,
+    #[serde(default)]
+    pub sensor: SensorSpec,
+    #[serde(default)]
+    pub fault: FaultSpec,
+    #[serde(default)]
+    pub detectors: DetectorsSpec,
+    #[serde(default)]
+    pub decision: DecisionSpec,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationSpec {
+    /// `full` (paper eq. 16) or `reduced` (eq. 18).
+    pub plant: String,
+    /// Sample period `T_s`, s.
+    pub t_s: f64,
+    /// RK4 steps per sample.
+    pub substeps: u32,
+}
+
+impl Default for SimulationSpec {
+    fn default() -> Self {
+        Self {
+            plant: "full".into(),
+            t_s: 1e-3,
+            substeps: 4,
+        }
+    }
+}
+
+/// Overrides of the nominal parameters, each optional.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamsSpec {
+    pub r: Option<f64>,
+    pub k_i: Option<f64>,
+    pub k_emf: Option<f64>,
+    pub d: Option<f64>,
+    pub m: Option<f64>,
+    pub s: Option<f64>,
+    pub f_v: Option<f64>,
+    pub k_dp: Option<f64>,
+    pub k_p: Option<f64>,
+    pub k_d: Option<f64>,
+    pub l_m: Option<f64>,
+    pub b: Option<f64>,
+    pub v_0: Option<f64>,
+    pub l: Option<f64>,
+    pub j: Option<f64>,
+    pub k_l: Option<f64>,
+}
+
+/// Plant uncertainty: distributions of the truth parameters.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct TruthSpec {
+    pub r: Option<Param>,
+    pub k_i: Option<Param>,
+    pub k_emf: Option<Param>,
+    pub d: Option<Param>,
+    pub m: Option<Param>,
+    pub s: Option<Param>,
+    pub f_v: Option<Param>,
+    pub k_dp: Option<Param>,
+    pub b: Option<Param>,
+    pub v_0: Option<Param>,
+    pub j: Option<Param>,
+    pub k_l: Option<Param>,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LoadSpec {
+    pub k_aero: Param,
+    pub alpha: Param,
+    pub f_0: Param,
+    pub v_s: f64,
+}
+
+impl Default for LoadSpec {
+    fn default() -> Self {
+        let l = eha_plant::AeroLoad::default();
+        Self {
+            k_aero: l.k_aero.into(),
+            alpha: l.alpha.into(),
+            f_0: l.f_0.into(),
+            v_s: l.v_s,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommandSpec {
+    pub amplitude: Param,
+    pub period: Param,
+    pub tau_r: f64,
+}
+
+impl Default for CommandSpec {
+    fn default() -> Self {
+        let c = eha_plant::SquareWave::default();
+        Self {
+            amplitude: c.amplitude.into(),
+            period: c.period.into(),
+            tau_r: eha_plant::Prefilter::default().tau_r,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSpec {
+    pub sigma_y: Param,
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        Self {
+            sigma_y: 0.0.into(),
+        }
+    }
+}
+
+/// The fault mix and each kind's parameters.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FaultSpec {
+    /// Relative weights of `none`, `jam`, `friction`, `force`.
+    pub mix: MixSpec,
+    pub onset_s: Param,
+    pub duration_s: Param,
+    pub jam: JamSpec,
+    pub friction: FrictionSpec,
+    pub force: ForceSpec,
+}
+
+impl Default for FaultSpec {
+    fn default() -> Self {
+        Self {
+            mix: MixSpec::default(),
+            onset_s: 20.0.into(),
+            duration_s: 10.0.into(),
+            jam: JamSpec::default(),
+            friction: FrictionSpec::default(),
+            force: ForceSpec::default(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MixSpec {
+    pub none: f64,
+    pub jam: f64,
+    pub friction: f64,
+    pub force: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JamSpec {
+    /// Probability that the rod locks where it is at onset; otherwise at `position`.
+    pub lock_at_onset: f64,
+    /// Jam position `x_j`, m, for jams that lock at a position.
+    pub position: Param,
+    /// Vibration amplitude `a_v`, m.
+    pub vibration: Param,
+}
+
+impl Default for JamSpec {
+    fn default() -> Self {
+        Self {
+            lock_at_onset: 1.0,
+            position: 0.0.into(),
+            vibration: 0.015.into(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FrictionSpec {
+    /// Friction multiplier `m_F`.
+    pub multiplier: Param,
+}
+
+impl Default for FrictionSpec {
+    fn default() -> Self {
+        Self {
+            multiplier: 10.0.into(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ForceSpec {
+    /// Extra load `F_x`, N (sign convention of `F_aero`).
+    pub force: Param,
+}
+
+impl Default for ForceSpec {
+    fn default() -> Self {
+        Self {
+            force: 500.0.into(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectorsSpec {
+    /// First-order residual generator bandwidth `K_f`, 1/s.
+    pub k_f: f64,
+    /// PI observer weights.
+    pub q_x: f64,
+    pub q_v: f64,
+    pub q_d: f64,
+    pub r_y: f64,
+}
+
+impl Default for DetectorsSpec {
+    fn default() -> Self {
+        let fo = eha_detect::FirstOrderSettings::default();
+        let w = eha_detect::KalmanWeights::default();
+        Self {
+            k_f: fo.k_f,
+            q_x: w.q_x,
+            q_v: w.q_v,
+            q_d: w.q_d,
+            r_y: w.r_y,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DecisionSpec {
+    pub k_max: f64,
+    pub f_0max: f64,
+    pub gammas: Vec<f64>,
+    pub confirmations: Vec<u32>,
+    pub t_grace_s: f64,
+}
+
+impl Default for DecisionSpec {
+    fn default() -> Self {
+        let b = eha_sim::LoadBounds::default();
+        Self {
+            k_max: b.k_max,
+            f_0max: b.f_0max,
+            gammas: vec![1.0],
+            confirmations: vec![1],
+            t_grace_s: 1.0,
+        }
+    }
+}
