@@ -66,15 +66,16 @@ fn simulate(path: &Path, out: &Path, run_id: u64) -> Result<()> {
     let outcome = run(&scenario, &detectors, &campaign.grid, Some(&mut trace));
     let elapsed = started.elapsed();
 
+    let created = !out.exists();
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
-    let metadata = output::metadata(&campaign, run_id);
     let trace_path = out.join("trace.parquet");
-    eha_store::write_parquet(&trace_path, &output::trace_table(&trace), &metadata)?;
-    output::write_atomic(
-        &out.join("campaign.toml"),
-        campaign.resolved_toml().as_bytes(),
-    )?;
+    let written = write_simulation(&campaign, run_id, &trace, out, &trace_path);
+    if written.is_err() && created {
+        // Leave nothing behind: the folder is ours and (files being atomic) still empty.
+        let _ = std::fs::remove_dir(out);
+    }
+    written?;
 
     print_scores(&campaign, run_id, &outcome);
     println!(
@@ -83,6 +84,22 @@ fn simulate(path: &Path, out: &Path, run_id: u64) -> Result<()> {
         elapsed.as_secs_f64() * 1e3,
         trace_path.display()
     );
+    Ok(())
+}
+
+fn write_simulation(
+    campaign: &Campaign,
+    run_id: u64,
+    trace: &Trace,
+    out: &Path,
+    trace_path: &Path,
+) -> Result<()> {
+    let metadata = output::metadata(campaign, run_id);
+    eha_store::write_parquet(trace_path, &output::trace_table(trace), &metadata)?;
+    eha_store::write_file_atomic(
+        &out.join("campaign.toml"),
+        campaign.resolved_toml().as_bytes(),
+    )?;
     Ok(())
 }
 

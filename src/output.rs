@@ -1,9 +1,5 @@
 //! Turning results into the tables and files of an output folder.
 
-use std::io::Write;
-use std::path::Path;
-
-use anyhow::{Context, Result};
 use eha_campaign::Campaign;
 use eha_sim::Trace;
 use eha_store::{Column, Metadata, Table};
@@ -58,16 +54,4 @@ pub fn trace_table(trace: &Trace) -> Table {
     columns.push(Column::bool("jammed", trace.jammed.clone()));
     columns.push(Column::bool("fault_active", trace.fault_active.clone()));
     Table { columns }
-}
-
-/// Write a small file atomically: a temporary in the same folder, then rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.write_all(bytes)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.persist(path)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
 }

@@ -50,36 +50,25 @@ pub fn run(
 ) -> Outcome {
     let s = scenario;
     match s.plant {
-        PlantKind::Full => {
-            let plant = FullPlant::new(s.params, s.load);
-            drive(
-                ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps),
-                s,
-                detectors,
-                grid,
-                trace,
-            )
-        }
-        PlantKind::Reduced => {
-            let plant = ReducedPlant::new(s.params, s.load);
-            drive(
-                ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps),
-                s,
-                detectors,
-                grid,
-                trace,
-            )
-        }
+        PlantKind::Full => drive(FullPlant::new(s.params, s.load), s, detectors, grid, trace),
+        PlantKind::Reduced => drive(
+            ReducedPlant::new(s.params, s.load),
+            s,
+            detectors,
+            grid,
+            trace,
+        ),
     }
 }
 
 fn drive<P: Plant<N>, const N: usize>(
-    mut sim: ClosedLoop<P, N>,
+    plant: P,
     s: &Scenario,
     detectors: &Detectors,
     grid: &Grid,
     mut trace: Option<&mut Trace>,
 ) -> Outcome {
+    let mut sim = ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps);
     let mut bank = detectors.list.clone();
     let mut scorers: Vec<Scorer> = bank.iter().map(|_| Scorer::new(grid, s.t_s)).collect();
     let mut noise = ChaCha8Rng::seed_from_u64(s.noise_seed);

@@ -63,6 +63,21 @@ impl Drop for TempFile {
     }
 }
 
+/// Write `bytes` to `path` atomically (a temporary beside it, synced, then renamed), for the
+/// small text files that accompany the Parquet results.
+pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> Result<(), crate::StoreError> {
+    use std::io::Write;
+    let fail = |source| crate::StoreError::Write {
+        path: path.to_owned(),
+        source,
+    };
+    let (temp, mut file) = TempFile::beside(path).map_err(fail)?;
+    file.write_all(bytes)
+        .and_then(|()| file.sync_all())
+        .map_err(fail)?;
+    temp.persist(path).map_err(fail)
+}
+
 fn folder_of(target: &Path) -> &Path {
     match target.parent() {
         Some(parent) if !parent.as_os_str().is_empty() => parent,
@@ -79,6 +94,23 @@ mod tests {
             .unwrap()
             .map(|e| e.unwrap().path())
             .collect()
+    }
+
+    #[test]
+    fn whole_file_write_replaces_the_target_or_names_the_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("campaign.toml");
+        write_file_atomic(&target, b"name = \"a\"").unwrap();
+        write_file_atomic(&target, b"name = \"b\"").unwrap();
+        assert_eq!(fs::read(&target).unwrap(), b"name = \"b\"");
+        assert_eq!(
+            entries(dir.path()),
+            vec![target.clone()],
+            "no temporary left"
+        );
+        let missing = dir.path().join("no/such/folder/campaign.toml");
+        let err = write_file_atomic(&missing, b"x").unwrap_err().to_string();
+        assert!(err.contains("no/such/folder/campaign.toml"), "{err}");
     }
 
     #[test]

@@ -40,6 +40,7 @@ mod read;
 mod table;
 mod write;
 
+pub use atomic::write_file_atomic;
 pub use error::StoreError;
 pub use read::read_parquet;
 pub use table::{Column, ColumnData, Table};
