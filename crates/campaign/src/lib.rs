@@ -29,10 +29,14 @@
 
 mod campaign;
 mod dist;
+mod engine;
 mod error;
+mod interval;
 mod spec;
 
 pub use campaign::Campaign;
 pub use dist::{Dist, Param};
+pub use engine::{RunRecord, execute};
 pub use error::ConfigError;
+pub use interval::wilson95;
 pub use spec::CampaignSpec;
