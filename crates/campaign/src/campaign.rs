@@ -249,6 +249,20 @@ impl Campaign {
         Ok(campaign)
     }
 
+    /// The same campaign with another run count (the command line's `--runs`).
+    pub fn with_runs(mut self, runs: u64) -> Result<Self, ConfigError> {
+        if runs == 0 {
+            return Err(ConfigError::Invalid {
+                path: self.source.clone(),
+                key: "runs (--runs)".into(),
+                message: "must be at least 1".into(),
+            });
+        }
+        self.runs = runs;
+        self.spec.runs = runs;
+        Ok(self)
+    }
+
     /// The campaign's detectors, designed once on the nominal model.
     pub fn detectors(&self) -> Result<Detectors, eha_detect::DetectError> {
         Detectors::design(

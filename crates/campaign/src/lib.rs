@@ -33,6 +33,7 @@ mod engine;
 mod error;
 mod interval;
 mod spec;
+mod summary;
 
 pub use campaign::Campaign;
 pub use dist::{Dist, Param};
@@ -40,3 +41,4 @@ pub use engine::{RunRecord, execute};
 pub use error::ConfigError;
 pub use interval::wilson95;
 pub use spec::CampaignSpec;
+pub use summary::{INTERVAL_METHOD, PERCENTILE_METHOD, Summary, SummaryRow};

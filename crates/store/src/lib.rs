@@ -4,7 +4,7 @@
 //! appear in its API: the other crates hand it plain Rust columns ([`Column`], gathered in a
 //! [`Table`]) and get plain columns back. Files are written atomically (temporary file in the
 //! same folder, synced, renamed), so a results folder only ever holds whole files, and
-//! zstd-compressed with the plain types `Float64`, `Boolean`, `UInt32`, `UInt64`, `Int64`
+//! zstd-compressed with the plain types `Float64`, `Boolean` (nullable too), `UInt32`, `UInt64`, `Int64`
 //! and `String`, with real nulls for the `Opt*` kinds. Key-value pairs ([`Metadata`]: the
 //! campaign seed, the code version) go into the Parquet footer.
 //!
@@ -87,6 +87,10 @@ mod testing {
                     .collect(),
             ),
             Column::bool("jammed", ids.iter().map(|i| i % 2 == 0).collect()),
+            Column::opt_bool(
+                "detected",
+                ids.iter().map(|i| maybe(i).then_some(i % 4 == 0)).collect(),
+            ),
             Column::u32("run", ids.clone()),
             Column::u64(
                 "seed",

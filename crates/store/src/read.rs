@@ -95,6 +95,9 @@ fn from_polars(column: &PlColumn, optional: bool) -> Result<ColumnData, Unreadab
                 .collect::<Option<_>>()
                 .ok_or_else(with_nulls)?,
         ),
+        DataType::Boolean if optional || has_nulls => {
+            ColumnData::OptBool(column.bool()?.iter().collect())
+        }
         DataType::Boolean => ColumnData::Bool(
             column
                 .bool()?

@@ -9,6 +9,7 @@ pub enum ColumnData {
     F64(Vec<f64>),
     OptF64(Vec<Option<f64>>),
     Bool(Vec<bool>),
+    OptBool(Vec<Option<bool>>),
     U32(Vec<u32>),
     U64(Vec<u64>),
     I64(Vec<i64>),
@@ -23,6 +24,7 @@ impl ColumnData {
             Self::F64(v) => v.len(),
             Self::OptF64(v) => v.len(),
             Self::Bool(v) => v.len(),
+            Self::OptBool(v) => v.len(),
             Self::U32(v) => v.len(),
             Self::U64(v) => v.len(),
             Self::I64(v) => v.len(),
@@ -41,6 +43,7 @@ impl ColumnData {
             Self::F64(_) => "f64",
             Self::OptF64(_) => "Option<f64>",
             Self::Bool(_) => "bool",
+            Self::OptBool(_) => "Option<bool>",
             Self::U32(_) => "u32",
             Self::U64(_) => "u64",
             Self::I64(_) => "i64",
@@ -51,7 +54,7 @@ impl ColumnData {
 
     /// Whether this kind can hold nulls.
     pub fn is_optional(&self) -> bool {
-        matches!(self, Self::OptF64(_) | Self::OptStr(_))
+        matches!(self, Self::OptF64(_) | Self::OptBool(_) | Self::OptStr(_))
     }
 }
 
@@ -69,6 +72,7 @@ from_vec!(
     f64 => F64,
     Option<f64> => OptF64,
     bool => Bool,
+    Option<bool> => OptBool,
     u32 => U32,
     u64 => U64,
     i64 => I64,
@@ -101,6 +105,10 @@ impl Column {
     }
 
     pub fn bool(name: impl Into<String>, values: Vec<bool>) -> Self {
+        Self::new(name, values)
+    }
+
+    pub fn opt_bool(name: impl Into<String>, values: Vec<Option<bool>>) -> Self {
         Self::new(name, values)
     }
 

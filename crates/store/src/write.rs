@@ -288,6 +288,7 @@ fn to_polars(column: &Column) -> PlColumn {
         ColumnData::F64(v) => PlColumn::new(name, v.as_slice()),
         ColumnData::OptF64(v) => PlColumn::new(name, v.as_slice()),
         ColumnData::Bool(v) => PlColumn::new(name, v.as_slice()),
+        ColumnData::OptBool(v) => PlColumn::new(name, v.as_slice()),
         ColumnData::U32(v) => PlColumn::new(name, v.as_slice()),
         ColumnData::U64(v) => PlColumn::new(name, v.as_slice()),
         ColumnData::I64(v) => PlColumn::new(name, v.as_slice()),
@@ -310,6 +311,7 @@ mod tests {
                     (ColumnData::F64(a), ColumnData::F64(b)) => a.extend_from_slice(b),
                     (ColumnData::OptF64(a), ColumnData::OptF64(b)) => a.extend_from_slice(b),
                     (ColumnData::Bool(a), ColumnData::Bool(b)) => a.extend_from_slice(b),
+                    (ColumnData::OptBool(a), ColumnData::OptBool(b)) => a.extend_from_slice(b),
                     (ColumnData::U32(a), ColumnData::U32(b)) => a.extend_from_slice(b),
                     (ColumnData::U64(a), ColumnData::U64(b)) => a.extend_from_slice(b),
                     (ColumnData::I64(a), ColumnData::I64(b)) => a.extend_from_slice(b),
@@ -481,7 +483,7 @@ mod tests {
         stream.write(&first).unwrap();
 
         let mut retyped = every_kind(3, 3);
-        retyped.columns[3] = Column::u64("run", vec![3, 4, 5]);
+        retyped.columns[4] = Column::u64("run", vec![3, 4, 5]);
         let mut renamed = every_kind(3, 3);
         renamed.columns[2].name = "stuck".into();
         let mut shorter = every_kind(3, 3);

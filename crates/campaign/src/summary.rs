@@ -1,0 +1,253 @@
+//! Campaign summary per detector and threshold (spec section 9), accumulated run by run in
+//! fixed memory: counts, and latencies in an HdrHistogram.
+
+use eha_sim::{DetectorId, Grid};
+use hdrhistogram::Histogram;
+
+use crate::engine::RunRecord;
+use crate::interval::wilson95;
+
+/// How `fa_lo`/`fa_hi` and `md_lo`/`md_hi` are computed (recorded in the results).
+pub const INTERVAL_METHOD: &str = "Wilson score interval, 95 %, two-sided";
+/// How the latency percentiles are computed (recorded in the results).
+pub const PERCENTILE_METHOD: &str = "nearest rank over detected fault runs, HdrHistogram at 3 significant digits (values within 0.1 %)";
+
+/// Latencies are recorded in microseconds, from 1 us to 1000 s (longer ones count as 1000 s
+/// in the percentiles; the maximum is kept exactly).
+const LATENCY_UNIT: f64 = 1e-6;
+
+/// The summary of one detector at one threshold.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SummaryRow {
+    pub detector: DetectorId,
+    pub gamma: f64,
+    pub n_c: u32,
+    /// Runs counted: every run that did not diverge.
+    pub runs: u64,
+    /// Counted runs in which a fault engaged.
+    pub fault_runs: u64,
+    /// Runs that diverged, counted apart.
+    pub diverged: u64,
+    /// Counted runs with at least one false alarm.
+    pub fa_runs: u64,
+    /// False-alarm probability per run with its 95 % interval.
+    pub fa: Option<(f64, f64, f64)>,
+    /// Fault runs without a detection.
+    pub missed: u64,
+    /// Missed-detection probability with its 95 % interval.
+    pub md: Option<(f64, f64, f64)>,
+    /// Latency percentiles 50, 95, 99 and the maximum, s, over detected fault runs.
+    pub latency: Option<[f64; 4]>,
+    /// False-alarm episodes over all counted runs.
+    pub fa_episodes: u64,
+    /// Fault-free operation (time where an alarm would be false), h.
+    pub healthy_hours: f64,
+}
+
+impl SummaryRow {
+    /// False-alarm episodes per hour of fault-free operation.
+    pub fn fa_per_hour(&self) -> Option<f64> {
+        (self.healthy_hours > 0.0).then(|| self.fa_episodes as f64 / self.healthy_hours)
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Tally {
+    fa_runs: u64,
+    missed: u64,
+    fa_episodes: u64,
+    latency: Histogram<u32>,
+    latency_max: f64,
+}
+
+/// Accumulates run records into per-(detector, threshold) summaries.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    detectors: Vec<DetectorId>,
+    points: Vec<(f64, u32)>,
+    /// Detector-major: `tallies[d * points + p]`.
+    tallies: Vec<Tally>,
+    runs: u64,
+    fault_runs: u64,
+    diverged: u64,
+    healthy_time: f64,
+}
+
+impl Summary {
+    pub fn new(detectors: &[DetectorId], grid: &Grid) -> Self {
+        let points: Vec<_> = grid.points().collect();
+        let histogram = Histogram::new_with_bounds(1, 1_000_000_000, 3)
+            .expect("static histogram bounds are valid");
+        let tally = Tally {
+            fa_runs: 0,
+            missed: 0,
+            fa_episodes: 0,
+            latency: histogram,
+            latency_max: 0.0,
+        };
+        Self {
+            detectors: detectors.to_vec(),
+            tallies: vec![tally; detectors.len() * points.len()],
+            points,
+            runs: 0,
+            fault_runs: 0,
+            diverged: 0,
+            healthy_time: 0.0,
+        }
+    }
+
+    /// Add one run. Diverged runs are only counted.
+    pub fn add(&mut self, record: &RunRecord) {
+        let outcome = &record.outcome;
+        if outcome.diverged.is_some() {
+            self.diverged += 1;
+            return;
+        }
+        self.runs += 1;
+        let fault_run = outcome.engaged.is_some();
+        self.fault_runs += u64::from(fault_run);
+        self.healthy_time += outcome.healthy_time;
+        for (d, det) in outcome.detectors.iter().enumerate() {
+            debug_assert_eq!(det.id, self.detectors[d]);
+            for (p, score) in det.scores.iter().enumerate() {
+                let tally = &mut self.tallies[d * self.points.len() + p];
+                tally.fa_runs += u64::from(score.false_alarm);
+                tally.fa_episodes += u64::from(score.fa_episodes);
+                if score.detected == Some(false) {
+                    tally.missed += 1;
+                }
+                if let Some(latency) = score.latency {
+                    let units = (latency / LATENCY_UNIT).round().max(1.0) as u64;
+                    tally.latency.saturating_record(units);
+                    tally.latency_max = tally.latency_max.max(latency);
+                }
+            }
+        }
+    }
+
+    /// Runs counted so far (not diverged).
+    pub fn runs(&self) -> u64 {
+        self.runs
+    }
+
+    /// Runs that diverged so far.
+    pub fn diverged(&self) -> u64 {
+        self.diverged
+    }
+
+    /// One row per detector and threshold, detector-major, grid order within.
+    pub fn rows(&self) -> Vec<SummaryRow> {
+        let mut rows = Vec::with_capacity(self.tallies.len());
+        for (d, &detector) in self.detectors.iter().enumerate() {
+            for (p, &(gamma, n_c)) in self.points.iter().enumerate() {
+                let t = &self.tallies[d * self.points.len() + p];
+                let latency = (!t.latency.is_empty()).then(|| {
+                    let at = |q| t.latency.value_at_quantile(q) as f64 * LATENCY_UNIT;
+                    [at(0.5), at(0.95), at(0.99), t.latency_max]
+                });
+                rows.push(SummaryRow {
+                    detector,
+                    gamma,
+                    n_c,
+                    runs: self.runs,
+                    fault_runs: self.fault_runs,
+                    diverged: self.diverged,
+                    fa_runs: t.fa_runs,
+                    fa: wilson95(t.fa_runs, self.runs),
+                    missed: t.missed,
+                    md: wilson95(t.missed, self.fault_runs),
+                    latency,
+                    fa_episodes: t.fa_episodes,
+                    healthy_hours: self.healthy_time / 3600.0,
+                });
+            }
+        }
+        rows
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eha_sim::{DetectorOutcome, Outcome, PlantKind, Scenario, Score};
+
+    fn record(latency: Option<f64>, engaged: bool, false_alarm: bool, diverged: bool) -> RunRecord {
+        let score = Score {
+            gamma: 1.0,
+            n_c: 1,
+            detected: engaged.then_some(latency.is_some()),
+            latency,
+            false_alarm,
+            fa_episodes: u32::from(false_alarm) * 2,
+            fa_time: 0.0,
+            fall: None,
+            clear_after_release: None,
+        };
+        let divergence = eha_plant::Divergence {
+            t: 1.0,
+            reason: eha_plant::DivergenceReason::NonFinite,
+        };
+        RunRecord {
+            run_id: 0,
+            scenario: Scenario::paper(PlantKind::Reduced),
+            outcome: Outcome {
+                engaged: engaged.then_some(20.0),
+                released: None,
+                diverged: diverged.then_some(divergence),
+                samples: 40_000,
+                healthy_time: 1800.0,
+                detectors: vec![DetectorOutcome {
+                    id: DetectorId::Pi,
+                    peak_ratio: None,
+                    scores: vec![score],
+                }],
+            },
+        }
+    }
+
+    #[test]
+    fn counts_probabilities_and_percentiles() {
+        let mut s = Summary::new(&[DetectorId::Pi], &Grid::default());
+        // 100 fault runs detected with latencies 1..=100 ms, 10 missed, 90 fault-free of which
+        // 9 false-alarm, and 3 diverged.
+        for i in 1..=100 {
+            s.add(&record(Some(f64::from(i) * 1e-3), true, false, false));
+        }
+        for _ in 0..10 {
+            s.add(&record(None, true, false, false));
+        }
+        for i in 0..90 {
+            s.add(&record(None, false, i % 10 == 0, false));
+        }
+        for _ in 0..3 {
+            s.add(&record(None, false, true, true));
+        }
+        let row = &s.rows()[0];
+        assert_eq!((row.runs, row.fault_runs, row.diverged), (200, 110, 3));
+        assert_eq!((row.fa_runs, row.missed, row.fa_episodes), (9, 10, 18));
+        let (fa, lo, hi) = row.fa.unwrap();
+        assert!((fa - 0.045).abs() < 1e-12 && lo < fa && hi > fa);
+        assert_eq!(row.fa, wilson95(9, 200));
+        assert_eq!(row.md, wilson95(10, 110));
+        let [p50, p95, p99, max] = row.latency.unwrap();
+        // Nearest rank over 1..=100 ms: 50, 95, 99 ms; within HdrHistogram's 0.1 %.
+        for (got, want) in [(p50, 0.050), (p95, 0.095), (p99, 0.099), (max, 0.100)] {
+            assert!((got - want).abs() <= 1e-3 * want, "{got} vs {want}");
+        }
+        assert!(
+            (row.healthy_hours - 100.0).abs() < 1e-9,
+            "200 runs of half an hour"
+        );
+        assert!((row.fa_per_hour().unwrap() - 0.18).abs() < 1e-12);
+    }
+
+    #[test]
+    fn no_fault_runs_means_no_missed_detection_probability() {
+        let mut s = Summary::new(&[DetectorId::Pi], &Grid::default());
+        s.add(&record(None, false, false, false));
+        let row = &s.rows()[0];
+        assert_eq!(row.md, None);
+        assert_eq!(row.latency, None);
+        assert_eq!(row.fa, Some((0.0, 0.0, wilson95(0, 1).unwrap().2)));
+    }
+}
