@@ -1,0 +1,351 @@
+//! Campaigns end to end: determinism across thread counts, replay, tuning, refusals, and an
+//! external Parquet reader.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use eha_store::{ColumnData, Table};
+
+/// A small campaign of short full-plant runs with every fault kind, noise and uncertainty.
+const SMALL: &str = r#"
+name = "small"
+seed = 7
+runs = 24
+duration_s = 4.0
+[load]
+k_aero = { dist = "uniform", min = 2.0, max = 5.0 }
+f_0 = { dist = "uniform", min = -60.0, max = 60.0 }
+[command]
+period = 2.0
+[sensor]
+sigma_y = { dist = "log_uniform", min = 1e-5, max = 1e-4 }
+[truth]
+b = { dist = "normal", mean = 1.0e9, sd = 1.5e8, min = 0.6e9, max = 1.4e9 }
+m = { dist = "uniform", min = 90.0, max = 110.0 }
+[fault]
+onset_s = { dist = "uniform", min = 0.5, max = 2.5 }
+duration_s = { dist = "uniform", min = 0.5, max = 1.0 }
+[fault.mix]
+none = 2.0
+jam = 1.0
+friction = 1.0
+force = 1.0
+[fault.jam]
+lock_at_onset = 0.5
+position = { dist = "uniform", min = 0.02, max = 0.15 }
+vibration = { dist = "uniform", min = 0.0, max = 0.015 }
+[decision]
+gammas = [1.0, 2.0, 100.0]
+confirmations = [1, 10]
+"#;
+
+fn eha_mc(args: &[&str], threads: Option<usize>) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_eha-mc"));
+    cmd.args(args);
+    if let Some(n) = threads {
+        cmd.env("RAYON_NUM_THREADS", n.to_string());
+    }
+    cmd.output().expect("binary runs")
+}
+
+fn ok(out: Output) -> String {
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    text
+}
+
+fn small_campaign(dir: &Path) -> PathBuf {
+    let path = dir.join("small.toml");
+    std::fs::write(&path, SMALL).unwrap();
+    path
+}
+
+fn run_campaign(file: &Path, out: &Path, threads: Option<usize>) -> String {
+    ok(eha_mc(
+        &[
+            "campaign",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        threads,
+    ))
+}
+
+fn read(path: PathBuf) -> Table {
+    eha_store::read_parquet(&path)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .0
+}
+
+/// Each row of `table` whose `run_id` is `run`, as text (Debug of f64 round-trips exactly).
+fn rows_of(table: &Table, run: u64) -> Vec<Vec<String>> {
+    let ids = match &table.column("run_id").unwrap().data {
+        ColumnData::U64(v) => v.clone(),
+        _ => panic!("run_id is u64"),
+    };
+    let cell = |data: &ColumnData, i: usize| match data {
+        ColumnData::F64(v) => format!("{:?}", v[i]),
+        ColumnData::OptF64(v) => format!("{:?}", v[i]),
+        ColumnData::Bool(v) => format!("{:?}", v[i]),
+        ColumnData::OptBool(v) => format!("{:?}", v[i]),
+        ColumnData::U32(v) => format!("{:?}", v[i]),
+        ColumnData::U64(v) => format!("{:?}", v[i]),
+        ColumnData::I64(v) => format!("{:?}", v[i]),
+        ColumnData::Str(v) => format!("{:?}", v[i]),
+        ColumnData::OptStr(v) => format!("{:?}", v[i]),
+    };
+    (0..ids.len())
+        .filter(|&i| ids[i] == run)
+        .map(|i| table.columns.iter().map(|c| cell(&c.data, i)).collect())
+        .collect()
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = small_campaign(dir.path());
+    let (one, three) = (dir.path().join("one"), dir.path().join("three"));
+    let text = run_campaign(&file, &one, Some(1));
+    assert!(text.contains("on 1 threads"), "{text}");
+    run_campaign(&file, &three, Some(3));
+    for name in ["runs.parquet", "scores.parquet", "summary.parquet"] {
+        let (a, meta_a) = eha_store::read_parquet(&one.join(name)).unwrap();
+        let (b, meta_b) = eha_store::read_parquet(&three.join(name)).unwrap();
+        assert_eq!(a, b, "{name} differs between 1 and 3 threads");
+        assert_eq!(meta_a, meta_b);
+    }
+    let runs = read(one.join("runs.parquet"));
+    assert_eq!(runs.num_rows(), 24);
+    assert_eq!(read(one.join("scores.parquet")).num_rows(), 24 * 2 * 6);
+    let kinds = match &runs.column("fault_kind").unwrap().data {
+        ColumnData::Str(v) => v.clone(),
+        _ => panic!(),
+    };
+    for kind in ["none", "jam", "friction", "force"] {
+        assert!(
+            kinds.iter().any(|k| k == kind),
+            "no {kind} run in {kinds:?}"
+        );
+    }
+    let copy = std::fs::read_to_string(one.join("campaign.toml")).unwrap();
+    assert!(
+        copy.contains("name = \"small\"") && copy.contains("runs = 24"),
+        "{copy}"
+    );
+}
+
+#[test]
+fn replay_reproduces_a_runs_scores_and_marks_its_fault_window() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = small_campaign(dir.path());
+    let out = dir.path().join("campaign");
+    run_campaign(&file, &out, None);
+    let runs = read(out.join("runs.parquet"));
+    let scores = read(out.join("scores.parquet"));
+    let kinds = match &runs.column("fault_kind").unwrap().data {
+        ColumnData::Str(v) => v.clone(),
+        _ => panic!(),
+    };
+    let (engaged, released) = match (
+        &runs.column("engaged_s").unwrap().data,
+        &runs.column("released_s").unwrap().data,
+    ) {
+        (ColumnData::OptF64(a), ColumnData::OptF64(b)) => (a.clone(), b.clone()),
+        _ => panic!(),
+    };
+    // One replay per fault kind (and a fault-free run).
+    for kind in ["none", "jam", "friction", "force"] {
+        let run = kinds.iter().position(|k| k == kind).unwrap() as u64;
+        let replay = dir.path().join(format!("replay-{run}"));
+        let args = [
+            "simulate",
+            "--from",
+            out.to_str().unwrap(),
+            "--run",
+            &run.to_string(),
+        ];
+        ok(eha_mc(
+            &[&args[..], &["--out", replay.to_str().unwrap()]].concat(),
+            None,
+        ));
+        let again = read(replay.join("scores.parquet"));
+        assert_eq!(
+            rows_of(&again, run),
+            rows_of(&scores, run),
+            "run {run} ({kind})"
+        );
+        assert_eq!(rows_of(&again, run).len(), 12);
+
+        let trace = read(replay.join("trace.parquet"));
+        let ColumnData::Bool(active) = &trace.column("fault_active").unwrap().data else {
+            panic!()
+        };
+        let active = active.iter().filter(|a| **a).count() as f64 * 1e-3;
+        let i = run as usize;
+        let window = match (engaged[i], released[i]) {
+            (Some(on), Some(off)) => off - on,
+            (Some(on), None) => 4.0 - on,
+            _ => 0.0,
+        };
+        assert!(
+            (active - window).abs() <= 1.5e-3,
+            "{kind}: fault_active {active} s vs {window} s"
+        );
+    }
+}
+
+#[test]
+fn tune_reports_a_threshold_or_says_none_meets_the_target() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = small_campaign(dir.path());
+    let out = dir.path().join("campaign");
+    run_campaign(&file, &out, None);
+    let text = ok(eha_mc(
+        &["tune", out.to_str().unwrap(), "--max-false-alarm", "0.5"],
+        None,
+    ));
+    assert!(text.contains("pi: gamma = "), "{text}");
+    let text = ok(eha_mc(
+        &["tune", out.to_str().unwrap(), "--max-false-alarm", "0.01"],
+        None,
+    ));
+    assert!(
+        text.contains("pi: no threshold on the grid meets the target"),
+        "{text}"
+    );
+    assert!(
+        text.contains("runs could show"),
+        "24 runs cannot show 1 %: {text}"
+    );
+    let res = eha_mc(
+        &[
+            "tune",
+            dir.path().to_str().unwrap(),
+            "--max-false-alarm",
+            "0.1",
+        ],
+        None,
+    );
+    assert!(!res.status.success());
+    assert!(String::from_utf8_lossy(&res.stderr).contains("summary.parquet"));
+}
+
+#[test]
+fn a_folder_with_results_is_refused_unless_forced_and_runs_can_be_overridden() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = small_campaign(dir.path());
+    let out = dir.path().join("campaign");
+    let path = |s: &Path| s.to_str().unwrap().to_owned();
+    ok(eha_mc(
+        &[
+            "campaign",
+            &path(&file),
+            "--out",
+            &path(&out),
+            "--runs",
+            "5",
+        ],
+        None,
+    ));
+    assert_eq!(read(out.join("runs.parquet")).num_rows(), 5);
+    let res = eha_mc(&["campaign", &path(&file), "--out", &path(&out)], None);
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(
+        !res.status.success() && stderr.contains("already holds results"),
+        "{stderr}"
+    );
+    assert_eq!(
+        read(out.join("runs.parquet")).num_rows(),
+        5,
+        "left as it was"
+    );
+    ok(eha_mc(
+        &[
+            "campaign",
+            &path(&file),
+            "--out",
+            &path(&out),
+            "--runs",
+            "6",
+            "--force",
+        ],
+        None,
+    ));
+    assert_eq!(read(out.join("runs.parquet")).num_rows(), 6);
+    let res = eha_mc(
+        &[
+            "campaign",
+            &path(&file),
+            "--out",
+            &path(&out),
+            "--runs",
+            "0",
+            "--force",
+        ],
+        None,
+    );
+    assert!(!res.status.success());
+    assert!(String::from_utf8_lossy(&res.stderr).contains("--runs"));
+}
+
+#[test]
+fn a_bad_campaign_file_leaves_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("bad.toml");
+    std::fs::write(
+        &file,
+        SMALL.replace("duration_s = 4.0", "duration_s = -4.0"),
+    )
+    .unwrap();
+    let out = dir.path().join("campaign");
+    let res = eha_mc(
+        &[
+            "campaign",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    );
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(!res.status.success() && stderr.contains("bad.toml") && stderr.contains("duration_s"));
+    assert!(!out.exists());
+}
+
+/// The files open in an independent reader (DuckDB, from Python). `.ci/run` installs it and
+/// sets `EHA_MC_REQUIRE_DUCKDB=1`, so there a missing reader fails the test.
+#[test]
+fn results_open_in_duckdb() {
+    let python = std::env::var("EHA_MC_PYTHON").unwrap_or_else(|_| "python3".into());
+    let required = std::env::var("EHA_MC_REQUIRE_DUCKDB").is_ok_and(|v| v == "1");
+    let probe = Command::new(&python).args(["-c", "import duckdb"]).output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        assert!(
+            !required,
+            "{python} cannot import duckdb, and EHA_MC_REQUIRE_DUCKDB=1"
+        );
+        eprintln!("skipped: {python} has no duckdb (bash .ci/run installs it)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let file = small_campaign(dir.path());
+    let out = dir.path().join("campaign");
+    run_campaign(&file, &out, None);
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_parquet.py");
+    let res = Command::new(&python)
+        .args([script, out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&res.stdout),
+        String::from_utf8_lossy(&res.stderr)
+    );
+    assert!(res.status.success(), "{text}");
+    assert!(text.contains("read and consistent"), "{text}");
+}
