@@ -10,7 +10,7 @@ use crate::interval::wilson95;
 /// How `fa_lo`/`fa_hi` and `md_lo`/`md_hi` are computed (recorded in the results).
 pub const INTERVAL_METHOD: &str = "Wilson score interval, 95 %, two-sided";
 /// How the latency percentiles are computed (recorded in the results).
-pub const PERCENTILE_METHOD: &str = "nearest rank over detected fault runs, HdrHistogram at 3 significant digits (values within 0.1 %)";
+pub const PERCENTILE_METHOD: &str = "nearest rank over detected fault runs, HdrHistogram at 3 significant digits (never below the true value, at most 0.1 % above)";
 
 /// Latencies are recorded in microseconds, from 1 us to 1000 s (longer ones count as 1000 s
 /// in the percentiles; the maximum is kept exactly).
