@@ -9,6 +9,8 @@ use clap::{Args, Parser, Subcommand};
 
 mod campaign;
 mod output;
+mod report;
+mod results;
 mod simulate;
 mod tune;
 
@@ -45,6 +47,17 @@ enum Command {
         /// Replace results already in the output folder.
         #[arg(long)]
         force: bool,
+    },
+    /// Write a Markdown report with SVG figures for a simulation's or a campaign's output.
+    Report {
+        /// An output folder of `simulate` or `campaign`.
+        dir: PathBuf,
+        /// Report folder (default DIR/report); replaced whole.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// False-alarm target for the tuned thresholds of a campaign report.
+        #[arg(long, default_value_t = 0.01)]
+        max_false_alarm: f64,
     },
     /// Pick, per detector, the smallest threshold that meets a false-alarm target.
     Tune {
@@ -102,6 +115,11 @@ fn try_main(cli: Cli) -> Result<()> {
             dir,
             max_false_alarm,
         } => tune::tune(&dir, max_false_alarm),
+        Command::Report {
+            dir,
+            out,
+            max_false_alarm,
+        } => report::report(&dir, out.as_deref(), max_false_alarm),
     }
 }
 

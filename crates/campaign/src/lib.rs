@@ -41,4 +41,4 @@ pub use engine::{RunRecord, execute};
 pub use error::ConfigError;
 pub use interval::wilson95;
 pub use spec::CampaignSpec;
-pub use summary::{INTERVAL_METHOD, PERCENTILE_METHOD, Summary, SummaryRow};
+pub use summary::{INTERVAL_METHOD, PERCENTILE_METHOD, Summary, SummaryRow, choose_threshold};

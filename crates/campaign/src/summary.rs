@@ -51,6 +51,37 @@ impl SummaryRow {
     }
 }
 
+/// The threshold `tune` recommends for `detector`: for each confirmation count the smallest
+/// `gamma` whose upper 95 % false-alarm bound is at most `max_false_alarm`; of those, the one
+/// missing fewest faults, then the fastest (latency p95), then the smallest `gamma`.
+pub fn choose_threshold(
+    rows: &[SummaryRow],
+    detector: DetectorId,
+    max_false_alarm: f64,
+) -> Option<&SummaryRow> {
+    let of_detector = || rows.iter().filter(move |r| r.detector == detector);
+    let mut counts: Vec<u32> = of_detector().map(|r| r.n_c).collect();
+    counts.sort_unstable();
+    counts.dedup();
+    let key = |r: &SummaryRow| {
+        let md = r.md.map_or(0.0, |m| m.0);
+        (md, r.latency.map_or(f64::INFINITY, |l| l[1]), r.gamma)
+    };
+    counts
+        .into_iter()
+        .filter_map(|n_c| {
+            of_detector()
+                .filter(|r| r.n_c == n_c && r.fa.is_some_and(|fa| fa.2 <= max_false_alarm))
+                .min_by(|a, b| a.gamma.total_cmp(&b.gamma))
+        })
+        .min_by(|a, b| {
+            let (ka, kb) = (key(a), key(b));
+            ka.0.total_cmp(&kb.0)
+                .then(ka.1.total_cmp(&kb.1))
+                .then(ka.2.total_cmp(&kb.2))
+        })
+}
+
 #[derive(Clone, Debug)]
 struct Tally {
     fa_runs: u64,
@@ -239,6 +270,47 @@ mod tests {
             "200 runs of half an hour"
         );
         assert!((row.fa_per_hour().unwrap() - 0.18).abs() < 1e-12);
+    }
+
+    #[test]
+    fn chooses_the_smallest_gamma_per_n_c_then_the_fewest_misses() {
+        let row = |gamma, n_c, fa_hi, md, p95| SummaryRow {
+            detector: DetectorId::Pi,
+            gamma,
+            n_c,
+            runs: 100,
+            fault_runs: 50,
+            diverged: 0,
+            fa_runs: 0,
+            fa: Some((0.0, 0.0, fa_hi)),
+            missed: 0,
+            md: Some((md, md, md)),
+            latency: Some([0.0, p95, 0.0, 0.0]),
+            fa_episodes: 0,
+            healthy_hours: 1.0,
+        };
+        let rows = [
+            row(1.0, 1, 0.20, 0.00, 0.01),
+            row(2.0, 1, 0.04, 0.10, 0.02),
+            row(3.0, 1, 0.01, 0.30, 0.03),
+            row(1.0, 10, 0.08, 0.02, 0.03),
+            row(1.5, 10, 0.03, 0.05, 0.04),
+        ];
+        let pick =
+            |target| choose_threshold(&rows, DetectorId::Pi, target).map(|r| (r.gamma, r.n_c));
+        assert_eq!(
+            pick(0.05),
+            Some((1.5, 10)),
+            "md 0.05 at n_c = 10 beats md 0.10 at n_c = 1"
+        );
+        assert_eq!(pick(0.035), Some((1.5, 10)));
+        assert_eq!(pick(0.02), Some((3.0, 1)));
+        assert_eq!(pick(0.001), None);
+        assert_eq!(
+            choose_threshold(&rows, DetectorId::Fo, 1.0),
+            None,
+            "no rows of fo"
+        );
     }
 
     #[test]

@@ -20,6 +20,14 @@ impl DetectorId {
             DetectorId::Fo => "fo",
         }
     }
+
+    /// Every detector, in the order runs report them.
+    pub const ALL: [DetectorId; 2] = [DetectorId::Pi, DetectorId::Fo];
+
+    /// The detector of a name as [`DetectorId::name`] writes it.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|id| id.name() == name)
+    }
 }
 
 /// Any of the detectors, dispatched statically (one match per sample, no allocation).

@@ -1,0 +1,188 @@
+//! Per-sample costs: what one 1 ms sample of a run spends in the plant, the detectors and the
+//! scoring.
+//!
+//! Every fixture comes from the paper's run (`Scenario::paper`), passed through `black_box`
+//! so that the compiler cannot fold its parameters into constants, as it cannot in a
+//! campaign. Stateful benches keep advancing along the paper's 40 s trajectory and start it
+//! again at its end, so their figure is the average over the trajectory (moving, resting and
+//! jammed), not the cost of one state.
+
+mod common;
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use eha_detect::Detector;
+use eha_plant::{ClosedLoop, Effect, FullPlant, Phase, Plant, ReducedPlant};
+use eha_sim::{AnyDetector, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region};
+use eha_sim::{Scenario, Scorer};
+
+/// The paper's run on `plant`, opaque to the optimiser.
+fn paper(plant: PlantKind) -> Scenario {
+    black_box(Scenario::paper(plant))
+}
+
+fn full_loop(s: &Scenario) -> ClosedLoop<FullPlant, 4> {
+    let plant = FullPlant::new(s.params, s.load);
+    ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps)
+}
+
+fn reduced_loop(s: &Scenario) -> ClosedLoop<ReducedPlant, 2> {
+    let plant = ReducedPlant::new(s.params, s.load);
+    ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps)
+}
+
+/// One sample of the closed loop: `advance` integrates `T_s` in `substeps` RK4 steps. Starts
+/// the trajectory again where the run would end (a run advances `samples - 1` times).
+fn bench_advance<P: Plant<N> + Clone, const N: usize>(
+    c: &mut Criterion,
+    name: &str,
+    start: ClosedLoop<P, N>,
+    samples: u64,
+) {
+    let mut sim = start.clone();
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            if sim.sample() + 1 >= samples {
+                sim = start.clone();
+            }
+            sim.advance().expect("the paper's run does not diverge");
+            sim.position()
+        })
+    });
+}
+
+fn plant(c: &mut Criterion) {
+    let s = paper(PlantKind::Full);
+    bench_advance(c, "step/full_plant_sample", full_loop(&s), s.samples());
+
+    // The bare right-hand side (one of the 16 evaluations per sample), at a state where every
+    // term is live: 0.15 s into the step to 0 m at 5 s, rod moving, pressure up.
+    let mut sim = full_loop(&s);
+    while sim.time() < 5.15 {
+        sim.advance().expect("the paper's run does not diverge");
+    }
+    let (z, x_r, plant) = (*sim.state(), sim.reference(), *sim.plant());
+    c.bench_function("step/full_plant_derivative", |b| {
+        b.iter(|| {
+            black_box(&plant).derivative(&black_box(z), black_box(x_r), &black_box(Effect::NONE))
+        })
+    });
+
+    let s = paper(PlantKind::Reduced);
+    bench_advance(
+        c,
+        "step/reduced_plant_sample",
+        reduced_loop(&s),
+        s.samples(),
+    );
+}
+
+/// What the detectors and the scorer see in the paper's run, sample by sample. The measured
+/// position is the rod's (no noise, no vibration): the detectors' cost does not depend on
+/// their input, and the scorer's branches follow the real alarm pattern well enough.
+struct Feed {
+    /// `(y, u)` per sample.
+    inputs: Vec<(f64, f64)>,
+    /// `(t, F_hat of the PI observer, bound, region)` per sample.
+    scored: Vec<(f64, f64, f64, Region)>,
+}
+
+fn feed(s: &Scenario, detectors: &Detectors) -> Feed {
+    let mut pi = detector(detectors, DetectorId::Pi);
+    let mut sim = full_loop(s);
+    let n = s.samples() as usize;
+    let (mut inputs, mut scored) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for k in 0..n {
+        let (t, y, u) = (sim.time(), sim.position(), sim.reference());
+        inputs.push((y, u));
+        scored.push((
+            t,
+            pi.update(y, u),
+            s.bounds.at(y),
+            region(sim.phase(), t, s.t_grace),
+        ));
+        if k + 1 < n {
+            sim.advance().expect("the paper's run does not diverge");
+        }
+    }
+    Feed { inputs, scored }
+}
+
+fn detector(detectors: &Detectors, id: DetectorId) -> AnyDetector {
+    let (_, d) = detectors
+        .list
+        .iter()
+        .find(|(i, _)| *i == id)
+        .expect("designed");
+    d.clone()
+}
+
+/// The sample's region as `eha_sim::run` assigns it.
+fn region(phase: Phase, t: f64, t_grace: f64) -> Region {
+    match phase {
+        Phase::Pending | Phase::Missed => Region::Healthy,
+        Phase::Engaged { since, .. } => Region::Fault { t_on: since },
+        Phase::Released { at, .. } if t < at + t_grace - 1e-9 => Region::Grace { t_off: at },
+        Phase::Released { at, .. } => Region::Released { t_off: at },
+    }
+}
+
+fn detectors_and_scoring(c: &mut Criterion) {
+    let s = paper(PlantKind::Full);
+    let detectors = Detectors::design(&s.params, &DetectorSettings::default(), s.t_s)
+        .expect("the paper's detectors");
+    let feed = feed(&s, &detectors);
+
+    for (name, id) in [
+        ("step/first_order_update", DetectorId::Fo),
+        ("step/pi_observer_update", DetectorId::Pi),
+    ] {
+        let start = detector(&detectors, id);
+        let mut det = start.clone();
+        let mut k = 0;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                if k == feed.inputs.len() {
+                    (det, k) = (start.clone(), 0);
+                }
+                let (y, u) = feed.inputs[k];
+                k += 1;
+                det.update(y, u)
+            })
+        });
+    }
+
+    // The campaign's 8-point grid (campaigns/bench.toml), and the paper's single point to
+    // show how the cost grows with the grid.
+    let eight = Grid {
+        gammas: vec![1.0, 1.25, 1.5, 2.0],
+        confirmations: vec![1, 10],
+    };
+    for (name, grid) in [
+        ("step/scorer_update_grid8", eight),
+        ("step/scorer_update_grid1", Grid::default()),
+    ] {
+        let grid = black_box(grid);
+        let mut scorer = Scorer::new(&grid, s.t_s);
+        let mut k = 0;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                if k == feed.scored.len() {
+                    (scorer, k) = (Scorer::new(&grid, s.t_s), 0);
+                }
+                let (t, f_hat, bound, region) = feed.scored[k];
+                k += 1;
+                scorer.update(t, f_hat, bound, region);
+            });
+        });
+        black_box(scorer.scores());
+    }
+}
+
+criterion_group! {
+    name = steps;
+    config = common::config();
+    targets = plant, detectors_and_scoring
+}
+criterion_main!(steps);

@@ -1,0 +1,314 @@
+//! The report of one run: the paper's Figures 2-6 and its scores.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use eha_campaign::Campaign;
+use eha_report::{Plot, Series, Shade, decimate, line_plot};
+
+use super::{Page, fmt};
+use crate::results::Loaded;
+
+/// Points per series in a trace figure (min and max of each bucket: spikes survive).
+const BUCKETS: usize = 1500;
+/// The paper clips its load plots at +-500 N.
+const CLIP: f64 = 500.0;
+
+pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
+    let trace = Loaded::read(&dir.join("trace.parquet"))?;
+    let scores = Loaded::read(&dir.join("scores.parquet"))?;
+    let campaign = Campaign::load(&dir.join("campaign.toml"))?;
+    let run_id: u64 = trace
+        .meta("eha_mc.run_id")
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
+    let threshold = trace
+        .meta("eha_mc.alarm_threshold")
+        .unwrap_or("the grid's first")
+        .to_owned();
+    let version = trace.meta("eha_mc.version").unwrap_or("unknown").to_owned();
+    let col = |name: &str| trace.f64s_full(name);
+    let (t, x_c, x_r, x) = (col("t")?, col("x_c")?, col("x_r")?, col("x")?);
+    let (y, f_aero, bound) = (col("y")?, col("f_aero")?, col("bound")?);
+    let (f_pi, f_fo) = (col("f_hat_pi")?, col("f_hat_fo")?);
+    let flags = |name: &str| -> Result<Vec<bool>> {
+        Ok(trace
+            .bools(name)?
+            .into_iter()
+            .map(|b| b.unwrap_or(false))
+            .collect())
+    };
+    let (a_pi, a_fo, active) = (
+        flags("alarm_pi")?,
+        flags("alarm_fo")?,
+        flags("fault_active")?,
+    );
+    let windows = windows(&t, &active);
+    let shades = |label: &str| {
+        windows
+            .iter()
+            .map(|&(from, to)| Shade {
+                label: label.into(),
+                from,
+                to,
+            })
+            .collect::<Vec<_>>()
+    };
+    let line = |label: &str, v: &[f64], color| Series::line(label, decimate(&t, v, BUCKETS), color);
+    let clipped = |v: &[f64]| v.iter().map(|f| f.clamp(-CLIP, CLIP)).collect::<Vec<_>>();
+    let neg_bound: Vec<f64> = bound.iter().map(|b| -b).collect();
+    let as_level = |a: &[bool], level: f64| {
+        a.iter()
+            .map(|&on| if on { level } else { 0.0 })
+            .collect::<Vec<_>>()
+    };
+
+    let figures: [(&str, &str, Plot); 5] = [
+        (
+            "fig2_command.svg",
+            "Figure 2: prescribed position, the command x_c and the prefiltered reference x_r",
+            Plot {
+                series: vec![line("x_c", &x_c, 6), line("x_r", &x_r, 0)],
+                ..Plot::new("Prescribed position", "t (s)", "position (m)")
+            },
+        ),
+        (
+            "fig3_position.svg",
+            "Figure 3: realised rod position x, and the measurement y; the fault window shaded",
+            Plot {
+                series: vec![line("y (measured)", &y, 5), line("x", &x, 0)],
+                shades: shades("fault engaged"),
+                ..Plot::new("Realised position", "t (s)", "position (m)")
+            },
+        ),
+        (
+            "fig4_aero.svg",
+            "Figure 4: aerodynamic load F_aero on the rod",
+            Plot {
+                series: vec![line("F_aero", &f_aero, 2)],
+                shades: shades("fault engaged"),
+                ..Plot::new("Aerodynamic load", "t (s)", "force (N)")
+            },
+        ),
+        (
+            "fig5_estimates.svg",
+            "Figure 5: estimated load of both detectors against the bound +-(K_MAX |y| + F_0MAX); the \
+             axis is clipped at +-500 N as in the paper (estimates beyond it are drawn at the edge)",
+            Plot {
+                series: vec![
+                    line("PI observer", &clipped(&f_pi), 0),
+                    line("first-order", &clipped(&f_fo), 1),
+                    line("bound +-(K_MAX |y| + F_0MAX)", &bound, 7),
+                    line("", &neg_bound, 7),
+                ],
+                shades: shades("fault engaged"),
+                y_range: Some((-CLIP * 1.05, CLIP * 1.05)),
+                ..Plot::new("Estimated load", "t (s)", "force (N)")
+            },
+        ),
+        (
+            "fig6_decisions.svg",
+            &format!(
+                "Figure 6: decisions of both detectors at {threshold} (the first-order one drawn at 0.5)"
+            ),
+            Plot {
+                series: vec![
+                    Series {
+                        step: true,
+                        ..line("PI observer", &as_level(&a_pi, 1.0), 0)
+                    },
+                    Series {
+                        step: true,
+                        ..line("first-order", &as_level(&a_fo, 0.5), 1)
+                    },
+                ],
+                shades: shades("fault engaged"),
+                y_range: Some((-0.1, 1.35)),
+                ..Plot::new("Decision", "t (s)", "alarm (1 = on)")
+            },
+        ),
+    ];
+
+    let mut page = Page::default();
+    page.line(format!("# Run {run_id} of campaign `{}`\n", campaign.name));
+    page.line(format!(
+        "Program {version}; {} plant; {:.0} s sampled every {} s. Regenerate with \
+         `{regenerate}`.
+",
+        campaign.plant.name(),
+        t.len() as f64 * campaign.spec.simulation.t_s,
+        campaign.spec.simulation.t_s,
+    ));
+    let s = campaign.scenario(run_id);
+    let fault = s.fault.map_or_else(
+        || "none".into(),
+        |f| {
+            format!(
+                "{:?}, onset {} s, duration {} s",
+                f.kind, f.onset, f.duration
+            )
+        },
+    );
+    page.line(format!(
+        "Scenario: load K_aero = {}, alpha = {}, F_0 = {} N; command A = {} m, P_c = {} s; \
+         sensor noise sigma_y = {} m; fault: {fault}.\n",
+        s.load.k_aero, s.load.alpha, s.load.f_0, s.command.amplitude, s.command.period, s.sigma_y
+    ));
+    if campaign.name == "paper" {
+        paper_comparison(
+            &mut page,
+            &t,
+            &x_c,
+            &x_r,
+            &f_aero,
+            &bound,
+            &[("PI observer", &f_pi), ("first-order", &f_fo)],
+            &scores,
+        )?;
+    }
+    page.line("## Scores\n");
+    scores_table(&mut page, &scores)?;
+    page.line("## Figures\n");
+    for (file, caption, plot) in &figures {
+        line_plot(&out.join(file), plot).with_context(|| format!("drawing {file}"))?;
+        page.figure(file, caption);
+    }
+    Ok(page.finish())
+}
+
+/// Engaged intervals `[from, to)` of a fault flag.
+fn windows(t: &[f64], active: &[bool]) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut start = None;
+    for (i, &on) in active.iter().enumerate() {
+        match (on, start) {
+            (true, None) => start = Some(t[i]),
+            (false, Some(s)) => {
+                out.push((s, t[i]));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let (Some(s), Some(&end)) = (start, t.last()) {
+        out.push((s, end));
+    }
+    out
+}
+
+fn scores_table(page: &mut Page, scores: &Loaded) -> Result<()> {
+    let det = scores.strs("detector")?;
+    let (gamma, n_c) = (scores.f64s_full("gamma")?, scores.u64s("n_c")?);
+    let detected = scores.bools("detected")?;
+    let (latency, fall, off) = (
+        scores.f64s("latency_s")?,
+        scores.f64s("fall_s")?,
+        scores.f64s("off_after_release_s")?,
+    );
+    let (episodes, fa_time) = (scores.u64s("fa_episodes")?, scores.f64s_full("fa_time_s")?);
+    let rows: Vec<Vec<String>> = (0..gamma.len())
+        .map(|i| {
+            vec![
+                det[i].clone().unwrap_or_default(),
+                format!("{}", gamma[i]),
+                n_c[i].to_string(),
+                detected[i].map_or(
+                    "-".into(),
+                    |d| if d { "yes".into() } else { "**no**".into() },
+                ),
+                fmt(latency[i].map(|l| l * 1e3), 0),
+                episodes[i].to_string(),
+                format!("{:.3}", fa_time[i]),
+                fmt(fall[i], 3),
+                fmt(off[i].map(|l| l * 1e3), 0),
+            ]
+        })
+        .collect();
+    page.table(
+        &[
+            "detector",
+            "gamma",
+            "n_c",
+            "detected",
+            "latency (ms)",
+            "false-alarm episodes",
+            "false-alarm time (s)",
+            "falls back for good at (s)",
+            "off after release (ms)",
+        ],
+        &rows,
+    );
+    Ok(())
+}
+
+/// The paper's reported results beside this run's (spec section 10).
+#[allow(clippy::too_many_arguments, reason = "the columns of one trace")]
+fn paper_comparison(
+    page: &mut Page,
+    t: &[f64],
+    x_c: &[f64],
+    x_r: &[f64],
+    f_aero: &[f64],
+    bound: &[f64],
+    estimates: &[(&str, &Vec<f64>)],
+    scores: &Loaded,
+) -> Result<()> {
+    let det = scores.strs("detector")?;
+    let (latency, fall) = (scores.f64s("latency_s")?, scores.f64s("fall_s")?);
+    // The grid's first point of each detector is the paper's threshold in campaigns/paper.toml.
+    let first = |name: &str| det.iter().position(|d| d.as_deref() == Some(name));
+    page.line("## Comparison with the paper\n");
+    page.line(
+        "The paper reports, at `gamma = 1`, `n_c = 1`: the decision rises within 150 ms of the jam; \
+         it falls back to 0 at about 27.15 s; in the fault-free part the estimate follows F_aero. \
+         Why this run differs is explained in the README (section *Comparison with the paper*).\n",
+    );
+    let mut rows = Vec::new();
+    for (label, name, f_hat) in [
+        ("PI observer", "pi", estimates[0].1),
+        ("first-order", "fo", estimates[1].1),
+    ] {
+        let _ = label;
+        let i = first(name).context("scores lack a detector")?;
+        let lat = latency[i];
+        // Fault-free and settled: before the jam, with the reference within 1 mm of the command.
+        let settled: Vec<usize> = (0..t.len())
+            .filter(|&k| t[k] < 20.0 && (x_c[k] - x_r[k]).abs() < 1e-3)
+            .collect();
+        let max_err = settled
+            .iter()
+            .map(|&k| (f_hat[k] - f_aero[k]).abs())
+            .fold(0.0, f64::max);
+        let peak = (0..t.len())
+            .filter(|&k| t[k] < 20.0)
+            .map(|k| f_hat[k].abs() / bound[k])
+            .fold(0.0, f64::max);
+        let verdict = |ok: bool| if ok { "matches" } else { "**differs**" };
+        rows.push(vec![
+            label.to_string(),
+            format!(
+                "{} ms ({})",
+                fmt(lat.map(|l| l * 1e3), 0),
+                verdict(lat.is_some_and(|l| l <= 0.150))
+            ),
+            match fall[i] {
+                Some(f) => format!("{f:.2} s ({})", verdict((f - 27.15).abs() <= 0.5)),
+                None => "still on at release (**differs**)".into(),
+            },
+            format!(
+                "settled error up to {max_err:.1} N; peak {peak:.2} x bound before the jam ({})",
+                verdict(peak < 1.0)
+            ),
+        ]);
+    }
+    page.table(
+        &[
+            "detector",
+            "rise after the jam (paper: <= 150 ms)",
+            "falls back (paper: ~27.15 s)",
+            "fault-free estimate (paper: follows F_aero)",
+        ],
+        &rows,
+    );
+    Ok(())
+}
