@@ -144,3 +144,94 @@ fn errors_cross_threads() {
     fn send_sync<T: Send + Sync + 'static>() {}
     send_sync::<ConfigError>();
 }
+
+/// Random and mutated campaign files never panic the parser or the validation: each is
+/// either a campaign or an error that names the file.
+#[test]
+fn mutated_files_never_panic() {
+    use rand::{RngExt, SeedableRng};
+    let seeds = [
+        PAPER,
+        include_str!("../../../campaigns/robustness.toml"),
+        include_str!("../../../campaigns/tune.toml"),
+    ];
+    let tokens = [
+        "=",
+        "[",
+        "]",
+        "{",
+        "}",
+        ",",
+        "\"",
+        "-",
+        "0",
+        "1e308",
+        "-1e308",
+        "nan",
+        "inf",
+        "1e-320",
+        "dist",
+        "\"normal\"",
+        "\"uniform\"",
+        "\"choice\"",
+        "min",
+        "max",
+        "sd",
+        "values",
+        "[]",
+        "[fault.mix]",
+        "[truth]",
+        "\n",
+        "#",
+        "true",
+        "18446744073709551615",
+        "-0.0",
+    ];
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2026);
+    let (mut accepted, mut refused) = (0, 0);
+    for i in 0..3000 {
+        let mut text: Vec<String> = seeds[i % seeds.len()].lines().map(str::to_owned).collect();
+        for _ in 0..rng.random_range(1..6) {
+            let line = rng.random_range(0..text.len());
+            match rng.random_range(0..5) {
+                0 => drop(text.remove(line)),
+                1 => text.insert(line, text[rng.random_range(0..text.len())].clone()),
+                2 => {
+                    // Replace one token of the line with another.
+                    let mut words: Vec<String> = text[line].split(' ').map(str::to_owned).collect();
+                    let w = rng.random_range(0..words.len());
+                    words[w] = tokens[rng.random_range(0..tokens.len())].to_owned();
+                    text[line] = words.join(" ");
+                }
+                3 => {
+                    let cut = rng.random_range(0..=text[line].len());
+                    if text[line].is_char_boundary(cut) {
+                        text[line].truncate(cut);
+                    }
+                }
+                _ => text[line].push_str(tokens[rng.random_range(0..tokens.len())]),
+            }
+            if text.is_empty() {
+                text.push(String::new());
+            }
+        }
+        let text = text.join("\n");
+        let result = std::panic::catch_unwind(|| Campaign::parse(&text, Path::new("fuzz.toml")));
+        match result {
+            Ok(Ok(c)) => {
+                accepted += 1;
+                // An accepted campaign can sample its scenarios.
+                let _ = c.scenario(0);
+            }
+            Ok(Err(e)) => {
+                refused += 1;
+                assert!(e.to_string().contains("fuzz.toml"), "{e}");
+            }
+            Err(_) => panic!("the parser panicked on:\n{text}"),
+        }
+    }
+    assert!(
+        accepted > 100 && refused > 100,
+        "{accepted} accepted, {refused} refused"
+    );
+}

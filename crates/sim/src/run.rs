@@ -100,7 +100,7 @@ fn drive<P: Plant<N>, const N: usize>(
         }
         let u = sim.reference();
         let bound = s.bounds.at(y);
-        let region = region(sim.phase(), t, s.t_grace);
+        let region = Region::of(sim.phase(), t, s.t_grace);
         if region == Region::Healthy || matches!(region, Region::Released { .. }) {
             healthy_samples += 1;
         }
@@ -160,16 +160,6 @@ fn drive<P: Plant<N>, const N: usize>(
                 scores: scorer.scores(),
             })
             .collect(),
-    }
-}
-
-/// The region of the sample at `t` given the fault's phase then.
-fn region(phase: Phase, t: f64, t_grace: f64) -> Region {
-    match phase {
-        Phase::Pending | Phase::Missed => Region::Healthy,
-        Phase::Engaged { since, .. } => Region::Fault { t_on: since },
-        Phase::Released { at, .. } if t < at + t_grace - 1e-9 => Region::Grace { t_off: at },
-        Phase::Released { at, .. } => Region::Released { t_off: at },
     }
 }
 

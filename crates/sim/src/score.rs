@@ -1,5 +1,7 @@
 //! Scoring of one run per detector and threshold (spec section 9), fed one sample at a time.
 
+use eha_plant::Phase;
+
 use crate::decision::{Decision, Grid};
 
 /// Where a sample falls with respect to the fault, which decides what an alarm there means.
@@ -17,6 +19,17 @@ pub enum Region {
 }
 
 impl Region {
+    /// The region of the sample at `t` (s) given the fault's phase then, with alarms within
+    /// `t_grace` (s) of a release neither false nor detections.
+    pub fn of(phase: Phase, t: f64, t_grace: f64) -> Self {
+        match phase {
+            Phase::Pending | Phase::Missed => Region::Healthy,
+            Phase::Engaged { since, .. } => Region::Fault { t_on: since },
+            Phase::Released { at, .. } if t < at + t_grace - 1e-9 => Region::Grace { t_off: at },
+            Phase::Released { at, .. } => Region::Released { t_off: at },
+        }
+    }
+
     fn alarm_is_false(&self) -> bool {
         matches!(self, Region::Healthy | Region::Released { .. })
     }
