@@ -11,9 +11,10 @@ mod common;
 
 use std::hint::black_box;
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
 use eha_detect::Detector;
-use eha_plant::{ClosedLoop, Effect, FullPlant, Phase, Plant, ReducedPlant};
+use eha_plant::{ClosedLoop, Effect, FullPlant, Plant, ReducedPlant};
 use eha_sim::{AnyDetector, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region};
 use eha_sim::{Scenario, Scorer};
 
@@ -35,13 +36,13 @@ fn reduced_loop(s: &Scenario) -> ClosedLoop<ReducedPlant, 2> {
 /// One sample of the closed loop: `advance` integrates `T_s` in `substeps` RK4 steps. Starts
 /// the trajectory again where the run would end (a run advances `samples - 1` times).
 fn bench_advance<P: Plant<N> + Clone, const N: usize>(
-    c: &mut Criterion,
+    group: &mut BenchmarkGroup<'_, WallTime>,
     name: &str,
     start: ClosedLoop<P, N>,
     samples: u64,
 ) {
     let mut sim = start.clone();
-    c.bench_function(name, |b| {
+    group.bench_function(name, |b| {
         b.iter(|| {
             if sim.sample() + 1 >= samples {
                 sim = start.clone();
@@ -53,8 +54,9 @@ fn bench_advance<P: Plant<N> + Clone, const N: usize>(
 }
 
 fn plant(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step");
     let s = paper(PlantKind::Full);
-    bench_advance(c, "step/full_plant_sample", full_loop(&s), s.samples());
+    bench_advance(&mut group, "full_plant_sample", full_loop(&s), s.samples());
 
     // The bare right-hand side (one of the 16 evaluations per sample), at a state where every
     // term is live: 0.15 s into the step to 0 m at 5 s, rod moving, pressure up.
@@ -63,7 +65,7 @@ fn plant(c: &mut Criterion) {
         sim.advance().expect("the paper's run does not diverge");
     }
     let (z, x_r, plant) = (*sim.state(), sim.reference(), *sim.plant());
-    c.bench_function("step/full_plant_derivative", |b| {
+    group.bench_function("full_plant_derivative", |b| {
         b.iter(|| {
             black_box(&plant).derivative(&black_box(z), black_box(x_r), &black_box(Effect::NONE))
         })
@@ -71,11 +73,12 @@ fn plant(c: &mut Criterion) {
 
     let s = paper(PlantKind::Reduced);
     bench_advance(
-        c,
-        "step/reduced_plant_sample",
+        &mut group,
+        "reduced_plant_sample",
         reduced_loop(&s),
         s.samples(),
     );
+    group.finish();
 }
 
 /// What the detectors and the scorer see in the paper's run, sample by sample. The measured
@@ -100,7 +103,7 @@ fn feed(s: &Scenario, detectors: &Detectors) -> Feed {
             t,
             pi.update(y, u),
             s.bounds.at(y),
-            region(sim.phase(), t, s.t_grace),
+            Region::of(sim.phase(), t, s.t_grace),
         ));
         if k + 1 < n {
             sim.advance().expect("the paper's run does not diverge");
@@ -118,30 +121,21 @@ fn detector(detectors: &Detectors, id: DetectorId) -> AnyDetector {
     d.clone()
 }
 
-/// The sample's region as `eha_sim::run` assigns it.
-fn region(phase: Phase, t: f64, t_grace: f64) -> Region {
-    match phase {
-        Phase::Pending | Phase::Missed => Region::Healthy,
-        Phase::Engaged { since, .. } => Region::Fault { t_on: since },
-        Phase::Released { at, .. } if t < at + t_grace - 1e-9 => Region::Grace { t_off: at },
-        Phase::Released { at, .. } => Region::Released { t_off: at },
-    }
-}
-
 fn detectors_and_scoring(c: &mut Criterion) {
     let s = paper(PlantKind::Full);
     let detectors = Detectors::design(&s.params, &DetectorSettings::default(), s.t_s)
         .expect("the paper's detectors");
     let feed = feed(&s, &detectors);
+    let mut group = c.benchmark_group("step");
 
     for (name, id) in [
-        ("step/first_order_update", DetectorId::Fo),
-        ("step/pi_observer_update", DetectorId::Pi),
+        ("first_order_update", DetectorId::Fo),
+        ("pi_observer_update", DetectorId::Pi),
     ] {
         let start = detector(&detectors, id);
         let mut det = start.clone();
         let mut k = 0;
-        c.bench_function(name, |b| {
+        group.bench_function(name, |b| {
             b.iter(|| {
                 if k == feed.inputs.len() {
                     (det, k) = (start.clone(), 0);
@@ -160,13 +154,13 @@ fn detectors_and_scoring(c: &mut Criterion) {
         confirmations: vec![1, 10],
     };
     for (name, grid) in [
-        ("step/scorer_update_grid8", eight),
-        ("step/scorer_update_grid1", Grid::default()),
+        ("scorer_update_grid8", eight),
+        ("scorer_update_grid1", Grid::default()),
     ] {
         let grid = black_box(grid);
         let mut scorer = Scorer::new(&grid, s.t_s);
         let mut k = 0;
-        c.bench_function(name, |b| {
+        group.bench_function(name, |b| {
             b.iter(|| {
                 if k == feed.scored.len() {
                     (scorer, k) = (Scorer::new(&grid, s.t_s), 0);
@@ -178,6 +172,7 @@ fn detectors_and_scoring(c: &mut Criterion) {
         });
         black_box(scorer.scores());
     }
+    group.finish();
 }
 
 criterion_group! {

@@ -44,7 +44,9 @@ impl FullPlant {
 }
 
 impl Plant<4> for FullPlant {
-    #[inline]
+    // Always inlined: RK4 chains 16 calls per sample and a call per stage costs ~20 % of a
+    // run (benches/README.md).
+    #[inline(always)]
     fn derivative(&self, z: &FullState, x_r: f64, effect: &Effect) -> FullState {
         let p = &self.params;
         let (x, v, dp, w) = (z[0], z[1], z[2], z[3]);
@@ -94,7 +96,9 @@ impl ReducedPlant {
 }
 
 impl Plant<2> for ReducedPlant {
-    #[inline]
+    // Always inlined: RK4 chains 16 calls per sample and a call per stage costs ~20 % of a
+    // run (benches/README.md).
+    #[inline(always)]
     fn derivative(&self, z: &ReducedState, x_r: f64, effect: &Effect) -> ReducedState {
         if effect.locked {
             return ReducedState::zeros();
