@@ -64,7 +64,7 @@ pub fn campaign(path: &Path, out: &Path, runs: Option<u64>, force: bool) -> Resu
         )?;
         eha_store::write_file_atomic(
             &out.join("campaign.toml"),
-            campaign.resolved_toml().as_bytes(),
+            output::campaign_copy(&campaign).as_bytes(),
         )?;
         Ok(())
     })?;

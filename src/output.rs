@@ -19,6 +19,14 @@ pub fn metadata(campaign: &Campaign) -> Metadata {
     ]
 }
 
+/// The resolved campaign as written beside the results, headed by the program version.
+pub fn campaign_copy(campaign: &Campaign) -> String {
+    format!(
+        "# Resolved campaign (every default written out), written by {VERSION}.\n\n{}",
+        campaign.resolved_toml()
+    )
+}
+
 /// Metadata of a trace: that of its campaign, the run id and the alarms' threshold.
 pub fn trace_metadata(campaign: &Campaign, run_id: u64) -> Metadata {
     let (gamma, n_c) = campaign

@@ -44,7 +44,7 @@ pub fn simulate(path: &Path, out: &Path, run_id: u64) -> Result<()> {
         )?;
         eha_store::write_file_atomic(
             &out.join("campaign.toml"),
-            campaign.resolved_toml().as_bytes(),
+            output::campaign_copy(&campaign).as_bytes(),
         )?;
         Ok(())
     })?;

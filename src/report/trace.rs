@@ -157,6 +157,7 @@ pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
     if campaign.name == "paper" {
         paper_comparison(
             &mut page,
+            &s,
             &t,
             &x_c,
             &x_r,
@@ -245,6 +246,7 @@ fn scores_table(page: &mut Page, scores: &Loaded) -> Result<()> {
 #[allow(clippy::too_many_arguments, reason = "the columns of one trace")]
 fn paper_comparison(
     page: &mut Page,
+    scenario: &eha_sim::Scenario,
     t: &[f64],
     x_c: &[f64],
     x_r: &[f64],
@@ -261,9 +263,10 @@ fn paper_comparison(
     page.line(
         "The paper reports, at `gamma = 1`, `n_c = 1`: the decision rises within 150 ms of the jam; \
          it falls back to 0 at about 27.15 s; in the fault-free part the estimate follows F_aero. \
-         Why this run differs is explained in the README (section *Comparison with the paper*).\n",
+         The README (section *Comparison with the paper*) has more detail.\n",
     );
     let mut rows = Vec::new();
+    let (mut held_on, mut fo_peak) = (false, 0.0f64);
     for (label, name, f_hat) in [
         ("PI observer", "pi", estimates[0].1),
         ("first-order", "fo", estimates[1].1),
@@ -284,6 +287,10 @@ fn paper_comparison(
             .map(|k| f_hat[k].abs() / bound[k])
             .fold(0.0, f64::max);
         let verdict = |ok: bool| if ok { "matches" } else { "**differs**" };
+        held_on |= fall[i].is_none();
+        if name == "fo" {
+            fo_peak = peak;
+        }
         rows.push(vec![
             label.to_string(),
             format!(
@@ -309,6 +316,31 @@ fn paper_comparison(
             "fault-free estimate (paper: follows F_aero)",
         ],
         &rows,
+    );
+    page.line("Why they differ:\n");
+    let vibration = match scenario.fault.map(|f| f.kind) {
+        Some(eha_plant::FaultKind::Jam { vibration, .. }) => vibration,
+        _ => 0.0,
+    };
+    if held_on && vibration > 0.0 {
+        page.line(format!(
+            "- The jam vibration ({vibration} m) is modelled as the spec says, uniform white noise on \
+             every 1 ms sample: it puts hundreds of newtons of noise on both estimates against a \
+             100 N bound, so neither decision can fall back while the rod is jammed. The paper's \
+             vibration was evidently gentler; `campaigns/paper-novibration.toml` is this run \
+             without it (both decisions then fall back at about 27.0 s)."
+        ));
+    }
+    if fo_peak > 1.0 {
+        page.line(format!(
+            "- The first-order generator low-pass filters `y - u`, exact only in steady state: during \
+             each command step it reads the loop's tracking lag as load, up to {fo_peak:.0} times the \
+             bound before the jam, hence its false alarms."
+        ));
+    }
+    page.line(
+        "- Both rise far inside the paper's 150 ms because the jam at 20 s coincides with the \
+         command's step to 0.2 m: the load builds at once.\n",
     );
     Ok(())
 }
