@@ -62,10 +62,7 @@ pub fn campaign(path: &Path, out: &Path, runs: Option<u64>, force: bool) -> Resu
             &output::summary_table(&summary.rows()),
             &meta,
         )?;
-        eha_store::write_file_atomic(
-            &out.join("campaign.toml"),
-            output::campaign_copy(&campaign).as_bytes(),
-        )?;
+        output::write_campaign_copy(out, &campaign)?;
         Ok(())
     })?;
     let wall = started.elapsed().as_secs_f64();

@@ -3,7 +3,9 @@
 use eha_campaign::{Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, RunRecord, SummaryRow};
 use eha_plant::FaultKind;
 use eha_sim::{DetectorId, Trace};
-use eha_store::{Column, Metadata, Table};
+use std::path::Path;
+
+use eha_store::{Column, Metadata, StoreError, Table};
 
 /// Program name and version, recorded with every result.
 pub const VERSION: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
@@ -19,12 +21,13 @@ pub fn metadata(campaign: &Campaign) -> Metadata {
     ]
 }
 
-/// The resolved campaign as written beside the results, headed by the program version.
-pub fn campaign_copy(campaign: &Campaign) -> String {
-    format!(
+/// Write `DIR/campaign.toml`: the resolved campaign, headed by the program version.
+pub fn write_campaign_copy(out: &Path, campaign: &Campaign) -> Result<(), StoreError> {
+    let text = format!(
         "# Resolved campaign (every default written out), written by {VERSION}.\n\n{}",
         campaign.resolved_toml()
-    )
+    );
+    eha_store::write_file_atomic(&out.join("campaign.toml"), text.as_bytes())
 }
 
 /// Metadata of a trace: that of its campaign, the run id and the alarms' threshold.

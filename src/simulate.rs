@@ -42,10 +42,7 @@ pub fn simulate(path: &Path, out: &Path, run_id: u64) -> Result<()> {
             &output::scores_table(std::slice::from_ref(&record)),
             &output::trace_metadata(&campaign, run_id),
         )?;
-        eha_store::write_file_atomic(
-            &out.join("campaign.toml"),
-            output::campaign_copy(&campaign).as_bytes(),
-        )?;
+        output::write_campaign_copy(out, &campaign)?;
         Ok(())
     })?;
 

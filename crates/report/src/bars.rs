@@ -84,16 +84,7 @@ pub fn bar_plot(
             .label(*name)
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], color.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .label_font(("sans-serif", 17))
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    crate::finish(path, chart, SeriesLabelPosition::UpperRight)
 }
 
 /// Histograms of several samples as outlines on shared bins, logarithmic in x when `log`.

@@ -58,6 +58,30 @@ pub(crate) fn draw_error(path: &std::path::Path, e: impl std::fmt::Display) -> R
     }
 }
 
+/// Draw the legend in the house style and write the figure out.
+pub(crate) fn finish<'a, CT>(
+    path: &std::path::Path,
+    mut chart: plotters::prelude::ChartContext<'a, plotters::prelude::SVGBackend<'a>, CT>,
+    position: plotters::chart::SeriesLabelPosition,
+) -> Result<(), ReportError>
+where
+    CT: plotters::coord::CoordTranslate,
+{
+    use plotters::prelude::*;
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font(("sans-serif", 17))
+        .draw()
+        .map_err(|e| draw_error(path, e))?;
+    chart
+        .plotting_area()
+        .present()
+        .map_err(|e| draw_error(path, e))
+}
+
 /// Whether an SVG written here shows `text` as one of its text elements.
 pub fn has_text(svg: &str, text: &str) -> bool {
     svg.contains(&format!(">\n{text}\n</text>"))

@@ -273,16 +273,7 @@ where
             .label(&m.label)
             .legend(move |(x, y)| Cross::new((x + 9, y), 6, black));
     }
-    chart
-        .configure_series_labels()
-        .position(plot.legend.clone())
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .label_font(("sans-serif", 17))
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    crate::finish(path, chart, plot.legend.clone())
 }
 
 #[cfg(test)]
