@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use eha_campaign::{SummaryRow, choose_threshold, wilson95};
+use eha_campaign::{SummaryRow, choose_threshold, runs_to_show_zero, wilson95};
 use eha_sim::DetectorId;
 
 use crate::results::read_summary;
@@ -74,9 +74,7 @@ fn no_threshold(det: DetectorId, rows: &[&SummaryRow], max_false_alarm: f64) {
     let runs = rows[0].runs;
     let floor = wilson95(0, runs).map_or(1.0, |w| w.2);
     if floor > max_false_alarm {
-        // Zero false alarms in n runs bound the probability by z^2 / (n + z^2).
-        let z2 = 1.959_963_984_540_054_f64.powi(2);
-        let needed = (z2 * (1.0 - max_false_alarm) / max_false_alarm).ceil();
+        let needed = runs_to_show_zero(max_false_alarm);
         println!(
             "{}: with {runs} runs even zero false alarms only show P <= {floor:.4}; \
              about {needed} runs could show P <= {max_false_alarm}",

@@ -163,7 +163,7 @@ pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
             &x_r,
             &f_aero,
             &bound,
-            &[("PI observer", &f_pi), ("first-order", &f_fo)],
+            &[("PI observer", "pi", &f_pi), ("first-order", "fo", &f_fo)],
             &scores,
         )?;
     }
@@ -252,7 +252,7 @@ fn paper_comparison(
     x_r: &[f64],
     f_aero: &[f64],
     bound: &[f64],
-    estimates: &[(&str, &Vec<f64>)],
+    estimates: &[(&str, &str, &Vec<f64>)],
     scores: &Loaded,
 ) -> Result<()> {
     let det = scores.strs("detector")?;
@@ -267,17 +267,13 @@ fn paper_comparison(
     );
     let mut rows = Vec::new();
     let (mut held_on, mut fo_peak) = (false, 0.0f64);
-    for (label, name, f_hat) in [
-        ("PI observer", "pi", estimates[0].1),
-        ("first-order", "fo", estimates[1].1),
-    ] {
-        let _ = label;
+    // Fault-free and settled: before the jam, with the reference within 1 mm of the command.
+    let settled: Vec<usize> = (0..t.len())
+        .filter(|&k| t[k] < 20.0 && (x_c[k] - x_r[k]).abs() < 1e-3)
+        .collect();
+    for &(label, name, f_hat) in estimates {
         let i = first(name).context("scores lack a detector")?;
         let lat = latency[i];
-        // Fault-free and settled: before the jam, with the reference within 1 mm of the command.
-        let settled: Vec<usize> = (0..t.len())
-            .filter(|&k| t[k] < 20.0 && (x_c[k] - x_r[k]).abs() < 1e-3)
-            .collect();
         let max_err = settled
             .iter()
             .map(|&k| (f_hat[k] - f_aero[k]).abs())

@@ -19,6 +19,12 @@ pub fn wilson95(k: u64, n: u64) -> Option<(f64, f64, f64)> {
     Some((p, (center - half).max(0.0), (center + half).min(1.0)))
 }
 
+/// Runs needed for zero events to show, by the upper end of the 95 % Wilson interval, that
+/// the probability is at most `p`: zero in `n` runs bound it by `z^2 / (n + z^2)`.
+pub fn runs_to_show_zero(p: f64) -> f64 {
+    (Z95 * Z95 * (1.0 - p) / p).ceil()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -40,6 +46,14 @@ mod tests {
             "{lo} {hi}"
         );
         assert_eq!(wilson95(0, 0), None);
+    }
+
+    #[test]
+    fn runs_to_show_zero_is_where_the_upper_bound_meets_the_target() {
+        let n = runs_to_show_zero(1e-3);
+        assert_eq!(n, 3838.0);
+        assert!(wilson95(0, n as u64).unwrap().2 <= 1e-3);
+        assert!(wilson95(0, n as u64 - 1).unwrap().2 > 1e-3);
     }
 
     #[test]

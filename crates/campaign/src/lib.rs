@@ -39,6 +39,6 @@ pub use campaign::Campaign;
 pub use dist::{Dist, Param};
 pub use engine::{RunRecord, execute};
 pub use error::ConfigError;
-pub use interval::wilson95;
+pub use interval::{runs_to_show_zero, wilson95};
 pub use spec::CampaignSpec;
 pub use summary::{INTERVAL_METHOD, PERCENTILE_METHOD, Summary, SummaryRow, choose_threshold};
