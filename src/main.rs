@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 
+mod assemble;
 mod campaign;
 mod output;
 mod report;
@@ -34,23 +35,46 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         run: u64,
     },
-    /// Run a Monte Carlo campaign and write runs, scores and summary as Parquet.
+    /// Run a Monte Carlo campaign (or one shard of it) and write runs, scores and summary as
+    /// Parquet.
     Campaign {
         /// Campaign file, e.g. campaigns/robustness.toml.
         campaign: PathBuf,
-        /// Output folder; receives runs.parquet, scores.parquet, summary.parquet, campaign.toml.
+        /// Output folder; receives runs.parquet, scores.parquet, summary.parquet, campaign.toml
+        /// (a shard writes them into OUT/shard=I).
         #[arg(long)]
         out: PathBuf,
         /// Override the file's `runs`.
         #[arg(long)]
         runs: Option<u64>,
-        /// Replace results already in the output folder.
-        #[arg(long)]
+        /// Replace results (finished or interrupted) already in the output folder.
+        #[arg(long, conflicts_with = "resume")]
         force: bool,
+        /// Continue an interrupted campaign from its finished chunks (or start it, if the
+        /// folder holds nothing yet).
+        #[arg(long)]
+        resume: bool,
+        /// Run only shard I of N (contiguous share of the run ids). Without it, a Slurm job
+        /// array or a Kubernetes indexed job gives the shard through its environment.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Shard count of a Kubernetes indexed job (its `completions`), whose pods are only
+        /// told their index (JOB_COMPLETION_INDEX).
+        #[arg(long, value_name = "N")]
+        shards: Option<u64>,
+        /// Runs per chunk file: a kill loses at most the chunk in progress.
+        #[arg(long, default_value_t = 512)]
+        chunk_runs: u64,
+    },
+    /// Print a campaign's summary table; a folder of shards is merged first.
+    Summary {
+        /// A campaign's output folder, or a folder of its shards (shard=0, shard=1, ...).
+        dir: PathBuf,
     },
     /// Write a Markdown report with SVG figures for a simulation's or a campaign's output.
     Report {
-        /// An output folder of `simulate` or `campaign`.
+        /// An output folder of `simulate` or `campaign`, or a folder of a campaign's shards
+        /// (merged first).
         dir: PathBuf,
         /// Report folder (default DIR/report); replaced whole.
         #[arg(long)]
@@ -61,7 +85,7 @@ enum Command {
     },
     /// Pick, per detector, the smallest threshold that meets a false-alarm target.
     Tune {
-        /// A campaign's output folder (holding summary.parquet).
+        /// A campaign's output folder, or a folder of its shards (merged first).
         dir: PathBuf,
         /// Largest acceptable false-alarm probability per run, judged on the upper end of its
         /// 95 % interval.
@@ -95,6 +119,10 @@ impl Source {
 fn main() -> ExitCode {
     match try_main(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(err) if err.is::<campaign::Interrupted>() => {
+            eprintln!("{err:#}");
+            ExitCode::from(130)
+        }
         Err(err) => {
             eprintln!("error: {err:#}");
             ExitCode::FAILURE
@@ -110,7 +138,22 @@ fn try_main(cli: Cli) -> Result<()> {
             out,
             runs,
             force,
-        } => campaign::campaign(&campaign, &out, runs, force),
+            resume,
+            shard,
+            shards,
+            chunk_runs,
+        } => {
+            let opts = campaign::Options {
+                runs,
+                force,
+                resume,
+                shard,
+                shards,
+                chunk_runs,
+            };
+            campaign::campaign(&campaign, &out, &opts)
+        }
+        Command::Summary { dir } => summary(&dir),
         Command::Tune {
             dir,
             max_false_alarm,
@@ -121,6 +164,17 @@ fn try_main(cli: Cli) -> Result<()> {
             max_false_alarm,
         } => report::report(&dir, out.as_deref(), max_false_alarm),
     }
+}
+
+/// `summary DIR`: the summary table of a campaign's results, merging its shards first.
+fn summary(dir: &Path) -> Result<()> {
+    use anyhow::Context;
+    let folder = assemble::results_folder(dir)?;
+    let campaign = eha_campaign::Campaign::load(&folder.join("campaign.toml"))
+        .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
+    let rows = results::read_summary(&folder.join("summary.parquet"))?;
+    campaign::print_summary(&campaign, &rows);
+    Ok(())
 }
 
 /// Create `out` if needed, run `write` into it, and if that fails remove the folder again

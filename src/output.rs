@@ -1,6 +1,6 @@
 //! Turning results into the tables and files of an output folder.
 
-use eha_campaign::{Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, RunRecord, SummaryRow};
+use eha_campaign::{Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, RunRecord, Shard, SummaryRow};
 use eha_plant::FaultKind;
 use eha_sim::{DetectorId, Trace};
 use std::path::Path;
@@ -10,6 +10,11 @@ use eha_store::{Column, Metadata, StoreError, Table};
 /// Program name and version, recorded with every result.
 pub const VERSION: &str = concat!(env!("CARGO_PKG_NAME"), " ", env!("CARGO_PKG_VERSION"));
 
+/// Metadata key of the resolved campaign file.
+pub const CAMPAIGN_KEY: &str = "eha_mc.campaign_toml";
+/// Metadata key of a shard's `I/N` (absent in the results of a whole campaign).
+pub const SHARD_KEY: &str = "eha_mc.shard";
+
 /// Key-value metadata of every result file: program version, methods, resolved campaign.
 pub fn metadata(campaign: &Campaign) -> Metadata {
     vec![
@@ -17,16 +22,34 @@ pub fn metadata(campaign: &Campaign) -> Metadata {
         ("eha_mc.campaign".into(), campaign.name.clone()),
         ("eha_mc.interval_method".into(), INTERVAL_METHOD.into()),
         ("eha_mc.percentile_method".into(), PERCENTILE_METHOD.into()),
-        ("eha_mc.campaign_toml".into(), campaign.resolved_toml()),
+        (CAMPAIGN_KEY.into(), campaign.resolved_toml()),
     ]
 }
 
-/// Write `DIR/campaign.toml`: the resolved campaign, headed by the program version.
-pub fn write_campaign_copy(out: &Path, campaign: &Campaign) -> Result<(), StoreError> {
-    let text = format!(
-        "# Resolved campaign (every default written out), written by {VERSION}.\n\n{}",
+/// The text of `DIR/campaign.toml`: the resolved campaign, headed by the program version and,
+/// for a shard, which share of the runs it holds. A resumed campaign must match it exactly.
+pub fn campaign_copy(campaign: &Campaign, shard: Option<Shard>) -> String {
+    let share = shard.map_or_else(String::new, |s| {
+        let ids = s.runs(campaign.runs);
+        format!(
+            "# Shard {s} of the campaign: runs {} to {} (end excluded); \
+             merge the shards with `eha-mc summary` on the folder above.\n",
+            ids.start, ids.end
+        )
+    });
+    format!(
+        "# Resolved campaign (every default written out), written by {VERSION}.\n{share}\n{}",
         campaign.resolved_toml()
-    );
+    )
+}
+
+/// Write `DIR/campaign.toml` (see [`campaign_copy`]).
+pub fn write_campaign_copy(
+    out: &Path,
+    campaign: &Campaign,
+    shard: Option<Shard>,
+) -> Result<(), StoreError> {
+    let text = campaign_copy(campaign, shard);
     eha_store::write_file_atomic(&out.join("campaign.toml"), text.as_bytes())
 }
 

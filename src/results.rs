@@ -24,6 +24,15 @@ impl Loaded {
         })
     }
 
+    /// A piece of the file at `path`, read with [`eha_store::read_parquet_pieces`].
+    pub fn from_table(table: Table, path: &Path) -> Self {
+        Self {
+            table,
+            metadata: Metadata::new(),
+            name: path.display().to_string(),
+        }
+    }
+
     fn data(&self, name: &str) -> Result<&ColumnData> {
         self.table
             .column(name)

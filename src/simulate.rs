@@ -42,7 +42,7 @@ pub fn simulate(path: &Path, out: &Path, run_id: u64) -> Result<()> {
             &output::scores_table(std::slice::from_ref(&record)),
             &output::trace_metadata(&campaign, run_id),
         )?;
-        output::write_campaign_copy(out, &campaign)?;
+        output::write_campaign_copy(out, &campaign, None)?;
         Ok(())
     })?;
 

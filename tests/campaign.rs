@@ -1,109 +1,14 @@
 //! Campaigns end to end: determinism across thread counts, replay, tuning, refusals, and an
 //! external Parquet reader.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-use eha_store::{ColumnData, Table};
+use std::path::Path;
+use std::process::Command;
 
-/// A small campaign of short full-plant runs with every fault kind, noise and uncertainty.
-const SMALL: &str = r#"
-name = "small"
-seed = 7
-runs = 24
-duration_s = 4.0
-[load]
-k_aero = { dist = "uniform", min = 2.0, max = 5.0 }
-f_0 = { dist = "uniform", min = -60.0, max = 60.0 }
-[command]
-period = 2.0
-[sensor]
-sigma_y = { dist = "log_uniform", min = 1e-5, max = 1e-4 }
-[truth]
-b = { dist = "normal", mean = 1.0e9, sd = 1.5e8, min = 0.6e9, max = 1.4e9 }
-m = { dist = "uniform", min = 90.0, max = 110.0 }
-[fault]
-onset_s = { dist = "uniform", min = 0.5, max = 2.5 }
-duration_s = { dist = "uniform", min = 0.5, max = 1.0 }
-[fault.mix]
-none = 2.0
-jam = 1.0
-friction = 1.0
-force = 1.0
-[fault.jam]
-lock_at_onset = 0.5
-position = { dist = "uniform", min = 0.02, max = 0.15 }
-vibration = { dist = "uniform", min = 0.0, max = 0.015 }
-[decision]
-gammas = [1.0, 2.0, 100.0]
-confirmations = [1, 10]
-"#;
+use eha_store::ColumnData;
 
-fn eha_mc(args: &[&str], threads: Option<usize>) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_eha-mc"));
-    cmd.args(args);
-    if let Some(n) = threads {
-        cmd.env("RAYON_NUM_THREADS", n.to_string());
-    }
-    cmd.output().expect("binary runs")
-}
-
-fn ok(out: Output) -> String {
-    let text = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    text
-}
-
-fn small_campaign(dir: &Path) -> PathBuf {
-    let path = dir.join("small.toml");
-    std::fs::write(&path, SMALL).unwrap();
-    path
-}
-
-fn run_campaign(file: &Path, out: &Path, threads: Option<usize>) -> String {
-    ok(eha_mc(
-        &[
-            "campaign",
-            file.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        threads,
-    ))
-}
-
-fn read(path: PathBuf) -> Table {
-    eha_store::read_parquet(&path)
-        .unwrap_or_else(|e| panic!("{e}"))
-        .0
-}
-
-/// Each row of `table` whose `run_id` is `run`, as text (Debug of f64 round-trips exactly).
-fn rows_of(table: &Table, run: u64) -> Vec<Vec<String>> {
-    let ids = match &table.column("run_id").unwrap().data {
-        ColumnData::U64(v) => v.clone(),
-        _ => panic!("run_id is u64"),
-    };
-    let cell = |data: &ColumnData, i: usize| match data {
-        ColumnData::F64(v) => format!("{:?}", v[i]),
-        ColumnData::OptF64(v) => format!("{:?}", v[i]),
-        ColumnData::Bool(v) => format!("{:?}", v[i]),
-        ColumnData::OptBool(v) => format!("{:?}", v[i]),
-        ColumnData::U32(v) => format!("{:?}", v[i]),
-        ColumnData::U64(v) => format!("{:?}", v[i]),
-        ColumnData::I64(v) => format!("{:?}", v[i]),
-        ColumnData::Str(v) => format!("{:?}", v[i]),
-        ColumnData::OptStr(v) => format!("{:?}", v[i]),
-    };
-    (0..ids.len())
-        .filter(|&i| ids[i] == run)
-        .map(|i| table.columns.iter().map(|c| cell(&c.data, i)).collect())
-        .collect()
-}
+use common::{SMALL, eha_mc, ok, read, rows_of, run_campaign, small_campaign};
 
 #[test]
 fn results_do_not_depend_on_the_thread_count() {

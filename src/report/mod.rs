@@ -10,6 +10,13 @@ mod trace;
 
 pub fn report(dir: &Path, out: Option<&Path>, max_false_alarm: f64) -> Result<()> {
     let out = out.map_or_else(|| dir.join("report"), Path::to_owned);
+    let merged;
+    let dir = if crate::assemble::holds_parts(dir) {
+        merged = crate::assemble::results_folder(dir)?;
+        &merged
+    } else {
+        dir
+    };
     let kind = if dir.join("summary.parquet").exists() {
         Kind::Campaign
     } else if dir.join("trace.parquet").exists() {

@@ -32,6 +32,7 @@ mod dist;
 mod engine;
 mod error;
 mod interval;
+mod shard;
 mod spec;
 mod summary;
 
@@ -40,5 +41,8 @@ pub use dist::{Dist, Param};
 pub use engine::{RunRecord, execute};
 pub use error::ConfigError;
 pub use interval::{runs_to_show_zero, wilson95};
+pub use shard::{Shard, ShardError, ShardSource};
 pub use spec::CampaignSpec;
-pub use summary::{INTERVAL_METHOD, PERCENTILE_METHOD, Summary, SummaryRow, choose_threshold};
+pub use summary::{
+    INTERVAL_METHOD, PERCENTILE_METHOD, ScoreFacts, Summary, SummaryRow, choose_threshold,
+};

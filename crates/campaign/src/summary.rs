@@ -82,6 +82,29 @@ pub fn choose_threshold(
         })
 }
 
+/// What the summary takes from one score (spec section 9): the rest of a score is kept in
+/// the per-run results only.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScoreFacts {
+    pub false_alarm: bool,
+    pub fa_episodes: u32,
+    /// `None` in a run without an engaged fault.
+    pub detected: Option<bool>,
+    /// Detection latency, s.
+    pub latency: Option<f64>,
+}
+
+impl ScoreFacts {
+    pub fn of(score: &eha_sim::Score) -> Self {
+        Self {
+            false_alarm: score.false_alarm,
+            fa_episodes: score.fa_episodes,
+            detected: score.detected,
+            latency: score.latency,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 struct Tally {
     fa_runs: u64,
@@ -130,30 +153,57 @@ impl Summary {
     /// Add one run. Diverged runs are only counted.
     pub fn add(&mut self, record: &RunRecord) {
         let outcome = &record.outcome;
-        if outcome.diverged.is_some() {
+        let diverged = outcome.diverged.is_some();
+        self.add_run(diverged, outcome.engaged.is_some(), outcome.healthy_time);
+        if diverged {
+            return;
+        }
+        for (d, det) in outcome.detectors.iter().enumerate() {
+            debug_assert_eq!(det.id, self.detectors[d]);
+            for (p, score) in det.scores.iter().enumerate() {
+                self.add_score(d * self.points.len() + p, &ScoreFacts::of(score));
+            }
+        }
+    }
+
+    /// Add one run's own facts, without its scores: the first half of [`Summary::add`] for
+    /// results read back from files. The run's scores go to [`Summary::add_score`], unless
+    /// the run diverged. Runs must come in run-id order for the healthy time to add up to
+    /// the same bits as [`Summary::add`].
+    pub fn add_run(&mut self, diverged: bool, fault_engaged: bool, healthy_time: f64) {
+        if diverged {
             self.diverged += 1;
             return;
         }
         self.runs += 1;
-        let fault_run = outcome.engaged.is_some();
-        self.fault_runs += u64::from(fault_run);
-        self.healthy_time += outcome.healthy_time;
-        for (d, det) in outcome.detectors.iter().enumerate() {
-            debug_assert_eq!(det.id, self.detectors[d]);
-            for (p, score) in det.scores.iter().enumerate() {
-                let tally = &mut self.tallies[d * self.points.len() + p];
-                tally.fa_runs += u64::from(score.false_alarm);
-                tally.fa_episodes += u64::from(score.fa_episodes);
-                if score.detected == Some(false) {
-                    tally.missed += 1;
-                }
-                if let Some(latency) = score.latency {
-                    let units = (latency / LATENCY_UNIT).round().max(1.0) as u64;
-                    tally.latency.saturating_record(units);
-                    tally.latency_max = tally.latency_max.max(latency);
-                }
-            }
+        self.fault_runs += u64::from(fault_engaged);
+        self.healthy_time += healthy_time;
+    }
+
+    /// Add one score of a counted run, at `index` from [`Summary::index_of`].
+    pub fn add_score(&mut self, index: usize, score: &ScoreFacts) {
+        let tally = &mut self.tallies[index];
+        tally.fa_runs += u64::from(score.false_alarm);
+        tally.fa_episodes += u64::from(score.fa_episodes);
+        if score.detected == Some(false) {
+            tally.missed += 1;
         }
+        if let Some(latency) = score.latency {
+            let units = (latency / LATENCY_UNIT).round().max(1.0) as u64;
+            tally.latency.saturating_record(units);
+            tally.latency_max = tally.latency_max.max(latency);
+        }
+    }
+
+    /// Where the scores of `detector` at `(gamma, n_c)` are tallied; `None` when the
+    /// summary has no such detector or grid point.
+    pub fn index_of(&self, detector: DetectorId, gamma: f64, n_c: u32) -> Option<usize> {
+        let d = self.detectors.iter().position(|&id| id == detector)?;
+        let p = self
+            .points
+            .iter()
+            .position(|&(g, n)| g.to_bits() == gamma.to_bits() && n == n_c)?;
+        Some(d * self.points.len() + p)
     }
 
     /// Runs counted so far (not diverged).
@@ -311,6 +361,36 @@ mod tests {
             None,
             "no rows of fo"
         );
+    }
+
+    #[test]
+    fn facts_added_one_by_one_give_the_same_rows_as_whole_records() {
+        let records: Vec<RunRecord> = (0..40)
+            .map(|i| {
+                record(
+                    (i % 3 == 0).then_some(f64::from(i) * 1e-3),
+                    i % 2 == 0,
+                    i % 5 == 0,
+                    i % 13 == 0,
+                )
+            })
+            .collect();
+        let mut whole = Summary::new(&[DetectorId::Pi], &Grid::default());
+        let mut facts = whole.clone();
+        let (gamma, n_c) = Grid::default().points().next().unwrap();
+        let index = facts.index_of(DetectorId::Pi, gamma, n_c).unwrap();
+        for r in &records {
+            whole.add(r);
+            let o = &r.outcome;
+            facts.add_run(o.diverged.is_some(), o.engaged.is_some(), o.healthy_time);
+            if o.diverged.is_none() {
+                facts.add_score(index, &ScoreFacts::of(&o.detectors[0].scores[0]));
+            }
+        }
+        assert_eq!(whole.rows(), facts.rows());
+        assert!(whole.rows()[0].diverged > 0 && whole.rows()[0].fa_runs > 0);
+        assert_eq!(facts.index_of(DetectorId::Fo, gamma, n_c), None);
+        assert_eq!(facts.index_of(DetectorId::Pi, gamma + 1.0, n_c), None);
     }
 
     #[test]

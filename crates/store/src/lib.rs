@@ -10,7 +10,8 @@
 //!
 //! - [`write_parquet`] writes a whole table at once;
 //! - [`ParquetStream`] writes batch after batch, in bounded memory;
-//! - [`read_parquet`] reads a file back, for tests, replay and threshold tuning.
+//! - [`read_parquet`] reads a file back, for tests, replay and threshold tuning;
+//! - [`read_parquet_pieces`] reads it back piece by piece, for files larger than memory.
 //!
 //! ```
 //! use eha_store::{Column, Table, read_parquet, write_parquet};
@@ -42,7 +43,7 @@ mod write;
 
 pub use atomic::write_file_atomic;
 pub use error::StoreError;
-pub use read::read_parquet;
+pub use read::{ParquetPieces, read_parquet, read_parquet_pieces};
 pub use table::{Column, ColumnData, Table};
 pub use write::{ParquetStream, write_parquet};
 

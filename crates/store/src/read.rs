@@ -2,9 +2,9 @@
 
 use std::collections::HashSet;
 use std::fs::File;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use polars::prelude::{Column as PlColumn, DataType, ParquetReader, SerReader};
+use polars::prelude::{Column as PlColumn, DataFrame, DataType, ParquetReader, SerReader};
 
 use crate::{ARROW_SCHEMA_KEY, Column, ColumnData, Metadata, OPTIONAL_KEY, StoreError, Table};
 
@@ -14,53 +14,169 @@ use crate::{ARROW_SCHEMA_KEY, Column, ColumnData, Metadata, OPTIONAL_KEY, StoreE
 /// one, or when it holds nulls (files from other writers); other columns must be null-free.
 /// The footer keys this crate and Arrow use for themselves are not returned.
 pub fn read_parquet(path: &Path) -> Result<(Table, Metadata), StoreError> {
-    let decode_error = |e: polars::prelude::PolarsError| StoreError::Decode {
+    let mut reader = open(path)?;
+    let footer = Footer::of(&mut reader, path)?;
+    let frame = reader.finish().map_err(|e| decode_error(path, e))?;
+    let table = footer.decode(&frame, path)?;
+    Ok((table, footer.metadata))
+}
+
+/// Reads a file piece by piece, in file order, so that a file larger than memory can be
+/// copied or merged: each item is a table of at most `rows` rows (the last may be shorter;
+/// a file without rows gives one empty table, which still carries the schema).
+///
+/// ```
+/// # fn main() -> Result<(), eha_store::StoreError> {
+/// # use eha_store::{Column, Table, read_parquet_pieces, write_parquet};
+/// # let folder = tempfile::tempdir().unwrap();
+/// # let path = folder.path().join("runs.parquet");
+/// # let table = Table::from_columns(vec![Column::u64("run_id", (0..10).collect())])?;
+/// # write_parquet(&path, &table, &Vec::new())?;
+/// let pieces = read_parquet_pieces(&path, 4)?;
+/// assert_eq!(pieces.rows(), 10);
+/// let sizes: Vec<usize> = pieces.map(|p| p.map(|t| t.num_rows())).collect::<Result<_, _>>()?;
+/// assert_eq!(sizes, [4, 4, 2]);
+/// # Ok(())
+/// # }
+/// ```
+pub fn read_parquet_pieces(path: &Path, rows: usize) -> Result<ParquetPieces, StoreError> {
+    let mut reader = open(path)?;
+    let footer = Footer::of(&mut reader, path)?;
+    let total = reader.num_rows().map_err(|e| decode_error(path, e))?;
+    Ok(ParquetPieces {
         path: path.to_path_buf(),
-        message: e.to_string(),
-    };
+        footer,
+        total,
+        next: 0,
+        rows: rows.max(1),
+        done: false,
+    })
+}
+
+/// The pieces of one file; see [`read_parquet_pieces`].
+#[derive(Debug)]
+pub struct ParquetPieces {
+    path: PathBuf,
+    footer: Footer,
+    total: usize,
+    next: usize,
+    rows: usize,
+    done: bool,
+}
+
+impl ParquetPieces {
+    /// Rows in the whole file.
+    pub fn rows(&self) -> u64 {
+        self.total as u64
+    }
+
+    /// The footer's key-value metadata, as [`read_parquet`] returns it.
+    pub fn metadata(&self) -> &Metadata {
+        &self.footer.metadata
+    }
+
+    fn read(&self, offset: usize, len: usize) -> Result<Table, StoreError> {
+        let frame = open(&self.path)?
+            .with_slice(Some((offset, len)))
+            .finish()
+            .map_err(|e| decode_error(&self.path, e))?;
+        if frame.height() != len {
+            return Err(StoreError::Decode {
+                path: self.path.clone(),
+                message: format!(
+                    "asked for rows {offset}..{} but got {}",
+                    offset + len,
+                    frame.height()
+                ),
+            });
+        }
+        self.footer.decode(&frame, &self.path)
+    }
+}
+
+impl Iterator for ParquetPieces {
+    type Item = Result<Table, StoreError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        let len = self.rows.min(self.total - self.next);
+        let piece = self.read(self.next, len);
+        self.next += len;
+        // An empty file gives its one empty piece; an error ends the pieces.
+        self.done = self.next >= self.total || piece.is_err();
+        Some(piece)
+    }
+}
+
+fn open(path: &Path) -> Result<ParquetReader<File>, StoreError> {
     let file = File::open(path).map_err(|source| StoreError::Read {
         path: path.to_path_buf(),
         source,
     })?;
-    let mut reader = ParquetReader::new(file);
-    let pairs = reader
-        .get_metadata()
-        .map_err(decode_error)?
-        .key_value_metadata()
-        .clone()
-        .unwrap_or_default();
-    let frame = reader.finish().map_err(decode_error)?;
+    Ok(ParquetReader::new(file))
+}
 
-    let mut optional = HashSet::new();
-    let mut metadata = Metadata::new();
-    for pair in pairs {
-        match pair.key.as_str() {
-            OPTIONAL_KEY => {
-                let value = pair.value.unwrap_or_default();
-                optional.extend(value.split(',').filter_map(|i| i.parse::<usize>().ok()));
+fn decode_error(path: &Path, e: polars::prelude::PolarsError) -> StoreError {
+    StoreError::Decode {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// What the footer says: the caller's metadata and which columns are optional.
+#[derive(Debug)]
+struct Footer {
+    metadata: Metadata,
+    optional: HashSet<usize>,
+}
+
+impl Footer {
+    fn of(reader: &mut ParquetReader<File>, path: &Path) -> Result<Self, StoreError> {
+        let pairs = reader
+            .get_metadata()
+            .map_err(|e| decode_error(path, e))?
+            .key_value_metadata()
+            .clone()
+            .unwrap_or_default();
+        let mut optional = HashSet::new();
+        let mut metadata = Metadata::new();
+        for pair in pairs {
+            match pair.key.as_str() {
+                OPTIONAL_KEY => {
+                    let value = pair.value.unwrap_or_default();
+                    optional.extend(value.split(',').filter_map(|i| i.parse::<usize>().ok()));
+                }
+                ARROW_SCHEMA_KEY => {}
+                _ => metadata.push((pair.key, pair.value.unwrap_or_default())),
             }
-            ARROW_SCHEMA_KEY => {}
-            _ => metadata.push((pair.key, pair.value.unwrap_or_default())),
         }
+        Ok(Self { metadata, optional })
     }
 
-    let columns = frame
-        .columns()
-        .iter()
-        .enumerate()
-        .map(|(i, column)| {
-            let data = from_polars(column, optional.contains(&i)).map_err(|error| match error {
-                Unreadable::Type(dtype) => StoreError::UnsupportedType {
-                    path: path.to_path_buf(),
-                    column: column.name().to_string(),
-                    dtype,
-                },
-                Unreadable::Polars(e) => decode_error(e),
-            })?;
-            Ok(Column::new(column.name().as_str(), data))
-        })
-        .collect::<Result<_, StoreError>>()?;
-    Ok((Table { columns }, metadata))
+    fn decode(&self, frame: &DataFrame, path: &Path) -> Result<Table, StoreError> {
+        let columns = frame
+            .columns()
+            .iter()
+            .enumerate()
+            .map(|(i, column)| {
+                let data =
+                    from_polars(column, self.optional.contains(&i)).map_err(
+                        |error| match error {
+                            Unreadable::Type(dtype) => StoreError::UnsupportedType {
+                                path: path.to_path_buf(),
+                                column: column.name().to_string(),
+                                dtype,
+                            },
+                            Unreadable::Polars(e) => decode_error(path, e),
+                        },
+                    )?;
+                Ok(Column::new(column.name().as_str(), data))
+            })
+            .collect::<Result<_, StoreError>>()?;
+        Ok(Table { columns })
+    }
 }
 
 enum Unreadable {
@@ -207,6 +323,41 @@ mod tests {
         );
         assert_eq!(table.columns[1].data, ColumnData::F64(vec![3.0, 4.0]));
         assert!(metadata.is_empty(), "{metadata:?}");
+    }
+
+    #[test]
+    fn pieces_read_back_the_whole_file_in_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("big.parquet");
+        // More rows than a row group, so pieces cross row-group boundaries.
+        let table = every_kind(0, 140_000);
+        // Pieces of 50 000 rows: two whole ones and a last of 40 000.
+        let metadata = vec![("k".to_owned(), "v".to_owned())];
+        write_parquet(&path, &table, &metadata).unwrap();
+        let pieces = read_parquet_pieces(&path, 50_000).unwrap();
+        assert_eq!(pieces.rows(), 140_000);
+        assert_eq!(pieces.metadata(), &metadata);
+        let mut first = 0;
+        for piece in pieces {
+            let piece = piece.unwrap();
+            assert_eq!(
+                piece,
+                every_kind(first, piece.num_rows() as u32),
+                "rows from {first}"
+            );
+            first += piece.num_rows() as u32;
+        }
+        assert_eq!(first, 140_000);
+    }
+
+    #[test]
+    fn an_empty_file_gives_one_empty_piece_with_its_schema() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("empty.parquet");
+        write_parquet(&path, &every_kind(0, 0), &Metadata::new()).unwrap();
+        let pieces: Vec<_> = read_parquet_pieces(&path, 10).unwrap().collect();
+        assert_eq!(pieces.len(), 1);
+        assert_eq!(pieces[0].as_ref().unwrap(), &every_kind(0, 0));
     }
 
     #[test]
