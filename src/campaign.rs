@@ -154,7 +154,6 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         )
     });
     progress.finish_and_clear();
-    let wall = started.elapsed().as_secs_f64();
     if let Err(err) = result {
         let saved = saved_before + ran;
         if saved == 0 && created {
@@ -185,6 +184,8 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
             chunks.display()
         )
     })?;
+    // End to end: the runs, their chunk files and the assembled results.
+    let wall = started.elapsed().as_secs_f64();
 
     print_summary(&campaign, &rows);
     let first = &rows[0];
@@ -248,9 +249,16 @@ fn prepare(folder: &Path, whole: bool, copy: &str, opts: &Options) -> Result<Pre
     } else {
         Vec::new()
     };
+    let simulation = folder.join("trace.parquet");
     let taken = RESULTS.iter().any(|f| folder.join(f).exists()) || chunks.exists();
     if (taken || !shards.is_empty()) && opts.force {
         clear(folder, &shards)?;
+    } else if opts.resume && simulation.exists() {
+        bail!(
+            "{} holds a simulation ({}), not a campaign to resume; choose another --out",
+            folder.display(),
+            simulation.display()
+        );
     } else if taken && opts.resume {
         let theirs = std::fs::read_to_string(folder.join("campaign.toml")).with_context(|| {
             format!(

@@ -1,0 +1,229 @@
+//! Interruption: a campaign killed part-way (SIGKILL) or stopped with Ctrl-C (SIGINT) leaves
+//! only whole chunk files, and `--resume` finishes it with the results of an uninterrupted
+//! run.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::{arg, assert_same_results, eha_mc, ok, read_with_metadata, refused, run_campaign};
+
+/// 40 s full-plant runs, enough of them that a campaign on one thread takes seconds, in
+/// chunks of 5 runs.
+const LONG: &str = r#"
+name = "long"
+seed = 11
+runs = 400
+duration_s = 40.0
+[load]
+f_0 = { dist = "uniform", min = -60.0, max = 60.0 }
+[sensor]
+sigma_y = { dist = "log_uniform", min = 1e-5, max = 1e-4 }
+[fault]
+onset_s = { dist = "uniform", min = 5.0, max = 30.0 }
+duration_s = 5.0
+[fault.mix]
+none = 1.0
+jam = 1.0
+force = 1.0
+[decision]
+gammas = [1.0, 2.0]
+confirmations = [1, 10]
+"#;
+
+fn long_campaign(dir: &Path) -> PathBuf {
+    let path = dir.join("long.toml");
+    std::fs::write(&path, LONG).unwrap();
+    path
+}
+
+fn start(file: &Path, out: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_eha-mc"))
+        .args([
+            "campaign",
+            arg(file),
+            "--out",
+            arg(out),
+            "--chunk-runs",
+            "5",
+        ])
+        .env("RAYON_NUM_THREADS", "1")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("binary starts")
+}
+
+/// Chunk files (`runs-*` and `scores-*`) in `out/chunks`, and the other names there.
+fn chunk_files(out: &Path) -> (Vec<PathBuf>, Vec<String>) {
+    let (mut chunks, mut others) = (Vec::new(), Vec::new());
+    for entry in std::fs::read_dir(out.join("chunks")).unwrap() {
+        let entry = entry.unwrap();
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".parquet") && !name.starts_with('.') {
+            chunks.push(entry.path());
+        } else {
+            others.push(name);
+        }
+    }
+    chunks.sort();
+    (chunks, others)
+}
+
+/// Wait until at least `n` chunks are complete.
+fn wait_for_chunks(out: &Path, n: usize) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !out.join("chunks").exists() || chunk_files(out).0.len() < 2 * n {
+        assert!(Instant::now() < deadline, "no chunks appeared");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Every chunk file reads back whole; returns the runs they hold.
+fn runs_in_chunks(out: &Path) -> u64 {
+    let (chunks, _) = chunk_files(out);
+    let mut runs = 0;
+    for path in &chunks {
+        let (table, meta) = read_with_metadata(path);
+        assert!(table.num_rows() > 0, "{}", path.display());
+        assert!(meta.iter().any(|(k, _)| k == "eha_mc.campaign_toml"));
+        if path
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("runs-")
+        {
+            runs += table.num_rows() as u64;
+        }
+    }
+    runs
+}
+
+fn resume(file: &Path, out: &Path) -> String {
+    let res = eha_mc(
+        &["campaign", arg(file), "--out", arg(out), "--resume"],
+        Some(2),
+    );
+    let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
+    ok(res);
+    stderr
+}
+
+#[test]
+fn a_killed_campaign_resumes_to_the_uninterrupted_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = long_campaign(dir.path());
+    let whole = dir.path().join("whole");
+    run_campaign(&file, &whole, Some(2));
+
+    let out = dir.path().join("killed");
+    let mut child = start(&file, &out);
+    wait_for_chunks(&out, 3);
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(
+        !out.join("summary.parquet").exists(),
+        "killed before the end"
+    );
+    let saved = runs_in_chunks(&out);
+    assert!(saved >= 15 && saved < 400, "{saved} runs saved");
+
+    refused(
+        eha_mc(&["campaign", arg(&file), "--out", arg(&out)], None),
+        &["holds an interrupted campaign", "--resume", "--force"],
+    );
+    refused(
+        eha_mc(
+            &[
+                "campaign",
+                arg(&file),
+                "--out",
+                arg(&out),
+                "--runs",
+                "399",
+                "--resume",
+            ],
+            None,
+        ),
+        &["holds another campaign", "runs = 400", "runs = 399"],
+    );
+    let said = resume(&file, &out);
+    assert!(
+        said.contains(&format!("resuming: {saved} of 400 runs are already done")),
+        "{said}"
+    );
+    assert!(
+        !out.join("chunks").exists(),
+        "chunks are gone once assembled"
+    );
+    assert_same_results(&whole, &out);
+
+    let said = resume(&file, &out);
+    assert!(
+        said.contains("already holds this campaign's finished results"),
+        "{said}"
+    );
+}
+
+#[test]
+fn ctrl_c_stops_after_the_chunk_in_progress_and_says_how_to_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = long_campaign(dir.path());
+    let out = dir.path().join("stopped");
+    let child = start(&file, &out);
+    wait_for_chunks(&out, 2);
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let res = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(130), "{stderr}");
+    let saved = runs_in_chunks(&out);
+    assert!(
+        stderr.contains(&format!("interrupted: {saved} of 400 runs are saved")),
+        "{stderr}"
+    );
+    assert!(stderr.contains("--resume`"), "{stderr}");
+    let (_, others) = chunk_files(&out);
+    assert!(others.is_empty(), "no temporaries left: {others:?}");
+    assert!(saved < 400, "stopped early");
+
+    resume(&file, &out);
+    let whole = dir.path().join("whole");
+    run_campaign(&file, &whole, Some(2));
+    assert_same_results(&whole, &out);
+}
+
+#[test]
+fn resume_starts_a_fresh_folder_and_refuses_a_foreign_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = common::small_campaign(dir.path());
+    let out = dir.path().join("fresh");
+    resume(&file, &out);
+    assert_eq!(
+        read_with_metadata(&out.join("runs.parquet")).0.num_rows(),
+        24
+    );
+
+    // A simulation's folder holds scores.parquet and the same campaign.toml, but is not a
+    // campaign to resume.
+    let sim = dir.path().join("sim");
+    ok(eha_mc(&["simulate", arg(&file), "--out", arg(&sim)], None));
+    let resume_into = |folder: &Path| {
+        eha_mc(
+            &["campaign", arg(&file), "--out", arg(folder), "--resume"],
+            None,
+        )
+    };
+    refused(resume_into(&sim), &["holds a simulation", "trace.parquet"]);
+    std::fs::remove_file(sim.join("trace.parquet")).unwrap();
+    std::fs::remove_file(sim.join("campaign.toml")).unwrap();
+    refused(
+        resume_into(&sim),
+        &["no campaign.toml", "cannot be resumed"],
+    );
+}
