@@ -128,7 +128,7 @@ fn a_killed_campaign_resumes_to_the_uninterrupted_results() {
         "killed before the end"
     );
     let saved = runs_in_chunks(&out);
-    assert!(saved >= 15 && saved < 400, "{saved} runs saved");
+    assert!((15..400).contains(&saved), "{saved} runs saved");
 
     refused(
         eha_mc(&["campaign", arg(&file), "--out", arg(&out)], None),
