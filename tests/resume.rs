@@ -149,9 +149,43 @@ fn a_killed_campaign_resumes_to_the_uninterrupted_results() {
         ),
         &["holds another campaign", "runs = 400", "runs = 399"],
     );
+    // A failure part-way (a folder where a chunk file must go) keeps the chunks written
+    // before it, says so, and the next --resume goes on from there.
+    let blocked = out.join(format!(
+        "chunks/scores-{:012}-{:012}.parquet",
+        saved + 10,
+        saved + 15
+    ));
+    std::fs::create_dir(&blocked).unwrap();
+    let failed = eha_mc(
+        &[
+            "campaign",
+            arg(&file),
+            "--out",
+            arg(&out),
+            "--resume",
+            "--chunk-runs",
+            "5",
+        ],
+        Some(2),
+    );
+    let stderr = refused(
+        failed,
+        &[
+            &format!("{} of 400 runs are saved", saved + 10),
+            "continue with `eha-mc campaign",
+            &blocked.display().to_string(),
+        ],
+    );
+    std::fs::remove_dir(&blocked).unwrap();
+    assert_eq!(runs_in_chunks(&out), saved + 10, "{stderr}");
+
     let said = resume(&file, &out);
     assert!(
-        said.contains(&format!("resuming: {saved} of 400 runs are already done")),
+        said.contains(&format!(
+            "resuming: {} of 400 runs are already done",
+            saved + 10
+        )),
         "{said}"
     );
     assert!(
