@@ -12,9 +12,12 @@ set -euo pipefail
 cmd=${1:?start or stop}
 state=$(realpath -m "${2:?state folder}")
 conf="$state/slurm.conf"
+# munged runs as its own user, which cannot enter a state folder under /root: its socket,
+# pid and log live in a folder of their own under /run.
+munge="/run/eha-mc-munge"
 
 stop() {
-    for pid in "$state"/slurmd.pid "$state"/slurmctld.pid "$state"/munged.pid; do
+    for pid in "$state"/slurmd.pid "$state"/slurmctld.pid "$munge"/munged.pid; do
         [ -f "$pid" ] && kill "$(cat "$pid")" 2>/dev/null || true
     done
     sleep 1
@@ -35,21 +38,20 @@ if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null \
 fi
 
 stop
-rm -rf "$state"
-mkdir -p "$state/ctld" "$state/spool" "$state/munge"
-chown munge:munge "$state/munge"
-chmod 0755 "$state/munge"
+rm -rf "$state" "$munge"
+mkdir -p "$state/ctld" "$state/spool" "$munge"
+chown munge:munge "$munge"
+chmod 0755 "$munge"
 
 # munge: the package's key, our own socket and pid file, run as its own user.
 if [ ! -s /etc/munge/munge.key ]; then
     runuser -u munge -- /usr/sbin/mungekey --create --keyfile=/etc/munge/munge.key
 fi
 runuser -u munge -- /usr/sbin/munged \
-    --socket="$state/munge/munge.socket.2" \
-    --pid-file="$state/munge/munged.pid" \
-    --log-file="$state/munge/munged.log" \
-    --seed-file="$state/munge/munged.seed"
-cp "$state/munge/munged.pid" "$state/munged.pid"
+    --socket="$munge/munge.socket.2" \
+    --pid-file="$munge/munged.pid" \
+    --log-file="$munge/munged.log" \
+    --seed-file="$munge/munged.seed"
 
 host=$(hostname -s)
 cpus=$(nproc)
@@ -61,7 +63,7 @@ SlurmdUser=root
 SlurmctldPort=16817
 SlurmdPort=16818
 AuthType=auth/munge
-AuthInfo=socket=$state/munge/munge.socket.2
+AuthInfo=socket=$munge/munge.socket.2
 CredType=cred/munge
 StateSaveLocation=$state/ctld
 SlurmdSpoolDir=$state/spool
@@ -95,6 +97,6 @@ for _ in $(seq 1 60); do
     sleep 1
 done
 echo "the Slurm node did not become idle; logs:" >&2
-tail -n 20 "$state"/slurmctld.log "$state"/slurmd.log "$state/munge/munged.log" >&2 || true
+tail -n 20 "$state"/slurmctld.log "$state"/slurmd.log "$munge/munged.log" >&2 || true
 sinfo >&2 || true
 exit 1

@@ -63,10 +63,13 @@ impl Dist {
                 Err(format!("{name} must be finite, got {v}"))
             }
         };
-        let range = if lo == f64::NEG_INFINITY && hi == f64::INFINITY {
-            "any finite value".to_string()
-        } else {
-            format!("values in [{lo}, {hi}]")
+        // The bounds as a reader writes them: `> 0` rather than the smallest positive double.
+        let range = match (lo, hi) {
+            (f64::NEG_INFINITY, f64::INFINITY) => "any finite value".to_string(),
+            (f64::MIN_POSITIVE, f64::INFINITY) => "values > 0".to_string(),
+            (f64::MIN_POSITIVE, hi) => format!("values in (0, {hi}]"),
+            (lo, f64::INFINITY) => format!("values >= {lo}"),
+            (lo, hi) => format!("values in [{lo}, {hi}]"),
         };
         let support = match self {
             Dist::Fixed { value } => {
@@ -78,6 +81,11 @@ impl Dist {
                 finite("max", *max)?;
                 if min > max {
                     return Err(format!("min {min} > max {max}: the range is inverted"));
+                }
+                if min == max {
+                    return Err(format!(
+                        "min = max = {min}: the range is empty; write the fixed value {min} instead"
+                    ));
                 }
                 if matches!(self, Dist::LogUniform { .. }) && *min <= 0.0 {
                     return Err(format!("log_uniform needs min > 0, got {min}"));
@@ -291,6 +299,18 @@ mod tests {
     fn check_rejects_impossible_values() {
         let inverted = Dist::Uniform { min: 2.0, max: 1.0 };
         assert!(inverted.check(0.0, 10.0).unwrap_err().contains("inverted"));
+        let empty = Dist::LogUniform { min: 2.0, max: 2.0 };
+        assert!(
+            empty
+                .check(0.0, 10.0)
+                .unwrap_err()
+                .contains("range is empty")
+        );
+        let negative = Dist::fixed(-1e9).check(f64::MIN_POSITIVE, f64::INFINITY);
+        assert!(
+            negative.unwrap_err().contains("allowed values > 0"),
+            "no 2.2e-308"
+        );
         let normal = Dist::Normal {
             mean: 1e9,
             sd: 3e8,
