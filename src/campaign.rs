@@ -177,7 +177,19 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
             Part { runs, scores }
         })
         .collect();
-    let rows = assemble(&parts, ids.clone(), &folder, &campaign, &det_ids, &meta)?;
+    eprintln!(
+        "assembling the results of {} chunks in {}",
+        parts.len(),
+        folder.display()
+    );
+    let rows =
+        assemble(&parts, ids.clone(), &folder, &campaign, &det_ids, &meta).with_context(|| {
+            format!(
+                "every run is saved in {}, but assembling them failed; once the cause is \
+                 fixed, `{resume_command}` assembles them again",
+                chunks.display()
+            )
+        })?;
     std::fs::remove_dir_all(&chunks).with_context(|| {
         format!(
             "results are complete, but {} could not be removed",
