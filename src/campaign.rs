@@ -31,13 +31,29 @@ pub const CHUNKS: &str = "chunks";
 /// Result files a finished campaign folder holds.
 const RESULTS: [&str; 3] = ["runs.parquet", "scores.parquet", "summary.parquet"];
 
-/// How the `campaign` command was asked to run.
+/// How the `campaign` command was asked to run (its command-line options).
+#[derive(clap::Args)]
 pub struct Options {
+    /// Override the file's `runs`.
+    #[arg(long)]
     pub runs: Option<u64>,
+    /// Replace results (finished or interrupted) already in the output folder.
+    #[arg(long, conflicts_with = "resume")]
     pub force: bool,
+    /// Continue an interrupted campaign from its finished chunks (or start it, if the
+    /// folder holds nothing yet).
+    #[arg(long)]
     pub resume: bool,
+    /// Run only shard I of N (contiguous share of the run ids). Without it, a Slurm job
+    /// array or a Kubernetes indexed job gives the shard through its environment.
+    #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
+    /// Shard count of a Kubernetes indexed job (its `completions`), whose pods are only
+    /// told their index (JOB_COMPLETION_INDEX).
+    #[arg(long, value_name = "N")]
     pub shards: Option<u64>,
+    /// Runs per chunk file: a kill loses at most the chunk in progress.
+    #[arg(long, default_value_t = 512)]
     pub chunk_runs: u64,
 }
 

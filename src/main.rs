@@ -44,27 +44,8 @@ enum Command {
         /// (a shard writes them into OUT/shard=I).
         #[arg(long)]
         out: PathBuf,
-        /// Override the file's `runs`.
-        #[arg(long)]
-        runs: Option<u64>,
-        /// Replace results (finished or interrupted) already in the output folder.
-        #[arg(long, conflicts_with = "resume")]
-        force: bool,
-        /// Continue an interrupted campaign from its finished chunks (or start it, if the
-        /// folder holds nothing yet).
-        #[arg(long)]
-        resume: bool,
-        /// Run only shard I of N (contiguous share of the run ids). Without it, a Slurm job
-        /// array or a Kubernetes indexed job gives the shard through its environment.
-        #[arg(long, value_name = "I/N")]
-        shard: Option<String>,
-        /// Shard count of a Kubernetes indexed job (its `completions`), whose pods are only
-        /// told their index (JOB_COMPLETION_INDEX).
-        #[arg(long, value_name = "N")]
-        shards: Option<u64>,
-        /// Runs per chunk file: a kill loses at most the chunk in progress.
-        #[arg(long, default_value_t = 512)]
-        chunk_runs: u64,
+        #[command(flatten)]
+        opts: campaign::Options,
     },
     /// Print a campaign's summary table; a folder of shards is merged first.
     Summary {
@@ -152,23 +133,8 @@ fn try_main(cli: Cli) -> Result<()> {
         Command::Campaign {
             campaign,
             out,
-            runs,
-            force,
-            resume,
-            shard,
-            shards,
-            chunk_runs,
-        } => {
-            let opts = campaign::Options {
-                runs,
-                force,
-                resume,
-                shard,
-                shards,
-                chunk_runs,
-            };
-            campaign::campaign(&campaign, &out, &opts)
-        }
+            opts,
+        } => campaign::campaign(&campaign, &out, &opts),
         Command::Summary { dir } => summary(&dir),
         Command::Tune {
             dir,
