@@ -48,6 +48,15 @@ pub enum Dist {
     },
 }
 
+/// A bound or value as a reader writes it: `1e-30`, not thirty zeros.
+fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-3..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 impl Dist {
     pub fn fixed(value: f64) -> Self {
         Dist::Fixed { value }
@@ -67,9 +76,9 @@ impl Dist {
         let range = match (lo, hi) {
             (f64::NEG_INFINITY, f64::INFINITY) => "any finite value".to_string(),
             (f64::MIN_POSITIVE, f64::INFINITY) => "values > 0".to_string(),
-            (f64::MIN_POSITIVE, hi) => format!("values in (0, {hi}]"),
-            (lo, f64::INFINITY) => format!("values >= {lo}"),
-            (lo, hi) => format!("values in [{lo}, {hi}]"),
+            (f64::MIN_POSITIVE, hi) => format!("values in (0, {}]", num(hi)),
+            (lo, f64::INFINITY) => format!("values >= {}", num(lo)),
+            (lo, hi) => format!("values in [{}, {}]", num(lo), num(hi)),
         };
         let support = match self {
             Dist::Fixed { value } => {
@@ -139,7 +148,8 @@ impl Dist {
             };
             return Err(format!(
                 "{what}: allowed {range}, this gives [{}, {}]",
-                support.0, support.1
+                num(support.0),
+                num(support.1)
             ));
         }
         Ok(())
