@@ -140,12 +140,19 @@ pub fn assemble(
 /// The folder of a campaign's results, for `summary`, `tune` and `report`: `dir` itself once
 /// it holds `summary.parquet`; a folder of complete shards is merged into it first.
 pub fn results_folder(dir: &Path) -> Result<PathBuf> {
-    if dir.join("summary.parquet").exists() {
+    let shards = shard_folders(dir)?;
+    let merged = dir.join("summary.parquet");
+    if merged.exists() && !changed_since(&shards, &merged) {
         return Ok(dir.to_path_buf());
     }
-    if !shard_folders(dir)?.is_empty() {
-        let shards = merge_shards(dir)?;
-        eprintln!("merged {shards} shards into {}", dir.display());
+    if !shards.is_empty() {
+        let again = if merged.exists() {
+            " again: a shard changed since the last merge"
+        } else {
+            ""
+        };
+        let count = merge_shards(dir)?;
+        eprintln!("merged {count} shards into {}{again}", dir.display());
         return Ok(dir.to_path_buf());
     }
     if dir.join(crate::campaign::CHUNKS).exists() {
@@ -162,12 +169,27 @@ pub fn results_folder(dir: &Path) -> Result<PathBuf> {
     )
 }
 
+/// Some shard was run again (or is being run) after `merged` was written.
+fn changed_since(shards: &[(u64, PathBuf)], merged: &Path) -> bool {
+    let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    let Some(at) = modified(merged) else {
+        return true;
+    };
+    shards
+        .iter()
+        .any(|(_, folder)| modified(&folder.join("summary.parquet")).is_none_or(|t| t > at))
+}
+
 /// `dir` holds the parts of a campaign (shards, or the chunks of an interrupted run) but not
 /// its results.
 pub fn holds_parts(dir: &Path) -> bool {
-    !dir.join("summary.parquet").exists()
-        && (dir.join(crate::campaign::CHUNKS).exists()
-            || shard_folders(dir).is_ok_and(|s| !s.is_empty()))
+    let shards = shard_folders(dir).unwrap_or_default();
+    let merged = dir.join("summary.parquet");
+    if merged.exists() {
+        !shards.is_empty() && changed_since(&shards, &merged)
+    } else {
+        dir.join(crate::campaign::CHUNKS).exists() || !shards.is_empty()
+    }
 }
 
 /// `shard=I` folders in `dir`, by index.

@@ -75,6 +75,18 @@ fn shards_merge_into_the_unsharded_results_row_for_row() {
         ))
     );
 
+    // A shard run again after the merge is merged again; one being run again is not merged.
+    ok(shard(&file, &sharded, &["--shard", "1/3", "--force"], &[]));
+    let out = eha_mc(&["summary", arg(&sharded)], None);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("again: a shard changed"));
+    ok(out);
+    assert_same_results(&whole, &sharded);
+    std::fs::remove_file(sharded.join("shard=2/summary.parquet")).unwrap();
+    refused(
+        eha_mc(&["summary", arg(&sharded)], None),
+        &["shard=2", "is not complete"],
+    );
+
     // Two pods of a Kubernetes indexed job, merged by `tune` on first use.
     let k8s = dir.path().join("k8s");
     for index in ["1", "0"] {
