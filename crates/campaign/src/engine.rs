@@ -2,9 +2,11 @@
 //!
 //! Each run is a pure function of its scenario, and its scenario of (seed, run id), so the
 //! results do not depend on the thread count: rayon spreads a chunk's runs over the threads
-//! and collects them back in run-id order before the chunk is handed on.
+//! and collects them back in run-id order before the chunk is handed on, to a sink on a
+//! thread of its own, so that writing one chunk overlaps running the next.
 
 use std::ops::Range;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use eha_sim::{Detectors, Outcome, Scenario, run};
 use rayon::prelude::*;
@@ -20,35 +22,56 @@ pub struct RunRecord {
 }
 
 /// Run `ids` of `campaign`, `chunk` runs at a time, handing each chunk (in run-id order) to
-/// `sink`. Stops at the first error of `sink`, after which no further run starts; chunks
-/// already handed on stay handed on.
-pub fn execute<E>(
+/// `sink`. The sink works on a thread of its own while the next chunk runs, so writing
+/// results does not leave the cores idle. Stops at the first error of `sink`: the chunk
+/// running then is dropped and no further run starts; chunks already handed on stay handed
+/// on.
+pub fn execute<E: Send>(
     campaign: &Campaign,
     detectors: &Detectors,
     ids: Range<u64>,
     chunk: u64,
-    mut sink: impl FnMut(&[RunRecord]) -> Result<(), E>,
+    mut sink: impl FnMut(&[RunRecord]) -> Result<(), E> + Send,
 ) -> Result<(), E> {
     let chunk = chunk.max(1);
-    let mut start = ids.start;
-    while start < ids.end {
-        let end = (start + chunk).min(ids.end);
-        let records: Vec<RunRecord> = (start..end)
-            .into_par_iter()
-            .map(|run_id| {
-                let scenario = campaign.scenario(run_id);
-                let outcome = run(&scenario, detectors, &campaign.grid, None);
-                RunRecord {
-                    run_id,
-                    scenario,
-                    outcome,
+    // One chunk waits while the sink has another: memory stays at about three chunks.
+    let (to_sink, from_runs) = std::sync::mpsc::sync_channel::<Vec<RunRecord>>(1);
+    let failed = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        let writer = scope.spawn(|| {
+            for records in from_runs {
+                if let Err(e) = sink(&records) {
+                    failed.store(true, Ordering::SeqCst);
+                    return Err(e);
                 }
-            })
-            .collect();
-        sink(&records)?;
-        start = end;
-    }
-    Ok(())
+            }
+            Ok(())
+        });
+        let mut start = ids.start;
+        while start < ids.end && !failed.load(Ordering::SeqCst) {
+            let end = (start + chunk).min(ids.end);
+            let records: Vec<RunRecord> = (start..end)
+                .into_par_iter()
+                .map(|run_id| {
+                    let scenario = campaign.scenario(run_id);
+                    let outcome = run(&scenario, detectors, &campaign.grid, None);
+                    RunRecord {
+                        run_id,
+                        scenario,
+                        outcome,
+                    }
+                })
+                .collect();
+            if to_sink.send(records).is_err() {
+                break; // the sink failed; its error is returned below
+            }
+            start = end;
+        }
+        drop(to_sink);
+        writer
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    })
 }
 
 #[cfg(test)]
