@@ -8,7 +8,7 @@
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use eha_sim::{Detectors, Outcome, Scenario, run};
+use eha_sim::{BATCH, Detectors, Outcome, Scenario, run_batch};
 use rayon::prelude::*;
 
 use crate::Campaign;
@@ -50,16 +50,22 @@ pub fn execute<E: Send>(
         let mut start = ids.start;
         while start < ids.end && !failed.load(Ordering::SeqCst) {
             let end = (start + chunk).min(ids.end);
-            let records: Vec<RunRecord> = (start..end)
-                .into_par_iter()
-                .map(|run_id| {
-                    let scenario = campaign.scenario(run_id);
-                    let outcome = run(&scenario, detectors, &campaign.grid, None);
-                    RunRecord {
-                        run_id,
-                        scenario,
-                        outcome,
-                    }
+            let ids: Vec<u64> = (start..end).collect();
+            // Batches of runs share SIMD lanes (`eha_sim::run_batch`, equal to `run` bit for
+            // bit); rayon spreads the batches over the threads and keeps their order.
+            let records: Vec<RunRecord> = ids
+                .par_chunks(BATCH)
+                .flat_map_iter(|batch| {
+                    let scenarios: Vec<Scenario> =
+                        batch.iter().map(|&id| campaign.scenario(id)).collect();
+                    let outcomes = run_batch(&scenarios, detectors, &campaign.grid);
+                    batch.iter().zip(scenarios).zip(outcomes).map(
+                        |((&run_id, scenario), outcome)| RunRecord {
+                            run_id,
+                            scenario,
+                            outcome,
+                        },
+                    )
                 })
                 .collect();
             if to_sink.send(records).is_err() {

@@ -54,6 +54,24 @@ impl FirstOrder {
     pub fn reset(&mut self) {
         self.residual = 0.0;
     }
+
+    /// `1 - exp(-K_f T_s)`, the weight of each new sample.
+    #[must_use]
+    pub fn blend(&self) -> f64 {
+        self.blend
+    }
+
+    /// Design stiffness `k`, N/m: the estimate is `F_hat = -k r`.
+    #[must_use]
+    pub fn stiffness(&self) -> f64 {
+        self.stiffness
+    }
+
+    /// The residual `r_k` the next update reports.
+    #[must_use]
+    pub fn residual(&self) -> f64 {
+        self.residual
+    }
 }
 
 impl Detector for FirstOrder {

@@ -115,6 +115,18 @@ impl PiObserver {
         self.prior_covariance
     }
 
+    /// Design stiffness `k`, N/m: the estimate is `F_hat = -k d_0`.
+    #[must_use]
+    pub fn stiffness(&self) -> f64 {
+        self.stiffness
+    }
+
+    /// The a-priori estimate `z-` the next sample's update starts from.
+    #[must_use]
+    pub fn prior(&self) -> Vector3<f64> {
+        self.prior
+    }
+
     /// Poles of the estimation error in rad/s: `ln(lambda) / T_s` for the eigenvalues `lambda`
     /// of the discrete error dynamics `Phi (I - L C)`. Sorted slowest first, the member of a
     /// conjugate pair with positive imaginary part first.

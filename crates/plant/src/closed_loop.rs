@@ -2,11 +2,18 @@
 //! and the fixed-step integrator.
 //!
 //! Integrator: classical Runge-Kutta 4 with `substeps` equal steps per sample period. The
-//! full plant's fast pair (|lambda| 3.8e3-5.8e3 rad/s) puts `|lambda| h` near 1 at
-//! `h = T_s / 4`, inside RK4's stability region (2.8 on the imaginary axis) and accurate to
-//! the spec's tolerance there; the test `integrator_converges_on_the_paper_run` proves it
-//! against the same scheme at 1/16 of the step. The prefilter is solved exactly inside each
-//! step (the command is held over the sample), so the reference has no integration error.
+//! full plant's fast pair (|lambda| 3.8e3-5.9e3 rad/s up to 0.2 m) puts `|lambda| h` near 1
+//! at `h = T_s / 4`, inside RK4's stability region (2.8 on the imaginary axis) and accurate
+//! to the spec's tolerance there on the paper's run; the test
+//! `integrator_converges_on_the_paper_run` proves it against the same scheme at 1/16 of the
+//! step (`examples/convergence.rs` has the figures, also for runs like `bench.toml`'s). The
+//! prefilter is solved exactly inside each step (the command is held over the sample), so
+//! the reference has no integration error.
+//!
+//! The step ([`rk4_step`]) is written with `f64::mul_add`, correctly rounded on every machine,
+//! and [`ClosedLoop::advance`] runs a build with fused multiply-add instructions where the
+//! machine has them (same results, faster). The lane-batched loop ([`crate::FullLanes`])
+//! shares the step, so its results are this loop's bit for bit.
 //!
 //! Events fall on step boundaries: a fault engages or releases at the first step boundary at
 //! or after its time, and a jam at a given position engages at the end of the step in which
@@ -76,6 +83,8 @@ pub struct ClosedLoop<P, const N: usize> {
     h: f64,
     decay_half: f64,
     decay_full: f64,
+    /// The machine has fused multiply-add instructions.
+    fused: bool,
 }
 
 impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
@@ -107,6 +116,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
             h,
             decay_half: prefilter.decay(0.5 * h),
             decay_full: prefilter.decay(h),
+            fused: has_fma(),
         };
         sim.update_fault(0.0);
         sim
@@ -114,6 +124,24 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
 
     /// Integrate from `t_k` to `t_{k+1}`.
     pub fn advance(&mut self) -> Result<(), Divergence> {
+        #[cfg(target_arch = "x86_64")]
+        if self.fused {
+            // SAFETY: `fused` is set only where the machine has FMA.
+            return unsafe { self.advance_fused() };
+        }
+        self.advance_body()
+    }
+
+    /// [`ClosedLoop::advance`] compiled with fused multiply-add instructions: the same
+    /// results as without (`f64::mul_add` is correctly rounded either way), faster.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    fn advance_fused(&mut self) -> Result<(), Divergence> {
+        self.advance_body()
+    }
+
+    #[inline(always)]
+    fn advance_body(&mut self) -> Result<(), Divergence> {
         let x_c = self.command.at(self.time());
         let first = self.sample * u64::from(self.substeps);
         for i in 0..u64::from(self.substeps) {
@@ -132,17 +160,16 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         Ok(())
     }
 
+    #[inline(always)]
     fn rk4(&mut self, x_c: f64, effect: &Effect) {
-        let (h, z) = (self.h, self.z);
-        let xr_half = x_c + (self.x_r - x_c) * self.decay_half;
-        let xr_full = x_c + (self.x_r - x_c) * self.decay_full;
-        let f = |z: &SVector<f64, N>, x_r| self.plant.derivative(z, x_r, effect);
-        let k1 = f(&z, self.x_r);
-        let k2 = f(&(z + k1 * (0.5 * h)), xr_half);
-        let k3 = f(&(z + k2 * (0.5 * h)), xr_half);
-        let k4 = f(&(z + k3 * h), xr_full);
-        self.z = z + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-        self.x_r = xr_full;
+        let stages = Stages::new(self.x_r, x_c, self.decay_half, self.decay_full);
+        let f = PlantRates {
+            plant: &self.plant,
+            effect,
+        };
+        let (z, x_r) = rk4_step(&f, self.z.into(), stages, self.h);
+        self.z = SVector::from(z);
+        self.x_r = x_r;
     }
 
     /// A jam at a given position engages at the end of the step in which the rod reaches it.
@@ -159,9 +186,8 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         else {
             return;
         };
-        let started = t_end - self.h >= onset - 1e-6 * self.h;
         let reached = (x_before - x_j) * (self.z[0] - x_j) <= 0.0;
-        if self.phase == Phase::Pending && started && reached {
+        if self.phase == Phase::Pending && jam_watch_started(t_end, self.h, onset) && reached {
             self.z[0] = x_j;
             self.z[1] = 0.0;
             self.phase = Phase::Engaged {
@@ -174,31 +200,11 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     /// Apply the transitions due at time `t`: onset of faults that engage at onset, release.
     fn update_fault(&mut self, t: f64) {
         let Some(fault) = self.fault else { return };
-        let due = |event: f64| t >= event - 1e-6 * self.h;
-        self.phase = match self.phase {
-            Phase::Pending if due(fault.release()) => Phase::Missed,
-            Phase::Pending if due(fault.onset) => match fault.kind {
-                FaultKind::Jam {
-                    position: Some(_), ..
-                } => Phase::Pending,
-                FaultKind::Jam { position: None, .. } => {
-                    self.z[1] = 0.0;
-                    Phase::Engaged {
-                        since: t,
-                        at: self.z[0],
-                    }
-                }
-                _ => Phase::Engaged {
-                    since: t,
-                    at: self.z[0],
-                },
-            },
-            Phase::Engaged { since, .. } if due(fault.release()) => {
-                // The rod is free again from rest (its velocity is already zero if jammed).
-                Phase::Released { since, at: t }
-            }
-            phase => phase,
-        };
+        let (phase, stop) = next_phase(&fault, self.phase, t, self.h, self.z[0]);
+        self.phase = phase;
+        if stop {
+            self.z[1] = 0.0;
+        }
     }
 
     fn check(&self, t: f64) -> Result<(), Divergence> {
@@ -221,23 +227,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
 
     /// What the fault does to the plant now.
     pub fn effect(&self) -> Effect {
-        match (self.phase, self.fault) {
-            (Phase::Engaged { .. }, Some(fault)) => match fault.kind {
-                FaultKind::Jam { .. } => Effect {
-                    locked: true,
-                    ..Effect::NONE
-                },
-                FaultKind::Friction { multiplier } => Effect {
-                    friction: multiplier,
-                    ..Effect::NONE
-                },
-                FaultKind::Force { force } => Effect {
-                    load: force,
-                    ..Effect::NONE
-                },
-            },
-            _ => Effect::NONE,
-        }
+        effect_of(self.phase, self.fault.as_ref())
     }
 
     /// Time of the current sample `t_k = k T_s`, s.
@@ -303,6 +293,134 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     /// The plant.
     pub fn plant(&self) -> &P {
         &self.plant
+    }
+}
+
+/// The machine has fused multiply-add instructions.
+pub(crate) fn has_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The prefiltered reference at the start, middle and end of a step, with the command held:
+/// the prefilter solved exactly.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Stages {
+    start: f64,
+    half: f64,
+    end: f64,
+}
+
+impl Stages {
+    /// From the reference `x_r` at the start, the command `x_c` and the prefilter's decay
+    /// over half a step and a whole one.
+    #[inline(always)]
+    pub(crate) fn new(x_r: f64, x_c: f64, decay_half: f64, decay_full: f64) -> Self {
+        Self {
+            start: x_r,
+            half: (x_r - x_c).mul_add(decay_half, x_c),
+            end: (x_r - x_c).mul_add(decay_full, x_c),
+        }
+    }
+}
+
+/// A right-hand side `z' = f(z, x_r)` for [`rk4_step`]. A trait with an always-inlined
+/// method rather than a closure: a closure is compiled without the instruction set of the
+/// function it is written in (`#[target_feature]`), so its `mul_add`s would be library calls.
+pub(crate) trait Rates<const N: usize> {
+    fn at(&self, z: [f64; N], x_r: f64) -> [f64; N];
+}
+
+/// A plant's derivative under a fault effect.
+struct PlantRates<'a, P> {
+    plant: &'a P,
+    effect: &'a Effect,
+}
+
+impl<P: Plant<N>, const N: usize> Rates<N> for PlantRates<'_, P> {
+    #[inline(always)]
+    fn at(&self, z: [f64; N], x_r: f64) -> [f64; N] {
+        self.plant
+            .derivative(&SVector::from(z), x_r, self.effect)
+            .into()
+    }
+}
+
+/// One classical RK4 step of `z' = f(z, x_r)` over `h` with the reference `stages`; returns
+/// the new state and the reference at the end. The one definition of the step, shared by
+/// [`ClosedLoop`] and the lanes ([`crate::FullLanes`]), written with `f64::mul_add` (one
+/// rounding per multiply-add, the same on every machine).
+#[inline(always)]
+pub(crate) fn rk4_step<const N: usize>(
+    f: &impl Rates<N>,
+    z: [f64; N],
+    stages: Stages,
+    h: f64,
+) -> ([f64; N], f64) {
+    use std::array::from_fn;
+    let half = 0.5 * h;
+    let k1 = f.at(z, stages.start);
+    let k2 = f.at(from_fn(|j| k1[j].mul_add(half, z[j])), stages.half);
+    let k3 = f.at(from_fn(|j| k2[j].mul_add(half, z[j])), stages.half);
+    let k4 = f.at(from_fn(|j| k3[j].mul_add(h, z[j])), stages.end);
+    let sixth = h / 6.0;
+    let z = from_fn(|j| ((k2[j] + k3[j]).mul_add(2.0, k1[j]) + k4[j]).mul_add(sixth, z[j]));
+    (z, stages.end)
+}
+
+/// A jam at a given position watches for the rod from the step that starts at or after its
+/// onset; `t_end` is the end of the step, `h` the step.
+#[inline]
+pub(crate) fn jam_watch_started(t_end: f64, h: f64, onset: f64) -> bool {
+    t_end - h >= onset - 1e-6 * h
+}
+
+/// The fault's phase after the transitions due at time `t` (onset of faults that engage at
+/// onset, release), on a step of `h`, with the rod at `x`; and whether the rod must stop
+/// (a jam at its position engaging now).
+pub(crate) fn next_phase(fault: &Fault, phase: Phase, t: f64, h: f64, x: f64) -> (Phase, bool) {
+    let due = |event: f64| t >= event - 1e-6 * h;
+    match phase {
+        Phase::Pending if due(fault.release()) => (Phase::Missed, false),
+        Phase::Pending if due(fault.onset) => match fault.kind {
+            FaultKind::Jam {
+                position: Some(_), ..
+            } => (Phase::Pending, false),
+            FaultKind::Jam { position: None, .. } => (Phase::Engaged { since: t, at: x }, true),
+            _ => (Phase::Engaged { since: t, at: x }, false),
+        },
+        // The rod is free again from rest (its velocity is already zero if jammed).
+        Phase::Engaged { since, .. } if due(fault.release()) => {
+            (Phase::Released { since, at: t }, false)
+        }
+        phase => (phase, false),
+    }
+}
+
+/// What a fault in `phase` does to the plant.
+pub(crate) fn effect_of(phase: Phase, fault: Option<&Fault>) -> Effect {
+    match (phase, fault) {
+        (Phase::Engaged { .. }, Some(fault)) => match fault.kind {
+            FaultKind::Jam { .. } => Effect {
+                locked: true,
+                ..Effect::NONE
+            },
+            FaultKind::Friction { multiplier } => Effect {
+                friction: multiplier,
+                ..Effect::NONE
+            },
+            FaultKind::Force { force } => Effect {
+                load: force,
+                ..Effect::NONE
+            },
+        },
+        _ => Effect::NONE,
     }
 }
 

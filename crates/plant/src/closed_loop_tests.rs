@@ -304,3 +304,46 @@ fn integrator_converges_on_the_paper_run() {
         "max |dp| = {dp_max:e} Pa of peak {p_peak:e} Pa"
     );
 }
+
+/// The folded derivative (one division, fused multiply-adds) is eq. 16 as printed up to
+/// rounding, on every reference run at the campaigns' 4 substeps: the folding leaves the
+/// integrator's accuracy where it was.
+#[test]
+fn folded_derivative_is_eq16_to_rounding() {
+    use crate::reference_runs::{Eq16Plant, bench_like_runs};
+    for named in bench_like_runs() {
+        let r = &named.run;
+        let mut folded = ClosedLoop::new(r.plant, r.command, r.prefilter, r.fault, T_S, 4);
+        let eq16 = Eq16Plant::from(&r.plant);
+        let mut printed = ClosedLoop::new(eq16, r.command, r.prefilter, r.fault, T_S, 4);
+        let (mut dx_max, mut dp_max, mut p_peak) = (0.0f64, 0.0f64, 0.0f64);
+        for _ in 0..40_000 {
+            folded.advance().unwrap();
+            printed.advance().unwrap();
+            dx_max = dx_max.max((folded.position() - printed.position()).abs());
+            let (pf, pp) = (folded.pressure().unwrap(), printed.pressure().unwrap());
+            dp_max = dp_max.max((pf - pp).abs());
+            p_peak = p_peak.max(pp.abs());
+            // The same events at the same times (a lock position may differ by rounding).
+            let times = |phase: Phase| match phase {
+                Phase::Engaged { since, .. } => (1, since, 0.0),
+                Phase::Released { since, at } => (2, since, at),
+                Phase::Pending => (0, 0.0, 0.0),
+                Phase::Missed => (3, 0.0, 0.0),
+            };
+            assert_eq!(
+                times(folded.phase()),
+                times(printed.phase()),
+                "{}",
+                named.name
+            );
+        }
+        // Measured: at most 3e-17 m and 1.4e-14 of the peak pressure.
+        assert!(dx_max < 1e-15, "{}: max |dx| = {dx_max:e} m", named.name);
+        assert!(
+            dp_max < 1e-12 * p_peak,
+            "{}: max |dp| = {dp_max:e} Pa of peak {p_peak:e} Pa",
+            named.name
+        );
+    }
+}

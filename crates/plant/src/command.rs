@@ -23,14 +23,13 @@ impl SquareWave {
     /// The command at time `t` (s). Times within a part in 10^9 of an edge count as past it, so
     /// that edges on the sample grid (`k T_s` with `T_s = 1e-3`) switch on that sample despite
     /// the rounding of `k T_s`.
-    #[inline]
+    #[inline(always)]
     pub fn at(&self, t: f64) -> f64 {
         let half_periods = (2.0 * t / self.period * (1.0 + 1e-9)).floor();
-        if half_periods.rem_euclid(2.0) < 0.5 {
-            self.amplitude
-        } else {
-            0.0
-        }
+        // `half_periods.rem_euclid(2.0)` without its `fmod` call, so that the lane-batched loop
+        // vectorises it: exact for every integral value, and NaN for infinities as `fmod` is.
+        let parity = half_periods - 2.0 * (0.5 * half_periods).floor();
+        if parity < 0.5 { self.amplitude } else { 0.0 }
     }
 }
 
@@ -71,6 +70,26 @@ mod tests {
         assert_eq!(cmd.at(10000.0 * t_s), 0.2, "rises at 10 s on the sample");
         assert_eq!(cmd.at(25_000.0 * t_s), 0.0);
         assert_eq!(cmd.at(24_999.0 * t_s), 0.2);
+    }
+
+    #[test]
+    fn parity_without_fmod_is_rem_euclid() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            2.0,
+            -3.0,
+            2f64.powi(52) + 1.0,
+            2f64.powi(60),
+        ];
+        values.extend((0..2000).map(|k| f64::from(k) - 1000.0));
+        values.extend([f64::INFINITY, f64::NEG_INFINITY, f64::NAN]);
+        for h in values {
+            let parity = h - 2.0 * (0.5 * h).floor();
+            assert_eq!(parity < 0.5, h.rem_euclid(2.0) < 0.5, "{h}");
+        }
     }
 
     #[test]

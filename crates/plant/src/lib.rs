@@ -4,7 +4,9 @@
 //! the full nonlinear model of paper eq. 16 ([`FullPlant`], stiff: a hydraulic-motor pair
 //! near 3.8e3 rad/s) and the reduced closed loop of eq. 18 ([`ReducedPlant`]), both behind
 //! the one-method [`Plant`] trait. [`ClosedLoop`] adds the square-wave command, its prefilter,
-//! a fault and the fixed-step integrator, and advances one sample period at a time.
+//! a fault and the fixed-step integrator, and advances one sample period at a time;
+//! [`FullLanes`] advances many full-plant loops at once in SIMD lanes, with the same results
+//! bit for bit. [`reference_runs`] holds the runs the tests and examples check them on.
 //!
 //! ```
 //! use eha_plant::{AeroLoad, ClosedLoop, FullPlant, Params, Prefilter, SquareWave};
@@ -21,11 +23,14 @@
 mod closed_loop;
 mod command;
 mod fault;
+mod lanes;
 mod model;
 mod params;
+pub mod reference_runs;
 
 pub use closed_loop::{ClosedLoop, Divergence, DivergenceReason};
 pub use command::{Prefilter, SquareWave};
 pub use fault::{Effect, Fault, FaultKind, Phase};
-pub use model::{FullPlant, FullState, Plant, ReducedPlant, ReducedState};
+pub use lanes::{FullLanes, Isa, LaneRun};
+pub use model::{FullCoefficients, FullPlant, FullState, Plant, ReducedPlant, ReducedState};
 pub use params::{AeroLoad, Params, Reduced, sgn};

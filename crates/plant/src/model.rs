@@ -31,15 +31,158 @@ pub trait Plant<const N: usize> {
 }
 
 /// The full nonlinear plant of paper eq. 16 with its PD controller, motor inductance neglected.
+///
+/// Build it with [`FullPlant::new`]: it keeps the coefficients of its derivative, computed
+/// once from `params` and `load`, so changing those fields afterwards does not change the
+/// plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FullPlant {
     pub params: Params,
     pub load: AeroLoad,
+    coef: FullCoefficients,
 }
 
 impl FullPlant {
     pub fn new(params: Params, load: AeroLoad) -> Self {
-        Self { params, load }
+        Self {
+            params,
+            load,
+            coef: FullCoefficients::new(&params, &load),
+        }
+    }
+
+    /// The derivative's coefficients.
+    pub fn coefficients(&self) -> &FullCoefficients {
+        &self.coef
+    }
+
+    /// The load has the paper's form, `alpha = 1` with the exact sign, which the derivative
+    /// folds into its coefficients (and which [`crate::FullLanes`] takes).
+    pub fn fits_lanes(&self) -> bool {
+        // The exact sign is `force`'s branch for any `v_s` not above zero, NaN included.
+        self.load.alpha == 1.0 && (self.load.v_s <= 0.0 || self.load.v_s.is_nan())
+    }
+}
+
+/// The full plant's derivative as linear combinations with folded coefficients, written
+/// with fused multiply-adds: one division per evaluation (in `1/C_H`) instead of five, and
+/// about half the operations of eq. 16 as printed. RK4 chains 16 evaluations per sample, so
+/// this is most of a run's arithmetic.
+///
+/// With the PD law inserted, `J w' = (K_i/R)(K_P (x_r - x) - K_D v - K_emf w) - K_dP S p`
+/// is `w' = c_r (x_r - x) + c_v v + c_w w + c_p p`; with the load of the paper's form
+/// (`alpha = 1`), `M v' = S p - m_F F_V v - K_aero x sgn(v) - F_0 - F_x`; and
+/// `1/C_H = B/(a + S x) + B/(a - S x) = 2 a B / (a^2 - (S x)^2)` with `a = V_0 + L S / 2`.
+/// `f64::mul_add` is one correctly rounded operation on every machine (a fused
+/// instruction where there is one, the C library's `fma` elsewhere), so the results do not
+/// depend on the machine.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FullCoefficients {
+    /// `c_r = (K_i/R) K_P / J`, 1/(m s^2) in rad.
+    pub w_xr: f64,
+    /// `c_v = -(K_i/R) K_D / J`.
+    pub w_v: f64,
+    /// `c_w = -(K_i/R) K_emf / J`, 1/s.
+    pub w_w: f64,
+    /// `c_p = -K_dP S / J`.
+    pub w_p: f64,
+    /// `S / M`, m^2/kg.
+    pub s_over_m: f64,
+    /// `1 / M`, 1/kg.
+    pub inv_m: f64,
+    /// `K_aero / M`, 1/s^2 (paper's load form only).
+    pub k_aero_over_m: f64,
+    /// `F_0`, N.
+    pub f_0: f64,
+    /// `F_V`, N s/m.
+    pub f_v: f64,
+    /// `S`, m^2.
+    pub s: f64,
+    /// `D`, m^3/rad.
+    pub d: f64,
+    /// `K_L`, m^3/(s Pa).
+    pub k_l: f64,
+    /// `a^2 = (V_0 + L S / 2)^2`, m^6.
+    pub a_sq: f64,
+    /// `2 a B`, m^3 Pa.
+    pub two_a_b: f64,
+}
+
+impl FullCoefficients {
+    pub fn new(p: &Params, load: &AeroLoad) -> Self {
+        let a = p.v_0 + 0.5 * p.l * p.s;
+        let (ki_over_r, inv_j, inv_m) = (p.k_i / p.r, 1.0 / p.j, 1.0 / p.m);
+        Self {
+            w_xr: ki_over_r * p.k_p * inv_j,
+            w_v: -(ki_over_r * p.k_d * inv_j),
+            w_w: -(ki_over_r * p.k_emf * inv_j),
+            w_p: -(p.k_dp * p.s * inv_j),
+            s_over_m: p.s * inv_m,
+            inv_m,
+            k_aero_over_m: load.k_aero * inv_m,
+            f_0: load.f_0,
+            f_v: p.f_v,
+            s: p.s,
+            d: p.d,
+            k_l: p.k_l,
+            a_sq: a * a,
+            two_a_b: 2.0 * a * p.b,
+        }
+    }
+
+    /// The fault's terms of `v'`: the damping `-m_F F_V / M` (1/s) and the constant
+    /// `-(F_0 + F_x) / M` (m/s^2).
+    #[inline(always)]
+    pub fn effect_terms(&self, effect: &Effect) -> (f64, f64) {
+        (
+            -(effect.friction * self.f_v * self.inv_m),
+            -((self.f_0 + effect.load) * self.inv_m),
+        )
+    }
+
+    /// `(x', p', w')` and the rod's driving acceleration `S p / M - m_F F_V v / M` plus the
+    /// constant term, the parts of the derivative that do not depend on the load's form.
+    #[inline(always)]
+    fn common(&self, (x, v, p, w): (f64, f64, f64, f64), x_r: f64, terms: (f64, f64)) -> [f64; 4] {
+        let w_dot = self.w_p.mul_add(
+            p,
+            self.w_w
+                .mul_add(w, self.w_v.mul_add(v, self.w_xr * (x_r - x))),
+        );
+        let sx = self.s * x;
+        let inv_c = self.two_a_b / (-sx).mul_add(sx, self.a_sq);
+        let flow = (-self.k_l).mul_add(p, (-self.s).mul_add(v, self.d * w));
+        let (damping, constant) = terms;
+        let drive = damping.mul_add(v, self.s_over_m.mul_add(p, constant));
+        [v, drive, flow * inv_c, w_dot]
+    }
+
+    /// The full plant's derivative `(x', v', p', w')` at state `(x, v, p, w)` and reference
+    /// `x_r` with the load of the paper's form, the fault entering as `locked` and its
+    /// [`FullCoefficients::effect_terms`]. A locked rod must come with `v = +0`: `x' = v`
+    /// is then zero and the flow has no term from the rod's motion, with no select. Written
+    /// without branches beyond selects so that the lane-batched loop ([`crate::FullLanes`])
+    /// vectorises the very same arithmetic: its results are the scalar loop's, bit for bit.
+    #[inline(always)]
+    pub fn rates(
+        &self,
+        z: (f64, f64, f64, f64),
+        x_r: f64,
+        locked: bool,
+        terms: (f64, f64),
+    ) -> [f64; 4] {
+        let [x_dot, drive, p_dot, w_dot] = self.common(z, x_r, terms);
+        // `K_aero x sgn(v) / M` (`(K_aero |x|) sgn(x)` is `K_aero x`).
+        let kx = self.k_aero_over_m * z.0;
+        let load = if z.1 > 0.0 {
+            kx
+        } else if z.1 < 0.0 {
+            -kx
+        } else {
+            0.0
+        };
+        let v_dot = if locked { 0.0 } else { drive - load };
+        [x_dot, v_dot, p_dot, w_dot]
     }
 }
 
@@ -48,18 +191,27 @@ impl Plant<4> for FullPlant {
     // run (benches/README.md).
     #[inline(always)]
     fn derivative(&self, z: &FullState, x_r: f64, effect: &Effect) -> FullState {
-        let p = &self.params;
-        let (x, v, dp, w) = (z[0], z[1], z[2], z[3]);
-        let u_m = p.k_p * (x_r - x) - p.k_d * v;
-        let w_dot = (p.k_i / p.r * (u_m - p.k_emf * w) - p.k_dp * p.s * dp) / p.j;
-        if effect.locked {
-            // The rod is held: no flow from its motion, the pump works against the lock.
-            let p_dot = (p.d * w - p.k_l * dp) * p.inverse_capacity(x);
-            return FullState::new(0.0, 0.0, p_dot, w_dot);
+        // The rod held by a jam does not move, whatever `z[1]` says (the closed loop keeps it
+        // at +0 then).
+        let (x, v) = (z[0], if effect.locked { 0.0 } else { z[1] });
+        let c = &self.coef;
+        let state = (x, v, z[2], z[3]);
+        if self.fits_lanes() {
+            let terms = c.effect_terms(effect);
+            return FullState::from(c.rates(state, x_r, effect.locked, terms));
         }
-        let force = p.s * dp - effect.friction * p.f_v * v - self.load.force(x, v) - effect.load;
-        let p_dot = (p.d * w - p.s * v - p.k_l * dp) * p.inverse_capacity(x);
-        FullState::new(v, force / p.m, p_dot, w_dot)
+        // A load of another form: `F_0` is inside `force`.
+        let terms = (
+            -(effect.friction * c.f_v * c.inv_m),
+            -(effect.load * c.inv_m),
+        );
+        let [x_dot, drive, p_dot, w_dot] = c.common(state, x_r, terms);
+        let v_dot = if effect.locked {
+            0.0
+        } else {
+            drive - self.load.force(x, v) * c.inv_m
+        };
+        FullState::new(x_dot, v_dot, p_dot, w_dot)
     }
 
     fn pressure(&self, z: &FullState) -> Option<f64> {
@@ -120,11 +272,14 @@ mod tests {
     use super::*;
     use nalgebra::{Complex, SMatrix};
 
-    /// Jacobian by central differences at `z`: the plants are smooth without the load.
+    /// Jacobian by central differences at `z`: the plants are smooth without the load. Steps
+    /// on each state's own scale (m, m/s, Pa, rad/s): a pressure step of 1e-9 Pa next to
+    /// `w'` of 1e8 rad/s^2 would be all rounding.
     fn jacobian<const N: usize>(plant: &impl Plant<N>, z: &SVector<f64, N>) -> SMatrix<f64, N, N> {
+        let scale = [1e-3, 1e-3, 1e4, 10.0];
         let mut jac = SMatrix::<f64, N, N>::zeros();
         for i in 0..N {
-            let h = 1e-6 * z[i].abs().max(1e-3);
+            let h = 1e-6 * z[i].abs().max(scale[i]);
             let (mut hi, mut lo) = (*z, *z);
             hi[i] += h;
             lo[i] -= h;
@@ -185,15 +340,17 @@ mod tests {
             let ev = sorted_eigenvalues(jacobian(&plant, &FullState::new(x, 0.0, 0.0, 0.0)));
             ev[3].norm()
         };
-        // Spec section 4 gives 3.8e3 rad/s at mid-stroke rising towards the ends. Measured:
-        // 3.85e3 at 0, 4.29e3 at 0.15 m, 7.61e3 at the paper's 0.2 m (the spec's "5.8e3" is
-        // passed near 0.18 m; see docs/model-notes.md), 1.19e4 at 0.24 m.
+        // Spec section 4 gives 3.8e3 rad/s at mid-stroke rising towards the ends, 5.8e3 at
+        // 0.2 m. Measured: 3.85e3 at 0, 4.68e3 at 0.15 m, 5.89e3 at the paper's 0.2 m, 9.2e3
+        // at 0.24 m. (An earlier Jacobian with a 1e-9 Pa pressure step gave 7.61e3 at 0.2 m:
+        // that step is below the rounding of `w'`, see `jacobian`.)
         let (mid, end) = (at(0.0), at(0.2));
         assert!(
             (mid - 3.85e3).abs() < 50.0,
             "|lambda| = {mid} at mid-stroke"
         );
-        assert!(end > 1.5 * mid && end < 8.0e3, "|lambda| = {end} at 0.2 m");
+        assert!((end - 5.89e3).abs() < 50.0, "|lambda| = {end} at 0.2 m");
+        assert!(at(0.24) > 1.5 * end, "faster still near the end stop");
         assert!((at(-0.2) - end).abs() < 1e-6 * end, "symmetric");
     }
 }

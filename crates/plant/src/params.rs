@@ -159,7 +159,7 @@ impl AeroLoad {
 }
 
 /// `sgn` with `sgn(0) = 0`, as the spec requires (`f64::signum(0.0)` is 1).
-#[inline]
+#[inline(always)]
 pub fn sgn(v: f64) -> f64 {
     if v > 0.0 {
         1.0

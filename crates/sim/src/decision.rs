@@ -89,6 +89,20 @@ impl Decision {
         };
         self.run >= self.n_c
     }
+
+    /// Account for `n` more samples above the threshold at once: `n` calls of
+    /// [`Decision::update`] with an exceeding estimate.
+    #[inline]
+    pub fn exceed_for(&mut self, n: u64) {
+        self.run = (u64::from(self.run) + n).min(u64::from(u32::MAX)) as u32;
+    }
+
+    /// No exceedance is being counted: the last sample was within the threshold (or none
+    /// came yet).
+    #[inline]
+    pub fn at_rest(&self) -> bool {
+        self.run == 0
+    }
 }
 
 #[cfg(test)]

@@ -3,6 +3,8 @@
 //! A [`Scenario`] fixes everything about a run (plant, parameters, load, command, fault,
 //! noise seed); [`run`] is a pure function of it, the campaign's [`Detectors`] and the
 //! threshold [`Grid`], so runs can be sampled, sharded, replayed and searched independently.
+//! [`run_batch`] runs many scenarios at once, their full plants in SIMD lanes, with the same
+//! outcomes bit for bit.
 //!
 //! ```
 //! use eha_sim::{run, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Scenario};
@@ -16,13 +18,16 @@
 //! # Ok::<(), eha_detect::DetectError>(())
 //! ```
 
+mod batch;
 mod decision;
 mod detectors;
+mod lane_detectors;
 mod run;
 mod scenario;
 mod score;
 mod trace;
 
+pub use batch::{BATCH, run_batch};
 pub use decision::{Decision, Grid, LoadBounds};
 pub use detectors::{AnyDetector, DetectorId, DetectorSettings, Detectors};
 pub use run::{DetectorOutcome, Outcome, run};

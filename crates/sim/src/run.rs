@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 use crate::decision::Grid;
-use crate::detectors::{DetectorId, Detectors};
+use crate::detectors::{AnyDetector, DetectorId, Detectors};
 use crate::scenario::{PlantKind, Scenario};
 use crate::score::{Region, Score, Scorer};
 use crate::trace::{Sample, Trace};
@@ -69,50 +69,18 @@ fn drive<P: Plant<N>, const N: usize>(
     mut trace: Option<&mut Trace>,
 ) -> Outcome {
     let mut sim = ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps);
-    let mut bank = detectors.list.clone();
-    let mut scorers: Vec<Scorer> = bank.iter().map(|_| Scorer::new(grid, s.t_s)).collect();
-    let mut noise = ChaCha8Rng::seed_from_u64(s.noise_seed);
-    let mut vibration = noise.clone();
-    vibration.set_stream(1);
-    let amplitude = match s.fault.map(|f| f.kind) {
-        Some(FaultKind::Jam { vibration, .. }) => vibration,
-        _ => 0.0,
-    };
+    let mut observer = Observer::new(s, detectors, grid);
     if let Some(trace) = trace.as_deref_mut() {
         trace.reset(&detectors.ids(), s.samples() as usize);
     }
 
     let n = s.samples();
-    // Per-sample scratch for traces, allocated once.
-    let mut estimates = vec![0.0; bank.len()];
-    let mut first_alarms = vec![false; bank.len()];
-    let (mut healthy_samples, mut diverged, mut simulated) = (0u64, None, 0u64);
+    let (mut diverged, mut simulated) = (None, 0u64);
     for k in 0..n {
         let t = sim.time();
         let jammed = sim.jammed();
-        let mut y = sim.position();
-        if s.sigma_y > 0.0 {
-            let e: f64 = StandardNormal.sample(&mut noise);
-            y += s.sigma_y * e;
-        }
-        if jammed && amplitude > 0.0 {
-            y += vibration.random_range(-amplitude..=amplitude);
-        }
         let u = sim.reference();
-        let bound = s.bounds.at(y);
-        let region = Region::of(sim.phase(), t, s.t_grace);
-        if region == Region::Healthy || matches!(region, Region::Released { .. }) {
-            healthy_samples += 1;
-        }
-        for (i, ((_, detector), scorer)) in bank.iter_mut().zip(&mut scorers).enumerate() {
-            let f_hat = detector.update(y, u);
-            estimates[i] = f_hat;
-            scorer.update_with(t, f_hat, bound, region, |point, alarm| {
-                if point == 0 {
-                    first_alarms[i] = alarm;
-                }
-            });
-        }
+        let (y, bound) = observer.sample(s, t, sim.position(), u, sim.phase(), jammed);
         if let Some(trace) = trace.as_deref_mut() {
             let (x, v) = (sim.position(), sim.velocity());
             trace.push(Sample {
@@ -125,8 +93,8 @@ fn drive<P: Plant<N>, const N: usize>(
                 y,
                 f_aero: s.load.force(x, v),
                 bound,
-                f_hat: &estimates,
-                alarm: &first_alarms,
+                f_hat: &observer.estimates,
+                alarm: &observer.first_alarms,
                 jammed,
                 fault_active: sim.fault_active(),
             });
@@ -139,27 +107,141 @@ fn drive<P: Plant<N>, const N: usize>(
             break;
         }
     }
+    observer.finish(s, sim.phase(), diverged, simulated)
+}
 
-    let (engaged, released) = match sim.phase() {
-        Phase::Engaged { since, .. } => (Some(since), None),
-        Phase::Released { since, at } => (Some(since), Some(at)),
-        Phase::Pending | Phase::Missed => (None, None),
-    };
-    Outcome {
-        engaged,
-        released,
-        diverged,
-        samples: simulated,
-        healthy_time: healthy_samples as f64 * s.t_s,
-        detectors: bank
-            .iter()
-            .zip(&scorers)
-            .map(|((id, _), scorer)| DetectorOutcome {
-                id: *id,
-                peak_ratio: scorer.peak_ratio(),
-                scores: scorer.scores(),
-            })
-            .collect(),
+/// Everything of a run past the truth plant: measurement noise, detectors, scoring. The
+/// scalar run and the lane-batched one ([`crate::run_batch`]) feed it the same samples, so
+/// they give the same outcome.
+pub(crate) struct Observer {
+    bank: Vec<(DetectorId, AnyDetector)>,
+    scorers: Vec<Scorer>,
+    noise: ChaCha8Rng,
+    vibration: ChaCha8Rng,
+    amplitude: f64,
+    healthy_samples: u64,
+    /// This sample's estimates and first-point decisions, per detector, for traces.
+    estimates: Vec<f64>,
+    first_alarms: Vec<bool>,
+}
+
+impl Observer {
+    pub(crate) fn new(s: &Scenario, detectors: &Detectors, grid: &Grid) -> Self {
+        let bank = detectors.list.clone();
+        let scorers = bank.iter().map(|_| Scorer::new(grid, s.t_s)).collect();
+        let noise = ChaCha8Rng::seed_from_u64(s.noise_seed);
+        let mut vibration = noise.clone();
+        vibration.set_stream(1);
+        let amplitude = match s.fault.map(|f| f.kind) {
+            Some(FaultKind::Jam { vibration, .. }) => vibration,
+            _ => 0.0,
+        };
+        Self {
+            estimates: vec![0.0; bank.len()],
+            first_alarms: vec![false; bank.len()],
+            bank,
+            scorers,
+            noise,
+            vibration,
+            amplitude,
+            healthy_samples: 0,
+        }
+    }
+
+    /// Measure, estimate and score the sample at `t` (true position `x`, reference `u`);
+    /// returns the measurement `y` and the bound there.
+    #[inline]
+    pub(crate) fn sample(
+        &mut self,
+        s: &Scenario,
+        t: f64,
+        x: f64,
+        u: f64,
+        phase: Phase,
+        jammed: bool,
+    ) -> (f64, f64) {
+        let y = self.measure(s, x, jammed);
+        for (estimate, (_, detector)) in self.estimates.iter_mut().zip(&mut self.bank) {
+            *estimate = detector.update(y, u);
+        }
+        let bound = self.score(s, t, y, phase);
+        (y, bound)
+    }
+
+    /// The measurement `y` of the true position `x`: sensor noise, and the jam's vibration
+    /// while `jammed`.
+    #[inline]
+    pub(crate) fn measure(&mut self, s: &Scenario, x: f64, jammed: bool) -> f64 {
+        let mut y = x;
+        if s.sigma_y > 0.0 {
+            let e: f64 = StandardNormal.sample(&mut self.noise);
+            y += s.sigma_y * e;
+        }
+        if jammed && self.amplitude > 0.0 {
+            y += self
+                .vibration
+                .random_range(-self.amplitude..=self.amplitude);
+        }
+        y
+    }
+
+    /// This sample's estimates, one per detector in the campaign's order: the run's own
+    /// detectors fill them in [`Observer::sample`]; the lane-batched run writes them here.
+    pub(crate) fn estimates_mut(&mut self) -> &mut [f64] {
+        &mut self.estimates
+    }
+
+    /// Score this sample's estimates at `t` (measurement `y`, the fault's `phase`); returns
+    /// the bound at `y`.
+    #[inline]
+    pub(crate) fn score(&mut self, s: &Scenario, t: f64, y: f64, phase: Phase) -> f64 {
+        let bound = s.bounds.at(y);
+        let region = Region::of(phase, t, s.t_grace);
+        if region == Region::Healthy || matches!(region, Region::Released { .. }) {
+            self.healthy_samples += 1;
+        }
+        let first_alarms = &mut self.first_alarms;
+        for (i, (scorer, &f_hat)) in self.scorers.iter_mut().zip(&self.estimates).enumerate() {
+            scorer.update_with(t, f_hat, bound, region, |point, alarm| {
+                if point == 0 {
+                    first_alarms[i] = alarm;
+                }
+            });
+        }
+        bound
+    }
+
+    /// The outcome, given the fault's phase at the end, the divergence if any and the
+    /// number of samples simulated.
+    pub(crate) fn finish(
+        self,
+        s: &Scenario,
+        phase: Phase,
+        diverged: Option<Divergence>,
+        samples: u64,
+    ) -> Outcome {
+        let (engaged, released) = match phase {
+            Phase::Engaged { since, .. } => (Some(since), None),
+            Phase::Released { since, at } => (Some(since), Some(at)),
+            Phase::Pending | Phase::Missed => (None, None),
+        };
+        Outcome {
+            engaged,
+            released,
+            diverged,
+            samples,
+            healthy_time: self.healthy_samples as f64 * s.t_s,
+            detectors: self
+                .bank
+                .iter()
+                .zip(&self.scorers)
+                .map(|((id, _), scorer)| DetectorOutcome {
+                    id: *id,
+                    peak_ratio: scorer.peak_ratio(),
+                    scores: scorer.scores(),
+                })
+                .collect(),
+        }
     }
 }
 

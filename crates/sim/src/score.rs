@@ -1,5 +1,7 @@
 //! Scoring of one run per detector and threshold (spec section 9), fed one sample at a time.
 
+use std::cmp::Ordering;
+
 use eha_plant::Phase;
 
 use crate::decision::{Decision, Grid};
@@ -32,6 +34,11 @@ impl Region {
 
     fn alarm_is_false(&self) -> bool {
         matches!(self, Region::Healthy | Region::Released { .. })
+    }
+
+    /// What the scoring of an alarm depends on: inside the fault window, and false.
+    fn kind(&self) -> (bool, bool) {
+        (matches!(self, Region::Fault { .. }), self.alarm_is_false())
     }
 
     fn release(&self) -> Option<f64> {
@@ -78,7 +85,57 @@ struct Tally {
     fa_episodes: u32,
 }
 
+/// Feed the sample `(t, f_hat, bound)` to every tally, in a region inside the fault window
+/// (`FAULT`) or not, where an alarm is false (`FALSE`) or not, after a release at `release`
+/// (if any). Returns whether every tally is at rest afterwards.
+#[inline(always)]
+fn tally_all<const FAULT: bool, const FALSE: bool>(
+    tallies: &mut [Tally],
+    (t, f_hat, bound): (f64, f64, f64),
+    release: Option<f64>,
+    mut alarm_out: impl FnMut(usize, bool),
+) -> bool {
+    let mut quiet = true;
+    for (i, tally) in tallies.iter_mut().enumerate() {
+        let alarm = tally.decision.update(f_hat, bound);
+        alarm_out(i, alarm);
+        if FAULT {
+            if alarm {
+                if tally.detected_at.is_none() {
+                    tally.detected_at = Some(t);
+                }
+                tally.fall = None;
+            } else if tally.alarm && tally.detected_at.is_some() {
+                tally.fall = Some(t);
+            }
+        }
+        if let Some(t_off) = release
+            && tally.clear_after_release.is_none()
+            && !alarm
+        {
+            tally.clear_after_release = Some((t - t_off).max(0.0));
+        }
+        let false_now = FALSE && alarm;
+        if false_now {
+            tally.fa_samples += 1;
+            if !tally.false_alarm {
+                tally.fa_episodes += 1;
+            }
+        }
+        tally.false_alarm = false_now;
+        tally.alarm = alarm;
+        quiet &= tally.decision.at_rest() && !alarm;
+    }
+    quiet
+}
+
 /// Scores one detector's estimates at every point of a grid, sample by sample.
+///
+/// A sample usually changes nothing: every point at rest and the estimate within the lowest
+/// threshold. [`Scorer::update_with`] sees that with one comparison; and when every alarm is
+/// on and the estimate is above every threshold it only counts the sample; otherwise it runs
+/// one loop per kind of region. `update_is_the_reference_update` checks that this decides and
+/// scores exactly as the plain loop over every point with every branch.
 #[derive(Clone, Debug)]
 pub struct Scorer {
     tallies: Vec<Tally>,
@@ -86,6 +143,18 @@ pub struct Scorer {
     engaged: bool,
     t_on: Option<f64>,
     peak_ratio: Option<f64>,
+    /// The smallest `gamma` of the grid.
+    gamma_min: f64,
+    /// Every tally is at rest: no run of exceedances, no alarm (so no false alarm either).
+    quiet: bool,
+    /// The largest `gamma` of the grid.
+    gamma_max: f64,
+    /// Every tally's alarm is on (and each has detected, inside the fault window), in a
+    /// region of this kind (`Region::kind`): a sample of that kind above every threshold
+    /// then only lengthens each run of exceedances and, where alarms are false, each false
+    /// alarm. Such samples are counted in `pending` and applied at the next other sample.
+    saturated: Option<(bool, bool)>,
+    pending: u64,
 }
 
 impl Scorer {
@@ -104,11 +173,20 @@ impl Scorer {
             })
             .collect();
         Self {
+            gamma_min: grid.gammas.iter().copied().fold(f64::INFINITY, f64::min),
+            gamma_max: grid
+                .gammas
+                .iter()
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max),
+            saturated: None,
+            pending: 0,
             tallies,
             t_s,
             engaged: false,
             t_on: None,
             peak_ratio: None,
+            quiet: true,
         }
     }
 
@@ -128,50 +206,100 @@ impl Scorer {
         region: Region,
         mut alarm_out: impl FnMut(usize, bool),
     ) {
-        let is_false = region.alarm_is_false();
-        if is_false {
-            let ratio = f_hat.abs() / bound;
-            self.peak_ratio = Some(self.peak_ratio.map_or(ratio, |p| p.max(ratio)));
+        if region.alarm_is_false() {
+            self.update_peak(f_hat, bound);
         }
         if let Region::Fault { t_on } = region {
             self.engaged = true;
             self.t_on = Some(t_on);
         }
-        let release = region.release();
-        for (i, tally) in self.tallies.iter_mut().enumerate() {
-            let alarm = tally.decision.update(f_hat, bound);
-            alarm_out(i, alarm);
-            if let Region::Fault { .. } = region
-                && alarm
-                && tally.detected_at.is_none()
-            {
-                tally.detected_at = Some(t);
+        let kind = region.kind();
+        if self.saturated == Some(kind) && bound >= 0.0 && f_hat.abs() > self.gamma_max * bound {
+            self.pending += 1;
+            for i in 0..self.tallies.len() {
+                alarm_out(i, true);
             }
-            if let Region::Fault { .. } = region
-                && tally.detected_at.is_some()
-            {
-                if tally.alarm && !alarm {
-                    tally.fall = Some(t);
-                } else if alarm {
-                    tally.fall = None;
-                }
-            }
-            if let Some(t_off) = release
-                && tally.clear_after_release.is_none()
-                && !alarm
-            {
-                tally.clear_after_release = Some((t - t_off).max(0.0));
-            }
-            let false_now = is_false && alarm;
-            if false_now {
-                tally.fa_samples += 1;
-                if !tally.false_alarm {
-                    tally.fa_episodes += 1;
-                }
-            }
-            tally.false_alarm = false_now;
-            tally.alarm = alarm;
+            return;
         }
+        self.apply_pending();
+        let release = region.release();
+        // The common sample: every tally at rest and the estimate within the lowest
+        // threshold, so within every threshold (`gamma * bound` grows with `gamma` for a bound
+        // of either sign of zero or above), and no clearance time left to record: the loop
+        // below would change nothing.
+        if self.quiet
+            && bound >= 0.0
+            // Not above (NaN is above no threshold, as in `Decision::update`).
+            && f_hat.abs().partial_cmp(&(self.gamma_min * bound)) != Some(Ordering::Greater)
+            && (release.is_none() || self.tallies.iter().all(|t| t.clear_after_release.is_some()))
+        {
+            for i in 0..self.tallies.len() {
+                alarm_out(i, false);
+            }
+            return;
+        }
+        // One loop per kind of region, so that the tally loop has no branch on the region.
+        let tallies = &mut self.tallies;
+        let sample = (t, f_hat, bound);
+        self.quiet = match region {
+            Region::Healthy => tally_all::<false, true>(tallies, sample, None, alarm_out),
+            Region::Fault { .. } => tally_all::<true, false>(tallies, sample, None, alarm_out),
+            Region::Grace { t_off } => {
+                tally_all::<false, false>(tallies, sample, Some(t_off), alarm_out)
+            }
+            Region::Released { t_off } => {
+                tally_all::<false, true>(tallies, sample, Some(t_off), alarm_out)
+            }
+        };
+        let fault = matches!(region, Region::Fault { .. });
+        let saturated = self
+            .tallies
+            .iter()
+            .all(|t| t.alarm && (!fault || t.detected_at.is_some()));
+        self.saturated = saturated.then_some(kind);
+    }
+
+    /// `peak = max(peak, |f_hat| / bound)`, dividing only when the sample may be a new peak:
+    /// `x <= peak` gives `fl(x) <= peak` (rounding is monotone and `peak` is a float), and
+    /// `|f_hat| <= floor` with `floor` a few units in the last place below the exact
+    /// `peak * bound` gives `x <= peak`. Where that reasoning needs care (no peak yet, a
+    /// non-finite or NaN peak or bound, a bound not above zero, a floor near the subnormals)
+    /// it divides.
+    #[inline]
+    fn update_peak(&mut self, f_hat: f64, bound: f64) {
+        let a = f_hat.abs();
+        if let Some(peak) = self.peak_ratio
+            && bound > 0.0
+            && bound < f64::INFINITY
+            && (0.0..f64::INFINITY).contains(&peak)
+        {
+            // Two roundings of at most half an ulp each, against a margin of four.
+            let floor = peak * bound * (1.0 - 4.0 * f64::EPSILON);
+            if floor >= 16.0 * f64::MIN_POSITIVE && a.partial_cmp(&floor) != Some(Ordering::Greater)
+            {
+                // `a` within the floor, or NaN: `max` keeps the peak either way.
+                return;
+            }
+        }
+        let ratio = a / bound;
+        self.peak_ratio = Some(self.peak_ratio.map_or(ratio, |p| p.max(ratio)));
+    }
+
+    /// Apply the samples counted while saturated.
+    fn apply_pending(&mut self) {
+        if self.pending == 0 {
+            return;
+        }
+        let Some((_, is_false)) = self.saturated else {
+            unreachable!("samples are pending only while saturated")
+        };
+        for tally in &mut self.tallies {
+            tally.decision.exceed_for(self.pending);
+            if is_false {
+                tally.fa_samples += self.pending;
+            }
+        }
+        self.pending = 0;
     }
 
     /// The largest `|F_hat| / bound` where an alarm would be false: the smallest `gamma`
@@ -183,6 +311,11 @@ impl Scorer {
 
     /// The scores at every grid point, in grid order.
     pub fn scores(&self) -> Vec<Score> {
+        // Samples counted while saturated where alarms are false are false-alarm time.
+        let pending_false = match self.saturated {
+            Some((_, true)) => self.pending,
+            _ => 0,
+        };
         self.tallies
             .iter()
             .map(|t| Score {
@@ -195,7 +328,7 @@ impl Scorer {
                     .map(|(t_det, t_on)| t_det - t_on),
                 false_alarm: t.fa_episodes > 0,
                 fa_episodes: t.fa_episodes,
-                fa_time: t.fa_samples as f64 * self.t_s,
+                fa_time: (t.fa_samples + pending_false) as f64 * self.t_s,
                 fall: t.fall,
                 clear_after_release: t.clear_after_release,
             })

@@ -1,0 +1,636 @@
+//! Several full-plant closed loops advanced together, one per SIMD lane.
+//!
+//! [`FullLanes`] holds `L` independent runs of [`ClosedLoop`]`<FullPlant, 4>` (each with its
+//! own parameters, load, command, prefilter and fault) in structure-of-arrays form, and
+//! advances them all one sample at a time with the same RK4 substeps. The integration is one
+//! loop over the lanes whose body is the scalar step, so the compiler turns it into vector
+//! instructions; it is compiled for AVX-512 and AVX2 and chosen at run time
+//! (`is_x86_feature_detected!`), with a plain fallback, so no `-C target-cpu` is needed.
+//!
+//! **Bit for bit the scalar loop.** Each lane does the scalar loop's arithmetic in the same
+//! order: the derivative ([`FullCoefficients::rates`]) and the RK4 step are the same code;
+//! Rust never reassociates nor contracts `a * b + c` by itself, and the explicit
+//! `f64::mul_add`s are one correct rounding whether they become `vfmadd` (AVX2, AVX-512) or
+//! the C library's `fma` (the portable build, slow). So every lane's trajectory, event times
+//! and divergence are exactly those of `ClosedLoop` on the same run, on any of the three
+//! builds; `lanes_match_the_scalar_loop_bit_for_bit` checks it on mixed lanes. The fault bookkeeping (jam watch, onset, release, divergence
+//! check) is the scalar loop's too, but runs only at the substeps where a lane has something
+//! due, found with one comparison per substep; the jam-position and divergence checks are
+//! vectorised tests whose rare hits fall back to the per-lane code.
+//!
+//! Only the load of the paper's form runs in lanes: `alpha = 1` and the exact sign
+//! ([`FullPlant::fits_lanes`]); other loads use [`ClosedLoop`].
+//!
+//! Measured (`cargo run --release -p eha-plant --example lanes_speed`, 2-core AVX-512 KVM
+//! guest): 15 ns per run and sample at 16 lanes on AVX-512, 25 ns on AVX2, against 108 ns for
+//! the scalar loop and 200-250 ns for eq. 16 as printed.
+//!
+//! [`ClosedLoop`]: crate::ClosedLoop
+
+// The lanes are structure-of-arrays: one index walks several arrays at once.
+#![allow(clippy::needless_range_loop)]
+
+use crate::closed_loop::{
+    Divergence, DivergenceReason, Rates, Stages, effect_of, jam_watch_started, next_phase, rk4_step,
+};
+use crate::command::{Prefilter, SquareWave};
+use crate::fault::{Effect, Fault, FaultKind, Phase};
+use crate::model::{FullCoefficients, FullPlant, Plant};
+use crate::params::{AeroLoad, Params};
+
+/// One run for a lane: what [`crate::ClosedLoop::new`] takes besides the sampling.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LaneRun {
+    pub plant: FullPlant,
+    pub command: SquareWave,
+    pub prefilter: Prefilter,
+    pub fault: Option<Fault>,
+}
+
+/// One lane's derivative under its fault effect.
+struct LaneRates {
+    coef: FullCoefficients,
+    locked: bool,
+    terms: (f64, f64),
+}
+
+impl Rates<4> for LaneRates {
+    #[inline(always)]
+    fn at(&self, z: [f64; 4], x_r: f64) -> [f64; 4] {
+        self.coef
+            .rates((z[0], z[1], z[2], z[3]), x_r, self.locked, self.terms)
+    }
+}
+
+/// A substep index that never comes.
+const NEVER: u64 = u64::MAX;
+
+/// The coefficients of `L` plants, field by field.
+#[derive(Clone, Copy, Debug)]
+struct Coefficients<const L: usize> {
+    w_xr: [f64; L],
+    w_v: [f64; L],
+    w_w: [f64; L],
+    w_p: [f64; L],
+    s_over_m: [f64; L],
+    inv_m: [f64; L],
+    k_aero_over_m: [f64; L],
+    f_0: [f64; L],
+    f_v: [f64; L],
+    s: [f64; L],
+    d: [f64; L],
+    k_l: [f64; L],
+    a_sq: [f64; L],
+    two_a_b: [f64; L],
+    half_stroke: [f64; L],
+}
+
+impl<const L: usize> Coefficients<L> {
+    fn splat(plant: &FullPlant) -> Self {
+        let c = plant.coefficients();
+        Self {
+            w_xr: [c.w_xr; L],
+            w_v: [c.w_v; L],
+            w_w: [c.w_w; L],
+            w_p: [c.w_p; L],
+            s_over_m: [c.s_over_m; L],
+            inv_m: [c.inv_m; L],
+            k_aero_over_m: [c.k_aero_over_m; L],
+            f_0: [c.f_0; L],
+            f_v: [c.f_v; L],
+            s: [c.s; L],
+            d: [c.d; L],
+            k_l: [c.k_l; L],
+            a_sq: [c.a_sq; L],
+            two_a_b: [c.two_a_b; L],
+            half_stroke: [plant.half_stroke(); L],
+        }
+    }
+
+    fn set(&mut self, i: usize, plant: &FullPlant) {
+        let c = plant.coefficients();
+        self.w_xr[i] = c.w_xr;
+        self.w_v[i] = c.w_v;
+        self.w_w[i] = c.w_w;
+        self.w_p[i] = c.w_p;
+        self.s_over_m[i] = c.s_over_m;
+        self.inv_m[i] = c.inv_m;
+        self.k_aero_over_m[i] = c.k_aero_over_m;
+        self.f_0[i] = c.f_0;
+        self.f_v[i] = c.f_v;
+        self.s[i] = c.s;
+        self.d[i] = c.d;
+        self.k_l[i] = c.k_l;
+        self.a_sq[i] = c.a_sq;
+        self.two_a_b[i] = c.two_a_b;
+        self.half_stroke[i] = plant.half_stroke();
+    }
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> FullCoefficients {
+        FullCoefficients {
+            w_xr: self.w_xr[i],
+            w_v: self.w_v[i],
+            w_w: self.w_w[i],
+            w_p: self.w_p[i],
+            s_over_m: self.s_over_m[i],
+            inv_m: self.inv_m[i],
+            k_aero_over_m: self.k_aero_over_m[i],
+            f_0: self.f_0[i],
+            f_v: self.f_v[i],
+            s: self.s[i],
+            d: self.d[i],
+            k_l: self.k_l[i],
+            a_sq: self.a_sq[i],
+            two_a_b: self.two_a_b[i],
+        }
+    }
+}
+
+/// Which instructions the lanes are compiled for on this machine. All give the same results:
+/// `Portable` is the plain build, whose `f64::mul_add` may be a library call.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    /// AVX-512 (F, DQ, VL) with FMA.
+    Avx512,
+    /// AVX2 with FMA.
+    Avx2,
+    Portable,
+}
+
+impl Isa {
+    /// The widest this machine runs.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("fma") && has!("avx512f") && has!("avx512dq") && has!("avx512vl") {
+                return Isa::Avx512;
+            }
+            if has!("fma") && has!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Portable
+    }
+
+    /// This machine runs code compiled for `self`.
+    pub fn runs_here(self) -> bool {
+        match (self, Isa::detect()) {
+            (Isa::Portable, _) | (Isa::Avx2, Isa::Avx2 | Isa::Avx512) => true,
+            (isa, best) => isa == best,
+        }
+    }
+}
+
+/// `L` full-plant closed loops advanced together (module docs). Lanes past the runs given
+/// are idle: they integrate a resting plant and report nothing.
+#[derive(Clone, Debug)]
+pub struct FullLanes<const L: usize> {
+    coef: Coefficients<L>,
+    amplitude: [f64; L],
+    period: [f64; L],
+    decay_half: [f64; L],
+    decay_full: [f64; L],
+    // State and reference.
+    x: [f64; L],
+    v: [f64; L],
+    p: [f64; L],
+    w: [f64; L],
+    x_r: [f64; L],
+    // The fault's effect now, per lane, and its terms of `v'`.
+    locked: [bool; L],
+    damping: [f64; L],
+    constant: [f64; L],
+    /// The jam position a lane watches for now; NaN when it watches for none.
+    watch: [f64; L],
+    // Per-lane bookkeeping, touched only when something is due.
+    fault: [Option<Fault>; L],
+    phase: [Phase; L],
+    live: [bool; L],
+    diverged: [Option<Divergence>; L],
+    /// First substep end (index) at which a lane's phase may change.
+    transition_at: [u64; L],
+    /// First substep end at which a lane starts watching for its jam position.
+    watch_at: [u64; L],
+    next_transition: u64,
+    next_watch: u64,
+    runs: usize,
+    sample: u64,
+    t_s: f64,
+    substeps: u32,
+    h: f64,
+    isa: Isa,
+}
+
+impl<const L: usize> FullLanes<L> {
+    /// Up to `L` runs at rest at mid-stroke at `t = 0`, sampled every `t_s` seconds and
+    /// integrated with `substeps` RK4 steps per sample, as [`crate::ClosedLoop::new`] sets
+    /// one up.
+    ///
+    /// # Panics
+    /// With more than `L` runs, a run whose plant does not [fit the
+    /// lanes](FullPlant::fits_lanes), or a sample period or substep count that is not
+    /// positive.
+    pub fn new(runs: &[LaneRun], t_s: f64, substeps: u32) -> Self {
+        Self::with_isa(runs, t_s, substeps, Isa::detect())
+    }
+
+    /// [`FullLanes::new`] compiled for `isa` (which the machine must run): for tests that
+    /// compare the instruction sets.
+    pub fn with_isa(runs: &[LaneRun], t_s: f64, substeps: u32, isa: Isa) -> Self {
+        assert!(runs.len() <= L, "{} runs for {L} lanes", runs.len());
+        assert!(
+            t_s > 0.0 && substeps > 0,
+            "sample period and substeps must be positive"
+        );
+        assert!(
+            runs.iter().all(|r| r.plant.fits_lanes()),
+            "a plant's load does not fit the lanes"
+        );
+        assert!(isa.runs_here(), "this machine does not run {isa:?}");
+        let idle = FullPlant::new(Params::default(), AeroLoad::default());
+        let h = t_s / f64::from(substeps);
+        let idle_filter = Prefilter::default();
+        let mut lanes = Self {
+            coef: Coefficients::splat(&idle),
+            amplitude: [0.0; L],
+            period: [1.0; L],
+            decay_half: [idle_filter.decay(0.5 * h); L],
+            decay_full: [idle_filter.decay(h); L],
+            x: [0.0; L],
+            v: [0.0; L],
+            p: [0.0; L],
+            w: [0.0; L],
+            x_r: [0.0; L],
+            locked: [false; L],
+            damping: [0.0; L],
+            constant: [0.0; L],
+            watch: [f64::NAN; L],
+            fault: [None; L],
+            phase: [Phase::Pending; L],
+            live: [false; L],
+            diverged: [None; L],
+            transition_at: [NEVER; L],
+            watch_at: [NEVER; L],
+            next_transition: NEVER,
+            next_watch: NEVER,
+            runs: runs.len(),
+            sample: 0,
+            t_s,
+            substeps,
+            h,
+            isa,
+        };
+        for (i, run) in runs.iter().enumerate() {
+            lanes.coef.set(i, &run.plant);
+            lanes.amplitude[i] = run.command.amplitude;
+            lanes.period[i] = run.command.period;
+            lanes.decay_half[i] = run.prefilter.decay(0.5 * h);
+            lanes.decay_full[i] = run.prefilter.decay(h);
+            lanes.fault[i] = run.fault;
+            lanes.live[i] = true;
+            lanes.watch_at[i] = match run.fault {
+                Some(Fault {
+                    kind:
+                        FaultKind::Jam {
+                            position: Some(_), ..
+                        },
+                    onset,
+                    ..
+                }) => first_index(
+                    |n| jam_watch_started(n as f64 * h, h, onset),
+                    onset / h + 1.0,
+                ),
+                _ => NEVER,
+            };
+            lanes.transition(i, 0);
+        }
+        lanes.next_watch = lanes.watch_at.iter().copied().min().unwrap_or(NEVER);
+        lanes.next_transition = lanes.transition_at.iter().copied().min().unwrap_or(NEVER);
+        lanes
+    }
+
+    /// Integrate every live lane from `t_k` to `t_{k+1}`. A lane that diverges stops there
+    /// (see [`FullLanes::diverged`]); the others go on.
+    pub fn advance(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        match self.isa {
+            // SAFETY: `with_isa` only accepts an instruction set the machine runs.
+            Isa::Avx512 => return unsafe { self.advance_avx512() },
+            Isa::Avx2 => return unsafe { self.advance_avx2() },
+            Isa::Portable => {}
+        }
+        self.advance_body();
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn advance_avx512(&mut self) {
+        self.advance_body();
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn advance_avx2(&mut self) {
+        self.advance_body();
+    }
+
+    #[inline(always)]
+    fn advance_body(&mut self) {
+        let t = self.time();
+        let mut x_c = [0.0; L];
+        for i in 0..L {
+            let command = SquareWave {
+                amplitude: self.amplitude[i],
+                period: self.period[i],
+            };
+            x_c[i] = command.at(t);
+        }
+        let first = self.sample * u64::from(self.substeps);
+        for s in 0..u64::from(self.substeps) {
+            let n_end = first + s + 1;
+            if n_end >= self.next_watch {
+                self.start_watching(n_end);
+            }
+            let x_before = self.x;
+            self.rk4(&x_c);
+            let mut reached = false;
+            for i in 0..L {
+                let x_j = self.watch[i];
+                reached |= (x_before[i] - x_j) * (self.x[i] - x_j) <= 0.0;
+            }
+            if reached {
+                self.catch_jam_position(&x_before, n_end);
+            }
+            if n_end >= self.next_transition {
+                for i in 0..L {
+                    if n_end >= self.transition_at[i] {
+                        self.transition(i, n_end);
+                    }
+                }
+                self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
+            }
+            let mut bad = false;
+            for i in 0..L {
+                let finite = self.x[i].is_finite()
+                    & self.v[i].is_finite()
+                    & self.p[i].is_finite()
+                    & self.w[i].is_finite();
+                bad |= !finite | (self.x[i].abs() > self.coef.half_stroke[i]);
+            }
+            if bad {
+                self.check(n_end);
+            }
+        }
+        self.sample += 1;
+    }
+
+    /// One RK4 step of every lane: the arithmetic of `ClosedLoop::rk4` with
+    /// [`FullPlant`]'s derivative, in the same order.
+    #[inline(always)]
+    fn rk4(&mut self, commands: &[f64; L]) {
+        let h = self.h;
+        for i in 0..L {
+            let c = self.coef.get(i);
+            let locked = self.locked[i];
+            // A locked lane's velocity is +0 at every stage (set so at the lock and after every
+            // locked step, and `v' = 0`), as `rates` requires.
+            let f = LaneRates {
+                coef: c,
+                locked,
+                terms: (self.damping[i], self.constant[i]),
+            };
+            let z = [self.x[i], self.v[i], self.p[i], self.w[i]];
+            let stages = Stages::new(
+                self.x_r[i],
+                commands[i],
+                self.decay_half[i],
+                self.decay_full[i],
+            );
+            let (z, x_r) = rk4_step(&f, z, stages, h);
+            self.x[i] = z[0];
+            self.v[i] = if locked { 0.0 } else { z[1] };
+            self.p[i] = z[2];
+            self.w[i] = z[3];
+            self.x_r[i] = x_r;
+        }
+    }
+
+    /// Lanes whose jam watch starts at substep end `n_end` start watching.
+    #[cold]
+    #[inline(never)]
+    fn start_watching(&mut self, n_end: u64) {
+        for i in 0..L {
+            if n_end >= self.watch_at[i] {
+                self.watch_at[i] = NEVER;
+                if let (
+                    Phase::Pending,
+                    Some(Fault {
+                        kind:
+                            FaultKind::Jam {
+                                position: Some(x_j),
+                                ..
+                            },
+                        ..
+                    }),
+                ) = (self.phase[i], self.fault[i])
+                {
+                    self.watch[i] = x_j;
+                }
+            }
+        }
+        self.next_watch = self.watch_at.iter().copied().min().unwrap_or(NEVER);
+    }
+
+    /// `ClosedLoop::catch_jam_position` for the lanes whose rod reached its jam position.
+    #[cold]
+    #[inline(never)]
+    fn catch_jam_position(&mut self, x_before: &[f64; L], n_end: u64) {
+        let t_end = n_end as f64 * self.h;
+        for i in 0..L {
+            let x_j = self.watch[i];
+            if (x_before[i] - x_j) * (self.x[i] - x_j) <= 0.0 {
+                self.x[i] = x_j;
+                self.v[i] = 0.0;
+                self.phase[i] = Phase::Engaged {
+                    since: t_end,
+                    at: x_j,
+                };
+                self.refresh(i);
+            }
+        }
+        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
+    }
+
+    /// `ClosedLoop::update_fault` of lane `i` at substep end `n_end`.
+    #[cold]
+    #[inline(never)]
+    fn transition(&mut self, i: usize, n_end: u64) {
+        if let Some(fault) = self.fault[i] {
+            let t = n_end as f64 * self.h;
+            let (phase, stop) = next_phase(&fault, self.phase[i], t, self.h, self.x[i]);
+            self.phase[i] = phase;
+            if stop {
+                self.v[i] = 0.0;
+            }
+        }
+        self.refresh(i);
+    }
+
+    /// Lane `i`'s effect, jam watch and next transition from its phase.
+    fn refresh(&mut self, i: usize) {
+        let effect = effect_of(self.phase[i], self.fault[i].as_ref());
+        self.locked[i] = effect.locked;
+        (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&effect);
+        if self.phase[i] != Phase::Pending {
+            self.watch[i] = f64::NAN;
+        }
+        let h = self.h;
+        let due_at = |event: f64| first_index(|n| n as f64 * h >= event - 1e-6 * h, event / h);
+        self.transition_at[i] = match (self.phase[i], self.fault[i]) {
+            _ if !self.live[i] => NEVER,
+            (Phase::Pending, Some(fault)) => match fault.kind {
+                FaultKind::Jam {
+                    position: Some(_), ..
+                } => due_at(fault.release()),
+                _ => due_at(fault.release()).min(due_at(fault.onset)),
+            },
+            (Phase::Engaged { .. }, Some(fault)) => due_at(fault.release()),
+            _ => NEVER,
+        };
+    }
+
+    /// `ClosedLoop::check` of every live lane at substep end `n_end`; a lane that fails stops.
+    #[cold]
+    #[inline(never)]
+    fn check(&mut self, n_end: u64) {
+        let t = n_end as f64 * self.h;
+        for i in 0..L {
+            let z = [self.x[i], self.v[i], self.p[i], self.w[i]];
+            let half_stroke = self.coef.half_stroke[i];
+            let reason = if !z.iter().all(|v| v.is_finite()) {
+                DivergenceReason::NonFinite
+            } else if z[0].abs() > half_stroke {
+                DivergenceReason::LeftStroke {
+                    x: z[0],
+                    half_stroke,
+                }
+            } else {
+                continue;
+            };
+            if self.live[i] {
+                self.diverged[i] = Some(Divergence { t, reason });
+                self.live[i] = false;
+            }
+            // A stopped lane goes on integrating a resting plant, finite and out of the way.
+            (self.x[i], self.v[i], self.p[i], self.w[i], self.x_r[i]) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            self.amplitude[i] = 0.0;
+            self.watch[i] = f64::NAN;
+            self.refresh(i);
+            self.locked[i] = false;
+            (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&Effect::NONE);
+        }
+        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
+    }
+
+    /// Number of runs (the lanes in use, from lane 0).
+    pub fn runs(&self) -> usize {
+        self.runs
+    }
+
+    /// The instruction set the lanes run on.
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    /// Time of the current sample `t_k = k T_s`, s.
+    pub fn time(&self) -> f64 {
+        self.sample as f64 * self.t_s
+    }
+
+    /// Index `k` of the current sample.
+    pub fn sample(&self) -> u64 {
+        self.sample
+    }
+
+    /// Lane `i` diverged: when and why. Its other accessors are then meaningless, except
+    /// [`FullLanes::phase`], which stays where the divergence left it.
+    pub fn diverged(&self, i: usize) -> Option<Divergence> {
+        self.diverged[i]
+    }
+
+    /// Rod position `x` of lane `i`, m.
+    pub fn position(&self, i: usize) -> f64 {
+        self.x[i]
+    }
+
+    /// Rod velocity `v` of lane `i`, m/s.
+    pub fn velocity(&self, i: usize) -> f64 {
+        self.v[i]
+    }
+
+    /// Chamber pressure difference `p` of lane `i`, Pa.
+    pub fn pressure(&self, i: usize) -> f64 {
+        self.p[i]
+    }
+
+    /// Motor speed `w` of lane `i`, rad/s.
+    pub fn motor_speed(&self, i: usize) -> f64 {
+        self.w[i]
+    }
+
+    /// Prefiltered reference `x_r` of lane `i`, m: the detectors' input `u`.
+    pub fn reference(&self, i: usize) -> f64 {
+        self.x_r[i]
+    }
+
+    /// Raw command `x_c` of lane `i` at the current sample, m.
+    pub fn command(&self, i: usize) -> f64 {
+        let command = SquareWave {
+            amplitude: self.amplitude[i],
+            period: self.period[i],
+        };
+        command.at(self.time())
+    }
+
+    /// Where lane `i`'s fault is in its life.
+    pub fn phase(&self, i: usize) -> Phase {
+        self.phase[i]
+    }
+
+    /// A fault is engaged in lane `i` now (any kind).
+    pub fn fault_active(&self, i: usize) -> bool {
+        matches!(self.phase[i], Phase::Engaged { .. })
+    }
+
+    /// Lane `i`'s rod is locked by a jam now.
+    pub fn jammed(&self, i: usize) -> bool {
+        self.locked[i]
+    }
+}
+
+/// The first `n` at which the non-decreasing `pred` holds, searched from `guess`; [`NEVER`]
+/// when it never does within any run.
+fn first_index(pred: impl Fn(u64) -> bool, guess: f64) -> u64 {
+    // No run gets near 2^52 substeps; beyond it `n as f64` is no longer exact.
+    const FAR: f64 = 4.0e15;
+    if guess.is_nan() || guess > FAR {
+        return NEVER;
+    }
+    let mut n = guess.max(0.0).ceil() as u64;
+    while n > 0 && pred(n - 1) {
+        n -= 1;
+    }
+    while !pred(n) {
+        n += 1;
+        if n as f64 > FAR {
+            return NEVER;
+        }
+    }
+    n
+}
+
+#[cfg(test)]
+#[path = "lanes_tests.rs"]
+mod tests;

@@ -1,0 +1,214 @@
+//! Reference runs of the full plant shared by the tests, the convergence example and the
+//! lane benchmarks: the paper's run and a hand-made set like `campaigns/bench.toml`'s runs
+//! (parameters drawn by hand from its ranges, every fault kind, onsets while the rod moves
+//! and while it rests), so that integrator accuracy and lane equality are checked where a
+//! campaign goes. Also [`Eq16Plant`], the full plant's derivative as eq. 16 prints it, to
+//! check [`FullPlant`]'s folded one against.
+
+use crate::command::{Prefilter, SquareWave};
+use crate::fault::{Effect, Fault, FaultKind};
+use crate::lanes::LaneRun;
+use crate::model::{FullPlant, FullState, Plant};
+use crate::params::{AeroLoad, Params};
+
+/// The full plant's derivative term by term as paper eq. 16 (spec section 1) prints it, with
+/// its five divisions and no fused multiply-adds: what [`FullPlant`] computed before its
+/// coefficients were folded. Slower; for checks only.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Eq16Plant {
+    pub params: Params,
+    pub load: AeroLoad,
+}
+
+impl Plant<4> for Eq16Plant {
+    #[inline(always)]
+    fn derivative(&self, z: &FullState, x_r: f64, effect: &Effect) -> FullState {
+        let p = &self.params;
+        let (x, v, dp, w) = (z[0], z[1], z[2], z[3]);
+        let u_m = p.k_p * (x_r - x) - p.k_d * v;
+        let w_dot = (p.k_i / p.r * (u_m - p.k_emf * w) - p.k_dp * p.s * dp) / p.j;
+        if effect.locked {
+            let p_dot = (p.d * w - p.k_l * dp) * p.inverse_capacity(x);
+            return FullState::new(0.0, 0.0, p_dot, w_dot);
+        }
+        let force = p.s * dp - effect.friction * p.f_v * v - self.load.force(x, v) - effect.load;
+        let p_dot = (p.d * w - p.s * v - p.k_l * dp) * p.inverse_capacity(x);
+        FullState::new(v, force / p.m, p_dot, w_dot)
+    }
+
+    fn pressure(&self, z: &FullState) -> Option<f64> {
+        Some(z[2])
+    }
+
+    fn half_stroke(&self) -> f64 {
+        0.5 * self.params.l
+    }
+}
+
+impl From<&FullPlant> for Eq16Plant {
+    fn from(plant: &FullPlant) -> Self {
+        Self {
+            params: plant.params,
+            load: plant.load,
+        }
+    }
+}
+
+/// A named run.
+#[derive(Clone, Copy, Debug)]
+pub struct NamedRun {
+    pub name: &'static str,
+    pub run: LaneRun,
+}
+
+/// The paper's run (spec section 10) without the vibration, which only touches the
+/// measurement: 40 s, jam at the rod's position at 20 s, released at 30 s.
+pub fn paper() -> LaneRun {
+    LaneRun {
+        plant: FullPlant::new(Params::default(), AeroLoad::default()),
+        command: SquareWave::default(),
+        prefilter: Prefilter::default(),
+        fault: Some(jam(None, 20.0, 10.0)),
+    }
+}
+
+fn jam(position: Option<f64>, onset: f64, duration: f64) -> Fault {
+    Fault {
+        kind: FaultKind::Jam {
+            position,
+            vibration: 0.0,
+        },
+        onset,
+        duration,
+    }
+}
+
+/// One bench-like run: truth `(B, J, K_L, M, F_V)`, load `(K_aero, F_0)`, command
+/// `(A, P_c)` and the fault.
+#[allow(clippy::too_many_arguments)]
+fn bench_like(
+    (b, j, k_l, m, f_v): (f64, f64, f64, f64, f64),
+    (k_aero, f_0): (f64, f64),
+    (amplitude, period): (f64, f64),
+    fault: Option<Fault>,
+) -> LaneRun {
+    let params = Params {
+        b,
+        j,
+        k_l,
+        m,
+        f_v,
+        ..Params::default()
+    };
+    let load = AeroLoad {
+        k_aero,
+        f_0,
+        ..AeroLoad::default()
+    };
+    LaneRun {
+        plant: FullPlant::new(params, load),
+        command: SquareWave { amplitude, period },
+        prefilter: Prefilter::default(),
+        fault,
+    }
+}
+
+/// Runs like `campaigns/bench.toml`'s, 40 s each, with the ranges' corners mixed in (the
+/// stiffest `B = 1.4e9` and lightest `J`, the largest amplitude, friction and force).
+pub fn bench_like_runs() -> Vec<NamedRun> {
+    let friction = |multiplier, onset, duration| Fault {
+        kind: FaultKind::Friction { multiplier },
+        onset,
+        duration,
+    };
+    let force = |force, onset, duration| Fault {
+        kind: FaultKind::Force { force },
+        onset,
+        duration,
+    };
+    let run = |name, run| NamedRun { name, run };
+    vec![
+        run("paper", paper()),
+        run(
+            "no fault, stiff oil, light rotor",
+            bench_like(
+                (1.4e9, 0.8e-6, 0.8e-9, 90.0, 100.0),
+                (5.0, 60.0),
+                (0.2, 5.0),
+                None,
+            ),
+        ),
+        run(
+            "friction x50 while moving",
+            bench_like(
+                (0.6e9, 1.25e-6, 1.2e-9, 110.0, 200.0),
+                (2.0, -60.0),
+                (0.2, 5.0),
+                Some(friction(50.0, 5.02, 8.0)),
+            ),
+        ),
+        run(
+            "friction x5",
+            bench_like(
+                (1.17e9, 0.93e-6, 1.05e-9, 97.3, 131.0),
+                (3.4, 12.5),
+                (0.05, 20.0),
+                Some(friction(5.0, 12.7, 3.3)),
+            ),
+        ),
+        run(
+            "force 2000 N",
+            bench_like(
+                (0.88e9, 1.1e-6, 0.91e-9, 104.2, 177.0),
+                (4.6, -41.0),
+                (0.15, 10.0),
+                Some(force(2000.0, 17.3, 9.1)),
+            ),
+        ),
+        run(
+            "force 200 N at a command step",
+            bench_like(
+                (1.31e9, 0.85e-6, 1.15e-9, 92.8, 115.0),
+                (2.7, 33.0),
+                (0.1, 5.0),
+                Some(force(200.0, 5.0, 2.0)),
+            ),
+        ),
+        run(
+            "jam at 0.15 m, reached moving out",
+            bench_like(
+                (1.02e9, 1.0e-6, 1.0e-9, 100.7, 150.0),
+                (4.1, 7.0),
+                (0.2, 10.0),
+                Some(jam(Some(0.15), 10.0, 8.0)),
+            ),
+        ),
+        run(
+            "jam at 0.02 m, reached moving in",
+            bench_like(
+                (0.71e9, 1.19e-6, 0.83e-9, 108.1, 188.0),
+                (2.2, -17.0),
+                (0.05, 5.0),
+                Some(jam(Some(0.02), 25.1, 4.0)),
+            ),
+        ),
+        run(
+            "jam at the rod's position while moving",
+            bench_like(
+                (1.23e9, 0.88e-6, 1.09e-9, 95.5, 163.0),
+                (3.8, 52.0),
+                (0.18, 20.0),
+                Some(jam(None, 10.05, 6.0)),
+            ),
+        ),
+        run(
+            "jam at 0.15 m never reached",
+            bench_like(
+                (0.95e9, 1.05e-6, 0.97e-9, 101.9, 142.0),
+                (3.0, -5.0),
+                (0.1, 10.0),
+                Some(jam(Some(0.15), 6.3, 9.0)),
+            ),
+        ),
+    ]
+}

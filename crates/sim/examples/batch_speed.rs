@@ -1,0 +1,163 @@
+//! Runs per second of whole runs like `campaigns/bench.toml`'s (40 s, full plant, both
+//! detectors, 8 thresholds, randomised parameters, half with a fault), one by one with `run`
+//! and in lanes with `run_batch`, on one thread and on two.
+//!
+//! `cargo run --release -p eha-sim --example batch_speed [repetitions] [batch]` (`batch`:
+//! only `run_batch` on one thread, for profiling)
+//!
+//! The scenarios are drawn here from bench.toml's distributions (this crate cannot use the
+//! campaign crate's sampler); each figure is the median over the repetitions, all measured in
+//! one process so that the ratios are comparable on a noisy machine. The batch results are
+//! checked against `run`'s on the way.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use eha_plant::{AeroLoad, Fault, FaultKind, Params, Prefilter, SquareWave};
+use eha_sim::{
+    DetectorSettings, Detectors, Grid, LoadBounds, Outcome, PlantKind, Scenario, run, run_batch,
+};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+const RUNS: usize = 64;
+
+fn log_uniform(rng: &mut ChaCha8Rng, min: f64, max: f64) -> f64 {
+    (rng.random_range(min.ln()..max.ln())).exp()
+}
+
+/// A scenario from bench.toml's distributions.
+fn bench_scenario(rng: &mut ChaCha8Rng) -> Scenario {
+    let b: f64 = Normal::new(1.0e9, 1.5e8).unwrap().sample(rng);
+    let b = b.clamp(0.6e9, 1.4e9);
+    let params = Params {
+        b,
+        j: log_uniform(rng, 0.8e-6, 1.25e-6),
+        k_l: rng.random_range(0.8e-9..1.2e-9),
+        m: rng.random_range(90.0..110.0),
+        f_v: rng.random_range(100.0..200.0),
+        ..Params::default()
+    };
+    let load = AeroLoad {
+        k_aero: rng.random_range(2.0..5.0),
+        alpha: 1.0,
+        f_0: rng.random_range(-60.0..60.0),
+        v_s: 0.0,
+    };
+    let command = SquareWave {
+        amplitude: rng.random_range(0.05..0.2),
+        period: [5.0, 10.0, 20.0][rng.random_range(0..3usize)],
+    };
+    let kind = match rng.random_range(0.0..1.0) {
+        u if u < 0.5 => None,
+        u if u < 0.8 => Some(FaultKind::Jam {
+            position: rng.random_bool(0.5).then(|| rng.random_range(0.02..0.15)),
+            vibration: rng.random_range(0.0..0.015),
+        }),
+        u if u < 0.9 => Some(FaultKind::Friction {
+            multiplier: log_uniform(rng, 5.0, 50.0),
+        }),
+        _ => Some(FaultKind::Force {
+            force: rng.random_range(200.0..2000.0),
+        }),
+    };
+    let fault = kind.map(|kind| Fault {
+        kind,
+        onset: rng.random_range(5.0..30.0),
+        duration: rng.random_range(2.0..10.0),
+    });
+    Scenario {
+        plant: PlantKind::Full,
+        params,
+        load,
+        command,
+        prefilter: Prefilter { tau_r: 0.3 },
+        fault,
+        sigma_y: log_uniform(rng, 1e-5, 1e-4),
+        duration: 40.0,
+        t_s: 1e-3,
+        substeps: 4,
+        noise_seed: rng.random(),
+        bounds: LoadBounds::default(),
+        t_grace: 1.0,
+    }
+}
+
+/// Runs a slice of scenarios, one way or the other.
+type Runner<'a> = &'a (dyn Fn(&[Scenario]) -> Vec<Outcome> + Sync);
+
+fn on_threads(threads: usize, scenarios: &[Scenario], f: Runner) -> Vec<Outcome> {
+    let per = scenarios.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = scenarios
+            .chunks(per)
+            .map(|part| scope.spawn(move || f(part)))
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().expect("worker"))
+            .collect()
+    })
+}
+
+fn main() {
+    let reps: usize = std::env::args()
+        .nth(1)
+        .map_or(5, |s| s.parse().expect("repetitions"));
+    let mut rng = ChaCha8Rng::seed_from_u64(20261213);
+    let scenarios: Vec<Scenario> = (0..RUNS).map(|_| bench_scenario(&mut rng)).collect();
+    let s0 = &scenarios[0];
+    let detectors = Detectors::design(&s0.params, &DetectorSettings::default(), s0.t_s).unwrap();
+    let grid = Grid {
+        gammas: vec![1.0, 1.25, 1.5, 2.0],
+        confirmations: vec![1, 10],
+    };
+    let one_by_one = |part: &[Scenario]| -> Vec<Outcome> {
+        part.iter()
+            .map(|s| run(s, &detectors, &grid, None))
+            .collect()
+    };
+    let batched = |part: &[Scenario]| run_batch(part, &detectors, &grid);
+    let only = std::env::args().nth(2);
+    if only.as_deref() != Some("batch") {
+        let reference = one_by_one(&scenarios);
+        assert_eq!(batched(&scenarios), reference, "run_batch is run");
+    }
+
+    let cases: [(&str, usize, Runner); 4] = [
+        ("run, 1 thread", 1, &one_by_one),
+        ("run_batch, 1 thread", 1, &batched),
+        ("run, 2 threads", 2, &one_by_one),
+        ("run_batch, 2 threads", 2, &batched),
+    ];
+    let samples = RUNS as f64 * 40_000.0;
+    let mut times = vec![Vec::new(); cases.len()];
+    for _ in 0..reps {
+        for (i, (name, threads, f)) in cases.iter().enumerate() {
+            if only.as_deref() == Some("batch") && !name.starts_with("run_batch, 1") {
+                times[i].push(f64::NAN);
+                continue;
+            }
+            let start = Instant::now();
+            black_box(on_threads(*threads, &scenarios, *f));
+            times[i].push(start.elapsed().as_secs_f64());
+        }
+    }
+    println!("{RUNS} bench-like runs; median of {reps} (min-max)");
+    println!(
+        "case                    runs/s           wall ns per run-sample   CPU ns per run-sample"
+    );
+    for ((name, threads, _), mut t) in cases.iter().zip(times) {
+        t.sort_by(f64::total_cmp);
+        let med = t[t.len() / 2];
+        println!(
+            "{name:22} {:7.0} ({:.0}-{:.0})   {:8.1}               {:8.1}",
+            RUNS as f64 / med,
+            RUNS as f64 / t[t.len() - 1],
+            RUNS as f64 / t[0],
+            med * 1e9 / samples,
+            med * 1e9 * *threads as f64 / samples,
+        );
+    }
+}

@@ -1,0 +1,232 @@
+//! Many runs at once: the full plants of up to [`BATCH`] runs advance together in SIMD lanes
+//! ([`eha_plant::FullLanes`]), and so do their detectors; each run's measurement noise and
+//! scoring stay its own.
+//!
+//! [`run_batch`] returns, for every scenario, exactly the [`Outcome`] that [`run`] returns
+//! for it (`batch_is_run_bit_for_bit` checks it on mixed scenarios): the plant and detector
+//! lanes are the scalar ones bit for bit and the rest is the same code. Scenarios the lanes
+//! do not take (the reduced plant, a load of another form) are run one by one with [`run`].
+//!
+//! Measured on `campaigns/bench.toml`-like runs (`cargo run --release -p eha-sim --example
+//! batch_speed`, 2-core AVX-512 KVM guest): about 40-45 ns of CPU per run and sample against
+//! 250 ns for `run` before the plant was folded, 1 100 runs/s on both cores.
+
+use eha_plant::{FullLanes, FullPlant, LaneRun};
+
+use crate::decision::Grid;
+use crate::detectors::Detectors;
+use crate::lane_detectors::DetectorLanes;
+use crate::run::{Observer, Outcome, run};
+use crate::scenario::{PlantKind, Scenario};
+
+/// Runs per batch of lanes: two AVX-512 registers' worth of `f64`, the fastest width
+/// measured (`cargo run --release -p eha-plant --example lanes_speed`).
+pub const BATCH: usize = 16;
+
+/// [`run`] of every scenario, in order, with the full plants of up to [`BATCH`] runs at a time
+/// in SIMD lanes.
+pub fn run_batch(scenarios: &[Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Outcome> {
+    let mut outcomes: Vec<Option<Outcome>> = vec![None; scenarios.len()];
+    let fits =
+        |s: &Scenario| s.plant == PlantKind::Full && FullPlant::new(s.params, s.load).fits_lanes();
+    // Lanes share the sampling: group the runs that fit by (T_s, substeps), in order.
+    let mut groups: Vec<((u64, u32), Vec<usize>)> = Vec::new();
+    for (i, s) in scenarios.iter().enumerate() {
+        if !fits(s) {
+            outcomes[i] = Some(run(s, detectors, grid, None));
+            continue;
+        }
+        let key = (s.t_s.to_bits(), s.substeps);
+        match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, members)) => members.push(i),
+            None => groups.push((key, vec![i])),
+        }
+    }
+    for (_, members) in groups {
+        for chunk in members.chunks(BATCH) {
+            let batch: Vec<&Scenario> = chunk.iter().map(|&i| &scenarios[i]).collect();
+            for (&i, outcome) in chunk.iter().zip(run_lanes(&batch, detectors, grid)) {
+                outcomes[i] = Some(outcome);
+            }
+        }
+    }
+    outcomes
+        .into_iter()
+        .map(|o| o.expect("every scenario is run"))
+        .collect()
+}
+
+/// Up to [`BATCH`] full-plant runs with the same `T_s` and substeps, in lanes.
+fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Outcome> {
+    let runs: Vec<LaneRun> = batch
+        .iter()
+        .map(|s| LaneRun {
+            plant: FullPlant::new(s.params, s.load),
+            command: s.command,
+            prefilter: s.prefilter,
+            fault: s.fault,
+        })
+        .collect();
+    let mut lanes = FullLanes::<BATCH>::new(&runs, batch[0].t_s, batch[0].substeps);
+    let mut observers: Vec<Observer> = batch
+        .iter()
+        .map(|s| Observer::new(s, detectors, grid))
+        .collect();
+    let samples: Vec<u64> = batch.iter().map(|s| s.samples()).collect();
+    // Per run: still going, samples simulated, and the fault's phase when it stopped.
+    let mut going: Vec<bool> = samples.iter().map(|&n| n > 0).collect();
+    let mut simulated = vec![0u64; batch.len()];
+    let mut end_phase: Vec<_> = (0..batch.len()).map(|i| lanes.phase(i)).collect();
+    let mut detector_lanes = DetectorLanes::new(detectors);
+    let mut estimates = vec![[0.0; BATCH]; detectors.list.len()];
+    let (mut y, mut u) = ([0.0; BATCH], [0.0; BATCH]);
+    let mut k = 0u64;
+    while going.iter().any(|&g| g) {
+        let t = lanes.time();
+        for (i, s) in batch.iter().enumerate() {
+            if going[i] {
+                y[i] = observers[i].measure(s, lanes.position(i), lanes.jammed(i));
+                u[i] = lanes.reference(i);
+            }
+        }
+        // Lanes that stopped feed their detectors garbage that nobody reads.
+        detector_lanes.update(&y, &u, &mut estimates);
+        for (i, s) in batch.iter().enumerate() {
+            if !going[i] {
+                continue;
+            }
+            let observer = &mut observers[i];
+            for (estimate, lane) in observer.estimates_mut().iter_mut().zip(&estimates) {
+                *estimate = lane[i];
+            }
+            observer.score(s, t, y[i], lanes.phase(i));
+            simulated[i] = k + 1;
+            if k + 1 >= samples[i] {
+                // `run` does not advance past its last sample: neither does this run's phase.
+                going[i] = false;
+                end_phase[i] = lanes.phase(i);
+            }
+        }
+        if !going.iter().any(|&g| g) {
+            break;
+        }
+        lanes.advance();
+        k += 1;
+        for i in 0..batch.len() {
+            if going[i] && lanes.diverged(i).is_some() {
+                going[i] = false;
+                end_phase[i] = lanes.phase(i);
+            }
+        }
+    }
+    observers
+        .into_iter()
+        .enumerate()
+        .map(|(i, observer)| {
+            observer.finish(batch[i], end_phase[i], lanes.diverged(i), simulated[i])
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::detectors::DetectorSettings;
+    use eha_plant::reference_runs::bench_like_runs;
+    use eha_plant::{AeroLoad, Fault, FaultKind, Params};
+
+    /// The plant's reference runs as scenarios with noise, vibration, different durations
+    /// and seeds, plus a diverging run, a reduced-plant run, a load the lanes do not take, a
+    /// run with other substeps (a batch of its own) and one without samples.
+    fn mixed_scenarios() -> Vec<Scenario> {
+        let base = Scenario::paper(PlantKind::Full);
+        let mut all: Vec<Scenario> = bench_like_runs()
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| Scenario {
+                params: r.run.plant.params,
+                load: r.run.plant.load,
+                command: r.run.command,
+                prefilter: r.run.prefilter,
+                fault: r.run.fault.map(|f| match f.kind {
+                    FaultKind::Jam { position, .. } => Fault {
+                        kind: FaultKind::Jam {
+                            position,
+                            vibration: 0.002 * i as f64,
+                        },
+                        ..f
+                    },
+                    _ => f,
+                }),
+                sigma_y: 1e-5 * (1 + i % 4) as f64,
+                noise_seed: 1000 + i as u64,
+                ..base
+            })
+            .collect();
+        all[3].duration = 17.5;
+        all[5].sigma_y = 0.0;
+        let unstable = Scenario {
+            params: Params {
+                j: 1e-3,
+                k_l: 0.0,
+                ..Params::default()
+            },
+            ..all[0]
+        };
+        let reduced = Scenario {
+            plant: PlantKind::Reduced,
+            ..all[6]
+        };
+        let smooth = Scenario {
+            load: AeroLoad {
+                v_s: 1e-3,
+                ..AeroLoad::default()
+            },
+            ..all[2]
+        };
+        let mut more: Vec<Scenario> = (0..10)
+            .map(|i| Scenario {
+                noise_seed: 77 + i,
+                duration: 30.0,
+                ..all[i as usize]
+            })
+            .collect();
+        let finer = Scenario {
+            substeps: 6,
+            ..all[8]
+        };
+        let empty = Scenario {
+            duration: 0.0,
+            ..all[9]
+        };
+        all.insert(4, unstable);
+        all.insert(7, reduced);
+        all.push(smooth);
+        all.append(&mut more);
+        all.insert(12, finer);
+        all.insert(2, empty);
+        all
+    }
+
+    #[test]
+    fn batch_is_run_bit_for_bit() {
+        let scenarios = mixed_scenarios();
+        assert!(scenarios.len() > BATCH, "more than one batch");
+        let s0 = &scenarios[0];
+        let detectors =
+            Detectors::design(&s0.params, &DetectorSettings::default(), s0.t_s).unwrap();
+        let grid = Grid {
+            gammas: vec![1.0, 1.25, 1.5, 2.0],
+            confirmations: vec![1, 10],
+        };
+        let batched = run_batch(&scenarios, &detectors, &grid);
+        assert_eq!(batched.len(), scenarios.len());
+        for (i, (s, got)) in scenarios.iter().zip(&batched).enumerate() {
+            // `==` on the outcomes compares every float exactly: the claim is bit-identity.
+            assert_eq!(got, &run(s, &detectors, &grid, None), "scenario {i}");
+        }
+        assert!(batched.iter().any(|o| o.diverged.is_some()));
+        assert!(batched.iter().any(|o| o.released.is_some()));
+        assert!(batched.iter().any(|o| o.engaged.is_none()));
+    }
+}
