@@ -15,8 +15,9 @@ use common::Profile;
 use criterion::{Criterion, SamplingMode, Throughput, criterion_group, criterion_main};
 use eha_campaign::{Campaign, execute};
 
-/// Runs per iteration: enough for rayon to keep every core busy to the end of the batch.
-const BATCH: u64 = 32;
+/// Runs per iteration: eight batches of SIMD lanes (`eha_sim::BATCH` = 16), enough for rayon
+/// to keep both cores busy to the end.
+const BATCH: u64 = 128;
 
 fn campaign(c: &mut Criterion) {
     let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/bench.toml"));

@@ -12,9 +12,10 @@ mod common;
 use std::hint::black_box;
 
 use criterion::measurement::WallTime;
-use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
+use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use eha_detect::Detector;
-use eha_plant::{ClosedLoop, Effect, FullPlant, Plant, ReducedPlant};
+use eha_plant::reference_runs::bench_like_runs;
+use eha_plant::{ClosedLoop, Effect, FullLanes, FullPlant, LaneRun, Plant, ReducedPlant};
 use eha_sim::{AnyDetector, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region};
 use eha_sim::{Scenario, Scorer};
 
@@ -78,6 +79,35 @@ fn plant(c: &mut Criterion) {
         reduced_loop(&s),
         s.samples(),
     );
+    group.finish();
+}
+
+/// One sample of 16 full plants in SIMD lanes (what `eha_sim::run_batch` advances), on the
+/// plant's ten reference runs (the paper's and nine of `bench.toml`'s kinds) repeated to fill
+/// the lanes. Throughput is in lane-samples: criterion's time per element is the cost of one
+/// run's sample, to set against `full_plant_sample`.
+fn lanes(c: &mut Criterion) {
+    const LANES: usize = 16;
+    let runs: Vec<LaneRun> = bench_like_runs()
+        .iter()
+        .cycle()
+        .take(LANES)
+        .map(|r| r.run)
+        .collect();
+    let s = paper(PlantKind::Full);
+    let start = FullLanes::<LANES>::new(black_box(&runs), s.t_s, s.substeps);
+    let mut lanes = start.clone();
+    let mut group = c.benchmark_group("step");
+    group.throughput(Throughput::Elements(LANES as u64));
+    group.bench_function(format!("full_lanes_sample_x{LANES}"), |b| {
+        b.iter(|| {
+            if lanes.sample() + 1 >= s.samples() {
+                lanes = start.clone();
+            }
+            lanes.advance();
+            lanes.position(0)
+        })
+    });
     group.finish();
 }
 
@@ -178,6 +208,6 @@ fn detectors_and_scoring(c: &mut Criterion) {
 criterion_group! {
     name = steps;
     config = common::config();
-    targets = plant, detectors_and_scoring
+    targets = plant, lanes, detectors_and_scoring
 }
 criterion_main!(steps);
