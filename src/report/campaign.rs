@@ -143,7 +143,8 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
         &table,
     );
 
-    by_fault_kind(&mut page, dir, &tuned)?;
+    let tuned_scores = scores_at(dir, &tuned)?;
+    by_fault_kind(&mut page, dir, &tuned, &tuned_scores)?;
 
     page.line("## Figures\n");
     let gamma_curve = |get: &dyn Fn(&SummaryRow) -> Option<Interval>| {
@@ -287,24 +288,14 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
     }
 
     // Latency histogram at the tuned thresholds.
-    let scores = Loaded::read(&dir.join("scores.parquet"))?;
-    let (det_col, gamma, n_c, latency) = (
-        scores.strs("detector")?,
-        scores.f64s_full("gamma")?,
-        scores.u64s("n_c")?,
-        scores.f64s("latency_s")?,
-    );
     let groups: Vec<(String, Vec<f64>)> = tuned
         .iter()
-        .filter_map(|(det, row)| row.map(|r| (det, r)))
-        .map(|(det, r)| {
-            let values = (0..gamma.len())
-                .filter(|&i| {
-                    det_col[i].as_deref() == Some(det.name())
-                        && gamma[i] == r.gamma
-                        && n_c[i] == u64::from(r.n_c)
-                })
-                .filter_map(|i| latency[i].map(|l| (l * 1e3).max(0.5)))
+        .zip(&tuned_scores)
+        .filter_map(|((det, row), rows)| row.map(|r| (det, r, rows)))
+        .map(|(det, r, rows)| {
+            let values = rows
+                .iter()
+                .filter_map(|row| row.latency.map(|l| (l * 1e3).max(0.5)))
                 .collect();
             (
                 format!("{} at gamma = {}, n_c = {}", label(*det), r.gamma, r.n_c),
@@ -363,15 +354,59 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
     Ok(page.finish())
 }
 
+/// One score of a run at a tuned threshold.
+struct TunedScore {
+    run_id: u64,
+    detected: Option<bool>,
+    latency: Option<f64>,
+}
+
+/// The scores at each detector's tuned threshold (empty where none is tuned), read from
+/// `scores.parquet` piece by piece: the report's memory does not grow with the 16 or more
+/// score rows of every run, only with the one row per run and tuned threshold it keeps.
+fn scores_at(
+    dir: &Path,
+    tuned: &[(DetectorId, Option<&SummaryRow>)],
+) -> Result<Vec<Vec<TunedScore>>> {
+    let path = dir.join("scores.parquet");
+    let mut kept: Vec<Vec<TunedScore>> = tuned.iter().map(|_| Vec::new()).collect();
+    for piece in eha_store::read_parquet_pieces(&path, 64 * 1024)? {
+        let piece = Loaded::from_table(piece?, &path);
+        let (run, det, gamma, n_c) = (
+            piece.u64s("run_id")?,
+            piece.strs("detector")?,
+            piece.f64s_full("gamma")?,
+            piece.u64s("n_c")?,
+        );
+        let (detected, latency) = (piece.bools("detected")?, piece.f64s("latency_s")?);
+        for (t, (d, row)) in tuned.iter().enumerate() {
+            let Some(r) = row else { continue };
+            for i in 0..run.len() {
+                if det[i].as_deref() == Some(d.name())
+                    && gamma[i] == r.gamma
+                    && n_c[i] == u64::from(r.n_c)
+                {
+                    kept[t].push(TunedScore {
+                        run_id: run[i],
+                        detected: detected[i],
+                        latency: latency[i],
+                    });
+                }
+            }
+        }
+    }
+    Ok(kept)
+}
+
 /// Missed detections and median latency per fault kind at the tuned thresholds: which faults
 /// a threshold catches late or not at all.
 fn by_fault_kind(
     page: &mut Page,
     dir: &Path,
     tuned: &[(DetectorId, Option<&SummaryRow>)],
+    at_tuned: &[Vec<TunedScore>],
 ) -> Result<()> {
     let runs = Loaded::read(&dir.join("runs.parquet"))?;
-    let scores = Loaded::read(&dir.join("scores.parquet"))?;
     let (ids, kind, lock) = (
         runs.u64s("run_id")?,
         runs.strs("fault_kind")?,
@@ -388,30 +423,17 @@ fn by_fault_kind(
             )
         })
         .collect();
-    let (run, det, gamma, n_c) = (
-        scores.u64s("run_id")?,
-        scores.strs("detector")?,
-        scores.f64s_full("gamma")?,
-        scores.u64s("n_c")?,
-    );
-    let (detected, latency) = (scores.bools("detected")?, scores.f64s("latency_s")?);
     let mut table = Vec::new();
-    for (d, row) in tuned {
+    for ((d, row), rows) in tuned.iter().zip(at_tuned) {
         let Some(r) = row else { continue };
         let mut per_kind: std::collections::BTreeMap<&str, (u64, u64, Vec<f64>)> =
             Default::default();
-        for i in 0..run.len() {
-            let Some(hit) = detected[i] else { continue };
-            if det[i].as_deref() != Some(d.name())
-                || gamma[i] != r.gamma
-                || n_c[i] != u64::from(r.n_c)
-            {
-                continue;
-            }
-            let entry = per_kind.entry(kind_of[&run[i]].as_str()).or_default();
+        for score in rows {
+            let Some(hit) = score.detected else { continue };
+            let entry = per_kind.entry(kind_of[&score.run_id].as_str()).or_default();
             entry.0 += 1;
             entry.1 += u64::from(!hit);
-            entry.2.extend(latency[i]);
+            entry.2.extend(score.latency);
         }
         for (k, (n, missed, mut lat)) in per_kind {
             lat.sort_by(f64::total_cmp);
