@@ -1,92 +1,85 @@
 //! Integrator error against the number of RK4 substeps per sample, on the paper's run and
-//! on the bench-like reference runs.
+//! the bench-like reference runs (`eha_plant::reference_runs`).
 //!
-//! `cargo run --release -p eha-plant --example convergence [substeps]` (the second table's
-//! substeps, default 4)
+//! `cargo run --release -p eha-plant --example convergence [substeps...]` (default 4 6 8 12 16)
 //!
-//! First tables: the paper's run (jam 20-30 s at the rod's position, no vibration: it only
-//! touches the measurement) and the stiffest fault-free reference run at `n` substeps against
-//! 128 substeps, at every sample, as the issue's accuracy requirement states it (rod position
-//! within 1e-8 m, pressure within 1e-4 of its peak). Second table: every reference run (`eha_plant::reference_runs`) at the 4
-//! substeps campaigns use, against 128 substeps of the same derivative, and against 128
-//! substeps of the derivative as eq. 16 prints it (five divisions, no fused multiply-adds:
-//! the derivative before its coefficients were folded), which also checks the folding.
+//! Every run at each substep count against 128 substeps, at every sample, as the issue's
+//! accuracy requirement states it: rod position within 1e-8 m, pressure within 1e-4 of its
+//! peak. Fault events happen at their own times at every substep count (`events.rs`), so the
+//! comparison is of integration error alone. The last column is the time of the worst
+//! position error.
+//!
+//! With `--no-switch` every run's `K_aero` is set to 0 (keeping `F_0`): the load's
+//! `sgn(v)` switch, a discontinuity of `v'` at an instant the step grid does not follow, is
+//! then gone, which shows how much of the position error it makes.
 
-use eha_plant::reference_runs::{Eq16Plant, bench_like_runs, paper};
-use eha_plant::{ClosedLoop, LaneRun, Plant};
+use eha_plant::reference_runs::{Errors, bench_like_runs, errors, trajectory};
+use eha_plant::{AeroLoad, FullPlant};
 
-const SAMPLES: u64 = 40_000;
-
-fn sim<P: Plant<4>>(plant: P, run: &LaneRun, substeps: u32) -> ClosedLoop<P, 4> {
-    ClosedLoop::new(plant, run.command, run.prefilter, run.fault, 1e-3, substeps)
-}
-
-fn old_plant(run: &LaneRun) -> Eq16Plant {
-    Eq16Plant::from(&run.plant)
-}
-
-/// Max |dx| (m), the time it occurs (s) and max |dp| / peak |p| of `coarse` against `fine`.
-fn compare<P: Plant<4>, Q: Plant<4>>(
-    coarse: ClosedLoop<P, 4>,
-    fine: ClosedLoop<Q, 4>,
-) -> (f64, f64, f64) {
-    try_compare(coarse, fine).expect("reference runs are stable at 4 substeps and more")
-}
-
-/// [`compare`], or `None` when `coarse` diverges (too few substeps for the fast pair).
-fn try_compare<P: Plant<4>, Q: Plant<4>>(
-    mut coarse: ClosedLoop<P, 4>,
-    mut fine: ClosedLoop<Q, 4>,
-) -> Option<(f64, f64, f64)> {
-    let (mut dx_max, mut t_max, mut dp_max, mut p_peak) = (0.0f64, 0.0, 0.0f64, 0.0f64);
-    for _ in 1..SAMPLES {
-        coarse.advance().ok()?;
-        fine.advance()
-            .expect("reference runs are stable at 128 substeps");
-        let dx = (coarse.position() - fine.position()).abs();
-        if dx > dx_max {
-            (dx_max, t_max) = (dx, coarse.time());
-        }
-        let (pc, pf) = (coarse.pressure().unwrap(), fine.pressure().unwrap());
-        dp_max = dp_max.max((pc - pf).abs());
-        p_peak = p_peak.max(pf.abs());
-    }
-    Some((dx_max, t_max, dp_max / p_peak))
-}
+const SAMPLES: usize = 40_000;
+const T_S: f64 = 1e-3;
+const REFERENCE: u32 = 128;
 
 fn main() {
-    let runs = bench_like_runs();
-    for (name, run) in [("the paper's run", paper()), (runs[1].name, runs[1].run)] {
-        println!("{name}, against 128 substeps of the same derivative");
-        println!("substeps  max|dx| (m)  at t (s)  max|dp|/peak");
-        for n in [2, 3, 4, 5, 6, 8, 16, 32] {
-            match try_compare(sim(run.plant, &run, n), sim(run.plant, &run, 128)) {
-                Some((dx, t, dp)) => println!("{n:8}  {dx:11.3e}  {t:8.3}  {dp:12.3e}"),
-                None => println!("{n:8}  diverges"),
-            }
-        }
-        println!();
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let no_switch = args.iter().any(|a| a == "--no-switch");
+    let mut counts: Vec<u32> = args
+        .iter()
+        .filter(|a| !a.starts_with("--"))
+        .map(|s| s.parse().expect("substeps"))
+        .collect();
+    if counts.is_empty() {
+        counts = vec![4, 6, 8, 12, 16];
     }
-    let n: u32 = std::env::args()
-        .nth(1)
-        .map_or(4, |s| s.parse().expect("substeps"));
-    println!("reference runs at {n} substeps, against 128 substeps");
-    println!(
-        "{:40} {:>11} {:>8} {:>12}   {:>11} {:>12}   {:>11}",
-        "run", "max|dx| (m)", "at t (s)", "max|dp|/peak", "vs eq. 16", "max|dp|/peak", "eq.16 at n"
-    );
-    let (mut worst_dx, mut worst_dp) = (0.0f64, 0.0f64);
-    for named in bench_like_runs() {
-        let r = &named.run;
-        let (dx, t, dp) = compare(sim(r.plant, r, n), sim(r.plant, r, 128));
-        let (dx_old, _, dp_old) = compare(sim(r.plant, r, n), sim(old_plant(r), r, 128));
-        let (dx_before, _, _) = compare(sim(old_plant(r), r, n), sim(old_plant(r), r, 128));
-        worst_dx = worst_dx.max(dx).max(dx_old);
-        worst_dp = worst_dp.max(dp).max(dp_old);
+    let mut runs = bench_like_runs();
+    if no_switch {
+        for r in &mut runs {
+            let load = AeroLoad {
+                k_aero: 0.0,
+                ..r.run.plant.load
+            };
+            r.run.plant = FullPlant::new(r.run.plant.params, load);
+        }
+        println!("K_aero = 0: no sgn(v) switch\n");
+    }
+    let fine: Vec<_> = runs
+        .iter()
+        .map(|r| trajectory(&r.run, T_S, REFERENCE, SAMPLES).expect("stable at 128 substeps"))
+        .collect();
+    for &n in &counts {
+        println!("{n} substeps against {REFERENCE}");
         println!(
-            "{:40} {dx:11.3e} {t:8.3} {dp:12.3e}   {dx_old:11.3e} {dp_old:12.3e}   {dx_before:11.3e}",
-            named.name
+            "{:40} {:>11} {:>8} {:>12} {:>8}",
+            "run", "max|dx| (m)", "at t (s)", "max|dp|/peak", "at t (s)"
+        );
+        let (mut worst_dx, mut worst_dp, mut all_meet) = (0.0f64, 0.0f64, true);
+        for (named, fine) in runs.iter().zip(&fine) {
+            let Ok(coarse) = trajectory(&named.run, T_S, n, SAMPLES) else {
+                println!("{:40} diverges", named.name);
+                all_meet = false;
+                continue;
+            };
+            let e: Errors = errors(&coarse, fine);
+            let time = |k: usize| (k + 1) as f64 * T_S;
+            println!(
+                "{:40} {:11.3e} {:8.3} {:12.3e} {:8.3}{}",
+                named.name,
+                e.dx,
+                time(e.dx_at),
+                e.dp,
+                time(e.dp_at),
+                if e.meet_tolerances() { "" } else { "  *" }
+            );
+            worst_dx = worst_dx.max(e.dx);
+            worst_dp = worst_dp.max(e.dp);
+            all_meet &= e.meet_tolerances();
+        }
+        println!(
+            "worst: max|dx| = {worst_dx:.3e} m ({:.2} of 1e-8), max|dp|/peak = {worst_dp:.3e} \
+             ({:.2} of 1e-4): {}\n",
+            worst_dx / 1e-8,
+            worst_dp / 1e-4,
+            if all_meet { "meets both" } else { "* misses" }
         );
     }
-    println!("worst: max|dx| = {worst_dx:.3e} m, max|dp|/peak = {worst_dp:.3e}");
 }

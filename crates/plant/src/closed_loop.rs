@@ -3,10 +3,16 @@
 //!
 //! Integrator: classical Runge-Kutta 4 with `substeps` equal steps per sample period. The
 //! full plant's fast pair (|lambda| 3.8e3-5.9e3 rad/s up to 0.2 m) puts `|lambda| h` near 1
-//! at `h = T_s / 4`, inside RK4's stability region (2.8 on the imaginary axis) and accurate
-//! to the spec's tolerance there on the paper's run; the test
-//! `integrator_converges_on_the_paper_run` proves it against the same scheme at 1/16 of the
-//! step (`examples/convergence.rs` has the figures, also for runs like `bench.toml`'s). The
+//! at `h = T_s / 4`, inside RK4's stability region (2.8 on the imaginary axis). Accuracy
+//! against 128 substeps (issue 2: rod position within 1e-8 m and pressure within 1e-4 of its
+//! peak at every sample; `examples/convergence.rs` has the figures): the paper's run meets
+//! it at 4 substeps (8.4e-9 m, 1.8e-5); the bench-like reference runs need 12 (worst
+//! 1.6e-9 m and 8.5e-5, both just after a jam locks or frees a moving rod; at 8, pressure
+//! errors reach 3.4e-4 after jams and command steps), which the tests
+//! `integrator_converges_on_the_paper_run` and
+//! `reference_runs_meet_the_tolerances_at_the_accurate_substeps` check. Position error
+//! below about 1e-9 m does not shrink with the step: the load's `sgn(v)` switches inside a
+//! step (without it, `K_aero = 0`, the error falls to 1e-11 m at 12 substeps). The
 //! prefilter is solved exactly inside each step (the command is held over the sample), so
 //! the reference has no integration error.
 //!
@@ -15,14 +21,15 @@
 //! machine has them (same results, faster). The lane-batched loop ([`crate::FullLanes`])
 //! shares the step, so its results are this loop's bit for bit.
 //!
-//! Events fall on step boundaries: a fault engages or releases at the first step boundary at
-//! or after its time, and a jam at a given position engages at the end of the step in which
-//! the rod reaches that position, locking it exactly there. The step is T_s / substeps
-//! (0.25 ms by default), which bounds the timing error of every event.
+//! Events happen at their own times, not on the step grid (module `events`): a substep
+//! with an onset or a release inside is split there, and a jam at a given position engages
+//! at the located instant the rod reaches that position, locking it exactly there. The
+//! engagement and release times reported are those instants.
 
 use nalgebra::SVector;
 
 use crate::command::{Prefilter, SquareWave};
+use crate::events::{Dynamics, Substep, due, eventful_substep, settle, upcoming, watched};
 use crate::fault::{Effect, Fault, FaultKind, Phase};
 use crate::model::Plant;
 
@@ -81,6 +88,7 @@ pub struct ClosedLoop<P, const N: usize> {
     t_s: f64,
     substeps: u32,
     h: f64,
+    prefilter: Prefilter,
     decay_half: f64,
     decay_full: f64,
     /// The machine has fused multiply-add instructions.
@@ -114,6 +122,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
             t_s,
             substeps,
             h,
+            prefilter,
             decay_half: prefilter.decay(0.5 * h),
             decay_full: prefilter.decay(h),
             fused: has_fma(),
@@ -144,20 +153,71 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     fn advance_body(&mut self) -> Result<(), Divergence> {
         let x_c = self.command.at(self.time());
         let first = self.sample * u64::from(self.substeps);
+        // Nothing can happen before the sample's end (no event, no jam watch): plain steps.
+        let quiet = self.fault.is_none_or(|fault| {
+            let (t0, t1) = (
+                first as f64 * self.h,
+                (first + u64::from(self.substeps)) as f64 * self.h,
+            );
+            watched(&fault, self.phase, t0, self.h).is_none()
+                && upcoming(&fault, self.phase)
+                    .iter()
+                    .all(|&e| !due(t1, e, self.h))
+        });
         for i in 0..u64::from(self.substeps) {
             let t_end = (first + i + 1) as f64 * self.h;
-            let effect = self.effect();
-            let x_before = self.z[0];
-            self.rk4(x_c, &effect);
-            if effect.locked {
-                self.z[1] = 0.0;
+            match self.fault {
+                Some(fault) if !quiet => self.eventful(&fault, x_c, first + i),
+                _ => {
+                    let effect = self.effect();
+                    self.rk4(x_c, &effect);
+                    if effect.locked {
+                        self.z[1] = 0.0;
+                    }
+                }
             }
-            self.catch_jam_position(x_before, t_end);
-            self.update_fault(t_end);
+            if !quiet {
+                self.update_fault(t_end);
+            }
             self.check(t_end)?;
         }
         self.sample += 1;
         Ok(())
+    }
+
+    /// Substep `n` with the fault's events at their own times ([`eventful_substep`]), out of
+    /// line (the plain steps' loop stays small), with fused multiply-add instructions where
+    /// the machine has them.
+    #[inline(never)]
+    fn eventful(&mut self, fault: &Fault, x_c: f64, n: u64) {
+        #[cfg(target_arch = "x86_64")]
+        if self.fused {
+            // SAFETY: `fused` is set only where the machine has FMA.
+            return unsafe { self.eventful_fused(fault, x_c, n) };
+        }
+        self.eventful_body(fault, x_c, n);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    fn eventful_fused(&mut self, fault: &Fault, x_c: f64, n: u64) {
+        self.eventful_body(fault, x_c, n);
+    }
+
+    #[inline(always)]
+    fn eventful_body(&mut self, fault: &Fault, x_c: f64, n: u64) {
+        let step = Substep {
+            t0: n as f64 * self.h,
+            h: self.h,
+            x_c,
+            prefilter: self.prefilter,
+            decay_half: self.decay_half,
+            decay_full: self.decay_full,
+        };
+        let mut z: [f64; N] = self.z.into();
+        let model = PlantModel(&self.plant);
+        eventful_substep(&model, fault, &step, &mut z, &mut self.x_r, &mut self.phase);
+        self.z = SVector::from(z);
     }
 
     #[inline(always)]
@@ -172,35 +232,10 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         self.x_r = x_r;
     }
 
-    /// A jam at a given position engages at the end of the step in which the rod reaches it.
-    fn catch_jam_position(&mut self, x_before: f64, t_end: f64) {
-        let Some(Fault {
-            kind:
-                FaultKind::Jam {
-                    position: Some(x_j),
-                    ..
-                },
-            onset,
-            ..
-        }) = self.fault
-        else {
-            return;
-        };
-        let reached = (x_before - x_j) * (self.z[0] - x_j) <= 0.0;
-        if self.phase == Phase::Pending && jam_watch_started(t_end, self.h, onset) && reached {
-            self.z[0] = x_j;
-            self.z[1] = 0.0;
-            self.phase = Phase::Engaged {
-                since: t_end,
-                at: x_j,
-            };
-        }
-    }
-
     /// Apply the transitions due at time `t`: onset of faults that engage at onset, release.
     fn update_fault(&mut self, t: f64) {
         let Some(fault) = self.fault else { return };
-        let (phase, stop) = next_phase(&fault, self.phase, t, self.h, self.z[0]);
+        let (phase, stop) = settle(&fault, self.phase, t, self.h, self.z[0]);
         self.phase = phase;
         if stop {
             self.z[1] = 0.0;
@@ -343,6 +378,19 @@ struct PlantRates<'a, P> {
     effect: &'a Effect,
 }
 
+/// A plant as the [`Dynamics`] of [`eventful_substep`].
+struct PlantModel<'a, P>(&'a P);
+
+impl<P: Plant<N>, const N: usize> Dynamics<N> for PlantModel<'_, P> {
+    #[inline(always)]
+    fn under<'a>(&'a self, effect: &'a Effect) -> impl Rates<N> + 'a {
+        PlantRates {
+            plant: self.0,
+            effect,
+        }
+    }
+}
+
 impl<P: Plant<N>, const N: usize> Rates<N> for PlantRates<'_, P> {
     #[inline(always)]
     fn at(&self, z: [f64; N], x_r: f64) -> [f64; N] {
@@ -372,35 +420,6 @@ pub(crate) fn rk4_step<const N: usize>(
     let sixth = h / 6.0;
     let z = from_fn(|j| ((k2[j] + k3[j]).mul_add(2.0, k1[j]) + k4[j]).mul_add(sixth, z[j]));
     (z, stages.end)
-}
-
-/// A jam at a given position watches for the rod from the step that starts at or after its
-/// onset; `t_end` is the end of the step, `h` the step.
-#[inline]
-pub(crate) fn jam_watch_started(t_end: f64, h: f64, onset: f64) -> bool {
-    t_end - h >= onset - 1e-6 * h
-}
-
-/// The fault's phase after the transitions due at time `t` (onset of faults that engage at
-/// onset, release), on a step of `h`, with the rod at `x`; and whether the rod must stop
-/// (a jam at its position engaging now).
-pub(crate) fn next_phase(fault: &Fault, phase: Phase, t: f64, h: f64, x: f64) -> (Phase, bool) {
-    let due = |event: f64| t >= event - 1e-6 * h;
-    match phase {
-        Phase::Pending if due(fault.release()) => (Phase::Missed, false),
-        Phase::Pending if due(fault.onset) => match fault.kind {
-            FaultKind::Jam {
-                position: Some(_), ..
-            } => (Phase::Pending, false),
-            FaultKind::Jam { position: None, .. } => (Phase::Engaged { since: t, at: x }, true),
-            _ => (Phase::Engaged { since: t, at: x }, false),
-        },
-        // The rod is free again from rest (its velocity is already zero if jammed).
-        Phase::Engaged { since, .. } if due(fault.release()) => {
-            (Phase::Released { since, at: t }, false)
-        }
-        phase => (phase, false),
-    }
 }
 
 /// What a fault in `phase` does to the plant.

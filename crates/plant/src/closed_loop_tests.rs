@@ -260,49 +260,55 @@ fn unstable_physics_is_reported_as_divergence() {
     assert!(text.contains("diverged at t ="), "{text}");
 }
 
+/// The substep count that meets issue 2's accuracy requirement on every reference run
+/// (`examples/convergence.rs`).
+const ACCURATE_SUBSTEPS: u32 = 12;
+
+/// Max errors of `run` at `substeps` against 128 substeps, over 40 s.
+fn errors_against_128(run: &crate::LaneRun, substeps: u32) -> crate::reference_runs::Errors {
+    use crate::reference_runs::{errors, trajectory};
+    let coarse = trajectory(run, T_S, substeps, 40_000).expect("stable");
+    let fine = trajectory(run, T_S, 128, 40_000).expect("stable");
+    errors(&coarse, &fine)
+}
+
 /// Issue 2's accuracy requirement: on the paper's run (no vibration: it only touches the
 /// measurement) the rod position at every sample is within 1e-8 m, and the pressure within
-/// 1e-4 of its peak, of the same scheme at 1/16 of the step.
+/// 1e-4 of its peak, of the same scheme at 128 substeps; at the campaigns' 4 substeps
+/// (measured 8.4e-9 m and 1.8e-5, no margin to speak of on the position) and at
+/// [`ACCURATE_SUBSTEPS`] (9.4e-10 m and 4.7e-7).
 #[test]
 fn integrator_converges_on_the_paper_run() {
-    let fault = Fault {
-        kind: FaultKind::Jam {
-            position: None,
-            vibration: 0.0,
-        },
-        onset: 20.0,
-        duration: 10.0,
-    };
-    let plant = FullPlant::new(Params::default(), AeroLoad::default());
-    let new = |substeps| {
-        ClosedLoop::new(
-            plant,
-            SquareWave::default(),
-            Prefilter::default(),
-            Some(fault),
-            T_S,
-            substeps,
-        )
-    };
-    let (mut coarse, mut fine) = (new(4), new(64));
-    let (mut dx_max, mut dp_max, mut p_peak) = (0.0f64, 0.0f64, 0.0f64);
-    for _ in 0..40_000 {
-        coarse.advance().unwrap();
-        fine.advance().unwrap();
-        dx_max = dx_max.max((coarse.position() - fine.position()).abs());
-        let (pc, pf) = (coarse.pressure().unwrap(), fine.pressure().unwrap());
-        dp_max = dp_max.max((pc - pf).abs());
-        p_peak = p_peak.max(pf.abs());
+    let paper = crate::reference_runs::paper();
+    for substeps in [4, ACCURATE_SUBSTEPS] {
+        let e = errors_against_128(&paper, substeps);
+        eprintln!(
+            "{substeps} substeps: max |dx| = {:.3e} m, max |dp| / peak = {:.3e}",
+            e.dx, e.dp
+        );
+        assert!(e.meet_tolerances(), "{substeps} substeps: {e:?}");
     }
-    eprintln!(
-        "max |dx| = {dx_max:.3e} m, max |dp| / peak = {:.3e}",
-        dp_max / p_peak
-    );
-    assert!(dx_max < 1e-8, "max |dx| = {dx_max:e} m");
-    assert!(
-        dp_max < 1e-4 * p_peak,
-        "max |dp| = {dp_max:e} Pa of peak {p_peak:e} Pa"
-    );
+}
+
+/// Issue 2's accuracy requirement on the 9 bench-like reference runs at
+/// [`ACCURATE_SUBSTEPS`]. Measured worst: 1.6e-9 m (jam at the moving rod's position, just
+/// after its release) and 8.5e-5 of the peak pressure (the same run, 1 ms after the lock);
+/// 6 and 8 substeps miss the pressure tolerance on several runs.
+#[test]
+fn reference_runs_meet_the_tolerances_at_the_accurate_substeps() {
+    use crate::reference_runs::bench_like_runs;
+    let runs = bench_like_runs();
+    assert_eq!(runs.len(), 10);
+    for named in &runs[1..] {
+        let e = errors_against_128(&named.run, ACCURATE_SUBSTEPS);
+        eprintln!(
+            "{}: max |dx| = {:.3e} m, max |dp| / peak = {:.3e}",
+            named.name, e.dx, e.dp
+        );
+        assert!(e.meet_tolerances(), "{}: {e:?}", named.name);
+    }
+    // And the requirement is not met for free: 8 substeps miss it on the stiffest run.
+    assert!(!errors_against_128(&runs[1].run, 8).meet_tolerances());
 }
 
 /// The folded derivative (one division, fused multiply-adds) is eq. 16 as printed up to
@@ -345,5 +351,77 @@ fn folded_derivative_is_eq16_to_rounding() {
             "{}: max |dp| = {dp_max:e} Pa of peak {p_peak:e} Pa",
             named.name
         );
+    }
+}
+
+/// Onset and release happen at their own times, inside a substep, whatever the substep
+/// count; a jam at a position engages at the located instant, the same on every grid.
+#[test]
+fn events_happen_at_their_own_times() {
+    use crate::reference_runs::bench_like_runs;
+    let runs = bench_like_runs();
+    let end_phase = |run: &crate::LaneRun, fault: Fault, substeps: u32, seconds: f64| {
+        let mut sim = ClosedLoop::new(
+            run.plant,
+            run.command,
+            run.prefilter,
+            Some(fault),
+            T_S,
+            substeps,
+        );
+        run_for(&mut sim, seconds);
+        sim.phase()
+    };
+    // A force 1e-7 s after a step boundary, released 3e-7 s after one.
+    let force = Fault {
+        kind: FaultKind::Force { force: 800.0 },
+        onset: 7.5000001,
+        duration: 1.0000003,
+    };
+    // A jam at the moving rod's position, engaged and released inside one substep.
+    let short_jam = Fault {
+        kind: FaultKind::Jam {
+            position: None,
+            vibration: 0.0,
+        },
+        onset: 2.50031,
+        duration: 0.00011,
+    };
+    for substeps in [4, 7, 12] {
+        assert_eq!(
+            end_phase(&runs[4].run, force, substeps, 9.0),
+            Phase::Released {
+                since: force.onset,
+                at: force.release()
+            }
+        );
+        assert_eq!(
+            end_phase(&runs[1].run, short_jam, substeps, 3.0),
+            Phase::Released {
+                since: short_jam.onset,
+                at: short_jam.release()
+            }
+        );
+    }
+    // Jams at a position, reached moving out and moving in, onsets on and off the grids.
+    let located = |named: &crate::reference_runs::NamedRun, onset_shift: f64, substeps| {
+        let mut fault = named.run.fault.unwrap();
+        fault.onset += onset_shift;
+        let Phase::Released { since, .. } = end_phase(&named.run, fault, substeps, 40.0) else {
+            panic!("{}: the jam engages and is released", named.name)
+        };
+        since
+    };
+    for (named, shift) in [(&runs[6], 0.0), (&runs[7], 0.0), (&runs[6], 0.31e-4)] {
+        let reference = located(named, shift, 128);
+        for substeps in [4, 7, 12] {
+            let since = located(named, shift, substeps);
+            // The grid's step is 2.5e-4 s at 4 substeps; measured: within 5e-13 s.
+            assert!(
+                (since - reference).abs() < 1e-10,
+                "{}: engaged at {since} s with {substeps} substeps, {reference} s with 128",
+                named.name
+            );
+        }
     }
 }

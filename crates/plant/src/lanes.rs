@@ -13,27 +13,34 @@
 //! `f64::mul_add`s are one correct rounding whether they become `vfmadd` (AVX2, AVX-512) or
 //! the C library's `fma` (the portable build, slow). So every lane's trajectory, event times
 //! and divergence are exactly those of `ClosedLoop` on the same run, on any of the three
-//! builds; `lanes_match_the_scalar_loop_bit_for_bit` checks it on mixed lanes. The fault bookkeeping (jam watch, onset, release, divergence
-//! check) is the scalar loop's too, but runs only at the substeps where a lane has something
-//! due, found with one comparison per substep; the jam-position and divergence checks are
-//! vectorised tests whose rare hits fall back to the per-lane code.
+//! builds; `lanes_match_the_scalar_loop_bit_for_bit` checks it on mixed lanes. The fault
+//! bookkeeping (jam watch, onset, release, divergence check) is the scalar loop's too, but
+//! runs only at the substeps where a lane has something due, found with one comparison per
+//! substep; the jam-position and divergence checks are vectorised tests whose rare hits fall
+//! back to the per-lane code. A lane with an event inside the substep (an onset or release
+//! there, or its rod reaching its jam position) does that substep again from its start with
+//! the scalar loop's own code for it (`events::eventful_substep`), so events happen at their
+//! own times in the lanes as in the scalar loop.
 //!
 //! Only the load of the paper's form runs in lanes: `alpha = 1` and the exact sign
 //! ([`FullPlant::fits_lanes`]); other loads use [`ClosedLoop`].
 //!
-//! Measured (`cargo run --release -p eha-plant --example lanes_speed`, 2-core AVX-512 KVM
-//! guest): 15 ns per run and sample at 16 lanes on AVX-512, 25 ns on AVX2, against 108 ns for
-//! the scalar loop and 200-250 ns for eq. 16 as printed.
+//! Measured (`cargo run --release -p eha-plant --example lanes_speed 5 4 6 8 12 16`, 2-core
+//! AVX-512 KVM guest, one noisy run): at 4 substeps 15-16 ns per run and sample at 16 lanes
+//! on AVX-512, 25 ns on AVX2, against 110 ns for the scalar loop and 175-190 ns for eq. 16
+//! as printed; at 16 lanes on AVX-512, 24 ns at 6 substeps, 31 ns at 8, 45 ns at 12 and
+//! 60 ns at 16 (linear in the substeps, 3.7 ns per substep).
 //!
 //! [`ClosedLoop`]: crate::ClosedLoop
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use crate::closed_loop::{
-    Divergence, DivergenceReason, Rates, Stages, effect_of, jam_watch_started, next_phase, rk4_step,
-};
+use crate::closed_loop::{Divergence, DivergenceReason, Rates, Stages, effect_of, rk4_step};
 use crate::command::{Prefilter, SquareWave};
+use crate::events::{
+    Dynamics, Substep, crosses, due, eventful_substep, next_event, settle, upcoming,
+};
 use crate::fault::{Effect, Fault, FaultKind, Phase};
 use crate::model::{FullCoefficients, FullPlant, Plant};
 use crate::params::{AeroLoad, Params};
@@ -60,6 +67,30 @@ impl Rates<4> for LaneRates {
         self.coef
             .rates((z[0], z[1], z[2], z[3]), x_r, self.locked, self.terms)
     }
+}
+
+/// One lane's plant as the [`Dynamics`] of [`eventful_substep`].
+struct LaneModel(FullCoefficients);
+
+impl Dynamics<4> for LaneModel {
+    #[inline(always)]
+    fn under<'a>(&'a self, effect: &'a Effect) -> impl Rates<4> + 'a {
+        LaneRates {
+            coef: self.0,
+            locked: effect.locked,
+            terms: self.0.effect_terms(effect),
+        }
+    }
+}
+
+/// The lanes' state at the start of a substep, for the lanes handed to [`eventful_substep`].
+#[derive(Clone, Copy, Debug)]
+struct Start<const L: usize> {
+    x: [f64; L],
+    v: [f64; L],
+    p: [f64; L],
+    w: [f64; L],
+    x_r: [f64; L],
 }
 
 /// A substep index that never comes.
@@ -190,6 +221,7 @@ pub struct FullLanes<const L: usize> {
     coef: Coefficients<L>,
     amplitude: [f64; L],
     period: [f64; L],
+    prefilter: [Prefilter; L],
     decay_half: [f64; L],
     decay_full: [f64; L],
     // State and reference.
@@ -204,12 +236,17 @@ pub struct FullLanes<const L: usize> {
     constant: [f64; L],
     /// The jam position a lane watches for now; NaN when it watches for none.
     watch: [f64; L],
+    /// Some lane watches for its jam position.
+    watching: bool,
+    /// The state at the start of the current substep, when a lane may need it.
+    start: Start<L>,
     // Per-lane bookkeeping, touched only when something is due.
     fault: [Option<Fault>; L],
     phase: [Phase; L],
     live: [bool; L],
     diverged: [Option<Divergence>; L],
-    /// First substep end (index) at which a lane's phase may change.
+    /// End (index) of the first substep in which a lane's phase may change (or its jam watch
+    /// start): at its end, or inside it.
     transition_at: [u64; L],
     /// First substep end at which a lane starts watching for its jam position.
     watch_at: [u64; L],
@@ -256,6 +293,7 @@ impl<const L: usize> FullLanes<L> {
             coef: Coefficients::splat(&idle),
             amplitude: [0.0; L],
             period: [1.0; L],
+            prefilter: [idle_filter; L],
             decay_half: [idle_filter.decay(0.5 * h); L],
             decay_full: [idle_filter.decay(h); L],
             x: [0.0; L],
@@ -267,6 +305,14 @@ impl<const L: usize> FullLanes<L> {
             damping: [0.0; L],
             constant: [0.0; L],
             watch: [f64::NAN; L],
+            watching: false,
+            start: Start {
+                x: [0.0; L],
+                v: [0.0; L],
+                p: [0.0; L],
+                w: [0.0; L],
+                x_r: [0.0; L],
+            },
             fault: [None; L],
             phase: [Phase::Pending; L],
             live: [false; L],
@@ -286,10 +332,13 @@ impl<const L: usize> FullLanes<L> {
             lanes.coef.set(i, &run.plant);
             lanes.amplitude[i] = run.command.amplitude;
             lanes.period[i] = run.command.period;
+            lanes.prefilter[i] = run.prefilter;
             lanes.decay_half[i] = run.prefilter.decay(0.5 * h);
             lanes.decay_full[i] = run.prefilter.decay(h);
             lanes.fault[i] = run.fault;
             lanes.live[i] = true;
+            // The watch starts with the first substep that starts at or after the onset
+            // (before, inside the substep with the onset, `eventful_substep` watches).
             lanes.watch_at[i] = match run.fault {
                 Some(Fault {
                     kind:
@@ -298,10 +347,7 @@ impl<const L: usize> FullLanes<L> {
                         },
                     onset,
                     ..
-                }) => first_index(
-                    |n| jam_watch_started(n as f64 * h, h, onset),
-                    onset / h + 1.0,
-                ),
+                }) => due_index(onset, h).saturating_add(1),
                 _ => NEVER,
             };
             lanes.transition(i, 0);
@@ -353,23 +399,26 @@ impl<const L: usize> FullLanes<L> {
             if n_end >= self.next_watch {
                 self.start_watching(n_end);
             }
-            let x_before = self.x;
+            // The start of the substep, kept only when a lane may need it again.
+            let due = n_end >= self.next_transition;
+            if self.watching || due {
+                self.start = Start {
+                    x: self.x,
+                    v: self.v,
+                    p: self.p,
+                    w: self.w,
+                    x_r: self.x_r,
+                };
+            }
             self.rk4(&x_c);
             let mut reached = false;
-            for i in 0..L {
-                let x_j = self.watch[i];
-                reached |= (x_before[i] - x_j) * (self.x[i] - x_j) <= 0.0;
-            }
-            if reached {
-                self.catch_jam_position(&x_before, n_end);
-            }
-            if n_end >= self.next_transition {
+            if self.watching {
                 for i in 0..L {
-                    if n_end >= self.transition_at[i] {
-                        self.transition(i, n_end);
-                    }
+                    reached |= crosses(self.start.x[i], self.x[i], self.watch[i]);
                 }
-                self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
+            }
+            if reached || due {
+                self.events(&x_c, n_end);
             }
             let mut bad = false;
             for i in 0..L {
@@ -440,27 +489,48 @@ impl<const L: usize> FullLanes<L> {
                 }
             }
         }
+        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
         self.next_watch = self.watch_at.iter().copied().min().unwrap_or(NEVER);
     }
 
-    /// `ClosedLoop::catch_jam_position` for the lanes whose rod reached its jam position.
+    /// The lanes with something due in the substep ending at `n_end`: a lane whose rod
+    /// reached its jam position, or with an onset or release inside the substep, does the
+    /// substep again from its `start` as `ClosedLoop` does ([`eventful_substep`]); then every
+    /// lane due applies the transitions due at the substep's end (`ClosedLoop::update_fault`).
     #[cold]
     #[inline(never)]
-    fn catch_jam_position(&mut self, x_before: &[f64; L], n_end: u64) {
-        let t_end = n_end as f64 * self.h;
+    fn events(&mut self, commands: &[f64; L], n_end: u64) {
+        let start = self.start;
+        let h = self.h;
+        let t0 = (n_end - 1) as f64 * h;
+        let t1 = n_end as f64 * h;
         for i in 0..L {
-            let x_j = self.watch[i];
-            if (x_before[i] - x_j) * (self.x[i] - x_j) <= 0.0 {
-                self.x[i] = x_j;
-                self.v[i] = 0.0;
-                self.phase[i] = Phase::Engaged {
-                    since: t_end,
-                    at: x_j,
-                };
-                self.refresh(i);
+            let crossed = crosses(start.x[i], self.x[i], self.watch[i]);
+            if !crossed && n_end < self.transition_at[i] {
+                continue;
             }
+            if let Some(fault) = self.fault[i]
+                && (crossed || next_event(&fault, self.phase[i], t0, t1, h).is_some())
+            {
+                let step = Substep {
+                    t0,
+                    h,
+                    x_c: commands[i],
+                    prefilter: self.prefilter[i],
+                    decay_half: self.decay_half[i],
+                    decay_full: self.decay_full[i],
+                };
+                let mut z = [start.x[i], start.v[i], start.p[i], start.w[i]];
+                let mut x_r = start.x_r[i];
+                let model = LaneModel(self.coef.get(i));
+                eventful_substep(&model, &fault, &step, &mut z, &mut x_r, &mut self.phase[i]);
+                [self.x[i], self.v[i], self.p[i], self.w[i]] = z;
+                self.x_r[i] = x_r;
+            }
+            self.transition(i, n_end);
         }
         self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
+        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
     }
 
     /// `ClosedLoop::update_fault` of lane `i` at substep end `n_end`.
@@ -469,34 +539,33 @@ impl<const L: usize> FullLanes<L> {
     fn transition(&mut self, i: usize, n_end: u64) {
         if let Some(fault) = self.fault[i] {
             let t = n_end as f64 * self.h;
-            let (phase, stop) = next_phase(&fault, self.phase[i], t, self.h, self.x[i]);
+            let (phase, stop) = settle(&fault, self.phase[i], t, self.h, self.x[i]);
             self.phase[i] = phase;
             if stop {
                 self.v[i] = 0.0;
             }
         }
-        self.refresh(i);
+        self.refresh(i, n_end);
     }
 
-    /// Lane `i`'s effect, jam watch and next transition from its phase.
-    fn refresh(&mut self, i: usize) {
+    /// Lane `i`'s effect, jam watch and next transition from its phase, at substep end
+    /// `n_now`.
+    fn refresh(&mut self, i: usize, n_now: u64) {
         let effect = effect_of(self.phase[i], self.fault[i].as_ref());
         self.locked[i] = effect.locked;
         (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&effect);
         if self.phase[i] != Phase::Pending {
             self.watch[i] = f64::NAN;
         }
+        // The substep in which the next event not yet due at `n_now` falls.
         let h = self.h;
-        let due_at = |event: f64| first_index(|n| n as f64 * h >= event - 1e-6 * h, event / h);
-        self.transition_at[i] = match (self.phase[i], self.fault[i]) {
-            _ if !self.live[i] => NEVER,
-            (Phase::Pending, Some(fault)) => match fault.kind {
-                FaultKind::Jam {
-                    position: Some(_), ..
-                } => due_at(fault.release()),
-                _ => due_at(fault.release()).min(due_at(fault.onset)),
-            },
-            (Phase::Engaged { .. }, Some(fault)) => due_at(fault.release()),
+        self.transition_at[i] = match self.fault[i] {
+            Some(fault) if self.live[i] => upcoming(&fault, self.phase[i])
+                .into_iter()
+                .map(|e| due_index(e, h))
+                .filter(|&n| n > n_now)
+                .min()
+                .unwrap_or(NEVER),
             _ => NEVER,
         };
     }
@@ -527,10 +596,11 @@ impl<const L: usize> FullLanes<L> {
             (self.x[i], self.v[i], self.p[i], self.w[i], self.x_r[i]) = (0.0, 0.0, 0.0, 0.0, 0.0);
             self.amplitude[i] = 0.0;
             self.watch[i] = f64::NAN;
-            self.refresh(i);
+            self.refresh(i, n_end);
             self.locked[i] = false;
             (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&Effect::NONE);
         }
+        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
         self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
     }
 
@@ -608,6 +678,11 @@ impl<const L: usize> FullLanes<L> {
     pub fn jammed(&self, i: usize) -> bool {
         self.locked[i]
     }
+}
+
+/// The first step boundary `n` at which the event at `event` (s) is due, on a step of `h`.
+fn due_index(event: f64, h: f64) -> u64 {
+    first_index(|n| due(n as f64 * h, event, h), event / h)
 }
 
 /// The first `n` at which the non-decreasing `pred` holds, searched from `guess`; [`NEVER`]

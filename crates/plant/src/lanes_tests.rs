@@ -15,8 +15,9 @@ fn scalar(run: &LaneRun, substeps: u32) -> ClosedLoop<FullPlant, 4> {
     )
 }
 
-/// The reference runs, a diverging one (a physically sized rotor without leakage, see
-/// `unstable_physics_is_reported_as_divergence`) and a short jam in the middle of a step.
+/// The reference runs, runs with events off the substep grid, a diverging one (a physically
+/// sized rotor without leakage, see `unstable_physics_is_reported_as_divergence`) and a short
+/// jam in the middle of a step.
 fn mixed_runs() -> Vec<LaneRun> {
     let mut runs: Vec<LaneRun> = bench_like_runs().into_iter().map(|r| r.run).collect();
     let unstable = Params {
@@ -27,6 +28,44 @@ fn mixed_runs() -> Vec<LaneRun> {
     runs.push(LaneRun {
         plant: FullPlant::new(unstable, AeroLoad::default()),
         ..runs[0]
+    });
+    // Events off every substep grid: a friction fault, a force starting 1e-7 s after a
+    // boundary, a jam at a position watched from an onset inside a substep while the rod
+    // moves and released inside one, and a jam at the rod's position engaged and released
+    // inside the same substep.
+    let friction = Fault {
+        kind: FaultKind::Friction { multiplier: 20.0 },
+        onset: 5.00013,
+        duration: 0.77771,
+    };
+    runs.push(LaneRun {
+        fault: Some(friction),
+        ..runs[2]
+    });
+    let force = Fault {
+        kind: FaultKind::Force { force: 800.0 },
+        onset: 7.5000001,
+        duration: 1.0000003,
+    };
+    runs.push(LaneRun {
+        fault: Some(force),
+        ..runs[4]
+    });
+    let jam = |position, onset, duration| Fault {
+        kind: FaultKind::Jam {
+            position,
+            vibration: 0.0,
+        },
+        onset,
+        duration,
+    };
+    runs.push(LaneRun {
+        fault: Some(jam(Some(0.1), 10.03011, 0.51234)),
+        ..runs[6]
+    });
+    runs.push(LaneRun {
+        fault: Some(jam(None, 2.50031, 0.00011)),
+        ..runs[1]
     });
     runs.push(LaneRun {
         prefilter: Prefilter { tau_r: 0.1 },
@@ -99,9 +138,9 @@ fn isas() -> Vec<Isa> {
 #[test]
 fn lanes_match_the_scalar_loop_bit_for_bit() {
     let runs = mixed_runs();
-    assert_eq!(runs.len(), 12);
+    assert_eq!(runs.len(), 16);
     for isa in isas() {
-        // 16 lanes, 4 of them idle; 40 s covers every fault.
+        // 16 lanes; 40 s covers every fault.
         assert_lanes_match::<16>(&runs, isa, 4, 40_000);
     }
 }
@@ -110,8 +149,9 @@ fn lanes_match_the_scalar_loop_bit_for_bit() {
 fn lanes_match_with_other_widths_and_substeps() {
     let runs = mixed_runs();
     let isa = Isa::detect();
-    assert_lanes_match::<4>(&runs[8..12], isa, 4, 10_000);
-    assert_lanes_match::<8>(&runs[5..12], isa, 6, 30_000);
+    assert_lanes_match::<4>(&runs[10..14], isa, 4, 10_000);
+    assert_lanes_match::<16>(&runs[5..16], isa, 6, 30_000);
+    assert_lanes_match::<8>(&runs[9..16], isa, 7, 12_000);
 }
 
 #[test]

@@ -22,6 +22,7 @@
 
 mod closed_loop;
 mod command;
+mod events;
 mod fault;
 mod lanes;
 mod model;

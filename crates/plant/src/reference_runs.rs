@@ -3,8 +3,11 @@
 //! (parameters drawn by hand from its ranges, every fault kind, onsets while the rod moves
 //! and while it rests), so that integrator accuracy and lane equality are checked where a
 //! campaign goes. Also [`Eq16Plant`], the full plant's derivative as eq. 16 prints it, to
-//! check [`FullPlant`]'s folded one against.
+//! check [`FullPlant`]'s folded one against, and the accuracy requirement
+//! ([`POSITION_TOLERANCE`], [`PRESSURE_TOLERANCE`]) with the [`trajectory`] and [`errors`]
+//! that check it.
 
+use crate::closed_loop::{ClosedLoop, Divergence};
 use crate::command::{Prefilter, SquareWave};
 use crate::fault::{Effect, Fault, FaultKind};
 use crate::lanes::LaneRun;
@@ -211,4 +214,90 @@ pub fn bench_like_runs() -> Vec<NamedRun> {
             ),
         ),
     ]
+}
+
+/// The accuracy requirement: rod position within this (m) of a converged solution at
+/// every sample of a 40 s run...
+pub const POSITION_TOLERANCE: f64 = 1e-8;
+/// ... and pressure within this fraction of its peak.
+pub const PRESSURE_TOLERANCE: f64 = 1e-4;
+
+/// Rod position (m) and pressure (Pa) of a run at every sample from `t = T_s`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    pub x: Vec<f64>,
+    pub p: Vec<f64>,
+}
+
+/// `run` over `samples` samples of `t_s` with `substeps` RK4 steps per sample, or its
+/// divergence.
+pub fn trajectory(
+    run: &LaneRun,
+    t_s: f64,
+    substeps: u32,
+    samples: usize,
+) -> Result<Trajectory, Divergence> {
+    let mut sim = ClosedLoop::new(
+        run.plant,
+        run.command,
+        run.prefilter,
+        run.fault,
+        t_s,
+        substeps,
+    );
+    let mut traj = Trajectory {
+        x: Vec::with_capacity(samples),
+        p: Vec::with_capacity(samples),
+    };
+    for _ in 0..samples {
+        sim.advance()?;
+        traj.x.push(sim.position());
+        traj.p
+            .push(sim.pressure().expect("the full plant has a pressure"));
+    }
+    Ok(traj)
+}
+
+/// The largest errors of a trajectory against a reference.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Errors {
+    /// Max |dx|, m, and the sample index where it occurs.
+    pub dx: f64,
+    pub dx_at: usize,
+    /// Max |dp| over the reference's peak |p|, and the sample index where it occurs.
+    pub dp: f64,
+    pub dp_at: usize,
+}
+
+impl Errors {
+    /// Both within the tolerances.
+    pub fn meet_tolerances(&self) -> bool {
+        self.dx < POSITION_TOLERANCE && self.dp < PRESSURE_TOLERANCE
+    }
+}
+
+/// Max errors of `coarse` against `fine`, sample by sample.
+pub fn errors(coarse: &Trajectory, fine: &Trajectory) -> Errors {
+    let peak = fine.p.iter().fold(0.0f64, |m, p| m.max(p.abs()));
+    let (mut e, mut dp_max) = (
+        Errors {
+            dx: 0.0,
+            dx_at: 0,
+            dp: 0.0,
+            dp_at: 0,
+        },
+        0.0f64,
+    );
+    for k in 0..coarse.x.len().min(fine.x.len()) {
+        let dx = (coarse.x[k] - fine.x[k]).abs();
+        if dx > e.dx {
+            (e.dx, e.dx_at) = (dx, k);
+        }
+        let dp = (coarse.p[k] - fine.p[k]).abs();
+        if dp > dp_max {
+            (dp_max, e.dp_at) = (dp, k);
+        }
+    }
+    e.dp = dp_max / peak;
+    e
 }

@@ -199,6 +199,22 @@ mod tests {
             duration: 0.0,
             ..all[9]
         };
+        // Events inside a substep: a jam at a position watched from an onset off the grid,
+        // released off it, and a force fault both starting and ending off it.
+        let mut off_grid = all[7];
+        off_grid.fault = off_grid.fault.map(|f| Fault {
+            onset: f.onset + 0.7e-4,
+            duration: f.duration - 1.3e-4,
+            ..f
+        });
+        let mut force_off_grid = all[4];
+        force_off_grid.fault = force_off_grid.fault.map(|f| Fault {
+            onset: f.onset + 1e-7,
+            duration: f.duration + 0.37e-4,
+            ..f
+        });
+        all.push(off_grid);
+        all.push(force_off_grid);
         all.insert(4, unstable);
         all.insert(7, reduced);
         all.push(smooth);

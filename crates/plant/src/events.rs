@@ -1,0 +1,269 @@
+//! Fault events at their own times, inside an integration step.
+//!
+//! A substep in which something happens is integrated in pieces: up to an onset or a release
+//! at that event's time, and, while a jam at a position watches for the rod, up to the
+//! instant the rod reaches the jam position, located by re-integrating the piece (a
+//! safeguarded Newton iteration on the RK4 step's own length). So event times, and what the
+//! plant does after them, do not depend on the substep grid; only events within
+//! [`EVENT_TOL`] of a step boundary are taken at the boundary, still reported at their time.
+//!
+//! [`eventful_substep`] is the one definition of such a substep, shared by
+//! [`crate::ClosedLoop`] and the lanes ([`crate::FullLanes`]), which hand it the lanes with an
+//! event in the current substep: their results stay the scalar loop's bit for bit. A substep
+//! without an event is exactly the plain RK4 step.
+
+use crate::closed_loop::{Rates, Stages, effect_of, rk4_step};
+use crate::command::Prefilter;
+use crate::fault::{Effect, Fault, FaultKind, Phase};
+
+/// Events within this fraction of a step of a step boundary are taken at the boundary (a
+/// piece of step shorter than that is not worth integrating).
+pub(crate) const EVENT_TOL: f64 = 1e-6;
+
+/// A right-hand side under a given fault effect.
+pub(crate) trait Dynamics<const N: usize> {
+    fn under<'a>(&'a self, effect: &'a Effect) -> impl Rates<N> + 'a;
+}
+
+/// The substep being integrated: its start `t0`, length `h`, the command held over it, the
+/// prefilter, and the prefilter's decay over half the step and the whole step.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Substep {
+    pub t0: f64,
+    pub h: f64,
+    pub x_c: f64,
+    pub prefilter: Prefilter,
+    pub decay_half: f64,
+    pub decay_full: f64,
+}
+
+impl Substep {
+    /// The reference stages over a piece of length `len` from the reference `x_r`: the
+    /// precomputed decays for the whole step, so that an uneventful substep is the plain one.
+    #[inline(always)]
+    fn stages(&self, x_r: f64, len: f64) -> Stages {
+        if len == self.h {
+            Stages::new(x_r, self.x_c, self.decay_half, self.decay_full)
+        } else {
+            let decay = |dt| self.prefilter.decay(dt);
+            Stages::new(x_r, self.x_c, decay(0.5 * len), decay(len))
+        }
+    }
+}
+
+/// The event at `event` (s) is due at time `t` on a step of `h`: at or before `t`, up to the
+/// boundary tolerance.
+#[inline(always)]
+pub(crate) fn due(t: f64, event: f64, h: f64) -> bool {
+    t >= event - EVENT_TOL * h
+}
+
+/// The times that may still change a fault in `phase` (or start a jam's watch): onset and
+/// release, infinite where none.
+#[inline]
+pub(crate) fn upcoming(fault: &Fault, phase: Phase) -> [f64; 2] {
+    match phase {
+        Phase::Pending => [fault.onset, fault.release()],
+        Phase::Engaged { .. } => [f64::INFINITY, fault.release()],
+        Phase::Released { .. } | Phase::Missed => [f64::INFINITY; 2],
+    }
+}
+
+/// The first event strictly inside `(t, t1)` beyond the boundary tolerance, if any.
+#[inline]
+pub(crate) fn next_event(fault: &Fault, phase: Phase, t: f64, t1: f64, h: f64) -> Option<f64> {
+    let tol = EVENT_TOL * h;
+    upcoming(fault, phase)
+        .into_iter()
+        .filter(|&e| e > t + tol && e < t1 - tol)
+        .min_by(f64::total_cmp)
+}
+
+/// The jam position the rod is watched for at time `t`, if any: a jam at a position, pending,
+/// from its onset on.
+#[inline]
+pub(crate) fn watched(fault: &Fault, phase: Phase, t: f64, h: f64) -> Option<f64> {
+    match (phase, fault.kind) {
+        (
+            Phase::Pending,
+            FaultKind::Jam {
+                position: Some(x_j),
+                ..
+            },
+        ) if due(t, fault.onset, h) => Some(x_j),
+        _ => None,
+    }
+}
+
+/// The rod went from `x0` to `x1` through `x_j` (or touches it).
+#[inline(always)]
+pub(crate) fn crosses(x0: f64, x1: f64, x_j: f64) -> bool {
+    (x0 - x_j) * (x1 - x_j) <= 0.0
+}
+
+/// The fault's phase after every transition due at time `t` (on a step of `h`, the rod at
+/// `x`), and whether the rod must stop (a jam at its position engaging). Engagement and
+/// release are reported at the event's own time (the onset, clamped to the run's start, or
+/// the release), not at `t`.
+pub(crate) fn settle(fault: &Fault, mut phase: Phase, t: f64, h: f64, x: f64) -> (Phase, bool) {
+    let mut stop = false;
+    // Each transition moves the phase forward; at most two can be due at once.
+    for _ in 0..3 {
+        let (next, s) = next_phase(fault, phase, t, h, x);
+        stop |= s;
+        if next == phase {
+            break;
+        }
+        phase = next;
+    }
+    (phase, stop)
+}
+
+/// One transition of the fault's phase due at time `t`, and whether the rod must stop.
+fn next_phase(fault: &Fault, phase: Phase, t: f64, h: f64, x: f64) -> (Phase, bool) {
+    let due = |event: f64| due(t, event, h);
+    let (onset, release) = (fault.onset.max(0.0), fault.release());
+    match phase {
+        Phase::Pending if due(release) => (Phase::Missed, false),
+        Phase::Pending if due(onset) => match fault.kind {
+            FaultKind::Jam {
+                position: Some(_), ..
+            } => (Phase::Pending, false),
+            FaultKind::Jam { position: None, .. } => (
+                Phase::Engaged {
+                    since: onset,
+                    at: x,
+                },
+                true,
+            ),
+            _ => (
+                Phase::Engaged {
+                    since: onset,
+                    at: x,
+                },
+                false,
+            ),
+        },
+        // The rod is free again from rest (its velocity is already zero if jammed).
+        Phase::Engaged { since, .. } if due(release) => (
+            Phase::Released {
+                since,
+                at: release.max(since),
+            },
+            false,
+        ),
+        phase => (phase, false),
+    }
+}
+
+/// One substep from `t0` to `t0 + h` of a loop with a fault, with the fault's events at their
+/// own times (module docs): updates the state `z`, the reference `x_r` and the `phase`.
+/// Transitions due at the substep's end are left to the caller ([`settle`] there), as for a
+/// plain step. Written once for the scalar loop and the lanes (same arithmetic, same bits).
+#[inline(always)]
+pub(crate) fn eventful_substep<const N: usize>(
+    model: &impl Dynamics<N>,
+    fault: &Fault,
+    step: &Substep,
+    z: &mut [f64; N],
+    x_r: &mut f64,
+    phase: &mut Phase,
+) {
+    let h = step.h;
+    let t1 = step.t0 + h;
+    // Offset into the substep reached so far.
+    let mut off = 0.0f64;
+    while off < h {
+        let t = step.t0 + off;
+        let end = next_event(fault, *phase, t, t1, h).map_or(h, |e| e - step.t0);
+        let len = end - off;
+        let effect = effect_of(*phase, Some(fault));
+        let rates = model.under(&effect);
+        let (z1, x_r1) = rk4_step(&rates, *z, step.stages(*x_r, len), len);
+        if let Some(x_j) = watched(fault, *phase, t, h)
+            && crosses(z[0], z1[0], x_j)
+        {
+            // Integrate free up to the crossing, lock there, go on locked.
+            let theta = locate(&rates, step, *z, *x_r, z1, len, x_j);
+            let (zc, x_rc) = if theta == len {
+                (z1, x_r1)
+            } else {
+                rk4_step(&rates, *z, step.stages(*x_r, theta), theta)
+            };
+            *z = zc;
+            *x_r = x_rc;
+            z[0] = x_j;
+            z[1] = 0.0;
+            *phase = Phase::Engaged {
+                since: t + theta,
+                at: x_j,
+            };
+            off += theta;
+            continue;
+        }
+        *z = z1;
+        *x_r = x_r1;
+        if effect.locked {
+            z[1] = 0.0;
+        }
+        off = end;
+        if end < h {
+            let (next, stop) = settle(fault, *phase, step.t0 + end, h, z[0]);
+            *phase = next;
+            if stop {
+                z[1] = 0.0;
+            }
+        }
+    }
+}
+
+/// The time `theta` in `[0, len]` at which one RK4 step from `(z0, x_r)` reaches `x_j`, the
+/// step over `len` ending at `z1` on the other side (or on it). Newton on the step's length
+/// with the step's end velocity as the slope, kept inside the bracket (bisection when it
+/// would leave it), to well below a picosecond.
+fn locate<const N: usize>(
+    rates: &impl Rates<N>,
+    step: &Substep,
+    z0: [f64; N],
+    x_r: f64,
+    z1: [f64; N],
+    len: f64,
+    x_j: f64,
+) -> f64 {
+    let (g0, g1) = (z0[0] - x_j, z1[0] - x_j);
+    if g0 == 0.0 {
+        return 0.0;
+    }
+    if g1 == 0.0 {
+        return len;
+    }
+    // Bracket [a, b] with g(a) of the sign of g0.
+    let (mut a, mut b) = (0.0f64, len);
+    let mut theta = len * (g0 / (g0 - g1));
+    if !(theta > a && theta < b) {
+        theta = 0.5 * len;
+    }
+    for _ in 0..40 {
+        let (z, _) = rk4_step(rates, z0, step.stages(x_r, theta), theta);
+        let g = z[0] - x_j;
+        if g == 0.0 {
+            return theta;
+        }
+        if (g > 0.0) == (g0 > 0.0) {
+            a = theta;
+        } else {
+            b = theta;
+        }
+        let newton = theta - g / z[1];
+        let next = if newton > a && newton < b {
+            newton
+        } else {
+            0.5 * (a + b)
+        };
+        if (next - theta).abs() <= 1e-10 * len || b - a <= 1e-10 * len {
+            return next.clamp(0.0, len);
+        }
+        theta = next;
+    }
+    theta
+}
