@@ -42,7 +42,8 @@ pub struct SimulationSpec {
     pub plant: String,
     /// Sample period `T_s`, s.
     pub t_s: f64,
-    /// RK4 steps per sample.
+    /// RK4 steps per sample. Default 16: accurate to 1e-8 m and 1e-4 of the peak pressure,
+    /// with margin, over the parameter box of `campaigns/bench.toml` (README).
     pub substeps: u32,
 }
 
@@ -51,7 +52,7 @@ impl Default for SimulationSpec {
         Self {
             plant: "full".into(),
             t_s: 1e-3,
-            substeps: 4,
+            substeps: 16,
         }
     }
 }

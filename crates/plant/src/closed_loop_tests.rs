@@ -299,13 +299,28 @@ fn reference_runs_meet_the_tolerances_at_the_accurate_substeps() {
     use crate::reference_runs::bench_like_runs;
     let runs = bench_like_runs();
     assert_eq!(runs.len(), 10);
-    for named in &runs[1..] {
-        let e = errors_against_128(&named.run, ACCURATE_SUBSTEPS);
-        eprintln!(
-            "{}: max |dx| = {:.3e} m, max |dp| / peak = {:.3e}",
-            named.name, e.dx, e.dp
-        );
-        assert!(e.meet_tolerances(), "{}: {e:?}", named.name);
+    // At the fewest substeps that meet it, and at the campaigns' default of 16 (measured
+    // worst 1.3e-9 m and 2.9e-5, a margin of 3.4 on the pressure).
+    for substeps in [ACCURATE_SUBSTEPS, 16] {
+        for named in &runs[1..] {
+            let e = errors_against_128(&named.run, substeps);
+            eprintln!(
+                "{}, {substeps} substeps: max |dx| = {:.3e} m, max |dp| / peak = {:.3e}",
+                named.name, e.dx, e.dp
+            );
+            assert!(
+                e.meet_tolerances(),
+                "{}, {substeps} substeps: {e:?}",
+                named.name
+            );
+            if substeps == 16 {
+                assert!(
+                    e.dp < 0.5e-4,
+                    "{}: margin at 16 substeps: {e:?}",
+                    named.name
+                );
+            }
+        }
     }
     // And the requirement is not met for free: 8 substeps miss it on the stiffest run.
     assert!(!errors_against_128(&runs[1].run, 8).meet_tolerances());
