@@ -10,7 +10,8 @@
 //! 1.6e-9 m and 8.5e-5, both just after a jam locks or frees a moving rod; at 8, pressure
 //! errors reach 3.4e-4 after jams and command steps), which the tests
 //! `integrator_converges_on_the_paper_run` and
-//! `reference_runs_meet_the_tolerances_at_the_accurate_substeps` check. Position error
+//! `reference_runs_meet_the_tolerances_at_the_accurate_substeps` check. The campaigns use 16
+//! (worst 1.3e-9 m and 2.9e-5: a margin of 3.4 on the pressure). Position error
 //! below about 1e-9 m does not shrink with the step: the load's `sgn(v)` switches inside a
 //! step (without it, `K_aero = 0`, the error falls to 1e-11 m at 12 substeps). The
 //! prefilter is solved exactly inside each step (the command is held over the sample), so

@@ -73,8 +73,9 @@ impl Scenario {
             sigma_y: 0.0,
             duration: 40.0,
             t_s: 1e-3,
-            // The fewest RK4 substeps that meet the accuracy requirement over the
-            // campaigns' parameter box with margin (README, "Integrator and its accuracy").
+            // RK4 substeps that meet the accuracy requirement over the campaigns' parameter
+            // box with a margin of 3.4 (12 is the fewest; README, "Integrator and its
+            // accuracy").
             substeps: 16,
             noise_seed: 0,
             bounds: LoadBounds::default(),
