@@ -1,24 +1,24 @@
 //! The command line as a user meets it: the paper's run, and bad input refused cleanly.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
+
+use common::eha_mc;
 
 const PAPER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/paper.toml");
 
-fn eha_mc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_eha-mc"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
 fn simulate(campaign: &Path, out: &Path) -> Output {
-    eha_mc(&[
-        "simulate",
-        campaign.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ])
+    eha_mc(
+        &[
+            "simulate",
+            campaign.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    )
 }
 
 #[test]
@@ -151,14 +151,17 @@ fn unwritable_output_is_refused_and_names_the_path() {
 fn run_id_beyond_the_campaign_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let res = eha_mc(&[
-        "simulate",
-        PAPER,
-        "--out",
-        out.to_str().unwrap(),
-        "--run",
-        "1",
-    ]);
+    let res = eha_mc(
+        &[
+            "simulate",
+            PAPER,
+            "--out",
+            out.to_str().unwrap(),
+            "--run",
+            "1",
+        ],
+        None,
+    );
     assert!(!res.status.success());
     assert!(String::from_utf8_lossy(&res.stderr).contains("--run 1"));
     assert!(!out.exists());

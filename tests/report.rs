@@ -1,22 +1,13 @@
 //! `report` writes every figure with data in it, for a simulation and for a campaign.
 
+mod common;
+
 use std::path::Path;
-use std::process::Command;
 
 const PAPER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/campaigns/paper.toml");
 
 fn eha_mc(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_eha-mc"))
-        .args(args)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{args:?}: {text}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    text
+    common::ok(common::eha_mc(args, None))
 }
 
 /// Every figure the page names exists and draws data: at least `points` coordinates in its
@@ -137,11 +128,9 @@ fn campaign_report_has_every_figure_and_the_findings() {
 #[test]
 fn report_of_a_folder_without_results_is_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_eha-mc"))
-        .args(["report", dir.path().to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("neither summary.parquet"));
+    common::refused(
+        common::eha_mc(&["report", common::arg(dir.path())], None),
+        &["neither summary.parquet"],
+    );
     assert!(!dir.path().join("report").exists());
 }
