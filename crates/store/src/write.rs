@@ -17,10 +17,23 @@ use crate::{ARROW_SCHEMA_KEY, Column, ColumnData, Metadata, OPTIONAL_KEY, StoreE
 /// Zstd at its default level: compact, and read by pyarrow, DuckDB and polars alike.
 const COMPRESSION: ParquetCompression = ParquetCompression::Zstd(None);
 
-/// Rows per row group. Small batches are gathered up to this, so that one-run batches do not
-/// make one-run row groups; it also bounds what a stream holds in memory. Close to DuckDB's
-/// own 122 880, a size its parallel scan likes.
+/// Rows per row group at most. Small batches are gathered up to this, so that one-run batches
+/// do not make one-run row groups. Close to DuckDB's own 122 880, a size its parallel scan
+/// likes.
 const ROW_GROUP_ROWS: usize = 128 * 1024;
+
+/// What a stream gathers before it writes a row group, in bytes of decoded columns: bounds its
+/// memory whatever the width of a row. A wide table (a campaign's `runs.parquet`, about 40
+/// columns) gets row groups of fewer rows than [`ROW_GROUP_ROWS`]; a narrow one gets the full
+/// count.
+const ROW_GROUP_BYTES: usize = 16 << 20;
+
+/// Rows per row group for rows of `frame`'s width: [`ROW_GROUP_BYTES`] worth, between 4 096
+/// and [`ROW_GROUP_ROWS`].
+fn group_rows(frame: &DataFrame) -> usize {
+    let per_row = frame.estimated_size() / frame.height().max(1);
+    (ROW_GROUP_BYTES / per_row.max(1)).clamp(4096, ROW_GROUP_ROWS)
+}
 
 /// Writes a whole table to `path` atomically: into a temporary file in the same folder, which
 /// is synced and then renamed onto `path`. On any error nothing is left at `path` (an older
@@ -49,8 +62,10 @@ pub struct ParquetStream {
     path: PathBuf,
     metadata: Metadata,
     schema: Option<Vec<(String, &'static str)>>,
-    /// Batches not yet written, fewer than [`ROW_GROUP_ROWS`] rows.
+    /// Batches not yet written, fewer than `group_rows` rows.
     pending: Option<DataFrame>,
+    /// Rows per row group, fixed by the first batch ([`group_rows`]).
+    group_rows: usize,
     rows: u64,
     failed: bool,
 }
@@ -80,6 +95,7 @@ impl ParquetStream {
             metadata,
             schema: None,
             pending: None,
+            group_rows: ROW_GROUP_ROWS,
             rows: 0,
             failed: false,
         })
@@ -98,11 +114,15 @@ impl ParquetStream {
                 path: self.path.clone(),
             });
         }
+        let first = self.schema.is_none();
         match &self.schema {
             Some(schema) => check_schema(schema, batch, &self.path)?,
             None => self.schema = Some(schema_of(batch)),
         }
         let frame = to_frame(batch).map_err(|e| self.encode_error(e))?;
+        if first && frame.height() > 0 {
+            self.group_rows = group_rows(&frame);
+        }
         match &mut self.pending {
             Some(pending) => {
                 pending
@@ -115,7 +135,7 @@ impl ParquetStream {
         if self
             .pending
             .as_ref()
-            .is_some_and(|p| p.height() >= ROW_GROUP_ROWS)
+            .is_some_and(|p| p.height() >= self.group_rows)
         {
             self.flush()?;
         }
@@ -177,7 +197,7 @@ impl ParquetStream {
         };
         // polars' chunking helper cannot take an empty frame, and there is nothing to write.
         if frame.height() > 0 {
-            let row_groups = chunk_df_for_writing(frame, ROW_GROUP_ROWS)?;
+            let row_groups = chunk_df_for_writing(frame, self.group_rows)?;
             writer.write_batch(&row_groups)?;
         }
         self.writer = Some(writer);
@@ -443,6 +463,39 @@ mod tests {
         let (table, _) = read_parquet(&path).unwrap();
         let expected: Vec<u64> = (0..batch_rows * batches).collect();
         assert_eq!(table.columns[0].data, ColumnData::U64(expected));
+    }
+
+    #[test]
+    fn wide_rows_make_smaller_row_groups() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("wide.parquet");
+        let rows = 20_000u64;
+        // 200 float columns: 1 600 bytes a row, so 16 MiB hold about 10 000 rows.
+        let columns = (0..200)
+            .map(|c| Column::f64(format!("c{c}"), (0..rows).map(|r| (r + c) as f64).collect()))
+            .collect();
+        let table = Table::from_columns(columns).unwrap();
+        let mut stream = ParquetStream::create(&path, Metadata::new()).unwrap();
+        for piece in 0..4 {
+            let slice = |d: &ColumnData| match d {
+                ColumnData::F64(v) => ColumnData::F64(v[piece * 5000..(piece + 1) * 5000].to_vec()),
+                _ => unreachable!(),
+            };
+            let batch = Table::from_columns(
+                table
+                    .columns
+                    .iter()
+                    .map(|c| Column::new(c.name.clone(), slice(&c.data)))
+                    .collect(),
+            )
+            .unwrap();
+            stream.write(&batch).unwrap();
+            let pending = stream.pending.as_ref().map_or(0, DataFrame::height);
+            assert!(pending < 11_000, "{pending} rows pending: bounded by bytes");
+        }
+        stream.finish().unwrap();
+        assert_eq!(row_groups(&path), 2, "10 485 rows a group");
+        assert_eq!(read_parquet(&path).unwrap().0, table);
     }
 
     #[test]
