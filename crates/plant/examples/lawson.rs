@@ -166,6 +166,30 @@ impl Table {
         }
     }
 
+    /// The point at `c` interpolated linearly between its two neighbours: `L`, `z_p`'s
+    /// vectors and the exponentials (these to second order in the spacing).
+    #[inline(always)]
+    fn interpolated(&self, c: f64) -> Point {
+        let last = self.points.len() - 1;
+        let u = ((c - self.c0) * self.inv_dc).clamp(0.0, last as f64);
+        let k = (u.floor() as usize).min(last - 1);
+        let th = u - k as f64;
+        let (a, b) = (&self.points[k], &self.points[k + 1]);
+        let lerp_m = |x: &M4, y: &M4| x + (y - x) * th;
+        let lerp_v = |x: &V4, y: &V4| x + (y - x) * th;
+        Point {
+            c: a.c + (b.c - a.c) * th,
+            l: lerp_m(&a.l, &b.l),
+            q_c: lerp_v(&a.q_c, &b.q_c),
+            q_0: lerp_v(&a.q_0, &b.q_0),
+            q_1: lerp_v(&a.q_1, &b.q_1),
+            exps: Exps {
+                half: lerp_m(&a.exps.half, &b.exps.half),
+                full: lerp_m(&a.exps.full, &b.exps.full),
+            },
+        }
+    }
+
     #[inline(always)]
     fn nearest(&self, c: f64) -> &Point {
         let k = ((c - self.c0) * self.inv_dc).round().max(0.0) as usize;
@@ -341,6 +365,8 @@ struct Options {
     /// A step over which `sgn(v)` changes is redone with this many classical RK4 steps of the
     /// full plant (0: off).
     flip_rk4: u32,
+    /// Interpolate the table linearly in `c` rather than take its nearest point.
+    interp: bool,
 }
 
 impl Options {
@@ -350,6 +376,7 @@ impl Options {
             table,
             exact_lock: false,
             flip_rk4: 0,
+            interp: false,
         }
     }
 }
@@ -434,6 +461,9 @@ impl Lawson {
             let tau = self.run.prefilter.tau_r;
             let c = inv_capacity(&self.co, z[0]);
             exact = Point::new(&self.co, effect, tau, c, len);
+            &exact
+        } else if self.opts.interp && table.points.len() > 1 {
+            exact = table.interpolated(inv_capacity(&self.co, z[0]));
             &exact
         } else {
             table.nearest(inv_capacity(&self.co, z[0]))
@@ -591,6 +621,7 @@ fn full(substeps: u32, table: usize) -> Options {
         table,
         exact_lock: true,
         flip_rk4: 32 / substeps,
+        interp: false,
     }
 }
 
@@ -687,8 +718,8 @@ fn main() {
 
     // Worst over the runs of every variant, then the full scheme run by run.
     println!(
-        "{:>8} {:>5} {:>6} {:>5} {:>11} {:>12}",
-        "substeps", "table", "exact", "flip", "max|dx| (m)", "max|dp|/peak"
+        "{:>8} {:>5} {:>6} {:>5} {:>6} {:>11} {:>12}",
+        "substeps", "table", "exact", "flip", "interp", "max|dx| (m)", "max|dp|/peak"
     );
     for &substeps in &[1u32, 2, 4] {
         for &table in &[16usize, 32, 64, 128, 0] {
@@ -699,15 +730,20 @@ fn main() {
                     ..Options::plain(substeps, table)
                 },
                 full(substeps, table),
+                Options {
+                    interp: true,
+                    ..full(substeps, table)
+                },
             ];
             for opts in variants {
                 let (dx, dp, all) = measure(&runs, &refs, opts, false);
                 println!(
-                    "{:8} {:5} {:>6} {:5} {:11.3e} {:12.3e}{}",
+                    "{:8} {:5} {:>6} {:5} {:>6} {:11.3e} {:12.3e}{}",
                     substeps,
                     table,
                     opts.exact_lock,
                     opts.flip_rk4,
+                    opts.interp,
                     dx,
                     dp,
                     if all { "" } else { "  *" }
