@@ -201,21 +201,22 @@ fn a_killed_campaign_resumes_to_the_uninterrupted_results() {
     );
 }
 
-#[test]
-fn ctrl_c_stops_after_the_chunk_in_progress_and_says_how_to_resume() {
+/// Send `signal` once two chunks are written; the campaign must stop cleanly after its chunk in
+/// progress, say how to resume, and resume to the uninterrupted results.
+fn stops_cleanly_on(signal: &str) {
     let dir = tempfile::tempdir().unwrap();
     let file = long_campaign(dir.path());
     let out = dir.path().join("stopped");
     let child = start(&file, &out);
     wait_for_chunks(&out, 2);
     let sent = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([signal, &child.id().to_string()])
         .status()
         .unwrap();
     assert!(sent.success());
     let res = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&res.stderr);
-    assert_eq!(res.status.code(), Some(130), "{stderr}");
+    assert_eq!(res.status.code(), Some(130), "{signal}: {stderr}");
     let saved = runs_in_chunks(&out);
     assert!(
         stderr.contains(&format!("interrupted: {saved} of 400 runs are saved")),
@@ -230,6 +231,17 @@ fn ctrl_c_stops_after_the_chunk_in_progress_and_says_how_to_resume() {
     let whole = dir.path().join("whole");
     run_campaign(&file, &whole, Some(2));
     assert_same_results(&whole, &out);
+}
+
+#[test]
+fn ctrl_c_stops_after_the_chunk_in_progress_and_says_how_to_resume() {
+    stops_cleanly_on("-INT");
+}
+
+/// What Slurm (at the time limit, or on scancel) and Kubernetes send before they kill.
+#[test]
+fn sigterm_stops_like_ctrl_c() {
+    stops_cleanly_on("-TERM");
 }
 
 #[test]

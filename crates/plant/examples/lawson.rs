@@ -474,10 +474,7 @@ impl Lawson {
             (pt.exps, self.decays)
         } else {
             let pf = self.run.prefilter;
-            (
-                Exps::new(&pt.l, len),
-                (pf.decay(0.5 * len), pf.decay(len)),
-            )
+            (Exps::new(&pt.l, len), (pf.decay(0.5 * len), pf.decay(len)))
         };
         let z1 = lawson_step(
             &self.co,
@@ -701,9 +698,7 @@ fn main() {
     if args.first().is_some_and(|a| a == "--trace") {
         return trace(&args[1..]);
     }
-    let reps: usize = args
-        .first()
-        .map_or(5, |s| s.parse().expect("repetitions"));
+    let reps: usize = args.first().map_or(5, |s| s.parse().expect("repetitions"));
     let runs: Vec<NamedRun> = bench_like_runs();
     let refs: Vec<_> = runs.iter().map(|r| reference(&r.run)).collect();
     for (r, (_, tl)) in runs.iter().zip(&refs) {
@@ -795,7 +790,10 @@ fn main() {
             })
             .collect();
         t.sort_by(f64::total_cmp);
-        println!("  one-point lock table (at each jam): {:8.1} us", t[t.len() / 2]);
+        println!(
+            "  one-point lock table (at each jam): {:8.1} us",
+            t[t.len() / 2]
+        );
         for &substeps in &[1u32, 2, 4] {
             for opts in [Options::plain(substeps, 32), full(substeps, 32)] {
                 let sim = Lawson::new(&r.run, *tl, opts);
