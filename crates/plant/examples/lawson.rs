@@ -4,9 +4,10 @@
 //! `cargo run --release -p eha-plant --example lawson [repetitions]` (default 5)
 //!
 //! The plant is `z' = A(c(x), effect) z + b(t) + n(z)` with `c = 1/C_H(x)` the only
-//! state-dependent coefficient of the linear part. Per run a table over `c` (`TABLE` points
-//! from `c(0)` to `c(X_MAX)`, uniform in `c`) holds, for `L = A(c_k, effect)`, the exponentials
-//! `e^{L h/2}`, `e^{L h}` and three vectors that give a particular solution `z_p(t)` of
+//! state-dependent coefficient of the linear part. Per run a table over `c`
+//! (`Options::table` points from `c(0)` to `c(X_MAX)`, uniform in `c`) holds, for
+//! `L = A(c_k, effect)`, the exponentials `e^{L h/2}` and `e^{L h}` (its square) and three
+//! vectors that give a particular solution `z_p(t)` of
 //! `z' = L z + b(t)` in closed form: `b` is the constant `F_0/F_x` term and `K_P x_r(t)` in
 //! `w'`, with `x_r(t) = x_c + (x_r0 - x_c) e^{-t/tau_r}` exactly (command held), so
 //! `z_p = q_c (-(F_0 + F_x)/M) + q_0 x_c + q_1 (x_r0 - x_c) e^{-t/tau_r}`,
@@ -22,6 +23,27 @@
 //! Fault events are taken from the RK4 reference at 128 substeps (engagement and release
 //! instants, as `Phase` reports them); a step with an event inside is split there, with the
 //! exponentials of the piece's length computed on the spot (rare: a few per run).
+//!
+//! Three things the measurements showed were needed (each is an `Options` field, and the
+//! summary table compares them):
+//! - the aero load frozen at each step's start goes into `b` (so into `z_p`), leaving only
+//!   its change in the remainder: with all of it in the remainder, the quadrature against the
+//!   fast pair biases the rest state, `v` then chatters about 0 and the rod drifts by up to
+//!   2.6e-6 m while resting (the load's Filippov band is `2 K_aero x / k` wide). Always on.
+//! - `exact_lock`: a jammed rod has a fixed `c`, so its `L` is built at the lock's own `c`
+//!   (one 4x4 exponential, under a microsecond) instead of the table's nearest point.
+//! - `flip_rk4`: a step over which `sgn(v)` changes (about one per command step, 5-17 per
+//!   run) is redone with classical RK4 at `T_s / 32`: the load's jump inside a 0.5-1 ms step
+//!   is otherwise a velocity error of ~1e-6 m/s, which the hydraulic stiffness turns into a
+//!   pressure error near 1e-4 of the peak.
+//!
+//! Linear interpolation of the table in `c` (`interp`) helps at 1 substep and hurts at 2 and
+//! 4: the interpolated exponentials and `z_p` are no longer exact for the interpolated `L`.
+//! `table = 0` computes the exponentials at every step's own `c`: the scheme's limit.
+//!
+//! Output: every variant's worst errors over the ten runs, the full scheme run by run, then
+//! the costs: per-run setup (the tables) and ns per sample of the scalar loop next to
+//! `ClosedLoop` RK4 at 4, 12 and 16 substeps, medians of the repetitions in one process.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -39,11 +61,12 @@ const REFERENCE: u32 = 128;
 /// The table spans `c(0)..c(X_MAX)`; beyond, the last point (larger remainder).
 const X_MAX: f64 = 0.23;
 
-/// `1/C_H(x)`, as the plant computes it.
+/// `1/C_H(x)`, as the plant computes it. (Plain multiply-adds throughout this example: its
+/// code is compiled without FMA instructions, where `f64::mul_add` is a library call.)
 #[inline(always)]
 fn inv_capacity(c: &FullCoefficients, x: f64) -> f64 {
     let sx = c.s * x;
-    c.two_a_b / (-sx).mul_add(sx, c.a_sq)
+    c.two_a_b / (c.a_sq - sx * sx)
 }
 
 /// The linear part `A(c, effect)`: free with the damping `-m_F F_V / M`, or locked.
@@ -72,10 +95,12 @@ struct Exps {
 }
 
 impl Exps {
+    /// `e^{L h}` as the square of `e^{L h/2}`: one matrix exponential per point.
     fn new(l: &M4, h: f64) -> Self {
+        let half = (l * (0.5 * h)).exp();
         Self {
-            half: (l * (0.5 * h)).exp(),
-            full: (l * h).exp(),
+            half,
+            full: half * half,
         }
     }
 }
@@ -192,7 +217,8 @@ impl Table {
 
     #[inline(always)]
     fn nearest(&self, c: f64) -> &Point {
-        let k = ((c - self.c0) * self.inv_dc).round().max(0.0) as usize;
+        // Rounded to nearest (`as` truncates; `round` is a library call on baseline x86-64).
+        let k = ((c - self.c0) * self.inv_dc + 0.5).max(0.0) as usize;
         &self.points[k.min(self.points.len() - 1)]
     }
 }
@@ -217,9 +243,9 @@ fn remainder(co: &FullCoefficients, z: &V4, c_k: f64, load0: f64, locked: bool) 
     let (x, v, p, w) = (z[0], z[1], z[2], z[3]);
     let dc = inv_capacity(co, x) - c_k;
     if locked {
-        return (0.0, dc * (-co.k_l).mul_add(p, co.d * w));
+        return (0.0, dc * (co.d * w - co.k_l * p));
     }
-    let flow = (-co.k_l).mul_add(p, (-co.s).mul_add(v, co.d * w));
+    let flow = co.d * w - co.s * v - co.k_l * p;
     (load0 - aero(co, x, v), dc * flow)
 }
 
@@ -445,7 +471,7 @@ impl Lawson {
     }
 
     /// A piece of step of length `len` (exponentials on the spot unless it is a whole step).
-    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn piece(
         &self,
         table: &Table,
@@ -470,16 +496,18 @@ impl Lawson {
         };
         let (_, constant) = self.co.effect_terms(effect);
         let constant = if table.locked { 0.0 } else { constant };
+        let owned;
         let (exps, decays) = if len == self.h && self.opts.table != 0 {
-            (pt.exps, self.decays)
+            (&pt.exps, self.decays)
         } else {
             let pf = self.run.prefilter;
-            (Exps::new(&pt.l, len), (pf.decay(0.5 * len), pf.decay(len)))
+            owned = Exps::new(&pt.l, len);
+            (&owned, (pf.decay(0.5 * len), pf.decay(len)))
         };
         let z1 = lawson_step(
             &self.co,
             pt,
-            &exps,
+            exps,
             table.locked,
             z,
             (x_r, x_c),
@@ -487,7 +515,7 @@ impl Lawson {
             constant,
             len,
         );
-        (z1, (x_r - x_c).mul_add(decays.1, x_c))
+        (z1, (x_r - x_c) * decays.1 + x_c)
     }
 
     /// Classical RK4 of the full plant over one whole step, in `n` steps.
@@ -498,7 +526,7 @@ impl Lawson {
         let plant = &self.run.plant;
         let (mut z, mut x_r) = (*z, x_r);
         for _ in 0..n {
-            let (xh, x1) = ((x_r - x_c).mul_add(dh, x_c), (x_r - x_c).mul_add(df, x_c));
+            let (xh, x1) = ((x_r - x_c) * dh + x_c, (x_r - x_c) * df + x_c);
             let k1 = plant.derivative(&z, x_r, effect);
             let k2 = plant.derivative(&(z + k1 * (0.5 * hf)), xh, effect);
             let k3 = plant.derivative(&(z + k2 * (0.5 * hf)), xh, effect);
@@ -752,13 +780,14 @@ fn main() {
             measure(&runs, &refs, full(substeps, table), true);
         }
     }
+    measure(&runs, &refs, full(2, 128), true);
 
     // Costs.
     let pick = [1usize, 8]; // a fault-free run and a jam
     for &i in &pick {
         let (r, (_, tl)) = (&runs[i], &refs[i]);
         println!("costs on \"{}\" ({reps} reps, median)", r.name);
-        for &table in &[16usize, 32, 64] {
+        for &table in &[16usize, 32, 64, 128] {
             let mut t: Vec<f64> = (0..reps.max(5))
                 .map(|_| {
                     let start = Instant::now();
@@ -768,7 +797,7 @@ fn main() {
                 .collect();
             t.sort_by(f64::total_cmp);
             println!(
-                "  setup, table of {table:2} ({} effect table(s)): {:8.1} us",
+                "  setup, table of {table:3} ({} effect table(s)): {:8.1} us",
                 if tl.is_some_and(|tl| tl.effect.friction != 1.0) {
                     2
                 } else {
@@ -794,17 +823,25 @@ fn main() {
             "  one-point lock table (at each jam): {:8.1} us",
             t[t.len() / 2]
         );
-        for &substeps in &[1u32, 2, 4] {
-            for opts in [Options::plain(substeps, 32), full(substeps, 32)] {
-                let sim = Lawson::new(&r.run, *tl, opts);
-                let ns = median_ns(reps, || sim.trajectory().x[SAMPLES - 1]);
-                println!(
-                    "  Lawson RK4, {substeps} substep(s), table 32, flip fallback {:2}: {ns:6.1} ns/sample",
-                    opts.flip_rk4
-                );
-            }
+        let configs = [
+            Options::plain(1, 32),
+            full(1, 32),
+            Options::plain(2, 64),
+            full(2, 64),
+            full(2, 128),
+            full(4, 16),
+            full(4, 64),
+        ];
+        for opts in configs {
+            let sim = Lawson::new(&r.run, *tl, opts);
+            let ns = median_ns(reps, || sim.trajectory().x[SAMPLES - 1]);
+            println!(
+                "  Lawson RK4, {} substep(s), table {:3}, exact lock {:5}, flip fallback {:2}: \
+                 {ns:6.1} ns/sample",
+                opts.substeps, opts.table, opts.exact_lock, opts.flip_rk4
+            );
         }
-        for &substeps in &[4u32, 16] {
+        for &substeps in &[4u32, 12, 16] {
             let ns = median_ns(reps, || {
                 let run = &r.run;
                 let mut sim = ClosedLoop::new(
