@@ -192,8 +192,9 @@ pub fn holds_parts(dir: &Path) -> bool {
     }
 }
 
-/// `shard=I` folders in `dir`, by index.
-fn shard_folders(dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
+/// `shard=I` folders in `dir`, by index (none when `dir` does not exist); a `shard=` folder
+/// whose index is not a number is an error that names it.
+pub fn shard_folders(dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Ok(Vec::new());
     };

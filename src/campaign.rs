@@ -272,8 +272,11 @@ enum Prepared {
 fn prepare(folder: &Path, whole: bool, copy: &str, opts: &Options) -> Result<Prepared> {
     let complete = folder.join("summary.parquet").exists();
     let chunks = folder.join(CHUNKS);
-    let shards = if whole {
-        shard_dirs(folder)
+    let shards: Vec<PathBuf> = if whole {
+        crate::assemble::shard_folders(folder)?
+            .into_iter()
+            .map(|(_, path)| path)
+            .collect()
     } else {
         Vec::new()
     };
@@ -353,20 +356,6 @@ fn clear(folder: &Path, shards: &[PathBuf]) -> Result<()> {
         remove(&folder.join(f))?;
     }
     shards.iter().try_for_each(|s| remove(s))
-}
-
-/// `shard=I` folders in `folder`.
-fn shard_dirs(folder: &Path) -> Vec<PathBuf> {
-    let Ok(entries) = std::fs::read_dir(folder) else {
-        return Vec::new();
-    };
-    let mut dirs: Vec<PathBuf> = entries
-        .filter_map(Result::ok)
-        .filter(|e| e.file_name().to_string_lossy().starts_with("shard=") && e.path().is_dir())
-        .map(|e| e.path())
-        .collect();
-    dirs.sort();
-    dirs
 }
 
 /// The first line where two texts differ, for a message.
