@@ -1,8 +1,9 @@
 //! Cost of the full plant per run and sample: the scalar loop before and after folding its
-//! coefficients, and the lane-batched loop at several widths.
+//! coefficients, and the lane-batched loop at several widths, with RK4 and with Lawson RK4 at
+//! 2 steps per sample.
 //!
 //! `cargo run --release -p eha-plant --example lanes_speed [repetitions [substeps...]]`
-//! (default 5 repetitions at 4 substeps)
+//! (default 5 repetitions at 4 RK4 substeps; `0` for the Lawson lanes only)
 //!
 //! Each figure is the median over the repetitions of (wall time / (runs x samples)) for 32
 //! runs of 40 s (the bench-like reference runs, cycled), at each substep count, measured in
@@ -12,7 +13,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use eha_plant::reference_runs::{Eq16Plant, bench_like_runs};
-use eha_plant::{ClosedLoop, FullLanes, Isa, LaneRun, Plant};
+use eha_plant::{ClosedLoop, FullLanes, Integrator, Isa, LaneRun, Plant};
 
 const RUNS: usize = 32;
 const SAMPLES: u64 = 40_000;
@@ -35,10 +36,10 @@ fn scalar<P: Plant<4>>(runs: &[LaneRun], substeps: u32, plant: impl Fn(&LaneRun)
     sum
 }
 
-fn lanes<const L: usize>(runs: &[LaneRun], substeps: u32, isa: Isa) -> f64 {
+fn lanes<const L: usize>(runs: &[LaneRun], integrator: Integrator, isa: Isa) -> f64 {
     let mut sum = 0.0;
     for batch in runs.chunks(L) {
-        let mut sim = FullLanes::<L>::with_isa(batch, T_S, substeps, isa);
+        let mut sim = FullLanes::<L>::with_isa(batch, T_S, integrator, isa);
         for _ in 1..SAMPLES {
             sim.advance();
         }
@@ -57,6 +58,8 @@ fn main() {
     if counts.is_empty() {
         counts = vec![4];
     }
+    // `0` alone: only the Lawson lanes.
+    counts.retain(|&n| n > 0);
     let runs = black_box(runs());
     let runs = &runs;
     let per_sample = (RUNS as f64) * (SAMPLES as f64);
@@ -76,12 +79,34 @@ fn main() {
                 continue;
             }
             let name = |l: usize| format!("{n:2} substeps, lanes {l:2}, {isa:?}");
-            cases.push((name(4), Box::new(move || lanes::<4>(runs, n, isa))));
-            cases.push((name(8), Box::new(move || lanes::<8>(runs, n, isa))));
-            cases.push((name(16), Box::new(move || lanes::<16>(runs, n, isa))));
-            cases.push((name(32), Box::new(move || lanes::<32>(runs, n, isa))));
+            let rk4 = Integrator::Rk4 { substeps: n };
+            cases.push((name(4), Box::new(move || lanes::<4>(runs, rk4, isa))));
+            cases.push((name(8), Box::new(move || lanes::<8>(runs, rk4, isa))));
+            cases.push((name(16), Box::new(move || lanes::<16>(runs, rk4, isa))));
+            cases.push((name(32), Box::new(move || lanes::<32>(runs, rk4, isa))));
         }
     }
+    let lawson = Integrator::LAWSON;
+    for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+        if !isa.runs_here() || (isa == Isa::Portable && counts.is_empty()) {
+            continue;
+        }
+        let name = |l: usize| format!("Lawson 2/sample, lanes {l:2}, {isa:?}");
+        cases.push((name(8), Box::new(move || lanes::<8>(runs, lawson, isa))));
+        cases.push((name(16), Box::new(move || lanes::<16>(runs, lawson, isa))));
+        cases.push((name(32), Box::new(move || lanes::<32>(runs, lawson, isa))));
+    }
+    // How often the Lawson lanes fall back to fine RK4 (a step with an event or a sign
+    // change of `v`).
+    let mut sim = FullLanes::<16>::new(&runs[..16], T_S, lawson);
+    for _ in 1..SAMPLES {
+        sim.advance();
+    }
+    let fallbacks: Vec<u64> = (0..16).map(|i| sim.fallback_steps(i)).collect();
+    println!(
+        "Lawson fallback steps per 40 s run: {fallbacks:?} (of {} steps)",
+        2 * (SAMPLES - 1)
+    );
     let mut times = vec![Vec::new(); cases.len()];
     for _ in 0..reps {
         for (i, (_, f)) in cases.iter().enumerate() {

@@ -61,7 +61,8 @@ use std::time::Instant;
 
 use eha_plant::reference_runs::{Errors, Trajectory, bench_like_runs, errors, trajectory};
 use eha_plant::{
-    Effect, FullCoefficients, FullLanes, FullPlant, Isa, LaneRun, Plant, Prefilter, SquareWave,
+    Effect, FullCoefficients, FullLanes, FullPlant, Integrator, Isa, LaneRun, Plant, Prefilter,
+    SquareWave,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -712,7 +713,7 @@ fn time_lawson<const N: usize, const LAYOUT: u8, const ENTRY0: bool>(
 
 fn time_rk4(runs: &[LaneRun], substeps: u32, isa: Isa) -> f64 {
     let start = Instant::now();
-    let mut sim = FullLanes::<LANES>::with_isa(runs, T_S, substeps, isa);
+    let mut sim = FullLanes::<LANES>::with_isa(runs, T_S, Integrator::Rk4 { substeps }, isa);
     for _ in 0..SAMPLES {
         sim.advance();
     }

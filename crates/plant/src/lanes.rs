@@ -25,6 +25,15 @@
 //! Only the load of the paper's form runs in lanes: `alpha = 1` and the exact sign
 //! ([`FullPlant::fits_lanes`]); other loads use [`ClosedLoop`].
 //!
+//! **Lawson RK4.** With [`Integrator::Lawson`] the lanes take the integrator built for the
+//! stiff pair instead (`lawson.rs`, `lanes_lawson.rs`): 2 steps per sample instead of 16,
+//! each lane from its own table, steps with an event or a sign change of `v` done again with
+//! RK4 at `T_s / 32` and the same event code. It has no scalar twin: one lane
+//! (`FullLanes::<1>`) is the scalar run, and lanes of any width and instruction set give its
+//! results bit for bit (`lawson_lanes_match_one_lane_bit_for_bit`). Measured
+//! (`cargo run --release -p eha-plant --example lanes_speed 5 0`): 31-33 ns per run and
+//! sample on AVX-512 at 16 lanes, against 60 ns for RK4 at 16 substeps.
+//!
 //! Measured (`cargo run --release -p eha-plant --example lanes_speed 5 4 6 8 12 16`, 2-core
 //! AVX-512 KVM guest, one noisy run): at 4 substeps 15-16 ns per run and sample at 16 lanes
 //! on AVX-512, 25 ns on AVX2, against 110 ns for the scalar loop and 175-190 ns for eq. 16
@@ -42,8 +51,13 @@ use crate::events::{
     Dynamics, Substep, crosses, due, eventful_substep, next_event, settle, upcoming,
 };
 use crate::fault::{Effect, Fault, FaultKind, Phase};
+use crate::lawson::Integrator;
 use crate::model::{FullCoefficients, FullPlant, Plant};
 use crate::params::{AeroLoad, Params};
+
+#[path = "lanes_lawson.rs"]
+mod lawson_lanes;
+use lawson_lanes::LawsonLanes;
 
 /// One run for a lane: what [`crate::ClosedLoop::new`] takes besides the sampling.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -255,27 +269,32 @@ pub struct FullLanes<const L: usize> {
     runs: usize,
     sample: u64,
     t_s: f64,
+    /// Steps per sample, of RK4 or Lawson RK4.
     substeps: u32,
     h: f64,
+    integrator: Integrator,
+    /// The Lawson integrator's tables and points, with [`Integrator::Lawson`].
+    lawson: Option<Box<LawsonLanes<L>>>,
     isa: Isa,
 }
 
 impl<const L: usize> FullLanes<L> {
     /// Up to `L` runs at rest at mid-stroke at `t = 0`, sampled every `t_s` seconds and
-    /// integrated with `substeps` RK4 steps per sample, as [`crate::ClosedLoop::new`] sets
-    /// one up.
+    /// integrated by `integrator`; with [`Integrator::Rk4`] as [`crate::ClosedLoop::new`]
+    /// sets one up.
     ///
     /// # Panics
     /// With more than `L` runs, a run whose plant does not [fit the
-    /// lanes](FullPlant::fits_lanes), or a sample period or substep count that is not
+    /// lanes](FullPlant::fits_lanes), or a sample period or step count that is not
     /// positive.
-    pub fn new(runs: &[LaneRun], t_s: f64, substeps: u32) -> Self {
-        Self::with_isa(runs, t_s, substeps, Isa::detect())
+    pub fn new(runs: &[LaneRun], t_s: f64, integrator: Integrator) -> Self {
+        Self::with_isa(runs, t_s, integrator, Isa::detect())
     }
 
     /// [`FullLanes::new`] compiled for `isa` (which the machine must run): for tests that
     /// compare the instruction sets.
-    pub fn with_isa(runs: &[LaneRun], t_s: f64, substeps: u32, isa: Isa) -> Self {
+    pub fn with_isa(runs: &[LaneRun], t_s: f64, integrator: Integrator, isa: Isa) -> Self {
+        let substeps = integrator.steps();
         assert!(runs.len() <= L, "{} runs for {L} lanes", runs.len());
         assert!(
             t_s > 0.0 && substeps > 0,
@@ -326,8 +345,18 @@ impl<const L: usize> FullLanes<L> {
             t_s,
             substeps,
             h,
+            integrator,
+            lawson: match integrator {
+                Integrator::Lawson { .. } => Some(Box::new(LawsonLanes::new())),
+                Integrator::Rk4 { .. } => None,
+            },
             isa,
         };
+        if lanes.lawson.is_some() {
+            for i in 0..L {
+                lanes.lawson_lane(i);
+            }
+        }
         for (i, run) in runs.iter().enumerate() {
             lanes.coef.set(i, &run.plant);
             lanes.amplitude[i] = run.command.amplitude;
@@ -337,6 +366,9 @@ impl<const L: usize> FullLanes<L> {
             lanes.decay_full[i] = run.prefilter.decay(h);
             lanes.fault[i] = run.fault;
             lanes.live[i] = true;
+            if lanes.lawson.is_some() {
+                lanes.lawson_lane(i);
+            }
             // The watch starts with the first substep that starts at or after the onset
             // (before, inside the substep with the onset, `eventful_substep` watches).
             lanes.watch_at[i] = match run.fault {
@@ -351,6 +383,11 @@ impl<const L: usize> FullLanes<L> {
                 _ => NEVER,
             };
             lanes.transition(i, 0);
+        }
+        if lanes.lawson.is_some() {
+            for i in runs.len()..L {
+                lanes.lawson_select(i, &Effect::NONE);
+            }
         }
         lanes.next_watch = lanes.watch_at.iter().copied().min().unwrap_or(NEVER);
         lanes.next_transition = lanes.transition_at.iter().copied().min().unwrap_or(NEVER);
@@ -393,6 +430,9 @@ impl<const L: usize> FullLanes<L> {
             };
             x_c[i] = command.at(t);
         }
+        if self.lawson.is_some() {
+            return self.lawson_sample(&x_c);
+        }
         let first = self.sample * u64::from(self.substeps);
         for s in 0..u64::from(self.substeps) {
             let n_end = first + s + 1;
@@ -402,13 +442,7 @@ impl<const L: usize> FullLanes<L> {
             // The start of the substep, kept only when a lane may need it again.
             let due = n_end >= self.next_transition;
             if self.watching || due {
-                self.start = Start {
-                    x: self.x,
-                    v: self.v,
-                    p: self.p,
-                    w: self.w,
-                    x_r: self.x_r,
-                };
+                self.save_start();
             }
             self.rk4(&x_c);
             let mut reached = false;
@@ -420,19 +454,37 @@ impl<const L: usize> FullLanes<L> {
             if reached || due {
                 self.events(&x_c, n_end);
             }
-            let mut bad = false;
-            for i in 0..L {
-                let finite = self.x[i].is_finite()
-                    & self.v[i].is_finite()
-                    & self.p[i].is_finite()
-                    & self.w[i].is_finite();
-                bad |= !finite | (self.x[i].abs() > self.coef.half_stroke[i]);
-            }
-            if bad {
+            if self.any_bad() {
                 self.check(n_end);
             }
         }
         self.sample += 1;
+    }
+
+    /// Keep the state as the start of the current step.
+    #[inline(always)]
+    fn save_start(&mut self) {
+        self.start = Start {
+            x: self.x,
+            v: self.v,
+            p: self.p,
+            w: self.w,
+            x_r: self.x_r,
+        };
+    }
+
+    /// Some lane's state is not finite or its rod left the stroke.
+    #[inline(always)]
+    fn any_bad(&self) -> bool {
+        let mut bad = false;
+        for i in 0..L {
+            let finite = self.x[i].is_finite()
+                & self.v[i].is_finite()
+                & self.p[i].is_finite()
+                & self.w[i].is_finite();
+            bad |= !finite | (self.x[i].abs() > self.coef.half_stroke[i]);
+        }
+        bad
     }
 
     /// One RK4 step of every lane: the arithmetic of `ClosedLoop::rk4` with
@@ -552,6 +604,9 @@ impl<const L: usize> FullLanes<L> {
     /// `n_now`.
     fn refresh(&mut self, i: usize, n_now: u64) {
         let effect = effect_of(self.phase[i], self.fault[i].as_ref());
+        if self.lawson.is_some() {
+            self.lawson_select(i, &effect);
+        }
         self.locked[i] = effect.locked;
         (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&effect);
         if self.phase[i] != Phase::Pending {
@@ -599,9 +654,23 @@ impl<const L: usize> FullLanes<L> {
             self.refresh(i, n_end);
             self.locked[i] = false;
             (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&Effect::NONE);
+            if self.lawson.is_some() {
+                self.lawson_select(i, &Effect::NONE);
+            }
         }
         self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
         self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
+    }
+
+    /// The integrator the lanes use.
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
+    }
+
+    /// Lawson steps lane `i` did again with classical RK4 so far (zero with RK4): the
+    /// scheme's fallback, for diagnostics.
+    pub fn fallback_steps(&self, i: usize) -> u64 {
+        self.lawson.as_ref().map_or(0, |law| law.fine_steps(i))
     }
 
     /// Number of runs (the lanes in use, from lane 0).

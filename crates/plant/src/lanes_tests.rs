@@ -85,7 +85,7 @@ fn mixed_runs() -> Vec<LaneRun> {
 /// Every lane's state, reference, command, phase and effect equals the scalar loop's at every
 /// sample (`==` on purpose: the claim is bit-identity), and divergence comes at the same time.
 fn assert_lanes_match<const L: usize>(runs: &[LaneRun], isa: Isa, substeps: u32, samples: u64) {
-    let mut lanes = FullLanes::<L>::with_isa(runs, T_S, substeps, isa);
+    let mut lanes = FullLanes::<L>::with_isa(runs, T_S, Integrator::Rk4 { substeps }, isa);
     let mut loops: Vec<_> = runs.iter().map(|r| scalar(r, substeps)).collect();
     let mut stopped = vec![None; runs.len()];
     for k in 0..samples {
@@ -152,6 +152,116 @@ fn lanes_match_with_other_widths_and_substeps() {
     assert_lanes_match::<4>(&runs[10..14], isa, 4, 10_000);
     assert_lanes_match::<16>(&runs[5..16], isa, 6, 30_000);
     assert_lanes_match::<8>(&runs[9..16], isa, 7, 12_000);
+}
+
+/// Lawson lanes of every width and instruction set give one lane's results bit for bit: a
+/// lane's arithmetic does not depend on its neighbours (mixed faults, a diverging lane, idle
+/// lanes) nor on the build.
+#[test]
+fn lawson_lanes_match_one_lane_bit_for_bit() {
+    let runs = mixed_runs();
+    let lawson = Integrator::LAWSON;
+    let samples = 40_000;
+    let one: Vec<Vec<[u64; 6]>> = runs
+        .iter()
+        .map(|run| {
+            let mut lane = FullLanes::<1>::new(std::slice::from_ref(run), T_S, lawson);
+            (0..samples)
+                .map(|_| {
+                    lane.advance();
+                    snapshot(&lane, 0)
+                })
+                .collect()
+        })
+        .collect();
+    let check = |lanes: &mut dyn FnMut() -> Vec<[u64; 6]>, first: usize, what: &str| {
+        for (k, row) in (0..samples).map(|_| lanes()).enumerate() {
+            for (j, got) in row.iter().enumerate() {
+                assert_eq!(
+                    got,
+                    &one[first + j][k],
+                    "{what}: run {}, sample {k}",
+                    first + j
+                );
+            }
+        }
+    };
+    for isa in isas() {
+        let mut lanes = FullLanes::<16>::with_isa(&runs, T_S, lawson, isa);
+        check(
+            &mut || {
+                lanes.advance();
+                (0..16).map(|i| snapshot(&lanes, i)).collect()
+            },
+            0,
+            &format!("{isa:?}, 16 lanes"),
+        );
+    }
+    let mut lanes = FullLanes::<8>::new(&runs[9..14], T_S, lawson);
+    check(
+        &mut || {
+            lanes.advance();
+            (0..5).map(|i| snapshot(&lanes, i)).collect()
+        },
+        9,
+        "8 lanes, 5 runs",
+    );
+    let diverged = |i: usize| {
+        let mut lane = FullLanes::<1>::new(&runs[i..=i], T_S, lawson);
+        (0..samples).for_each(|_| lane.advance());
+        lane.diverged(0).is_some()
+    };
+    assert!(diverged(10), "the unstable run diverges");
+}
+
+/// A lane's state, reference and phase as bits (a diverged lane's phase only).
+fn snapshot<const L: usize>(lanes: &FullLanes<L>, i: usize) -> [u64; 6] {
+    let phase = match lanes.phase(i) {
+        Phase::Pending => 0,
+        Phase::Missed => 1,
+        Phase::Engaged { since, .. } => since.to_bits() ^ 2,
+        Phase::Released { at, .. } => at.to_bits() ^ 3,
+    };
+    if lanes.diverged(i).is_some() {
+        return [0, 0, 0, 0, 0, phase];
+    }
+    [
+        lanes.position(i).to_bits(),
+        lanes.velocity(i).to_bits(),
+        lanes.pressure(i).to_bits(),
+        lanes.motor_speed(i).to_bits(),
+        lanes.reference(i).to_bits(),
+        phase,
+    ]
+}
+
+/// Lawson RK4 at 2 steps per sample meets the accuracy requirement (rod position within
+/// 1e-8 m, pressure within 1e-4 of its peak, against RK4 at 128 substeps) on every reference
+/// run, with the margin of RK4 at 16 substeps; at 1 step per sample it does not.
+#[test]
+fn lawson_meets_the_tolerances() {
+    use crate::reference_runs::{errors, lawson_trajectory, trajectory};
+    let samples = 40_000;
+    let mut worst = (0.0f64, 0.0f64);
+    let mut one_step_misses = false;
+    for named in bench_like_runs() {
+        let fine = trajectory(&named.run, T_S, 128, samples).expect("stable");
+        let e = errors(
+            &lawson_trajectory(&named.run, T_S, 2, samples).expect("stable"),
+            &fine,
+        );
+        eprintln!(
+            "{}: max |dx| = {:.3e} m, max |dp| / peak = {:.3e}",
+            named.name, e.dx, e.dp
+        );
+        worst = (worst.0.max(e.dx), worst.1.max(e.dp));
+        let coarse = lawson_trajectory(&named.run, T_S, 1, samples);
+        one_step_misses |= !coarse.is_ok_and(|t| errors(&t, &fine).meet_tolerances());
+    }
+    eprintln!("worst: {worst:?}");
+    let (dx, dp) = worst;
+    assert!(dx < 1e-8 / 3.0 && dp < 1e-4 / 3.0, "worst {worst:?}");
+    assert!(one_step_misses, "1 step per sample is not enough");
 }
 
 #[test]

@@ -258,6 +258,34 @@ pub fn trajectory(
     Ok(traj)
 }
 
+/// [`trajectory`] with Lawson RK4 at `steps` per sample ([`crate::Integrator::Lawson`]), in
+/// one lane of [`FullLanes`](crate::FullLanes).
+pub fn lawson_trajectory(
+    run: &LaneRun,
+    t_s: f64,
+    steps: u32,
+    samples: usize,
+) -> Result<Trajectory, Divergence> {
+    let mut lanes = crate::FullLanes::<1>::new(
+        std::slice::from_ref(run),
+        t_s,
+        crate::Integrator::Lawson { steps },
+    );
+    let mut traj = Trajectory {
+        x: Vec::with_capacity(samples),
+        p: Vec::with_capacity(samples),
+    };
+    for _ in 0..samples {
+        lanes.advance();
+        if let Some(d) = lanes.diverged(0) {
+            return Err(d);
+        }
+        traj.x.push(lanes.position(0));
+        traj.p.push(lanes.pressure(0));
+    }
+    Ok(traj)
+}
+
 /// The largest errors of a trajectory against a reference.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Errors {

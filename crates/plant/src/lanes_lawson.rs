@@ -1,0 +1,325 @@
+//! The lanes with the Lawson integrator ([`crate::Integrator::Lawson`], the scheme in
+//! `lawson.rs`): every lane takes the Lawson step from its own table point, and a lane whose
+//! step holds something the step does not handle (an event, the rod reaching its jam
+//! position, `sgn(v)` changing) does that step again from its start with classical RK4 at
+//! [`FINE_STEPS`] steps and the scalar loop's event code ([`eventful_substep`]).
+//!
+//! **The table point in the lanes.** Each lane's current point is copied into a
+//! `[field][lane]` block read with plain vector loads; a first pass over the lanes finds each
+//! lane's nearest point and copies only those that changed (some lane's does at a few percent
+//! of the steps). Gathering the point from the tables at every step instead costs half as
+//! much again (`examples/lawson_lanes.rs`). Points are computed when a lane first needs them.
+
+// The lanes are structure-of-arrays: one index walks several arrays at once.
+#![allow(clippy::needless_range_loop)]
+
+use super::{FullLanes, LaneModel};
+use crate::closed_loop::{Stages, rk4_step};
+use crate::events::{Dynamics, Substep, crosses, eventful_substep, next_event, settle};
+use crate::fault::Effect;
+use crate::lawson::{self, FINE_STEPS, STRIDE, TABLE_POINTS, Table, inv_capacity, nearest};
+
+/// Which of a lane's tables its effect uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Which {
+    Free = 0,
+    Friction = 1,
+    Lock = 2,
+}
+
+/// One lane's tables: free, with its friction fault engaged, and locked at its jam.
+#[derive(Clone, Debug)]
+struct Tables {
+    free: Table,
+    friction: Option<Table>,
+    lock: Option<Table>,
+}
+
+/// The Lawson part of [`FullLanes`]: tables, the lanes' current points, and the fallback's
+/// prefilter decays.
+#[derive(Clone, Debug)]
+pub(super) struct LawsonLanes<const L: usize> {
+    tables: Vec<Tables>,
+    which: [Which; L],
+    /// Each lane's current point, field by field.
+    cur: Box<[[f64; L]; STRIDE]>,
+    /// The point in `cur`: `which * TABLE_POINTS + k`, `usize::MAX` for none.
+    key: [usize; L],
+    // The current table's start, points per unit of `c` and last index.
+    c0: [f64; L],
+    inv_dc: [f64; L],
+    last: [f64; L],
+    /// The lane's table has a singular point: every step is the fallback's.
+    fine_only: [bool; L],
+    /// The lane's last step is to be done again with the fallback.
+    redo: [bool; L],
+    /// Steps each lane did with the fallback.
+    fine_steps: [u64; L],
+    /// The prefilter's decays over half a fallback step and a whole one.
+    fine_half: [f64; L],
+    fine_full: [f64; L],
+}
+
+impl<const L: usize> LawsonLanes<L> {
+    pub(super) fn new() -> Self {
+        Self {
+            tables: Vec::with_capacity(L),
+            which: [Which::Free; L],
+            cur: Box::new([[0.0; L]; STRIDE]),
+            key: [usize::MAX; L],
+            c0: [0.0; L],
+            inv_dc: [0.0; L],
+            last: [0.0; L],
+            fine_only: [false; L],
+            redo: [false; L],
+            fine_steps: [0; L],
+            fine_half: [0.0; L],
+            fine_full: [0.0; L],
+        }
+    }
+
+    /// Steps lane `i` did with the fallback so far.
+    pub(super) fn fine_steps(&self, i: usize) -> u64 {
+        self.fine_steps[i]
+    }
+}
+
+impl<const L: usize> FullLanes<L> {
+    /// Set up lane `i`'s tables (its free table, no point computed yet) and fallback decays.
+    pub(super) fn lawson_lane(&mut self, i: usize) {
+        let co = self.coef.get(i);
+        let half_stroke = self.coef.half_stroke[i];
+        let hf = self.h / f64::from(FINE_STEPS);
+        let pf = self.prefilter[i];
+        let law = self.lawson.as_mut().expect("Lawson lanes");
+        let tables = Tables {
+            free: Table::new(&co, Effect::NONE, half_stroke),
+            friction: None,
+            lock: None,
+        };
+        if i < law.tables.len() {
+            law.tables[i] = tables;
+        } else {
+            law.tables.push(tables);
+        }
+        law.fine_half[i] = pf.decay(0.5 * hf);
+        law.fine_full[i] = pf.decay(hf);
+    }
+
+    /// Lane `i` integrates under `effect` from now, with its rod at `x`: pick (or build) the
+    /// table, and drop the current point.
+    pub(super) fn lawson_select(&mut self, i: usize, effect: &Effect) {
+        let co = self.coef.get(i);
+        let (x, half_stroke) = (self.x[i], self.coef.half_stroke[i]);
+        let law = self.lawson.as_mut().expect("Lawson lanes");
+        let tables = &mut law.tables[i];
+        let (which, table) = if effect.locked {
+            // A jammed rod's `c` is fixed: `L` at its own `c`.
+            let lock = Table::lock(inv_capacity(&co, x), *effect);
+            (Which::Lock, &*tables.lock.insert(lock))
+        } else if effect.friction != 1.0 {
+            let friction = tables
+                .friction
+                .get_or_insert_with(|| Table::new(&co, *effect, half_stroke));
+            (Which::Friction, &*friction)
+        } else {
+            // A force fault changes only the constant term: the free table serves.
+            (Which::Free, &tables.free)
+        };
+        law.c0[i] = table.c0;
+        law.inv_dc[i] = table.inv_dc;
+        law.last[i] = table.last();
+        law.which[i] = which;
+        law.key[i] = usize::MAX;
+        law.fine_only[i] = false;
+    }
+
+    /// One sample of every live lane with the Lawson step (module docs).
+    #[inline(always)]
+    pub(super) fn lawson_sample(&mut self, x_c: &[f64; L]) {
+        let first = self.sample * u64::from(self.substeps);
+        for s in 0..u64::from(self.substeps) {
+            let n_end = first + s + 1;
+            if n_end >= self.next_watch {
+                self.start_watching(n_end);
+            }
+            let due = n_end >= self.next_transition;
+            self.save_start();
+            self.lawson_points();
+            let redo = self.lawson_step(x_c);
+            let mut reached = false;
+            if self.watching {
+                for i in 0..L {
+                    reached |= crosses(self.start.x[i], self.x[i], self.watch[i]);
+                }
+            }
+            if redo || reached || due {
+                self.lawson_events(x_c, n_end);
+            }
+            if self.any_bad() {
+                self.check(n_end);
+            }
+        }
+        self.sample += 1;
+    }
+
+    /// Find every lane's nearest table point and copy the ones that changed.
+    #[inline(always)]
+    fn lawson_points(&mut self) {
+        let law = self.lawson.as_ref().expect("Lawson lanes");
+        let mut ks = [0usize; L];
+        let mut changed = false;
+        for i in 0..L {
+            let sx = self.coef.s[i] * self.x[i];
+            let c = self.coef.two_a_b[i] / (-sx).mul_add(sx, self.coef.a_sq[i]);
+            let k = nearest(c, law.c0[i], law.inv_dc[i], law.last[i]);
+            ks[i] = law.which[i] as usize * TABLE_POINTS + k;
+            changed |= ks[i] != law.key[i];
+        }
+        if changed {
+            self.lawson_refill(&ks);
+        }
+    }
+
+    /// Copy the points `ks` of the lanes whose point changed into the current block,
+    /// computing them first if no step used them yet.
+    #[cold]
+    #[inline(never)]
+    fn lawson_refill(&mut self, ks: &[usize; L]) {
+        let h = self.h;
+        for i in 0..L {
+            let law = self.lawson.as_mut().expect("Lawson lanes");
+            if ks[i] == law.key[i] {
+                continue;
+            }
+            let co = self.coef.get(i);
+            let tau = self.prefilter[i].tau_r;
+            let k = ks[i] % TABLE_POINTS;
+            let tables = &mut law.tables[i];
+            let table = match law.which[i] {
+                Which::Free => &mut tables.free,
+                Which::Friction => tables.friction.as_mut().expect("selected"),
+                Which::Lock => tables.lock.as_mut().expect("selected"),
+            };
+            match table.get(&co, tau, h, k) {
+                Some(point) => {
+                    for f in 0..STRIDE {
+                        law.cur[f][i] = point[f];
+                    }
+                }
+                None => law.fine_only[i] = true,
+            }
+            law.key[i] = ks[i];
+        }
+    }
+
+    /// One Lawson step of every lane; some lane's step is to be done again.
+    #[inline(always)]
+    fn lawson_step(&mut self, x_cs: &[f64; L]) -> bool {
+        let h = self.h;
+        let law = self.lawson.as_mut().expect("Lawson lanes");
+        // Written here and copied out after the loop: a store through `law` inside it could
+        // alias the lanes' state for all the compiler knows, and the loop would not vectorise.
+        let mut redo = [false; L];
+        let fine_only = law.fine_only;
+        let mut any = false;
+        for i in 0..L {
+            let co = self.coef.get(i);
+            let z = [self.x[i], self.v[i], self.p[i], self.w[i]];
+            let x_c = x_cs[i];
+            let cur = &law.cur;
+            let decays = (self.decay_half[i], self.decay_full[i]);
+            let z1 = lawson::step(
+                |f| cur[f][i],
+                &co,
+                z,
+                self.x_r[i],
+                x_c,
+                decays,
+                self.constant[i],
+                h,
+            );
+            // A locked lane's `L` keeps `v` at zero; the sign test needs no exception.
+            let (v0, v1) = (z[1], z1[1]);
+            let flip = ((v0 > 0.0) != (v1 > 0.0)) | ((v0 < 0.0) != (v1 < 0.0));
+            redo[i] = flip | fine_only[i];
+            any |= redo[i];
+            [self.x[i], self.v[i], self.p[i], self.w[i]] = z1;
+            self.x_r[i] = (self.x_r[i] - x_c).mul_add(self.decay_full[i], x_c);
+        }
+        law.redo = redo;
+        any
+    }
+
+    /// The lanes with something in the step ending at `n_end`: those to be redone (a sign
+    /// change of `v`, a singular table, an onset or release inside, the rod reaching its jam
+    /// position) do it again with the fallback; then every lane due applies the transitions
+    /// due at the step's end, as the RK4 lanes do.
+    #[cold]
+    #[inline(never)]
+    fn lawson_events(&mut self, commands: &[f64; L], n_end: u64) {
+        let h = self.h;
+        let (t0, t1) = ((n_end - 1) as f64 * h, n_end as f64 * h);
+        for i in 0..L {
+            let law = self.lawson.as_ref().expect("Lawson lanes");
+            let crossed = crosses(self.start.x[i], self.x[i], self.watch[i]);
+            let due = n_end >= self.transition_at[i];
+            let inside = due
+                && self.fault[i]
+                    .is_some_and(|f| next_event(&f, self.phase[i], t0, t1, h).is_some());
+            let redo = law.redo[i] || crossed || inside;
+            if redo {
+                self.lawson_fallback(i, commands[i], n_end);
+            }
+            if redo || due {
+                self.transition(i, n_end);
+            }
+        }
+        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(u64::MAX);
+        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
+    }
+
+    /// Lane `i`'s step ending at `n_end` again from its start, with [`FINE_STEPS`] classical
+    /// RK4 steps and the fault's events at their own times ([`eventful_substep`]), the
+    /// transitions due at each fine step's end applied there.
+    fn lawson_fallback(&mut self, i: usize, x_c: f64, n_end: u64) {
+        let law = self.lawson.as_mut().expect("Lawson lanes");
+        law.fine_steps[i] += 1;
+        let (fine_half, fine_full) = (law.fine_half[i], law.fine_full[i]);
+        let hf = self.h / f64::from(FINE_STEPS);
+        let s = &self.start;
+        let mut z = [s.x[i], s.v[i], s.p[i], s.w[i]];
+        let mut x_r = s.x_r[i];
+        let model = LaneModel(self.coef.get(i));
+        let first = (n_end - 1) * u64::from(FINE_STEPS);
+        for j in 0..u64::from(FINE_STEPS) {
+            let n = first + j;
+            match self.fault[i] {
+                Some(fault) => {
+                    let step = Substep {
+                        t0: n as f64 * hf,
+                        h: hf,
+                        x_c,
+                        prefilter: self.prefilter[i],
+                        decay_half: fine_half,
+                        decay_full: fine_full,
+                    };
+                    let phase = &mut self.phase[i];
+                    eventful_substep(&model, &fault, &step, &mut z, &mut x_r, phase);
+                    let (next, stop) = settle(&fault, *phase, (n + 1) as f64 * hf, hf, z[0]);
+                    *phase = next;
+                    if stop {
+                        z[1] = 0.0;
+                    }
+                }
+                None => {
+                    let rates = model.under(&Effect::NONE);
+                    let stages = Stages::new(x_r, x_c, fine_half, fine_full);
+                    (z, x_r) = rk4_step(&rates, z, stages, hf);
+                }
+            }
+        }
+        [self.x[i], self.v[i], self.p[i], self.w[i]] = z;
+        self.x_r[i] = x_r;
+    }
+}

@@ -1,0 +1,463 @@
+//! The integrator built for the full plant's stiff pair: Lawson (integrating-factor) RK4,
+//! and the choice between it and classical RK4 ([`Integrator`]).
+//!
+//! The full plant with the paper's load is `z' = A(c(x), effect) z + b(t) + n(z)`, where
+//! `c = 1/C_H(x)` is the only state-dependent coefficient of the linear part `A`, `b` the
+//! reference and constant forces, and `n` the aero load `-K_aero x sgn(v) / M`. RK4 must
+//! resolve the hydraulic-motor pair (5.9e3 rad/s at 0.2 m): 12 substeps per millisecond at
+//! least, 16 with margin. Lawson RK4 instead integrates `y = z - z_p` exactly through the
+//! linear part, `y' = L y + g(z)`, with `L = A(c_k, effect)` at the point `c_k` of a per-run
+//! table over `c` nearest the step's start, and RK4 only for the small, smooth remainder
+//! `g = (0, (load_0 - K_aero x sgn(v)) / M, (c(x) - c_k) flow, 0)`:
+//! - `z_p(t)` solves `z' = L z + b(t)` in closed form: the command is held over a sample and
+//!   the prefilter is exact, so `x_r(t) = x_c + (x_r0 - x_c) e^{-t/tau_r}` and
+//!   `z_p = q_c (constant - load_0) + q_0 x_c + q_1 (x_r0 - x_c) e^{-t/tau_r}` with
+//!   `q_c = -L^{-1} e_v`, `q_0 = -L^{-1} e_w c_r`, `q_1 = -(L + I/tau_r)^{-1} e_w c_r`. The
+//!   large forcing (the reference through `K_P`, of order 1e9 in `w'`) never meets the
+//!   quadrature, which would otherwise ring at the fast pair's frequency.
+//! - `load_0`, the aero load at the step's start, is frozen into `b`: a constant part left in
+//!   the remainder would bias the rest state and let `v` chatter about 0.
+//! - A jammed rod has a fixed `c`: its `L` is built at the lock's own `c` (one point).
+//!
+//! What the step does not handle is left to classical RK4 at `T_s / 32` over that step (the
+//! caller's fallback, [`FINE_STEPS`] steps): an onset or a release inside it, the rod reaching
+//! a jam position, and `sgn(v)` changing over it (the load's jump inside the step is
+//! otherwise a velocity error of ~1e-6 m/s that the hydraulic stiffness turns into a pressure
+//! error near 1e-4 of the peak). That is one step in a few hundred.
+//!
+//! Accuracy and cost were measured on a prototype first (`examples/lawson.rs`,
+//! `examples/lawson_lanes.rs`); the production scheme's figures are in the README
+//! ("Integrator and its accuracy") and checked by `lawson_meets_the_tolerances` in the lanes'
+//! tests.
+
+use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
+
+use crate::fault::Effect;
+use crate::model::FullCoefficients;
+
+type M4 = SMatrix<f64, 4, 4>;
+type V4 = SVector<f64, 4>;
+
+/// How a closed loop integrates from one sample to the next.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Integrator {
+    /// Classical RK4 in `substeps` equal steps per sample: any plant, any load.
+    Rk4 { substeps: u32 },
+    /// Lawson RK4 in `steps` equal steps per sample (module docs): the full plant with the
+    /// paper's load only ([`crate::FullPlant::fits_lanes`]), in [`crate::FullLanes`].
+    Lawson { steps: u32 },
+}
+
+impl Integrator {
+    /// RK4 at 16 substeps: accurate to 1e-8 m and 1e-4 of the peak pressure over the
+    /// campaigns' parameter box with margin 3.4 on pressure (12 is the fewest that meet it).
+    pub const RK4: Self = Self::Rk4 { substeps: 16 };
+    /// Lawson RK4 at 2 steps per sample with a table of [`TABLE_POINTS`]: 1 step misses.
+    pub const LAWSON: Self = Self::Lawson { steps: 2 };
+
+    /// Steps per sample period.
+    pub fn steps(&self) -> u32 {
+        match *self {
+            Self::Rk4 { substeps } => substeps,
+            Self::Lawson { steps } => steps,
+        }
+    }
+
+    /// The name campaign files use: `rk4` or `lawson`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Rk4 { .. } => "rk4",
+            Self::Lawson { .. } => "lawson",
+        }
+    }
+}
+
+/// Classical RK4 steps that redo one Lawson step holding an event or a sign change of `v`
+/// (module docs): `T_s / 32` at 2 Lawson steps per sample.
+pub(crate) const FINE_STEPS: u32 = 16;
+
+/// Points of a table over `c`, uniform in `c` from `c(0)` to `c(TABLE_SPAN * L / 2)`. With
+/// 128 the worst errors over the reference runs are a third of the tolerances (64: 0.7).
+pub const TABLE_POINTS: usize = 128;
+
+/// The table spans the rod positions up to this fraction of the half stroke; beyond, the
+/// last point serves (a larger remainder, still integrated).
+pub(crate) const TABLE_SPAN: f64 = 0.92;
+
+/// Numbers per table point, padded from 45 to whole cache lines.
+pub(crate) const STRIDE: usize = 48;
+/// Field offsets in a point: `c_k`, `e^{L h/2}` and `e^{L h}` column by column, `q_c`,
+/// `q_0`, `q_1`.
+pub(crate) const F_C: usize = 0;
+pub(crate) const F_EH: usize = 1;
+pub(crate) const F_E: usize = 17;
+pub(crate) const F_QC: usize = 33;
+pub(crate) const F_Q0: usize = 37;
+pub(crate) const F_Q1: usize = 41;
+
+/// One table point as [`STRIDE`] numbers.
+pub(crate) type Point = [f64; STRIDE];
+
+/// `1/C_H(x) = 2 a B / (a^2 - (S x)^2)`, as [`FullCoefficients::rates`] computes it.
+#[inline(always)]
+pub(crate) fn inv_capacity(co: &FullCoefficients, x: f64) -> f64 {
+    let sx = co.s * x;
+    co.two_a_b / (-sx).mul_add(sx, co.a_sq)
+}
+
+/// The linear part `A(c, effect)`: free with the damping `-m_F F_V / M`, or locked (`x`,
+/// `v` constant).
+fn linear(co: &FullCoefficients, c: f64, damping: f64, locked: bool) -> M4 {
+    let mut a = M4::zeros();
+    if !locked {
+        a[(0, 1)] = 1.0;
+        a[(1, 1)] = damping;
+        a[(1, 2)] = co.s_over_m;
+        a[(2, 1)] = -c * co.s;
+        a[(3, 1)] = co.w_v;
+    }
+    a[(2, 2)] = -c * co.k_l;
+    a[(2, 3)] = c * co.d;
+    a[(3, 0)] = -co.w_xr;
+    a[(3, 2)] = co.w_p;
+    a[(3, 3)] = co.w_w;
+    a
+}
+
+/// The table point at `c` for `effect`, prefilter time constant `tau` and step `h`; `None`
+/// when `L` (or `L + I/tau`) is singular, where `z_p` has no closed form of this kind (no
+/// physical plant: `det L = c_r S c D / M`).
+pub(crate) fn point(
+    co: &FullCoefficients,
+    effect: &Effect,
+    tau: f64,
+    c: f64,
+    h: f64,
+) -> Option<Point> {
+    let (damping, _) = co.effect_terms(effect);
+    let l = linear(co, c, damping, effect.locked);
+    let (q_c, q_0, q_1) = if effect.locked {
+        // The (p, w) block; `x` and `v` are constants, whose terms `L` itself carries.
+        let b = Matrix2::new(l[(2, 2)], l[(2, 3)], l[(3, 2)], l[(3, 3)]);
+        let f = Vector2::new(0.0, co.w_xr);
+        let s0 = -(b.try_inverse()? * f);
+        let s1 = -((b + Matrix2::identity() / tau).try_inverse()? * f);
+        (
+            V4::zeros(),
+            V4::new(0.0, 0.0, s0[0], s0[1]),
+            V4::new(0.0, 0.0, s1[0], s1[1]),
+        )
+    } else {
+        let e_w = V4::new(0.0, 0.0, 0.0, co.w_xr);
+        let inv = l.try_inverse()?;
+        let inv1 = (l + M4::identity() / tau).try_inverse()?;
+        (
+            -(inv * V4::new(0.0, 1.0, 0.0, 0.0)),
+            -(inv * e_w),
+            -(inv1 * e_w),
+        )
+    };
+    // `e^{L h}` as the square of `e^{L h/2}`: one matrix exponential per point, of `L`
+    // balanced by the states' scales (`L` spans 1 to 1e9; unbalanced, the exponential's
+    // relative error is near 1e-10 instead of rounding).
+    let d = V4::new(0.1, 0.1, 1e6, 1e3);
+    let balanced = M4::from_fn(|r, c| l[(r, c)] * d[c] / d[r]);
+    let half_b = (balanced * (0.5 * h)).exp();
+    let half = M4::from_fn(|r, c| half_b[(r, c)] * d[r] / d[c]);
+    let full = half * half;
+    let mut out = [0.0; STRIDE];
+    out[F_C] = c;
+    for col in 0..4 {
+        for row in 0..4 {
+            out[F_EH + 4 * col + row] = half[(row, col)];
+            out[F_E + 4 * col + row] = full[(row, col)];
+        }
+    }
+    for r in 0..4 {
+        out[F_QC + r] = q_c[r];
+        out[F_Q0 + r] = q_0[r];
+        out[F_Q1 + r] = q_1[r];
+    }
+    let finite = out.iter().all(|v| v.is_finite());
+    finite.then_some(out)
+}
+
+/// A run's table over `c` for one effect, its points computed when first used (a run visits
+/// the part of the stroke its command and faults take it to).
+#[derive(Clone, Debug)]
+pub(crate) struct Table {
+    pub(crate) c0: f64,
+    pub(crate) inv_dc: f64,
+    effect: Effect,
+    points: Vec<Option<Point>>,
+    /// A point was asked for and is singular.
+    singular: Vec<bool>,
+}
+
+impl Table {
+    /// [`TABLE_POINTS`] points over the span, for `effect` (not locked).
+    pub(crate) fn new(co: &FullCoefficients, effect: Effect, half_stroke: f64) -> Self {
+        let n = TABLE_POINTS;
+        let c0 = inv_capacity(co, 0.0);
+        let c1 = inv_capacity(co, TABLE_SPAN * half_stroke);
+        Self {
+            c0,
+            inv_dc: (n - 1) as f64 / (c1 - c0),
+            effect,
+            points: vec![None; n],
+            singular: vec![false; n],
+        }
+    }
+
+    /// The one point of a jammed rod, at its lock's `c`.
+    pub(crate) fn lock(c: f64, effect: Effect) -> Self {
+        Self {
+            c0: c,
+            inv_dc: 0.0,
+            effect,
+            points: vec![None],
+            singular: vec![false],
+        }
+    }
+
+    /// Index of the last point, as a float (the clamp of [`nearest`]).
+    pub(crate) fn last(&self) -> f64 {
+        (self.points.len() - 1) as f64
+    }
+
+    /// Point `k`, computed now if not yet; `None` if singular.
+    pub(crate) fn get(
+        &mut self,
+        co: &FullCoefficients,
+        tau: f64,
+        h: f64,
+        k: usize,
+    ) -> Option<&Point> {
+        if self.points[k].is_none() && !self.singular[k] {
+            let c = if self.inv_dc == 0.0 {
+                self.c0
+            } else {
+                self.c0 + k as f64 / self.inv_dc
+            };
+            self.points[k] = point(co, &self.effect, tau, c, h);
+            self.singular[k] = self.points[k].is_none();
+        }
+        self.points[k].as_ref()
+    }
+}
+
+/// The index of the table point nearest `c`, for a table starting at `c0` with `inv_dc`
+/// points per unit of `c` and `last + 1` points (rounded to nearest and clamped before the
+/// conversion, so that NaN and out-of-range `c` give a valid index).
+#[inline(always)]
+pub(crate) fn nearest(c: f64, c0: f64, inv_dc: f64, last: f64) -> usize {
+    let u = (c - c0).mul_add(inv_dc, 0.5).max(0.0).min(last);
+    u as i32 as usize
+}
+
+/// The aero load's term of `v'` over `-1`, `K_aero x sgn(v) / M`.
+#[inline(always)]
+pub(crate) fn aero(k_aero_over_m: f64, x: f64, v: f64) -> f64 {
+    let kx = k_aero_over_m * x;
+    if v > 0.0 {
+        kx
+    } else if v < 0.0 {
+        -kx
+    } else {
+        0.0
+    }
+}
+
+/// One Lawson RK4 step of length `h` of one run from `z`, reading its table point through
+/// `t(field)` (module docs): the reference `x_r0` at the start, the command `x_c`, the
+/// prefilter's decays over `h/2` and `h`, and the constant term of `v'` (`-(F_0 + F_x)/M`,
+/// zero while locked). Returns the state at the step's end. Written once for every lane;
+/// plain operations in a fixed order, so that it gives the same bits in any lane.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn step(
+    t: impl Fn(usize) -> f64,
+    co: &FullCoefficients,
+    z: [f64; 4],
+    x_r0: f64,
+    x_c: f64,
+    (decay_half, decay_full): (f64, f64),
+    constant: f64,
+    h: f64,
+) -> [f64; 4] {
+    let c_k = t(F_C);
+    let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
+    let e = |r: usize, col: usize| t(F_E + 4 * col + r);
+    let rem = |z: [f64; 4], load0: f64| remainder(co, c_k, z, load0);
+    let load0 = aero(co.k_aero_over_m, z[0], z[1]);
+    let cst = constant - load0;
+    let dd = x_r0 - x_c;
+    let (ddh, ddf) = (dd * decay_half, dd * decay_full);
+    let mut zph = [0.0; 4];
+    let mut zp1 = [0.0; 4];
+    let mut y0 = [0.0; 4];
+    for r in 0..4 {
+        let base = t(F_QC + r) * cst + t(F_Q0 + r) * x_c;
+        let q1 = t(F_Q1 + r);
+        y0[r] = z[r] - (base + q1 * dd);
+        zph[r] = base + q1 * ddh;
+        zp1[r] = base + q1 * ddf;
+    }
+    let k1 = rem(z, load0);
+    let a = mv(eh, y0);
+    let b1 = ap2(eh, k1);
+    let y2: [f64; 4] = std::array::from_fn(|r| a[r] + b1[r] * (0.5 * h) + zph[r]);
+    let k2 = rem(y2, load0);
+    let y3 = [
+        a[0] + zph[0],
+        a[1] + 0.5 * h * k2.0 + zph[1],
+        a[2] + 0.5 * h * k2.1 + zph[2],
+        a[3] + zph[3],
+    ];
+    let k3 = rem(y3, load0);
+    let ey = mv(e, y0);
+    let b3 = ap2(eh, k3);
+    let y4: [f64; 4] = std::array::from_fn(|r| ey[r] + b3[r] * h + zp1[r]);
+    let k4 = rem(y4, load0);
+    let s1 = ap2(e, k1);
+    let s23 = ap2(eh, (k2.0 + k3.0, k2.1 + k3.1));
+    let k4 = [0.0, k4.0, k4.1, 0.0];
+    std::array::from_fn(|r| ey[r] + (s1[r] + s23[r] * 2.0 + k4[r]) * (h / 6.0) + zp1[r])
+}
+
+/// The remainder `g(z)` against the point `c_k` with the load `load0` frozen: only `v'` and
+/// `p'` have one. A function, not a closure in [`step`]: a closure is compiled without the
+/// instruction set of the function it is written in, so its `mul_add` would be a library
+/// call (closures here only index and do plain arithmetic).
+#[inline(always)]
+fn remainder(co: &FullCoefficients, c_k: f64, z: [f64; 4], load0: f64) -> (f64, f64) {
+    let dc = inv_capacity(co, z[0]) - c_k;
+    let flow = co.d * z[3] - co.s * z[1] - co.k_l * z[2];
+    (load0 - aero(co.k_aero_over_m, z[0], z[1]), dc * flow)
+}
+
+/// `m y`, summed over the columns in order.
+#[inline(always)]
+fn mv(m: impl Fn(usize, usize) -> f64, y: [f64; 4]) -> [f64; 4] {
+    std::array::from_fn(|r| m(r, 0) * y[0] + m(r, 1) * y[1] + m(r, 2) * y[2] + m(r, 3) * y[3])
+}
+
+/// `m (0, k_v, k_p, 0)`.
+#[inline(always)]
+fn ap2(m: impl Fn(usize, usize) -> f64, k: (f64, f64)) -> [f64; 4] {
+    std::array::from_fn(|r| m(r, 1) * k.0 + m(r, 2) * k.1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::{AeroLoad, Params};
+
+    fn coefficients() -> FullCoefficients {
+        FullCoefficients::new(&Params::default(), &AeroLoad::default())
+    }
+
+    /// `z_p` solves `z' = L z + b(t)`: at a held command and a prefilter at rest
+    /// (`x_r = x_c`), `z_p` is the equilibrium `L z_p + b = 0`, checked on the row of `w'`
+    /// and `p'` against the plant's own derivative with the load off.
+    #[test]
+    fn particular_solution_is_the_equilibrium() {
+        let co = FullCoefficients {
+            k_aero_over_m: 0.0,
+            ..coefficients()
+        };
+        let x_c = 0.1;
+        let c = inv_capacity(&co, 0.0);
+        let pt = point(&co, &Effect::NONE, 0.3, c, 5e-4).expect("regular");
+        let (_, constant) = co.effect_terms(&Effect::NONE);
+        let zp: [f64; 4] = std::array::from_fn(|r| pt[F_QC + r] * constant + pt[F_Q0 + r] * x_c);
+        // At rest the rod sits where the pressure balances F_0, near the command.
+        let dz = co.rates(
+            (zp[0], zp[1], zp[2], zp[3]),
+            x_c,
+            false,
+            (-co.f_v * co.inv_m, constant),
+        );
+        // `rates` uses `c(x_p)`, the point `c(0)`: only the `p'` row sees the difference,
+        // and it multiplies a zero flow at rest.
+        for (r, d) in dz.iter().enumerate() {
+            assert!(
+                d.abs() < 1e-6 * (1.0 + zp[r].abs()),
+                "row {r}: {d} at {zp:?}"
+            );
+        }
+        assert!((zp[0] - x_c).abs() < 1e-3, "rest position {}", zp[0]);
+        assert!(zp[1].abs() < 1e-12, "rest velocity {}", zp[1]);
+    }
+
+    /// Where the remainder vanishes the step is exact: with no aero load and `S = 0` in the
+    /// flow (so `c` does not depend on `x` there) the plant is linear with `L` at every `c`,
+    /// and one step agrees with RK4 at 1024 steps of `z' = L z + b(t)` to 1e-12 (to 1e-10
+    /// only before the exponential was balanced). This checks the exponentials, the
+    /// particular solution and the step's algebra together.
+    #[test]
+    fn step_is_exact_on_a_linear_plant() {
+        let co = FullCoefficients {
+            k_aero_over_m: 0.0,
+            s: 0.0,
+            ..coefficients()
+        };
+        let (h, tau) = (5e-4, 0.3);
+        let c = inv_capacity(&co, 0.0);
+        let pt = point(&co, &Effect::NONE, tau, c, h).expect("regular");
+        let (damping, constant) = co.effect_terms(&Effect::NONE);
+        let l = linear(&co, c, damping, false);
+        let (x_r0, x_c) = (0.05, 0.2);
+        let decays = ((-0.5 * h / tau).exp(), (-h / tau).exp());
+        let z0 = [0.01, 0.02, 1e5, 30.0];
+        let f = |z: V4, x_r: f64| {
+            let mut d = l * z;
+            d[1] += constant;
+            d[3] += co.w_xr * x_r;
+            d
+        };
+        let n = 1024;
+        let hf = h / n as f64;
+        let x_r = |t: f64| x_c + (x_r0 - x_c) * (-t / tau).exp();
+        let mut z = V4::from(z0);
+        for j in 0..n {
+            let t = j as f64 * hf;
+            let k1 = f(z, x_r(t));
+            let k2 = f(z + k1 * (0.5 * hf), x_r(t + 0.5 * hf));
+            let k3 = f(z + k2 * (0.5 * hf), x_r(t + 0.5 * hf));
+            let k4 = f(z + k3 * hf, x_r(t + hf));
+            z += (k1 + (k2 + k3) * 2.0 + k4) * (hf / 6.0);
+        }
+        let got = step(|i| pt[i], &co, z0, x_r0, x_c, decays, constant, h);
+        for r in 0..4 {
+            assert!(
+                (got[r] - z[r]).abs() < 1e-12 * z[r].abs(),
+                "row {r}: Lawson {} against fine RK4 {}",
+                got[r],
+                z[r]
+            );
+        }
+        // And the step is not the identity: the state moved.
+        assert!((got[2] - z0[2]).abs() > 1e3);
+    }
+
+    #[test]
+    fn nearest_rounds_and_clamps() {
+        assert_eq!(nearest(1.0, 1.0, 10.0, 127.0), 0);
+        assert_eq!(nearest(1.149, 1.0, 10.0, 127.0), 1);
+        assert_eq!(nearest(1.151, 1.0, 10.0, 127.0), 2);
+        assert_eq!(nearest(0.0, 1.0, 10.0, 127.0), 0);
+        assert_eq!(nearest(1e9, 1.0, 10.0, 127.0), 127);
+        assert_eq!(nearest(f64::NAN, 1.0, 10.0, 127.0), 0);
+        assert_eq!(nearest(5.0, 5.0, 0.0, 0.0), 0);
+    }
+
+    #[test]
+    fn singular_plants_have_no_point() {
+        let co = FullCoefficients {
+            w_xr: 0.0,
+            ..coefficients()
+        };
+        assert!(point(&co, &Effect::NONE, 0.3, inv_capacity(&co, 0.0), 5e-4).is_none());
+    }
+}
