@@ -15,7 +15,9 @@ use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use eha_detect::Detector;
 use eha_plant::reference_runs::bench_like_runs;
-use eha_plant::{ClosedLoop, Effect, FullLanes, FullPlant, LaneRun, Plant, ReducedPlant};
+use eha_plant::{
+    ClosedLoop, Effect, FullLanes, FullPlant, Integrator, LaneRun, Plant, ReducedPlant,
+};
 use eha_sim::{AnyDetector, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region};
 use eha_sim::{Scenario, Scorer};
 
@@ -24,14 +26,17 @@ fn paper(plant: PlantKind) -> Scenario {
     black_box(Scenario::paper(plant))
 }
 
+/// The full plant's scalar loop, with RK4 at 16 substeps (Lawson RK4 runs in lanes only).
 fn full_loop(s: &Scenario) -> ClosedLoop<FullPlant, 4> {
     let plant = FullPlant::new(s.params, s.load);
-    ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps)
+    let substeps = Integrator::RK4.steps();
+    ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, substeps)
 }
 
 fn reduced_loop(s: &Scenario) -> ClosedLoop<ReducedPlant, 2> {
     let plant = ReducedPlant::new(s.params, s.load);
-    ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps)
+    let substeps = s.integrator.steps();
+    ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, substeps)
 }
 
 /// One sample of the closed loop: `advance` integrates `T_s` in `substeps` RK4 steps. Starts
@@ -82,10 +87,11 @@ fn plant(c: &mut Criterion) {
     group.finish();
 }
 
-/// One sample of 16 full plants in SIMD lanes (what `eha_sim::run_batch` advances), on the
-/// plant's ten reference runs (the paper's and nine of `bench.toml`'s kinds) repeated to fill
-/// the lanes. Throughput is in lane-samples: criterion's time per element is the cost of one
-/// run's sample, to set against `full_plant_sample`.
+/// One sample of 16 full plants in SIMD lanes (what `eha_sim::run_batch` advances), with RK4
+/// at 16 substeps and with Lawson RK4 at 2 steps, on the plant's ten reference runs (the
+/// paper's and nine of `bench.toml`'s kinds) repeated to fill the lanes. Throughput is in
+/// lane-samples: criterion's time per element is the cost of one run's sample, to set
+/// against `full_plant_sample`.
 fn lanes(c: &mut Criterion) {
     const LANES: usize = 16;
     let runs: Vec<LaneRun> = bench_like_runs()
@@ -95,19 +101,27 @@ fn lanes(c: &mut Criterion) {
         .map(|r| r.run)
         .collect();
     let s = paper(PlantKind::Full);
-    let start = FullLanes::<LANES>::new(black_box(&runs), s.t_s, s.substeps);
-    let mut lanes = start.clone();
     let mut group = c.benchmark_group("step");
     group.throughput(Throughput::Elements(LANES as u64));
-    group.bench_function(format!("full_lanes_sample_x{LANES}"), |b| {
-        b.iter(|| {
-            if lanes.sample() + 1 >= s.samples() {
-                lanes = start.clone();
-            }
-            lanes.advance();
-            lanes.position(0)
-        })
-    });
+    for (name, integrator) in [
+        (format!("full_lanes_sample_x{LANES}"), Integrator::RK4),
+        (
+            format!("full_lanes_lawson_sample_x{LANES}"),
+            Integrator::LAWSON,
+        ),
+    ] {
+        let start = FullLanes::<LANES>::new(black_box(&runs), s.t_s, integrator);
+        let mut lanes = start.clone();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                if lanes.sample() + 1 >= s.samples() {
+                    lanes = start.clone();
+                }
+                lanes.advance();
+                lanes.position(0)
+            })
+        });
+    }
     group.finish();
 }
 

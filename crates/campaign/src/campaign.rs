@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use eha_detect::{FirstOrderSettings, KalmanWeights};
-use eha_plant::{AeroLoad, Fault, FaultKind, Params, Prefilter, SquareWave};
+use eha_plant::{AeroLoad, Fault, FaultKind, Integrator, Params, Prefilter, SquareWave};
 use eha_sim::{DetectorSettings, Detectors, Grid, LoadBounds, PlantKind, Scenario};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -48,6 +48,8 @@ pub struct Campaign {
     pub seed: u64,
     pub runs: u64,
     pub plant: PlantKind,
+    /// How the truth plant is integrated (`simulation.integrator`, resolved).
+    pub integrator: Integrator,
     /// The nominal parameters: the detectors are designed on these.
     pub nominal: Params,
     truth: Vec<(&'static str, Dist)>,
@@ -106,12 +108,6 @@ impl Campaign {
             }
         };
         in_range("simulation.t_s", sim.t_s, 1e-6, 0.1)?;
-        if !(1..=1024).contains(&sim.substeps) {
-            return Err(invalid(
-                "simulation.substeps",
-                format!("{}: allowed 1 to 1024", sim.substeps),
-            ));
-        }
         in_range("duration_s", spec.duration_s, sim.t_s, 1e6)?;
 
         // Nominal parameters: defaults overridden by the file.
@@ -135,6 +131,8 @@ impl Campaign {
         check("load.alpha", &load.alpha.0, 0.1, 4.0)?;
         check("load.f_0", &load.f_0.0, -1e5, 1e5)?;
         in_range("load.v_s", load.v_s, 0.0, 10.0)?;
+
+        let integrator = integrator(&spec, plant).map_err(|(key, m)| invalid(key, m))?;
 
         let cmd = &spec.command;
         // The command must stay inside the stroke with room for the load's static deflection.
@@ -228,8 +226,13 @@ impl Campaign {
             f_0max: dec.f_0max,
         };
 
+        let mut spec = spec;
+        // The resolved campaign records what `auto` and the default steps became.
+        spec.simulation.integrator = integrator.name().into();
+        spec.simulation.substeps = Some(integrator.steps());
         let campaign = Self {
             source: path.to_owned(),
+            integrator,
             name: spec.name.clone(),
             seed: spec.seed,
             runs: spec.runs,
@@ -338,7 +341,7 @@ impl Campaign {
             sigma_y: draw("sensor.sigma_y", &s.sensor.sigma_y.0),
             duration: s.duration_s,
             t_s: s.simulation.t_s,
-            substeps: s.simulation.substeps,
+            integrator: self.integrator,
             noise_seed: self.rng(run_id, "noise").next_u64(),
             bounds: self.bounds,
             t_grace: s.decision.t_grace_s,
@@ -353,6 +356,60 @@ impl Campaign {
 }
 
 /// FNV-1a: a stable 64-bit hash of a quantity's name (std's hasher may change).
+/// The integrator `simulation.integrator` and `simulation.substeps` ask for, or the key and
+/// the reason they cannot be had.
+fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'static str, String)> {
+    let sim = &spec.simulation;
+    // Lawson RK4 takes the full plant with the paper's load form, in every run.
+    let paper_load = matches!(spec.load.alpha.0, Dist::Fixed { value } if value == 1.0);
+    let exact_sign = spec.load.v_s == 0.0;
+    let lawson_applies = plant == PlantKind::Full && paper_load && exact_sign;
+    let lawson = match sim.integrator.as_str() {
+        "auto" => lawson_applies,
+        "lawson" if lawson_applies => true,
+        "lawson" => {
+            let why = if plant != PlantKind::Full {
+                "`simulation.plant = \"reduced\"`".to_string()
+            } else if !paper_load {
+                "`load.alpha` other than the fixed value 1".to_string()
+            } else {
+                format!("`load.v_s = {}` (a smoothed sign)", spec.load.v_s)
+            };
+            return Err((
+                "simulation.integrator",
+                format!(
+                    "`lawson` takes the full plant with the paper's load form only \
+                     (`load.alpha = 1`, `load.v_s = 0`); this campaign has {why}: \
+                     use `integrator = \"rk4\"` (or `auto`)"
+                ),
+            ));
+        }
+        "rk4" => false,
+        other => {
+            return Err((
+                "simulation.integrator",
+                format!("`{other}`: allowed `auto`, `lawson` or `rk4`"),
+            ));
+        }
+    };
+    let (default, max) = if lawson { (2, 64) } else { (16, 1024) };
+    let steps = sim.substeps.unwrap_or(default);
+    if !(1..=max).contains(&steps) {
+        return Err((
+            "simulation.substeps",
+            format!(
+                "{steps}: allowed 1 to {max} with {}",
+                if lawson { "lawson" } else { "rk4" }
+            ),
+        ));
+    }
+    Ok(if lawson {
+        Integrator::Lawson { steps }
+    } else {
+        Integrator::Rk4 { substeps: steps }
+    })
+}
+
 fn fnv1a(key: &str) -> u64 {
     key.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)

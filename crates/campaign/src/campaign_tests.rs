@@ -139,6 +139,51 @@ fn bad_files_name_the_file_and_the_key() {
     assert!(missing.contains("/nonexistent/campaign.toml"), "{missing}");
 }
 
+/// `integrator`: `auto` picks Lawson RK4 where it applies and RK4 elsewhere; `lawson` where
+/// it does not apply is refused with the reason; the resolved copy records the choice.
+#[test]
+fn integrator_is_chosen_or_refused_with_a_reason() {
+    let integrator = |text: &str| parse(text).unwrap().scenario(0).integrator;
+    assert_eq!(integrator(PAPER), Integrator::Lawson { steps: 2 });
+    let line = "integrator = \"lawson\"";
+    let auto = paper_with(line, "integrator = \"auto\"");
+    assert_eq!(integrator(&auto), Integrator::Lawson { steps: 2 });
+    let without = paper_with("substeps = 2 ", "# substeps = 2 ");
+    assert_eq!(integrator(&without), Integrator::Lawson { steps: 2 });
+    let rk4 = paper_with(line, "integrator = \"rk4\"").replace("substeps = 2 ", "# ");
+    assert_eq!(integrator(&rk4), Integrator::Rk4 { substeps: 16 });
+    let varied = "alpha = { dist = \"uniform\", min = 0.9, max = 1.1 }";
+    let auto_varied = paper_with("alpha = 1.0", varied).replace(line, "integrator = \"auto\"");
+    let auto_varied = auto_varied.replace("substeps = 2 ", "# ");
+    assert_eq!(integrator(&auto_varied), Integrator::Rk4 { substeps: 16 });
+    let resolved = parse(&auto_varied).unwrap().resolved_toml();
+    assert!(resolved.contains("integrator = \"rk4\"") && resolved.contains("substeps = 16"));
+
+    let refused = [
+        (paper_with("alpha = 1.0", varied), "load.alpha"),
+        (paper_with("v_s = 0.0", "v_s = 0.01"), "load.v_s = 0.01"),
+        (
+            paper_with("plant = \"full\"", "plant = \"reduced\""),
+            "reduced",
+        ),
+        (
+            paper_with(line, "integrator = \"euler\""),
+            "`euler`: allowed",
+        ),
+        (
+            paper_with("substeps = 2 ", "substeps = 65 "),
+            "simulation.substeps",
+        ),
+    ];
+    for (text, why) in refused {
+        let msg = message(&text);
+        assert!(
+            msg.contains("simulation.") && msg.contains(why),
+            "{why}: {msg}"
+        );
+    }
+}
+
 #[test]
 fn errors_cross_threads() {
     fn send_sync<T: Send + Sync + 'static>() {}

@@ -42,9 +42,15 @@ pub struct SimulationSpec {
     pub plant: String,
     /// Sample period `T_s`, s.
     pub t_s: f64,
-    /// RK4 steps per sample. Default 16: accurate to 1e-8 m and 1e-4 of the peak pressure,
-    /// with margin, over the parameter box of `campaigns/bench.toml` (README).
-    pub substeps: u32,
+    /// `auto` (default), `lawson` or `rk4`. `lawson`: Lawson RK4, built for the full plant's
+    /// stiff pair, for the full plant with the paper's load form only (`load.alpha = 1`,
+    /// `load.v_s = 0`). `rk4`: classical RK4, any plant and load. `auto`: `lawson` where it
+    /// applies, `rk4` elsewhere. The resolved campaign records the choice.
+    pub integrator: String,
+    /// Steps per sample. Default 2 with `lawson`, 16 with `rk4`: both accurate to 1e-8 m and
+    /// 1e-4 of the peak pressure with margin 3.4 over the parameter box of
+    /// `campaigns/bench.toml` (README, "Integrator and its accuracy").
+    pub substeps: Option<u32>,
 }
 
 impl Default for SimulationSpec {
@@ -52,7 +58,8 @@ impl Default for SimulationSpec {
         Self {
             plant: "full".into(),
             t_s: 1e-3,
-            substeps: 16,
+            integrator: "auto".into(),
+            substeps: None,
         }
     }
 }

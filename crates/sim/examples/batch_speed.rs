@@ -13,7 +13,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use eha_plant::{AeroLoad, Fault, FaultKind, Params, Prefilter, SquareWave};
+use eha_plant::{AeroLoad, Fault, FaultKind, Integrator, Params, Prefilter, SquareWave};
 use eha_sim::{
     DetectorSettings, Detectors, Grid, LoadBounds, Outcome, PlantKind, Scenario, run, run_batch,
 };
@@ -77,7 +77,7 @@ fn bench_scenario(rng: &mut ChaCha8Rng) -> Scenario {
         sigma_y: log_uniform(rng, 1e-5, 1e-4),
         duration: 40.0,
         t_s: 1e-3,
-        substeps: 4,
+        integrator: Integrator::LAWSON,
         noise_seed: rng.random(),
         bounds: LoadBounds::default(),
         t_grace: 1.0,

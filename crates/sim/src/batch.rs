@@ -11,12 +11,12 @@
 //! batch_speed`, 2-core AVX-512 KVM guest): about 40-45 ns of CPU per run and sample against
 //! 250 ns for `run` before the plant was folded, 1 100 runs/s on both cores.
 
-use eha_plant::{FullLanes, FullPlant, LaneRun};
+use eha_plant::{FullLanes, FullPlant, Integrator};
 
 use crate::decision::Grid;
 use crate::detectors::Detectors;
 use crate::lane_detectors::DetectorLanes;
-use crate::run::{Observer, Outcome, run};
+use crate::run::{Observer, Outcome, lane_run, run};
 use crate::scenario::{PlantKind, Scenario};
 
 /// Runs per batch of lanes: two AVX-512 registers' worth of `f64`, the fastest width
@@ -29,14 +29,14 @@ pub fn run_batch(scenarios: &[Scenario], detectors: &Detectors, grid: &Grid) -> 
     let mut outcomes: Vec<Option<Outcome>> = vec![None; scenarios.len()];
     let fits =
         |s: &Scenario| s.plant == PlantKind::Full && FullPlant::new(s.params, s.load).fits_lanes();
-    // Lanes share the sampling: group the runs that fit by (T_s, substeps), in order.
-    let mut groups: Vec<((u64, u32), Vec<usize>)> = Vec::new();
+    // Lanes share the sampling: group the runs that fit by (T_s, integrator), in order.
+    let mut groups: Vec<((u64, Integrator), Vec<usize>)> = Vec::new();
     for (i, s) in scenarios.iter().enumerate() {
         if !fits(s) {
             outcomes[i] = Some(run(s, detectors, grid, None));
             continue;
         }
-        let key = (s.t_s.to_bits(), s.substeps);
+        let key = (s.t_s.to_bits(), s.integrator);
         match groups.iter_mut().find(|(k, _)| *k == key) {
             Some((_, members)) => members.push(i),
             None => groups.push((key, vec![i])),
@@ -56,18 +56,10 @@ pub fn run_batch(scenarios: &[Scenario], detectors: &Detectors, grid: &Grid) -> 
         .collect()
 }
 
-/// Up to [`BATCH`] full-plant runs with the same `T_s` and substeps, in lanes.
+/// Up to [`BATCH`] full-plant runs with the same `T_s` and integrator, in lanes.
 fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Outcome> {
-    let runs: Vec<LaneRun> = batch
-        .iter()
-        .map(|s| LaneRun {
-            plant: FullPlant::new(s.params, s.load),
-            command: s.command,
-            prefilter: s.prefilter,
-            fault: s.fault,
-        })
-        .collect();
-    let mut lanes = FullLanes::<BATCH>::new(&runs, batch[0].t_s, batch[0].substeps);
+    let runs: Vec<_> = batch.iter().map(|s| lane_run(s)).collect();
+    let mut lanes = FullLanes::<BATCH>::new(&runs, batch[0].t_s, batch[0].integrator);
     let mut observers: Vec<Observer> = batch
         .iter()
         .map(|s| Observer::new(s, detectors, grid))
@@ -137,7 +129,8 @@ mod tests {
 
     /// The plant's reference runs as scenarios with noise, vibration, different durations
     /// and seeds, plus a diverging run, a reduced-plant run, a load the lanes do not take, a
-    /// run with other substeps (a batch of its own) and one without samples.
+    /// run with other substeps (a batch of its own), RK4 runs beside Lawson ones, and one
+    /// without samples.
     fn mixed_scenarios() -> Vec<Scenario> {
         let base = Scenario::paper(PlantKind::Full);
         let mut all: Vec<Scenario> = bench_like_runs()
@@ -175,6 +168,7 @@ mod tests {
         };
         let reduced = Scenario {
             plant: PlantKind::Reduced,
+            integrator: Integrator::RK4,
             ..all[6]
         };
         let smooth = Scenario {
@@ -182,6 +176,7 @@ mod tests {
                 v_s: 1e-3,
                 ..AeroLoad::default()
             },
+            integrator: Integrator::RK4,
             ..all[2]
         };
         let mut more: Vec<Scenario> = (0..10)
@@ -192,9 +187,17 @@ mod tests {
             })
             .collect();
         let finer = Scenario {
-            substeps: 6,
+            integrator: Integrator::Rk4 { substeps: 6 },
             ..all[8]
         };
+        // RK4 lanes too, beside the Lawson ones.
+        let mut rk4: Vec<Scenario> = (0..5)
+            .map(|i| Scenario {
+                integrator: Integrator::RK4,
+                noise_seed: 300 + i,
+                ..all[2 * i as usize]
+            })
+            .collect();
         let empty = Scenario {
             duration: 0.0,
             ..all[9]
@@ -219,6 +222,7 @@ mod tests {
         all.insert(7, reduced);
         all.push(smooth);
         all.append(&mut more);
+        all.append(&mut rk4);
         all.insert(12, finer);
         all.insert(2, empty);
         all

@@ -2,7 +2,10 @@
 //! sample.
 
 use eha_detect::Detector;
-use eha_plant::{ClosedLoop, Divergence, FaultKind, FullPlant, Phase, Plant, ReducedPlant};
+use eha_plant::{
+    ClosedLoop, Divergence, FaultKind, FullLanes, FullPlant, Integrator, LaneRun, Phase, Plant,
+    ReducedPlant,
+};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -42,6 +45,10 @@ pub struct Outcome {
 /// Simulate `scenario`, score every detector at every grid point, and fill `trace` if given
 /// (its alarms are those of the grid's first point). Pure: the same inputs give the same
 /// outcome, bit for bit, on any thread.
+///
+/// # Panics
+/// With Lawson RK4 on a plant it does not take (the reduced plant, a load of another form
+/// than the paper's; see [`Scenario::integrator`]).
 pub fn run(
     scenario: &Scenario,
     detectors: &Detectors,
@@ -49,26 +56,127 @@ pub fn run(
     trace: Option<&mut Trace>,
 ) -> Outcome {
     let s = scenario;
-    match s.plant {
-        PlantKind::Full => drive(FullPlant::new(s.params, s.load), s, detectors, grid, trace),
-        PlantKind::Reduced => drive(
-            ReducedPlant::new(s.params, s.load),
-            s,
-            detectors,
-            grid,
-            trace,
-        ),
+    match (s.plant, s.integrator) {
+        (PlantKind::Full, Integrator::Lawson { .. }) => {
+            // Lawson RK4 lives in the lanes: one lane is the scalar run.
+            let lane = FullLanes::<1>::new(&[lane_run(s)], s.t_s, s.integrator);
+            drive(lane, s, detectors, grid, trace)
+        }
+        (PlantKind::Full, Integrator::Rk4 { substeps }) => {
+            let plant = FullPlant::new(s.params, s.load);
+            let sim = ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, substeps);
+            drive(sim, s, detectors, grid, trace)
+        }
+        (PlantKind::Reduced, Integrator::Rk4 { substeps }) => {
+            let plant = ReducedPlant::new(s.params, s.load);
+            let sim = ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, substeps);
+            drive(sim, s, detectors, grid, trace)
+        }
+        (PlantKind::Reduced, Integrator::Lawson { .. }) => {
+            panic!("Lawson RK4 integrates the full plant only")
+        }
     }
 }
 
-fn drive<P: Plant<N>, const N: usize>(
-    plant: P,
+/// A full-plant scenario as a lane of [`FullLanes`].
+pub(crate) fn lane_run(s: &Scenario) -> LaneRun {
+    LaneRun {
+        plant: FullPlant::new(s.params, s.load),
+        command: s.command,
+        prefilter: s.prefilter,
+        fault: s.fault,
+    }
+}
+
+/// The truth loop a run samples: a [`ClosedLoop`] (RK4), or one lane of [`FullLanes`]
+/// (Lawson RK4).
+trait Truth {
+    fn advance(&mut self) -> Result<(), Divergence>;
+    fn time(&self) -> f64;
+    fn position(&self) -> f64;
+    fn velocity(&self) -> f64;
+    fn pressure(&self) -> Option<f64>;
+    fn reference(&self) -> f64;
+    fn command(&self) -> f64;
+    fn phase(&self) -> Phase;
+    fn fault_active(&self) -> bool;
+    fn jammed(&self) -> bool;
+}
+
+impl<P: Plant<N>, const N: usize> Truth for ClosedLoop<P, N> {
+    fn advance(&mut self) -> Result<(), Divergence> {
+        ClosedLoop::advance(self)
+    }
+    fn time(&self) -> f64 {
+        ClosedLoop::time(self)
+    }
+    fn position(&self) -> f64 {
+        ClosedLoop::position(self)
+    }
+    fn velocity(&self) -> f64 {
+        ClosedLoop::velocity(self)
+    }
+    fn pressure(&self) -> Option<f64> {
+        ClosedLoop::pressure(self)
+    }
+    fn reference(&self) -> f64 {
+        ClosedLoop::reference(self)
+    }
+    fn command(&self) -> f64 {
+        ClosedLoop::command(self)
+    }
+    fn phase(&self) -> Phase {
+        ClosedLoop::phase(self)
+    }
+    fn fault_active(&self) -> bool {
+        ClosedLoop::fault_active(self)
+    }
+    fn jammed(&self) -> bool {
+        ClosedLoop::jammed(self)
+    }
+}
+
+impl Truth for FullLanes<1> {
+    fn advance(&mut self) -> Result<(), Divergence> {
+        FullLanes::advance(self);
+        self.diverged(0).map_or(Ok(()), Err)
+    }
+    fn time(&self) -> f64 {
+        FullLanes::time(self)
+    }
+    fn position(&self) -> f64 {
+        FullLanes::position(self, 0)
+    }
+    fn velocity(&self) -> f64 {
+        FullLanes::velocity(self, 0)
+    }
+    fn pressure(&self) -> Option<f64> {
+        Some(FullLanes::pressure(self, 0))
+    }
+    fn reference(&self) -> f64 {
+        FullLanes::reference(self, 0)
+    }
+    fn command(&self) -> f64 {
+        FullLanes::command(self, 0)
+    }
+    fn phase(&self) -> Phase {
+        FullLanes::phase(self, 0)
+    }
+    fn fault_active(&self) -> bool {
+        FullLanes::fault_active(self, 0)
+    }
+    fn jammed(&self) -> bool {
+        FullLanes::jammed(self, 0)
+    }
+}
+
+fn drive(
+    mut sim: impl Truth,
     s: &Scenario,
     detectors: &Detectors,
     grid: &Grid,
     mut trace: Option<&mut Trace>,
 ) -> Outcome {
-    let mut sim = ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, s.substeps);
     let mut observer = Observer::new(s, detectors, grid);
     if let Some(trace) = trace.as_deref_mut() {
         trace.reset(&detectors.ids(), s.samples() as usize);

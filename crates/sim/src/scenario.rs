@@ -2,7 +2,7 @@
 //! scenario (and the campaign's detectors and grid): sampling scenarios is the campaign's
 //! job, running them is this crate's.
 
-use eha_plant::{AeroLoad, Fault, Params, Prefilter, SquareWave};
+use eha_plant::{AeroLoad, Fault, Integrator, Params, Prefilter, SquareWave};
 
 use crate::decision::LoadBounds;
 
@@ -41,8 +41,10 @@ pub struct Scenario {
     /// Sample period of measurement, detectors and decision `T_s`, s. Default 1e-3
     /// (**assumed**).
     pub t_s: f64,
-    /// RK4 steps per sample period.
-    pub substeps: u32,
+    /// How the truth plant is integrated between samples. Lawson RK4 takes only the full
+    /// plant with the paper's load form (`FullPlant::fits_lanes`); [`crate::run`] panics on
+    /// another (campaigns refuse such files).
+    pub integrator: Integrator,
     /// Seed of this run's measurement noise and jam vibration (ChaCha8, two streams).
     pub noise_seed: u64,
     pub bounds: LoadBounds,
@@ -73,10 +75,13 @@ impl Scenario {
             sigma_y: 0.0,
             duration: 40.0,
             t_s: 1e-3,
-            // RK4 substeps that meet the accuracy requirement over the campaigns' parameter
-            // box with a margin of 3.4 (12 is the fewest; README, "Integrator and its
-            // accuracy").
-            substeps: 16,
+            // Both meet the accuracy requirement over the campaigns' parameter box with a
+            // margin of 3.4 on pressure (README, "Integrator and its accuracy"); Lawson RK4
+            // is the full plant's, at an eighth of the steps.
+            integrator: match plant {
+                PlantKind::Full => Integrator::LAWSON,
+                PlantKind::Reduced => Integrator::RK4,
+            },
             noise_seed: 0,
             bounds: LoadBounds::default(),
             t_grace: 1.0,
