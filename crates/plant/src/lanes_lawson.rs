@@ -144,7 +144,6 @@ impl<const L: usize> FullLanes<L> {
                 self.start_watching(n_end);
             }
             let due = n_end >= self.next_transition;
-            self.save_start();
             self.lawson_points();
             let redo = self.lawson_step(x_c);
             let mut reached = false;
@@ -213,7 +212,8 @@ impl<const L: usize> FullLanes<L> {
         }
     }
 
-    /// One Lawson step of every lane; some lane's step is to be done again.
+    /// One Lawson step of every lane, keeping each lane's start for the fallback; some lane's
+    /// step is to be done again.
     #[inline(always)]
     fn lawson_step(&mut self, x_cs: &[f64; L]) -> bool {
         let h = self.h;
@@ -226,6 +226,9 @@ impl<const L: usize> FullLanes<L> {
         for i in 0..L {
             let co = self.coef.get(i);
             let z = [self.x[i], self.v[i], self.p[i], self.w[i]];
+            // Stored here rather than copied before the loop: one pass over the lanes.
+            [self.start.x[i], self.start.v[i], self.start.p[i], self.start.w[i]] = z;
+            self.start.x_r[i] = self.x_r[i];
             let x_c = x_cs[i];
             let cur = &law.cur;
             let decays = (self.decay_half[i], self.decay_full[i]);
