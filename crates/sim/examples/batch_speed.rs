@@ -2,20 +2,29 @@
 //! detectors, 8 thresholds, randomised parameters, half with a fault), one by one with `run`
 //! and in lanes with `run_batch`, on one thread and on two.
 //!
-//! `cargo run --release -p eha-sim --example batch_speed [repetitions] [batch]` (`batch`:
-//! only `run_batch` on one thread, for profiling)
+//! `cargo run --release -p eha-sim --example batch_speed [repetitions] [all|batch|observer]
+//! [substeps]` (`batch`: only `run_batch` on one thread, for profiling; `observer`: only the
+//! breakdown below; `substeps` per sample, bench.toml's 16 unless given)
 //!
 //! The scenarios are drawn here from bench.toml's distributions (this crate cannot use the
 //! campaign crate's sampler); each figure is the median over the repetitions, all measured in
 //! one process so that the ratios are comparable on a noisy machine. The batch results are
 //! checked against `run`'s on the way.
+//!
+//! The breakdown times the same runs' plants alone (`FullLanes::<16>::advance`, batch by
+//! batch as `run_batch` forms them) and subtracts them from `run_batch` on one thread: what
+//! is left is everything else of a run-sample (noise, detectors, scoring, the loop), the part
+//! that bounds the batch once the plant is cheap.
 
 use std::hint::black_box;
 use std::time::Instant;
 
-use eha_plant::{AeroLoad, Fault, FaultKind, Params, Prefilter, SquareWave};
+use eha_plant::{
+    AeroLoad, Fault, FaultKind, FullLanes, FullPlant, LaneRun, Params, Prefilter, SquareWave,
+};
 use eha_sim::{
-    DetectorSettings, Detectors, Grid, LoadBounds, Outcome, PlantKind, Scenario, run, run_batch,
+    BATCH, DetectorSettings, Detectors, Grid, LoadBounds, Outcome, PlantKind, Scenario, run,
+    run_batch,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -28,7 +37,7 @@ fn log_uniform(rng: &mut ChaCha8Rng, min: f64, max: f64) -> f64 {
 }
 
 /// A scenario from bench.toml's distributions.
-fn bench_scenario(rng: &mut ChaCha8Rng) -> Scenario {
+fn bench_scenario(rng: &mut ChaCha8Rng, substeps: u32) -> Scenario {
     let b: f64 = Normal::new(1.0e9, 1.5e8).unwrap().sample(rng);
     let b = b.clamp(0.6e9, 1.4e9);
     let params = Params {
@@ -77,7 +86,7 @@ fn bench_scenario(rng: &mut ChaCha8Rng) -> Scenario {
         sigma_y: log_uniform(rng, 1e-5, 1e-4),
         duration: 40.0,
         t_s: 1e-3,
-        substeps: 4,
+        substeps,
         noise_seed: rng.random(),
         bounds: LoadBounds::default(),
         t_grace: 1.0,
@@ -101,12 +110,44 @@ fn on_threads(threads: usize, scenarios: &[Scenario], f: Runner) -> Vec<Outcome>
     })
 }
 
+/// The plants of `scenarios` alone, in batches of [`BATCH`] lanes as `run_batch` forms them
+/// (every scenario here has the same sampling), advanced to their last sample.
+fn plants_alone(scenarios: &[Scenario]) {
+    for batch in scenarios.chunks(BATCH) {
+        let runs: Vec<LaneRun> = batch
+            .iter()
+            .map(|s| LaneRun {
+                plant: FullPlant::new(s.params, s.load),
+                command: s.command,
+                prefilter: s.prefilter,
+                fault: s.fault,
+            })
+            .collect();
+        let mut lanes = FullLanes::<BATCH>::new(&runs, batch[0].t_s, batch[0].substeps);
+        let samples = batch.iter().map(|s| s.samples()).max().unwrap_or(0);
+        for _ in 1..samples {
+            lanes.advance();
+        }
+        black_box(&lanes);
+    }
+}
+
+fn median(mut t: Vec<f64>) -> f64 {
+    t.sort_by(f64::total_cmp);
+    t[t.len() / 2]
+}
+
 fn main() {
     let reps: usize = std::env::args()
         .nth(1)
         .map_or(5, |s| s.parse().expect("repetitions"));
     let mut rng = ChaCha8Rng::seed_from_u64(20261213);
-    let scenarios: Vec<Scenario> = (0..RUNS).map(|_| bench_scenario(&mut rng)).collect();
+    let substeps: u32 = std::env::args()
+        .nth(3)
+        .map_or(16, |s| s.parse().expect("substeps"));
+    let scenarios: Vec<Scenario> = (0..RUNS)
+        .map(|_| bench_scenario(&mut rng, substeps))
+        .collect();
     let s0 = &scenarios[0];
     let detectors = Detectors::design(&s0.params, &DetectorSettings::default(), s0.t_s).unwrap();
     let grid = Grid {
@@ -119,8 +160,8 @@ fn main() {
             .collect()
     };
     let batched = |part: &[Scenario]| run_batch(part, &detectors, &grid);
-    let only = std::env::args().nth(2);
-    if only.as_deref() != Some("batch") {
+    let only = std::env::args().nth(2).filter(|mode| mode != "all");
+    if only.is_none() {
         let reference = one_by_one(&scenarios);
         assert_eq!(batched(&scenarios), reference, "run_batch is run");
     }
@@ -133,9 +174,10 @@ fn main() {
     ];
     let samples = RUNS as f64 * 40_000.0;
     let mut times = vec![Vec::new(); cases.len()];
+    let mut plant_times = Vec::new();
     for _ in 0..reps {
         for (i, (name, threads, f)) in cases.iter().enumerate() {
-            if only.as_deref() == Some("batch") && !name.starts_with("run_batch, 1") {
+            if only.is_some() && !name.starts_with("run_batch, 1") {
                 times[i].push(f64::NAN);
                 continue;
             }
@@ -143,21 +185,52 @@ fn main() {
             black_box(on_threads(*threads, &scenarios, *f));
             times[i].push(start.elapsed().as_secs_f64());
         }
+        if only.as_deref() != Some("batch") {
+            let start = Instant::now();
+            plants_alone(&scenarios);
+            plant_times.push(start.elapsed().as_secs_f64());
+        }
     }
-    println!("{RUNS} bench-like runs; median of {reps} (min-max)");
+    let times_batch_1 = times[1].clone();
+    let batch_1 = median(times[1].clone());
+    println!("{RUNS} bench-like runs at {substeps} substeps; median of {reps} (min-max)");
     println!(
         "case                    runs/s           wall ns per run-sample   CPU ns per run-sample"
     );
-    for ((name, threads, _), mut t) in cases.iter().zip(times) {
-        t.sort_by(f64::total_cmp);
-        let med = t[t.len() / 2];
+    for ((name, threads, _), t) in cases.iter().zip(times) {
+        let (min, max) = t
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &x| (a.min(x), b.max(x)));
+        let med = median(t);
+        if med.is_nan() {
+            continue;
+        }
         println!(
             "{name:22} {:7.0} ({:.0}-{:.0})   {:8.1}               {:8.1}",
             RUNS as f64 / med,
-            RUNS as f64 / t[t.len() - 1],
-            RUNS as f64 / t[0],
+            RUNS as f64 / max,
+            RUNS as f64 / min,
             med * 1e9 / samples,
             med * 1e9 * *threads as f64 / samples,
         );
     }
+    if plant_times.is_empty() {
+        return;
+    }
+    // The rest as the median of the differences within a repetition: the two timings of a
+    // repetition are seconds apart, so they share the machine's load of the moment.
+    let rest = median(
+        times_batch_1
+            .iter()
+            .zip(&plant_times)
+            .map(|(b, p)| b - p)
+            .collect(),
+    );
+    let plant = median(plant_times);
+    println!(
+        "run_batch per run-sample, 1 thread: {:.1} ns = plant alone {:.1} ns + the rest {:.1} ns",
+        batch_1 * 1e9 / samples,
+        plant * 1e9 / samples,
+        rest * 1e9 / samples,
+    );
 }
