@@ -11,7 +11,8 @@
 //! one process so that the ratios are comparable on a noisy machine. The batch results are
 //! checked against `run`'s on the way.
 //!
-//! The breakdown times the same runs' plants alone (`FullLanes::<16>::advance`, batch by
+//! One thread is timed in CPU time where Linux gives it (the machine is shared), two threads
+//! in wall time; the table says which. The breakdown times the same runs' plants alone (`FullLanes::<16>::advance`, batch by
 //! batch as `run_batch` forms them) and subtracts them from `run_batch` on one thread: what
 //! is left is everything else of a run-sample (noise, detectors, scoring, the loop), the part
 //! that bounds the batch once the plant is cheap.
@@ -132,6 +133,24 @@ fn plants_alone(scenarios: &[Scenario]) {
     }
 }
 
+/// CPU time of this thread, s, where Linux tells it (`/proc/thread-self/schedstat`, in ns):
+/// on a shared machine it leaves out the time the thread waited for a core.
+fn thread_cpu() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = stat.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// Seconds `f` took: CPU time of this thread when known, else wall time.
+fn time(f: impl FnOnce()) -> f64 {
+    let (wall, cpu) = (Instant::now(), thread_cpu());
+    f();
+    match (cpu, thread_cpu()) {
+        (Some(a), Some(b)) => b - a,
+        _ => wall.elapsed().as_secs_f64(),
+    }
+}
+
 fn median(mut t: Vec<f64>) -> f64 {
     t.sort_by(f64::total_cmp);
     t[t.len() / 2]
@@ -181,19 +200,29 @@ fn main() {
                 times[i].push(f64::NAN);
                 continue;
             }
+            if *threads == 1 {
+                times[i].push(time(|| {
+                    black_box(f(&scenarios));
+                }));
+                continue;
+            }
             let start = Instant::now();
             black_box(on_threads(*threads, &scenarios, *f));
             times[i].push(start.elapsed().as_secs_f64());
         }
         if only.as_deref() != Some("batch") {
-            let start = Instant::now();
-            plants_alone(&scenarios);
-            plant_times.push(start.elapsed().as_secs_f64());
+            plant_times.push(time(|| plants_alone(&scenarios)));
         }
     }
     let times_batch_1 = times[1].clone();
     let batch_1 = median(times[1].clone());
     println!("{RUNS} bench-like runs at {substeps} substeps; median of {reps} (min-max)");
+    let clock = if thread_cpu().is_some() {
+        "CPU"
+    } else {
+        "wall"
+    };
+    println!("1 thread: {clock} time of the thread; 2 threads: wall time");
     println!(
         "case                    runs/s           wall ns per run-sample   CPU ns per run-sample"
     );
