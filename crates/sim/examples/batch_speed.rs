@@ -3,8 +3,9 @@
 //! and in lanes with `run_batch`, on one thread and on two.
 //!
 //! `cargo run --release -p eha-sim --example batch_speed [repetitions] [all|batch|observer]
-//! [substeps]` (`batch`: only `run_batch` on one thread, for profiling; `observer`: only the
-//! breakdown below; `substeps` per sample, bench.toml's 16 unless given)
+//! [substeps] [runs]` (`batch`: only `run_batch` on one thread, for profiling; `observer`:
+//! only the breakdown below; `substeps` per sample, bench.toml's 16 unless given; 64 runs
+//! unless given)
 //!
 //! The scenarios are drawn here from bench.toml's distributions (this crate cannot use the
 //! campaign crate's sampler); each figure is the median over the repetitions, all measured in
@@ -30,8 +31,6 @@ use eha_sim::{
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-
-const RUNS: usize = 64;
 
 fn log_uniform(rng: &mut ChaCha8Rng, min: f64, max: f64) -> f64 {
     (rng.random_range(min.ln()..max.ln())).exp()
@@ -164,7 +163,11 @@ fn main() {
     let substeps: u32 = std::env::args()
         .nth(3)
         .map_or(16, |s| s.parse().expect("substeps"));
-    let scenarios: Vec<Scenario> = (0..RUNS)
+    // Fewer runs for instruction counts under valgrind, which is slow.
+    let runs: usize = std::env::args()
+        .nth(4)
+        .map_or(64, |s| s.parse().expect("runs"));
+    let scenarios: Vec<Scenario> = (0..runs)
         .map(|_| bench_scenario(&mut rng, substeps))
         .collect();
     let s0 = &scenarios[0];
@@ -191,7 +194,7 @@ fn main() {
         ("run, 2 threads", 2, &one_by_one),
         ("run_batch, 2 threads", 2, &batched),
     ];
-    let samples = RUNS as f64 * 40_000.0;
+    let samples = runs as f64 * 40_000.0;
     let mut times = vec![Vec::new(); cases.len()];
     let mut plant_times = Vec::new();
     for _ in 0..reps {
@@ -216,7 +219,7 @@ fn main() {
     }
     let times_batch_1 = times[1].clone();
     let batch_1 = median(times[1].clone());
-    println!("{RUNS} bench-like runs at {substeps} substeps; median of {reps} (min-max)");
+    println!("{runs} bench-like runs at {substeps} substeps; median of {reps} (min-max)");
     let clock = if thread_cpu().is_some() {
         "CPU"
     } else {
@@ -236,9 +239,9 @@ fn main() {
         }
         println!(
             "{name:22} {:7.0} ({:.0}-{:.0})   {:8.1}               {:8.1}",
-            RUNS as f64 / med,
-            RUNS as f64 / max,
-            RUNS as f64 / min,
+            runs as f64 / med,
+            runs as f64 / max,
+            runs as f64 / min,
             med * 1e9 / samples,
             med * 1e9 * *threads as f64 / samples,
         );
@@ -255,11 +258,20 @@ fn main() {
             .map(|(b, p)| b - p)
             .collect(),
     );
+    let fastest = |t: &[f64]| t.iter().copied().fold(f64::INFINITY, f64::min);
+    let (batch_min, plant_min) = (fastest(&times_batch_1), fastest(&plant_times));
     let plant = median(plant_times);
     println!(
         "run_batch per run-sample, 1 thread: {:.1} ns = plant alone {:.1} ns + the rest {:.1} ns",
         batch_1 * 1e9 / samples,
         plant * 1e9 / samples,
         rest * 1e9 / samples,
+    );
+    // Load from elsewhere only adds time: the fastest repetitions are the least disturbed.
+    println!(
+        "  fastest repetitions:              {:.1} ns = plant alone {:.1} ns + the rest {:.1} ns",
+        batch_min * 1e9 / samples,
+        plant_min * 1e9 / samples,
+        (batch_min - plant_min) * 1e9 / samples,
     );
 }
