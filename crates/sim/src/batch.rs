@@ -11,12 +11,16 @@
 //! batch_speed`, 2-core AVX-512 KVM guest): about 40-45 ns of CPU per run and sample against
 //! 250 ns for `run` before the plant was folded, 1 100 runs/s on both cores.
 
-use eha_plant::{FullLanes, FullPlant, LaneRun};
+// The lanes are structure-of-arrays: one index walks several arrays at once.
+#![allow(clippy::needless_range_loop)]
+use eha_plant::{FullLanes, FullPlant, LaneRun, Phase};
 
 use crate::decision::Grid;
 use crate::detectors::Detectors;
 use crate::lane_detectors::DetectorLanes;
-use crate::run::{Observer, Outcome, run};
+use crate::lane_scores::ScoreLanes;
+use crate::noise::NoiseLanes;
+use crate::run::{Outcome, run};
 use crate::scenario::{PlantKind, Scenario};
 
 /// Runs per batch of lanes: two AVX-512 registers' worth of `f64`, the fastest width
@@ -68,62 +72,77 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
         })
         .collect();
     let mut lanes = FullLanes::<BATCH>::new(&runs, batch[0].t_s, batch[0].substeps);
-    let mut observers: Vec<Observer> = batch
-        .iter()
-        .map(|s| Observer::new(s, detectors, grid))
-        .collect();
-    let samples: Vec<u64> = batch.iter().map(|s| s.samples()).collect();
-    // Per run: still going, samples simulated, and the fault's phase when it stopped.
-    let mut going: Vec<bool> = samples.iter().map(|&n| n > 0).collect();
-    let mut simulated = vec![0u64; batch.len()];
-    let mut end_phase: Vec<_> = (0..batch.len()).map(|i| lanes.phase(i)).collect();
+    let mut noise = NoiseLanes::new(batch);
     let mut detector_lanes = DetectorLanes::new(detectors);
+    let mut scores = ScoreLanes::new(batch, &detectors.ids(), grid);
+    // Per lane: samples to simulate, still going, samples simulated when it stopped, and the
+    // fault's phase then. Lanes past the runs never go.
+    let samples: [u64; BATCH] = std::array::from_fn(|i| batch.get(i).map_or(0, |s| s.samples()));
+    let mut live: [bool; BATCH] = std::array::from_fn(|i| samples[i] > 0);
+    let mut going = live.iter().filter(|&&g| g).count();
+    let bits = |live: &[bool; BATCH]| (0..BATCH).map(|i| u32::from(live[i]) << i).sum::<u32>();
+    let mut live_bits = bits(&live);
+    let mut simulated = [0u64; BATCH];
+    let mut end_phase: [Phase; BATCH] = std::array::from_fn(|i| lanes.phase(i));
     let mut estimates = vec![[0.0; BATCH]; detectors.list.len()];
-    let (mut y, mut u) = ([0.0; BATCH], [0.0; BATCH]);
+    let (mut x, mut y, mut u) = ([0.0; BATCH], [0.0; BATCH], [0.0; BATCH]);
+    let (mut jammed, mut phases) = ([false; BATCH], [Phase::Pending; BATCH]);
+    // The first sample at which some lane has simulated all of its samples.
+    let next_end = |live: &[bool; BATCH]| (0..BATCH).filter(|&i| live[i]).map(|i| samples[i]).min();
+    let mut until = next_end(&live);
     let mut k = 0u64;
-    while going.iter().any(|&g| g) {
+    while going > 0 {
         let t = lanes.time();
-        for (i, s) in batch.iter().enumerate() {
-            if going[i] {
-                y[i] = observers[i].measure(s, lanes.position(i), lanes.jammed(i));
-                u[i] = lanes.reference(i);
-            }
+        for i in 0..BATCH {
+            x[i] = lanes.position(i);
+            jammed[i] = lanes.jammed(i);
+            phases[i] = lanes.phase(i);
+            // Lanes that stopped keep feeding their detectors their last input: nobody reads
+            // their estimates, and a diverged plant's state would be no better.
+            u[i] = if live[i] { lanes.reference(i) } else { u[i] };
         }
-        // Lanes that stopped feed their detectors garbage that nobody reads.
+        noise.measure(&x, &jammed, &live, &mut y);
         detector_lanes.update(&y, &u, &mut estimates);
-        for (i, s) in batch.iter().enumerate() {
-            if !going[i] {
-                continue;
+        scores.update(t, &y, &phases, live_bits, &estimates);
+        k += 1;
+        if until == Some(k) {
+            for i in 0..BATCH {
+                if live[i] && samples[i] == k {
+                    // `run` does not advance past its last sample: neither does this run's
+                    // phase.
+                    (live[i], simulated[i], end_phase[i]) = (false, k, phases[i]);
+                    going -= 1;
+                }
             }
-            let observer = &mut observers[i];
-            for (estimate, lane) in observer.estimates_mut().iter_mut().zip(&estimates) {
-                *estimate = lane[i];
-            }
-            observer.score(s, t, y[i], lanes.phase(i));
-            simulated[i] = k + 1;
-            if k + 1 >= samples[i] {
-                // `run` does not advance past its last sample: neither does this run's phase.
-                going[i] = false;
-                end_phase[i] = lanes.phase(i);
-            }
+            until = next_end(&live);
+            live_bits = bits(&live);
         }
-        if !going.iter().any(|&g| g) {
+        if going == 0 {
             break;
         }
         lanes.advance();
-        k += 1;
-        for i in 0..batch.len() {
-            if going[i] && lanes.diverged(i).is_some() {
-                going[i] = false;
-                end_phase[i] = lanes.phase(i);
+        for i in 0..BATCH {
+            if live[i] && lanes.diverged(i).is_some() {
+                (live[i], simulated[i], end_phase[i]) = (false, k, lanes.phase(i));
+                going -= 1;
+                until = next_end(&live);
+                live_bits = bits(&live);
             }
         }
     }
-    observers
-        .into_iter()
-        .enumerate()
-        .map(|(i, observer)| {
-            observer.finish(batch[i], end_phase[i], lanes.diverged(i), simulated[i])
+    (0..batch.len())
+        .map(|i| {
+            let healthy = scores.healthy_samples(i);
+            let diverged = lanes.diverged(i);
+            let detectors = scores.outcomes(i);
+            Outcome::new(
+                batch[i],
+                end_phase[i],
+                diverged,
+                simulated[i],
+                healthy,
+                detectors,
+            )
         })
         .collect()
 }

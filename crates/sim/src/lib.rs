@@ -22,6 +22,8 @@ mod batch;
 mod decision;
 mod detectors;
 mod lane_detectors;
+mod lane_scores;
+mod noise;
 mod run;
 mod scenario;
 mod score;

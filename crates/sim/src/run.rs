@@ -2,13 +2,11 @@
 //! sample.
 
 use eha_detect::Detector;
-use eha_plant::{ClosedLoop, Divergence, FaultKind, FullPlant, Phase, Plant, ReducedPlant};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
+use eha_plant::{ClosedLoop, Divergence, FullPlant, Phase, Plant, ReducedPlant};
 
 use crate::decision::Grid;
 use crate::detectors::{AnyDetector, DetectorId, Detectors};
+use crate::noise::Noise;
 use crate::scenario::{PlantKind, Scenario};
 use crate::score::{Region, Score, Scorer};
 use crate::trace::{Sample, Trace};
@@ -111,14 +109,12 @@ fn drive<P: Plant<N>, const N: usize>(
 }
 
 /// Everything of a run past the truth plant: measurement noise, detectors, scoring. The
-/// scalar run and the lane-batched one ([`crate::run_batch`]) feed it the same samples, so
-/// they give the same outcome.
-pub(crate) struct Observer {
+/// lane-batched run ([`crate::run_batch`]) does the same in lanes, with the same [`Noise`]
+/// and [`Scorer`]'s grid points, so the two give the same outcome.
+struct Observer {
     bank: Vec<(DetectorId, AnyDetector)>,
     scorers: Vec<Scorer>,
-    noise: ChaCha8Rng,
-    vibration: ChaCha8Rng,
-    amplitude: f64,
+    noise: Noise,
     healthy_samples: u64,
     /// This sample's estimates and first-point decisions, per detector, for traces.
     estimates: Vec<f64>,
@@ -126,24 +122,15 @@ pub(crate) struct Observer {
 }
 
 impl Observer {
-    pub(crate) fn new(s: &Scenario, detectors: &Detectors, grid: &Grid) -> Self {
+    fn new(s: &Scenario, detectors: &Detectors, grid: &Grid) -> Self {
         let bank = detectors.list.clone();
         let scorers = bank.iter().map(|_| Scorer::new(grid, s.t_s)).collect();
-        let noise = ChaCha8Rng::seed_from_u64(s.noise_seed);
-        let mut vibration = noise.clone();
-        vibration.set_stream(1);
-        let amplitude = match s.fault.map(|f| f.kind) {
-            Some(FaultKind::Jam { vibration, .. }) => vibration,
-            _ => 0.0,
-        };
         Self {
             estimates: vec![0.0; bank.len()],
             first_alarms: vec![false; bank.len()],
             bank,
             scorers,
-            noise,
-            vibration,
-            amplitude,
+            noise: Noise::new(s),
             healthy_samples: 0,
         }
     }
@@ -151,7 +138,7 @@ impl Observer {
     /// Measure, estimate and score the sample at `t` (true position `x`, reference `u`);
     /// returns the measurement `y` and the bound there.
     #[inline]
-    pub(crate) fn sample(
+    fn sample(
         &mut self,
         s: &Scenario,
         t: f64,
@@ -160,7 +147,7 @@ impl Observer {
         phase: Phase,
         jammed: bool,
     ) -> (f64, f64) {
-        let y = self.measure(s, x, jammed);
+        let y = self.noise.measure(x, jammed);
         for (estimate, (_, detector)) in self.estimates.iter_mut().zip(&mut self.bank) {
             *estimate = detector.update(y, u);
         }
@@ -168,33 +155,10 @@ impl Observer {
         (y, bound)
     }
 
-    /// The measurement `y` of the true position `x`: sensor noise, and the jam's vibration
-    /// while `jammed`.
-    #[inline]
-    pub(crate) fn measure(&mut self, s: &Scenario, x: f64, jammed: bool) -> f64 {
-        let mut y = x;
-        if s.sigma_y > 0.0 {
-            let e: f64 = StandardNormal.sample(&mut self.noise);
-            y += s.sigma_y * e;
-        }
-        if jammed && self.amplitude > 0.0 {
-            y += self
-                .vibration
-                .random_range(-self.amplitude..=self.amplitude);
-        }
-        y
-    }
-
-    /// This sample's estimates, one per detector in the campaign's order: the run's own
-    /// detectors fill them in [`Observer::sample`]; the lane-batched run writes them here.
-    pub(crate) fn estimates_mut(&mut self) -> &mut [f64] {
-        &mut self.estimates
-    }
-
     /// Score this sample's estimates at `t` (measurement `y`, the fault's `phase`); returns
     /// the bound at `y`.
     #[inline]
-    pub(crate) fn score(&mut self, s: &Scenario, t: f64, y: f64, phase: Phase) -> f64 {
+    fn score(&mut self, s: &Scenario, t: f64, y: f64, phase: Phase) -> f64 {
         let bound = s.bounds.at(y);
         let region = Region::of(phase, t, s.t_grace);
         if region == Region::Healthy || matches!(region, Region::Released { .. }) {
@@ -213,13 +177,39 @@ impl Observer {
 
     /// The outcome, given the fault's phase at the end, the divergence if any and the
     /// number of samples simulated.
-    pub(crate) fn finish(
+    fn finish(
         self,
         s: &Scenario,
         phase: Phase,
         diverged: Option<Divergence>,
         samples: u64,
     ) -> Outcome {
+        let detectors = self
+            .bank
+            .iter()
+            .zip(&self.scorers)
+            .map(|((id, _), scorer)| DetectorOutcome {
+                id: *id,
+                peak_ratio: scorer.peak_ratio(),
+                scores: scorer.scores(),
+            })
+            .collect();
+        let healthy = self.healthy_samples;
+        Outcome::new(s, phase, diverged, samples, healthy, detectors)
+    }
+}
+
+impl Outcome {
+    /// The outcome of a run of `s` that ended with the fault in `phase`, diverged or not,
+    /// after `samples` samples of which `healthy_samples` were where alarms are false.
+    pub(crate) fn new(
+        s: &Scenario,
+        phase: Phase,
+        diverged: Option<Divergence>,
+        samples: u64,
+        healthy_samples: u64,
+        detectors: Vec<DetectorOutcome>,
+    ) -> Self {
         let (engaged, released) = match phase {
             Phase::Engaged { since, .. } => (Some(since), None),
             Phase::Released { since, at } => (Some(since), Some(at)),
@@ -230,17 +220,8 @@ impl Observer {
             released,
             diverged,
             samples,
-            healthy_time: self.healthy_samples as f64 * s.t_s,
-            detectors: self
-                .bank
-                .iter()
-                .zip(&self.scorers)
-                .map(|((id, _), scorer)| DetectorOutcome {
-                    id: *id,
-                    peak_ratio: scorer.peak_ratio(),
-                    scores: scorer.scores(),
-                })
-                .collect(),
+            healthy_time: healthy_samples as f64 * s.t_s,
+            detectors,
         }
     }
 }

@@ -129,10 +129,26 @@ fn tally_all<const FAULT: bool, const FALSE: bool>(
     quiet
 }
 
+/// `|f_hat| <= gamma * bound`, NaN within (NaN is above no threshold, as in
+/// `Decision::update`), for a bound of zero or above: then within every larger `gamma`'s too.
+#[inline(always)]
+pub(crate) fn within(f_hat: f64, gamma: f64, bound: f64) -> bool {
+    // `&` rather than `&&`: no branch, so that the lanes' test of every lane at once
+    // vectorises.
+    (bound >= 0.0) & not_above(f_hat.abs(), gamma * bound)
+}
+
+/// `a` is not above `b`: `a <= b`, or either is NaN.
+#[inline(always)]
+pub(crate) fn not_above(a: f64, b: f64) -> bool {
+    a.partial_cmp(&b) != Some(Ordering::Greater)
+}
+
 /// Scores one detector's estimates at every point of a grid, sample by sample.
 ///
 /// A sample usually changes nothing: every point at rest and the estimate within the lowest
-/// threshold. [`Scorer::update_with`] sees that with one comparison; and when every alarm is
+/// threshold. [`Scorer::update_with`] sees that with one comparison (the lanes with one for
+/// every lane, [`Scorer::rests`]); and when every alarm is
 /// on and the estimate is above every threshold it only counts the sample; otherwise it runs
 /// one loop per kind of region. `update_is_the_reference_update` checks that this decides and
 /// scores exactly as the plain loop over every point with every branch.
@@ -147,6 +163,8 @@ pub struct Scorer {
     gamma_min: f64,
     /// Every tally is at rest: no run of exceedances, no alarm (so no false alarm either).
     quiet: bool,
+    /// Every tally has its clearance after release: a release has nothing left to record.
+    cleared: bool,
     /// The largest `gamma` of the grid.
     gamma_max: f64,
     /// Every tally's alarm is on (and each has detected, inside the fault window), in a
@@ -171,7 +189,7 @@ impl Scorer {
                 fa_samples: 0,
                 fa_episodes: 0,
             })
-            .collect();
+            .collect::<Vec<_>>();
         Self {
             gamma_min: grid.gammas.iter().copied().fold(f64::INFINITY, f64::min),
             gamma_max: grid
@@ -181,6 +199,8 @@ impl Scorer {
                 .fold(f64::NEG_INFINITY, f64::max),
             saturated: None,
             pending: 0,
+            // `all` of no tallies.
+            cleared: tallies.is_empty(),
             tallies,
             t_s,
             engaged: false,
@@ -204,7 +224,7 @@ impl Scorer {
         f_hat: f64,
         bound: f64,
         region: Region,
-        mut alarm_out: impl FnMut(usize, bool),
+        alarm_out: impl FnMut(usize, bool),
     ) {
         if region.alarm_is_false() {
             self.update_peak(f_hat, bound);
@@ -213,6 +233,20 @@ impl Scorer {
             self.engaged = true;
             self.t_on = Some(t_on);
         }
+        self.tally(t, f_hat, bound, region, alarm_out);
+    }
+
+    /// The grid points' part of [`Scorer::update_with`]: all of it but the peak ratio and the
+    /// engagement, which the lanes ([`crate::lane_scores`]) keep themselves.
+    #[inline]
+    pub(crate) fn tally(
+        &mut self,
+        t: f64,
+        f_hat: f64,
+        bound: f64,
+        region: Region,
+        mut alarm_out: impl FnMut(usize, bool),
+    ) {
         let kind = region.kind();
         if self.saturated == Some(kind) && bound >= 0.0 && f_hat.abs() > self.gamma_max * bound {
             self.pending += 1;
@@ -227,11 +261,7 @@ impl Scorer {
         // threshold, so within every threshold (`gamma * bound` grows with `gamma` for a bound
         // of either sign of zero or above), and no clearance time left to record: the loop
         // below would change nothing.
-        if self.quiet
-            && bound >= 0.0
-            // Not above (NaN is above no threshold, as in `Decision::update`).
-            && f_hat.abs().partial_cmp(&(self.gamma_min * bound)) != Some(Ordering::Greater)
-            && (release.is_none() || self.tallies.iter().all(|t| t.clear_after_release.is_some()))
+        if self.quiet && (release.is_none() || self.cleared) && within(f_hat, self.gamma_min, bound)
         {
             for i in 0..self.tallies.len() {
                 alarm_out(i, false);
@@ -251,12 +281,28 @@ impl Scorer {
                 tally_all::<false, true>(tallies, sample, Some(t_off), alarm_out)
             }
         };
+        self.cleared = self.tallies.iter().all(|t| t.clear_after_release.is_some());
         let fault = matches!(region, Region::Fault { .. });
         let saturated = self
             .tallies
             .iter()
             .all(|t| t.alarm && (!fault || t.detected_at.is_some()));
         self.saturated = saturated.then_some(kind);
+    }
+
+    /// A sample within the lowest threshold (`within(f_hat, gamma_min, bound)`) would leave
+    /// [`Scorer::tally`] nothing to do, after a release (`release`) or not: the lanes test
+    /// this for every lane at once and call [`Scorer::tally`] only for the others.
+    #[inline]
+    pub(crate) fn rests(&self, release: bool) -> bool {
+        // Not saturated: no samples pending, and no shortcut for samples above every
+        // threshold to take first.
+        self.quiet && self.saturated.is_none() && (!release || self.cleared)
+    }
+
+    /// The smallest `gamma` of the grid.
+    pub(crate) fn gamma_min(&self) -> f64 {
+        self.gamma_min
     }
 
     /// `peak = max(peak, |f_hat| / bound)`, dividing only when the sample may be a new peak:
@@ -275,8 +321,7 @@ impl Scorer {
         {
             // Two roundings of at most half an ulp each, against a margin of four.
             let floor = peak * bound * (1.0 - 4.0 * f64::EPSILON);
-            if floor >= 16.0 * f64::MIN_POSITIVE && a.partial_cmp(&floor) != Some(Ordering::Greater)
-            {
+            if floor >= 16.0 * f64::MIN_POSITIVE && not_above(a, floor) {
                 // `a` within the floor, or NaN: `max` keeps the peak either way.
                 return;
             }
@@ -311,6 +356,14 @@ impl Scorer {
 
     /// The scores at every grid point, in grid order.
     pub fn scores(&self) -> Vec<Score> {
+        self.scores_given(self.t_on)
+    }
+
+    /// [`Scorer::scores`] of a run whose fault engaged at `t_on` (`None`: never), for the
+    /// lanes, which feed the scorer only [`Scorer::tally`].
+    pub(crate) fn scores_given(&self, t_on: Option<f64>) -> Vec<Score> {
+        // `engaged` and `t_on` are set together, on every sample in the fault window.
+        let engaged = t_on.is_some();
         // Samples counted while saturated where alarms are false are false-alarm time.
         let pending_false = match self.saturated {
             Some((_, true)) => self.pending,
@@ -321,11 +374,8 @@ impl Scorer {
             .map(|t| Score {
                 gamma: t.decision.gamma,
                 n_c: t.decision.n_c,
-                detected: self.engaged.then_some(t.detected_at.is_some()),
-                latency: t
-                    .detected_at
-                    .zip(self.t_on)
-                    .map(|(t_det, t_on)| t_det - t_on),
+                detected: engaged.then_some(t.detected_at.is_some()),
+                latency: t.detected_at.zip(t_on).map(|(t_det, t_on)| t_det - t_on),
                 false_alarm: t.fa_episodes > 0,
                 fa_episodes: t.fa_episodes,
                 fa_time: (t.fa_samples + pending_false) as f64 * self.t_s,
