@@ -33,6 +33,34 @@ struct Bank {
     peak: [f64; BATCH],
     /// [`floor_factor`] of `peak`.
     floor: [f64; BATCH],
+    /// Bit `i` of `saturated[k]`: lane `i`'s scorer is [`Scorer::saturated`] in regions of
+    /// the `k`-th kind ([`KINDS`]); samples it would only count are counted in `pending`.
+    saturated: [u32; 3],
+    pending: [u64; BATCH],
+}
+
+/// The kinds of region (`Region::kind`): where alarms are false, the fault window, the grace
+/// time after a release.
+const KINDS: [(bool, bool); 3] = [(false, true), (true, false), (false, false)];
+
+impl Bank {
+    /// Lane `i`'s masks from its scorer, after a call of [`Scorer::tally`].
+    fn read(&mut self, i: usize) {
+        let scorer = &self.scorers[i];
+        let bit = 1 << i;
+        let set = |mask: &mut u32, on: bool| *mask = *mask & !bit | if on { bit } else { 0 };
+        set(&mut self.rests, scorer.rests(false));
+        set(&mut self.rests_released, scorer.rests(true));
+        for (mask, kind) in self.saturated.iter_mut().zip(KINDS) {
+            set(mask, scorer.saturated() == Some(kind));
+        }
+    }
+
+    /// Hand lane `i`'s counted samples to its scorer.
+    fn hand_over(&mut self, i: usize) {
+        self.scorers[i].count_saturated(self.pending[i]);
+        self.pending[i] = 0;
+    }
 }
 
 /// A factor `c` of the peak ratio `peak` such that `|f_hat| <= fl(c * bound)`, with that
@@ -57,6 +85,7 @@ fn floor_factor(peak: f64) -> f64 {
 pub(crate) struct ScoreLanes {
     banks: Vec<Bank>,
     gamma_min: f64,
+    gamma_max: f64,
     // Per lane: the run's load bounds and grace time, its samples where alarms are false, and
     // the fault's engagement time once it engaged.
     k_max: [f64; BATCH],
@@ -84,9 +113,12 @@ impl ScoreLanes {
                     rests_released: if scorer.rests(true) { !0 } else { 0 },
                     peak: [f64::NAN; BATCH],
                     floor: [f64::NAN; BATCH],
+                    saturated: [0; 3],
+                    pending: [0; BATCH],
                 })
                 .collect(),
-            gamma_min: scorer.gamma_min(),
+            gamma_min: scorer.gammas().0,
+            gamma_max: scorer.gammas().1,
             k_max: std::array::from_fn(|i| lane(i).bounds.k_max),
             f_0max: std::array::from_fn(|i| lane(i).bounds.f_0max),
             t_grace: std::array::from_fn(|i| lane(i).t_grace),
@@ -115,7 +147,7 @@ impl ScoreLanes {
         }
         let mut region = [Region::Healthy; BATCH];
         // An alarm would be false (the sample counts towards the peak and the healthy time);
-        // the sample follows a release.
+        // the sample follows a release; the other kinds of region.
         let (mut is_false, mut released) = (0u32, 0u32);
         for i in 0..BATCH {
             region[i] = Region::of(phases[i], t, self.t_grace[i]);
@@ -133,18 +165,23 @@ impl ScoreLanes {
             is_false |= u32::from(f) << i;
             released |= u32::from(r) << i;
         }
+        // Fault window: neither false nor after a release; grace: after one, not false.
+        let kinds = [is_false, !is_false & !released, !is_false & released];
         is_false &= live;
         for i in 0..BATCH {
             self.healthy[i] += u64::from(is_false >> i & 1);
         }
         for (bank, f_hat) in self.banks.iter_mut().zip(estimates) {
-            let (mut moves, mut above) = (0u32, 0u32);
+            let (mut moves, mut above, mut above_all) = (0u32, 0u32, 0u32);
             for i in 0..BATCH {
                 let a = f_hat[i].abs();
                 let floor = bank.floor[i] * bound[i];
                 let stays = (floor >= 16.0 * f64::MIN_POSITIVE) & not_above(a, floor);
                 moves |= u32::from(!stays) << i;
                 above |= u32::from(!within(f_hat[i], self.gamma_min, bound[i])) << i;
+                // `Scorer::tally`'s test for a sample it only counts.
+                let exceeds = (bound[i] >= 0.0) & (a > self.gamma_max * bound[i]);
+                above_all |= u32::from(exceeds) << i;
             }
             // The peak moves seldom: divide only in the lanes where it may.
             let mut moves = moves & is_false;
@@ -154,17 +191,19 @@ impl ScoreLanes {
                 bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
                 bank.floor[i] = floor_factor(bank.peak[i]);
             }
+            let saturated = (0..3).fold(0, |m, k| m | bank.saturated[k] & kinds[k]);
+            let counted = live & saturated & above_all;
+            for i in 0..BATCH {
+                bank.pending[i] += u64::from(counted >> i & 1);
+            }
             let rests = bank.rests & !released | bank.rests_released & released;
-            let mut busy = live & (above | !rests);
+            let mut busy = live & !counted & (above | !rests);
             while busy != 0 {
                 let i = busy.trailing_zeros() as usize;
                 busy &= busy - 1;
-                let scorer = &mut bank.scorers[i];
-                scorer.tally(t, f_hat[i], bound[i], region[i], |_, _| {});
-                let bit = 1 << i;
-                bank.rests = bank.rests & !bit | if scorer.rests(false) { bit } else { 0 };
-                bank.rests_released =
-                    bank.rests_released & !bit | if scorer.rests(true) { bit } else { 0 };
+                bank.hand_over(i);
+                bank.scorers[i].tally(t, f_hat[i], bound[i], region[i], |_, _| {});
+                bank.read(i);
             }
         }
     }
@@ -175,16 +214,18 @@ impl ScoreLanes {
     }
 
     /// Lane `i`'s outcome per detector, as `Observer::finish` gives it.
-    pub(crate) fn outcomes(&self, i: usize) -> Vec<DetectorOutcome> {
-        self.banks
-            .iter()
-            .map(|bank| DetectorOutcome {
+    pub(crate) fn outcomes(&mut self, i: usize) -> Vec<DetectorOutcome> {
+        let mut outcomes = Vec::with_capacity(self.banks.len());
+        for bank in &mut self.banks {
+            bank.hand_over(i);
+            outcomes.push(DetectorOutcome {
                 id: bank.id,
                 // Some sample counted towards the peak exactly when one counted as healthy.
                 peak_ratio: (self.healthy[i] > 0).then_some(bank.peak[i]),
                 scores: bank.scorers[i].scores_given(self.t_on[i]),
-            })
-            .collect()
+            });
+        }
+        outcomes
     }
 }
 
@@ -193,8 +234,9 @@ mod tests {
     use super::*;
 
     /// Lanes fed estimates that walk below and above every threshold through every phase of a
-    /// fault (engaged, released, missed), NaN now and then, with lanes stopping at different
-    /// samples: each lane's outcome is that of its own scorers fed its samples.
+    /// fault (engaged, released, missed), NaN now and then, long runs above every threshold,
+    /// one lane always below, with lanes stopping at different samples: each lane's outcome
+    /// is that of its own scorers fed its samples.
     #[test]
     fn lanes_are_the_scorers_bit_for_bit() {
         let grid = Grid {
@@ -223,7 +265,7 @@ mod tests {
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
         let (n, t_s) = (6000u64, base.t_s);
-        let (mut shortcuts, mut tallied) = (0u64, 0u64);
+        let (mut shortcuts, mut tallied, mut saturated) = (0u64, 0u64, 0u64);
         for k in 0..n {
             let t = k as f64 * t_s;
             let live: [bool; BATCH] =
@@ -245,6 +287,8 @@ mod tests {
                         let u = next();
                         let burst = (k as usize + 37 * i + 11 * d) % 211 < 25;
                         let size = match () {
+                            // A lane that never leaves rest, through a release.
+                            _ if i == 5 => 20.0 * u,
                             _ if u < 0.002 => f64::NAN,
                             _ if burst => 150.0 + 150.0 * u,
                             _ if (2000..2600).contains(&k) && i % 2 == 0 => 400.0,
@@ -265,16 +309,17 @@ mod tests {
                     let after_release =
                         matches!(region, Region::Grace { .. } | Region::Released { .. });
                     let quiet = scorer.rests(after_release)
-                        && within(estimates[d][i], scorer.gamma_min(), bound);
+                        && within(estimates[d][i], scorer.gammas().0, bound);
                     shortcuts += u64::from(quiet);
                     tallied += u64::from(!quiet);
+                    saturated += u64::from(scorer.saturated().is_some());
                     scorer.update(t, estimates[d][i], bound, region);
                 }
             }
         }
         assert!(
-            shortcuts > 50_000 && tallied > 20_000,
-            "{shortcuts} {tallied}"
+            shortcuts > 50_000 && tallied > 15_000 && saturated > 5_000,
+            "{shortcuts} {tallied} {saturated}"
         );
         for i in 0..batch.len() {
             assert_eq!(lanes.healthy_samples(i), healthy[i], "lane {i}");

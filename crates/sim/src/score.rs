@@ -300,9 +300,23 @@ impl Scorer {
         self.quiet && self.saturated.is_none() && (!release || self.cleared)
     }
 
-    /// The smallest `gamma` of the grid.
-    pub(crate) fn gamma_min(&self) -> f64 {
-        self.gamma_min
+    /// The smallest and the largest `gamma` of the grid.
+    pub(crate) fn gammas(&self) -> (f64, f64) {
+        (self.gamma_min, self.gamma_max)
+    }
+
+    /// The kind of region (`Region::kind`) in which every alarm is on, if any: a sample of
+    /// that kind above every threshold is then only counted.
+    pub(crate) fn saturated(&self) -> Option<(bool, bool)> {
+        self.saturated
+    }
+
+    /// Count `n` samples that [`Scorer::tally`] would only have counted, [`Scorer::saturated`]
+    /// as it is: the lanes count them for every lane at once, and hand them over before the
+    /// lane's next call of [`Scorer::tally`] or [`Scorer::scores_given`].
+    pub(crate) fn count_saturated(&mut self, n: u64) {
+        debug_assert!(n == 0 || self.saturated.is_some());
+        self.pending += n;
     }
 
     /// `peak = max(peak, |f_hat| / bound)`, dividing only when the sample may be a new peak:
