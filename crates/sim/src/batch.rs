@@ -17,9 +17,7 @@ use eha_plant::{FullLanes, FullPlant, LaneRun, Phase};
 
 use crate::decision::Grid;
 use crate::detectors::Detectors;
-use crate::lane_detectors::DetectorLanes;
-use crate::lane_scores::ScoreLanes;
-use crate::noise::NoiseLanes;
+use crate::lane_observer::{ObserverLanes, PlantSample};
 use crate::run::{Outcome, run};
 use crate::scenario::{PlantKind, Scenario};
 
@@ -72,9 +70,7 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
         })
         .collect();
     let mut lanes = FullLanes::<BATCH>::new(&runs, batch[0].t_s, batch[0].substeps);
-    let mut noise = NoiseLanes::new(batch);
-    let mut detector_lanes = DetectorLanes::new(detectors);
-    let mut scores = ScoreLanes::new(batch, &detectors.ids(), grid);
+    let mut observers = ObserverLanes::new(batch, detectors, grid);
     // Per lane: samples to simulate, still going, samples simulated when it stopped, and the
     // fault's phase then. Lanes past the runs never go.
     let samples: [u64; BATCH] = std::array::from_fn(|i| batch.get(i).map_or(0, |s| s.samples()));
@@ -84,33 +80,37 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
     let mut live_bits = bits(&live);
     let mut simulated = [0u64; BATCH];
     let mut end_phase: [Phase; BATCH] = std::array::from_fn(|i| lanes.phase(i));
-    let mut estimates = vec![[0.0; BATCH]; detectors.list.len()];
-    let (mut x, mut y, mut u) = ([0.0; BATCH], [0.0; BATCH], [0.0; BATCH]);
-    let (mut jammed, mut phases) = ([false; BATCH], [Phase::Pending; BATCH]);
+    let mut plants = PlantSample {
+        t: 0.0,
+        x: [0.0; BATCH],
+        u: [0.0; BATCH],
+        jammed: [false; BATCH],
+        phases: [Phase::Pending; BATCH],
+    };
     // The first sample at which some lane has simulated all of its samples.
     let next_end = |live: &[bool; BATCH]| (0..BATCH).filter(|&i| live[i]).map(|i| samples[i]).min();
     let mut until = next_end(&live);
     let mut k = 0u64;
     while going > 0 {
-        let t = lanes.time();
+        plants.t = lanes.time();
         for i in 0..BATCH {
-            x[i] = lanes.position(i);
-            jammed[i] = lanes.jammed(i);
-            phases[i] = lanes.phase(i);
+            plants.x[i] = lanes.position(i);
+            plants.jammed[i] = lanes.jammed(i);
+            plants.phases[i] = lanes.phase(i);
             // Lanes that stopped keep feeding their detectors their last input: nobody reads
             // their estimates, and a diverged plant's state would be no better.
-            u[i] = if live[i] { lanes.reference(i) } else { u[i] };
+            if live[i] {
+                plants.u[i] = lanes.reference(i);
+            }
         }
-        noise.measure(&x, &jammed, &live, &mut y);
-        detector_lanes.update(&y, &u, &mut estimates);
-        scores.update(t, &y, &phases, live_bits, &estimates);
+        observers.sample(&plants, &live, live_bits);
         k += 1;
         if until == Some(k) {
             for i in 0..BATCH {
                 if live[i] && samples[i] == k {
                     // `run` does not advance past its last sample: neither does this run's
                     // phase.
-                    (live[i], simulated[i], end_phase[i]) = (false, k, phases[i]);
+                    (live[i], simulated[i], end_phase[i]) = (false, k, plants.phases[i]);
                     going -= 1;
                 }
             }
@@ -132,9 +132,9 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
     }
     (0..batch.len())
         .map(|i| {
-            let healthy = scores.healthy_samples(i);
+            let healthy = observers.healthy_samples(i);
             let diverged = lanes.diverged(i);
-            let detectors = scores.outcomes(i);
+            let detectors = observers.outcomes(i);
             Outcome::new(
                 batch[i],
                 end_phase[i],

@@ -5,7 +5,6 @@
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 use eha_detect::{FirstOrder, PiObserver};
-use eha_plant::Isa;
 
 use crate::batch::BATCH;
 use crate::detectors::{AnyDetector, Detectors};
@@ -37,7 +36,6 @@ enum Bank {
 #[derive(Clone, Debug)]
 pub(crate) struct DetectorLanes {
     banks: Vec<Bank>,
-    isa: Isa,
 }
 
 impl DetectorLanes {
@@ -51,39 +49,14 @@ impl DetectorLanes {
                 AnyDetector::Fo(d) => fo_bank(d),
             })
             .collect();
-        Self {
-            banks,
-            isa: Isa::detect(),
-        }
+        Self { banks }
     }
 
     /// Feed every lane its measurement `y` and reference `u`; `out[d][i]` is detector `d`'s
-    /// estimate for lane `i`.
-    pub(crate) fn update(&mut self, y: &[f64; BATCH], u: &[f64; BATCH], out: &mut [[f64; BATCH]]) {
-        #[cfg(target_arch = "x86_64")]
-        match self.isa {
-            // SAFETY: `Isa::detect` found these instructions on this machine.
-            Isa::Avx512 => return unsafe { self.update_avx512(y, u, out) },
-            Isa::Avx2 => return unsafe { self.update_avx2(y, u, out) },
-            Isa::Portable => {}
-        }
-        self.update_body(y, u, out);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    fn update_avx512(&mut self, y: &[f64; BATCH], u: &[f64; BATCH], out: &mut [[f64; BATCH]]) {
-        self.update_body(y, u, out);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn update_avx2(&mut self, y: &[f64; BATCH], u: &[f64; BATCH], out: &mut [[f64; BATCH]]) {
-        self.update_body(y, u, out);
-    }
-
+    /// estimate for lane `i`. Inlined into its caller, so that it is compiled for the
+    /// instruction set chosen there (`ObserverLanes::sample`).
     #[inline(always)]
-    fn update_body(&mut self, y: &[f64; BATCH], u: &[f64; BATCH], out: &mut [[f64; BATCH]]) {
+    pub(crate) fn update(&mut self, y: &[f64; BATCH], u: &[f64; BATCH], out: &mut [[f64; BATCH]]) {
         for (bank, out) in self.banks.iter_mut().zip(out) {
             match bank {
                 Bank::Pi {

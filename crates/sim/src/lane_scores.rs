@@ -130,7 +130,8 @@ impl ScoreLanes {
     /// Score the sample at `t` of every lane whose bit is set in `live`: measurements `y`,
     /// the faults' `phases`, and `estimates[d]` of detector `d`, as each run's
     /// `Observer::score` does.
-    #[inline]
+    // Inlined into `ObserverLanes::sample`, to be compiled for its instruction set.
+    #[inline(always)]
     pub(crate) fn update(
         &mut self,
         t: f64,

@@ -22,6 +22,7 @@ mod batch;
 mod decision;
 mod detectors;
 mod lane_detectors;
+mod lane_observer;
 mod lane_scores;
 mod noise;
 mod run;

@@ -110,7 +110,8 @@ impl NoiseLanes {
 
     /// Measure the true positions `x` of the lanes that are `live` into `y`, as
     /// [`Noise::measure`] does for each; the other lanes of `y` keep their values.
-    #[inline]
+    // Inlined into `ObserverLanes::sample`, to be compiled for its instruction set.
+    #[inline(always)]
     pub(crate) fn measure(
         &mut self,
         x: &[f64; BATCH],

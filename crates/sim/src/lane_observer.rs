@@ -1,0 +1,104 @@
+//! Everything of [`BATCH`] runs past their plants, one run per lane: measurement noise
+//! ([`NoiseLanes`]), detectors ([`DetectorLanes`]) and scoring ([`ScoreLanes`]), one sample at
+//! a time, what `Observer` does for one run in [`crate::run`].
+//!
+//! A sample of all three is one function compiled for the instruction set found at run time
+//! (AVX-512, AVX2, or the portable one), as the plant's lanes are: the lane loops of all three
+//! are written to vectorise, and compiled for the portable x86-64 baseline they get SSE2, two
+//! lanes to an instruction.
+
+use eha_plant::{Isa, Phase};
+
+use crate::batch::BATCH;
+use crate::decision::Grid;
+use crate::detectors::Detectors;
+use crate::lane_detectors::DetectorLanes;
+use crate::lane_scores::ScoreLanes;
+use crate::noise::NoiseLanes;
+use crate::run::DetectorOutcome;
+use crate::scenario::Scenario;
+
+/// What a sample of the lanes reads off their plants.
+pub(crate) struct PlantSample {
+    /// Time of the sample, s.
+    pub t: f64,
+    /// Rod positions, m; references (the detectors' input `u`), m.
+    pub x: [f64; BATCH],
+    pub u: [f64; BATCH],
+    pub jammed: [bool; BATCH],
+    pub phases: [Phase; BATCH],
+}
+
+/// Noise, detectors and scoring of up to [`BATCH`] runs.
+#[derive(Clone, Debug)]
+pub(crate) struct ObserverLanes {
+    noise: NoiseLanes,
+    detectors: DetectorLanes,
+    scores: ScoreLanes,
+    /// This sample's measurements, and estimates per detector.
+    y: [f64; BATCH],
+    estimates: Vec<[f64; BATCH]>,
+    isa: Isa,
+}
+
+impl ObserverLanes {
+    /// The runs of `batch` (at most [`BATCH`]) in lanes from lane 0, with the campaign's
+    /// detectors scored at every point of `grid`.
+    pub(crate) fn new(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Self {
+        Self {
+            noise: NoiseLanes::new(batch),
+            detectors: DetectorLanes::new(detectors),
+            scores: ScoreLanes::new(batch, &detectors.ids(), grid),
+            y: [0.0; BATCH],
+            estimates: vec![[0.0; BATCH]; detectors.list.len()],
+            isa: Isa::detect(),
+        }
+    }
+
+    /// Measure, estimate and score `plants`' sample in the lanes that are `live` (the same
+    /// lanes as the bits of `live_bits`); the other lanes keep feeding their detectors their
+    /// last input, and their estimates are read by nobody.
+    pub(crate) fn sample(&mut self, plants: &PlantSample, live: &[bool; BATCH], live_bits: u32) {
+        #[cfg(target_arch = "x86_64")]
+        match self.isa {
+            // SAFETY: `Isa::detect` found these instructions on this machine.
+            Isa::Avx512 => return unsafe { self.sample_avx512(plants, live, live_bits) },
+            Isa::Avx2 => return unsafe { self.sample_avx2(plants, live, live_bits) },
+            Isa::Portable => {}
+        }
+        self.sample_body(plants, live, live_bits);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+    fn sample_avx512(&mut self, plants: &PlantSample, live: &[bool; BATCH], live_bits: u32) {
+        self.sample_body(plants, live, live_bits);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn sample_avx2(&mut self, plants: &PlantSample, live: &[bool; BATCH], live_bits: u32) {
+        self.sample_body(plants, live, live_bits);
+    }
+
+    /// `Observer::sample` for every lane. Rust does not contract `a * b + c` into a fused
+    /// multiply-add, so the `fma` feature leaves every result as the scalar code's.
+    #[inline(always)]
+    fn sample_body(&mut self, plants: &PlantSample, live: &[bool; BATCH], live_bits: u32) {
+        let p = plants;
+        self.noise.measure(&p.x, &p.jammed, live, &mut self.y);
+        self.detectors.update(&self.y, &p.u, &mut self.estimates);
+        self.scores
+            .update(p.t, &self.y, &p.phases, live_bits, &self.estimates);
+    }
+
+    /// Lane `i`'s samples where an alarm would be false.
+    pub(crate) fn healthy_samples(&self, i: usize) -> u64 {
+        self.scores.healthy_samples(i)
+    }
+
+    /// Lane `i`'s outcome per detector.
+    pub(crate) fn outcomes(&mut self, i: usize) -> Vec<DetectorOutcome> {
+        self.scores.outcomes(i)
+    }
+}
