@@ -1,15 +1,18 @@
 //! Many runs at once: the full plants of up to [`BATCH`] runs advance together in SIMD lanes
-//! ([`eha_plant::FullLanes`]), and so do their detectors; each run's measurement noise and
-//! scoring stay its own.
+//! ([`eha_plant::FullLanes`]), and so do the rest of their samples ([`ObserverLanes`]): the
+//! measurement noise, drawn in blocks from each run's own streams, the detectors, and the
+//! scoring, tested for every lane at once with each run's own scorers called only where a
+//! sample changes something.
 //!
 //! [`run_batch`] returns, for every scenario, exactly the [`Outcome`] that [`run`] returns
-//! for it (`batch_is_run_bit_for_bit` checks it on mixed scenarios): the plant and detector
-//! lanes are the scalar ones bit for bit and the rest is the same code. Scenarios the lanes
+//! for it (`batch_is_run_bit_for_bit` checks it on mixed scenarios): the lanes draw, estimate
+//! and score as the scalar code does, bit for bit (each has its own test). Scenarios the lanes
 //! do not take (the reduced plant, a load of another form) are run one by one with [`run`].
 //!
-//! Measured on `campaigns/bench.toml`-like runs (`cargo run --release -p eha-sim --example
-//! batch_speed`, 2-core AVX-512 KVM guest): about 40-45 ns of CPU per run and sample against
-//! 250 ns for `run` before the plant was folded, 1 100 runs/s on both cores.
+//! Measured on `campaigns/bench.toml`-like runs at 16 substeps (`cargo run --release -p
+//! eha-sim --example batch_speed`, 2-core AVX-512 KVM guest, shared): the plant about 60 ns
+//! of CPU per run and sample, everything else about 15 ns (30 before the lanes took it over,
+//! from the plant's share of a profile), 330 runs/s on one core.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]

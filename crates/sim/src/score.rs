@@ -147,10 +147,9 @@ pub(crate) fn not_above(a: f64, b: f64) -> bool {
 /// Scores one detector's estimates at every point of a grid, sample by sample.
 ///
 /// A sample usually changes nothing: every point at rest and the estimate within the lowest
-/// threshold. [`Scorer::update_with`] sees that with one comparison (the lanes with one for
-/// every lane, [`Scorer::rests`]); and when every alarm is
-/// on and the estimate is above every threshold it only counts the sample; otherwise it runs
-/// one loop per kind of region. `update_is_the_reference_update` checks that this decides and
+/// threshold. [`Scorer::update_with`] sees that with one comparison (and [`crate::run_batch`]
+/// tests it for every lane at once); and when every alarm is on and the estimate is above
+/// every threshold it only counts the sample; otherwise it runs one loop per kind of region. `update_is_the_reference_update` checks that this decides and
 /// scores exactly as the plain loop over every point with every branch.
 #[derive(Clone, Debug)]
 pub struct Scorer {
