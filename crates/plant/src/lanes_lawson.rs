@@ -227,7 +227,12 @@ impl<const L: usize> FullLanes<L> {
             let co = self.coef.get(i);
             let z = [self.x[i], self.v[i], self.p[i], self.w[i]];
             // Stored here rather than copied before the loop: one pass over the lanes.
-            [self.start.x[i], self.start.v[i], self.start.p[i], self.start.w[i]] = z;
+            [
+                self.start.x[i],
+                self.start.v[i],
+                self.start.p[i],
+                self.start.w[i],
+            ] = z;
             self.start.x_r[i] = self.x_r[i];
             let x_c = x_cs[i];
             let cur = &law.cur;
