@@ -17,7 +17,9 @@ use super::{FullLanes, LaneModel};
 use crate::closed_loop::{Stages, rk4_step};
 use crate::events::{Dynamics, Substep, crosses, eventful_substep, next_event, settle};
 use crate::fault::Effect;
-use crate::lawson::{self, FINE_STEPS, STRIDE, TABLE_POINTS, Table, inv_capacity, nearest};
+use crate::lawson::{
+    self, FINE_STEPS, STRIDE, TABLE_POINTS, Table, capacity_reciprocal, inv_capacity, nearest,
+};
 
 /// Which of a lane's tables its effect uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -41,10 +43,13 @@ struct Tables {
 pub(super) struct LawsonLanes<const L: usize> {
     tables: Vec<Tables>,
     which: [Which; L],
+    /// `which * TABLE_POINTS`, the first key of the lane's table.
+    base: [f64; L],
     /// Each lane's current point, field by field.
     cur: Box<[[f64; L]; STRIDE]>,
-    /// The point in `cur`: `which * TABLE_POINTS + k`, `usize::MAX` for none.
-    key: [usize; L],
+    /// The point in `cur`: `which * TABLE_POINTS + k` (a float, as the search computes it),
+    /// NaN for none.
+    key: [f64; L],
     // The current table's start, points per unit of `c` and last index.
     c0: [f64; L],
     inv_dc: [f64; L],
@@ -65,8 +70,9 @@ impl<const L: usize> LawsonLanes<L> {
         Self {
             tables: Vec::with_capacity(L),
             which: [Which::Free; L],
+            base: [0.0; L],
             cur: Box::new([[0.0; L]; STRIDE]),
-            key: [usize::MAX; L],
+            key: [f64::NAN; L],
             c0: [0.0; L],
             inv_dc: [0.0; L],
             last: [0.0; L],
@@ -130,7 +136,8 @@ impl<const L: usize> FullLanes<L> {
         law.inv_dc[i] = table.inv_dc;
         law.last[i] = table.last();
         law.which[i] = which;
-        law.key[i] = usize::MAX;
+        law.base[i] = (which as usize * TABLE_POINTS) as f64;
+        law.key[i] = f64::NAN;
         law.fine_only[i] = false;
     }
 
@@ -144,8 +151,8 @@ impl<const L: usize> FullLanes<L> {
                 self.start_watching(n_end);
             }
             let due = n_end >= self.next_transition;
-            self.lawson_points();
-            let redo = self.lawson_step(x_c);
+            let r0 = self.lawson_points();
+            let redo = self.lawson_step(x_c, &r0);
             let mut reached = false;
             if self.watching {
                 for i in 0..L {
@@ -162,29 +169,34 @@ impl<const L: usize> FullLanes<L> {
         self.sample += 1;
     }
 
-    /// Find every lane's nearest table point and copy the ones that changed.
+    /// Find every lane's nearest table point and copy the ones that changed; returns each
+    /// lane's `1/(a^2 - (S x)^2)` at the step's start, which the step starts from.
     #[inline(always)]
-    fn lawson_points(&mut self) {
+    fn lawson_points(&mut self) -> [f64; L] {
         let law = self.lawson.as_ref().expect("Lawson lanes");
-        let mut ks = [0usize; L];
+        let mut ks = [0.0; L];
+        let mut r0 = [0.0; L];
         let mut changed = false;
         for i in 0..L {
-            let sx = self.coef.s[i] * self.x[i];
-            let c = self.coef.two_a_b[i] / (-sx).mul_add(sx, self.coef.a_sq[i]);
+            let co = self.coef.get(i);
+            r0[i] = capacity_reciprocal(&co, self.x[i]);
+            let c = co.two_a_b * r0[i];
             let k = nearest(c, law.c0[i], law.inv_dc[i], law.last[i]);
-            ks[i] = law.which[i] as usize * TABLE_POINTS + k;
+            ks[i] = law.base[i] + k;
+            // NaN keys (none yet) never compare equal.
             changed |= ks[i] != law.key[i];
         }
         if changed {
             self.lawson_refill(&ks);
         }
+        r0
     }
 
     /// Copy the points `ks` of the lanes whose point changed into the current block,
     /// computing them first if no step used them yet.
     #[cold]
     #[inline(never)]
-    fn lawson_refill(&mut self, ks: &[usize; L]) {
+    fn lawson_refill(&mut self, ks: &[f64; L]) {
         let h = self.h;
         for i in 0..L {
             let law = self.lawson.as_mut().expect("Lawson lanes");
@@ -193,7 +205,7 @@ impl<const L: usize> FullLanes<L> {
             }
             let co = self.coef.get(i);
             let tau = self.prefilter[i].tau_r;
-            let k = ks[i] % TABLE_POINTS;
+            let k = ks[i] as usize % TABLE_POINTS;
             let tables = &mut law.tables[i];
             let table = match law.which[i] {
                 Which::Free => &mut tables.free,
@@ -215,7 +227,7 @@ impl<const L: usize> FullLanes<L> {
     /// One Lawson step of every lane, keeping each lane's start for the fallback; some lane's
     /// step is to be done again.
     #[inline(always)]
-    fn lawson_step(&mut self, x_cs: &[f64; L]) -> bool {
+    fn lawson_step(&mut self, x_cs: &[f64; L], r0: &[f64; L]) -> bool {
         let h = self.h;
         let law = self.lawson.as_mut().expect("Lawson lanes");
         // Written here and copied out after the loop: a store through `law` inside it could
@@ -241,6 +253,7 @@ impl<const L: usize> FullLanes<L> {
                 |f| cur[f][i],
                 &co,
                 z,
+                r0[i],
                 self.x_r[i],
                 x_c,
                 decays,

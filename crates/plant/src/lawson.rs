@@ -30,6 +30,9 @@
 //! ("Integrator and its accuracy") and checked by `lawson_meets_the_tolerances` in the lanes'
 //! tests.
 
+// Rows of several arrays are walked by one index.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
 use crate::fault::Effect;
@@ -247,12 +250,32 @@ impl Table {
 }
 
 /// The index of the table point nearest `c`, for a table starting at `c0` with `inv_dc`
-/// points per unit of `c` and `last + 1` points (rounded to nearest and clamped before the
-/// conversion, so that NaN and out-of-range `c` give a valid index).
+/// points per unit of `c` and `last + 1` points, as a float (rounded to nearest and clamped,
+/// so that NaN and out-of-range `c` give a valid index). A float, so that the lanes' search
+/// stays in vector registers: the conversion to an integer is left to the rare refill.
 #[inline(always)]
-pub(crate) fn nearest(c: f64, c0: f64, inv_dc: f64, last: f64) -> usize {
-    let u = (c - c0).mul_add(inv_dc, 0.5).max(0.0).min(last);
-    u as i32 as usize
+pub(crate) fn nearest(c: f64, c0: f64, inv_dc: f64, last: f64) -> f64 {
+    (c - c0).mul_add(inv_dc, 0.5).max(0.0).min(last).floor()
+}
+
+/// `1/(a^2 - (S x)^2)` from its value `r0` at a nearby `x` (the step's start): two Newton
+/// steps for the reciprocal instead of a division, to a relative error of `e^4` with
+/// `e = 1 - d r0`: below 1e-12 over a step of the fastest rod at mid-stroke, 1e-10 near the
+/// stroke's end, where it enters `c(x) - c_k` (itself up to 1e-2 of `c`) as 1e-8 of the
+/// remainder. Divisions are the slowest instructions of the step.
+#[inline(always)]
+fn reciprocal_near(co: &FullCoefficients, r0: f64, x: f64) -> f64 {
+    let sx = co.s * x;
+    let d = (-sx).mul_add(sx, co.a_sq);
+    let r = (-d).mul_add(r0, 2.0) * r0;
+    (-d).mul_add(r, 2.0) * r
+}
+
+/// `1/(a^2 - (S x)^2)`, the reciprocal [`step`] starts from.
+#[inline(always)]
+pub(crate) fn capacity_reciprocal(co: &FullCoefficients, x: f64) -> f64 {
+    let sx = co.s * x;
+    1.0 / (-sx).mul_add(sx, co.a_sq)
 }
 
 /// The aero load's term of `v'` over `-1`, `K_aero x sgn(v) / M`.
@@ -269,16 +292,18 @@ pub(crate) fn aero(k_aero_over_m: f64, x: f64, v: f64) -> f64 {
 }
 
 /// One Lawson RK4 step of length `h` of one run from `z`, reading its table point through
-/// `t(field)` (module docs): the reference `x_r0` at the start, the command `x_c`, the
-/// prefilter's decays over `h/2` and `h`, and the constant term of `v'` (`-(F_0 + F_x)/M`,
-/// zero while locked). Returns the state at the step's end. Written once for every lane;
-/// plain operations in a fixed order, so that it gives the same bits in any lane.
+/// `t(field)` (module docs): `r0` the [`capacity_reciprocal`] at the start, the reference
+/// `x_r0` there, the command `x_c`, the prefilter's decays over `h/2` and `h`, and the
+/// constant term of `v'` (`-(F_0 + F_x)/M`, zero while locked). Returns the state at the
+/// step's end. Written once for every lane, in a fixed order with `f64::mul_add` (one
+/// rounding, on every machine), so that it gives the same bits in any lane and build.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(crate) fn step(
     t: impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
+    r0: f64,
     x_r0: f64,
     x_c: f64,
     (decay_half, decay_full): (f64, f64),
@@ -288,64 +313,85 @@ pub(crate) fn step(
     let c_k = t(F_C);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
-    let rem = |z: [f64; 4], load0: f64| remainder(co, c_k, z, load0);
     let load0 = aero(co.k_aero_over_m, z[0], z[1]);
     let cst = constant - load0;
     let dd = x_r0 - x_c;
     let (ddh, ddf) = (dd * decay_half, dd * decay_full);
+    let (half, sixth) = (0.5 * h, h / 6.0);
+    // Loops rather than `array::from_fn`: a closure's `mul_add` would be a library call.
     let mut zph = [0.0; 4];
     let mut zp1 = [0.0; 4];
     let mut y0 = [0.0; 4];
     for r in 0..4 {
-        let base = t(F_QC + r) * cst + t(F_Q0 + r) * x_c;
+        let base = t(F_QC + r).mul_add(cst, t(F_Q0 + r) * x_c);
         let q1 = t(F_Q1 + r);
-        y0[r] = z[r] - (base + q1 * dd);
-        zph[r] = base + q1 * ddh;
-        zp1[r] = base + q1 * ddf;
+        y0[r] = z[r] - q1.mul_add(dd, base);
+        zph[r] = q1.mul_add(ddh, base);
+        zp1[r] = q1.mul_add(ddf, base);
     }
-    let k1 = rem(z, load0);
+    let k1 = remainder(co, c_k, r0, z, load0);
     let a = mv(eh, y0);
     let b1 = ap2(eh, k1);
-    let y2: [f64; 4] = std::array::from_fn(|r| a[r] + b1[r] * (0.5 * h) + zph[r]);
-    let k2 = rem(y2, load0);
+    let mut y2 = [0.0; 4];
+    for r in 0..4 {
+        y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
+    }
+    let k2 = remainder(co, c_k, r0, y2, load0);
     let y3 = [
         a[0] + zph[0],
-        a[1] + 0.5 * h * k2.0 + zph[1],
-        a[2] + 0.5 * h * k2.1 + zph[2],
+        k2.0.mul_add(half, a[1]) + zph[1],
+        k2.1.mul_add(half, a[2]) + zph[2],
         a[3] + zph[3],
     ];
-    let k3 = rem(y3, load0);
+    let k3 = remainder(co, c_k, r0, y3, load0);
     let ey = mv(e, y0);
     let b3 = ap2(eh, k3);
-    let y4: [f64; 4] = std::array::from_fn(|r| ey[r] + b3[r] * h + zp1[r]);
-    let k4 = rem(y4, load0);
+    let mut y4 = [0.0; 4];
+    for r in 0..4 {
+        y4[r] = b3[r].mul_add(h, ey[r]) + zp1[r];
+    }
+    let k4 = remainder(co, c_k, r0, y4, load0);
     let s1 = ap2(e, k1);
     let s23 = ap2(eh, (k2.0 + k3.0, k2.1 + k3.1));
     let k4 = [0.0, k4.0, k4.1, 0.0];
-    std::array::from_fn(|r| ey[r] + (s1[r] + s23[r] * 2.0 + k4[r]) * (h / 6.0) + zp1[r])
+    let mut z1 = [0.0; 4];
+    for r in 0..4 {
+        let sum = s23[r].mul_add(2.0, s1[r]) + k4[r];
+        z1[r] = sum.mul_add(sixth, ey[r]) + zp1[r];
+    }
+    z1
 }
 
-/// The remainder `g(z)` against the point `c_k` with the load `load0` frozen: only `v'` and
-/// `p'` have one. A function, not a closure in [`step`]: a closure is compiled without the
-/// instruction set of the function it is written in, so its `mul_add` would be a library
-/// call (closures here only index and do plain arithmetic).
+/// The remainder `g(z)` against the point `c_k` with the load `load0` frozen, `1/C_H` from
+/// the reciprocal `r0` at the step's start: only `v'` and `p'` have one. A function, not a
+/// closure in [`step`]: a closure is compiled without the instruction set of the function it
+/// is written in, so its `mul_add` would be a library call (closures here only index).
 #[inline(always)]
-fn remainder(co: &FullCoefficients, c_k: f64, z: [f64; 4], load0: f64) -> (f64, f64) {
-    let dc = inv_capacity(co, z[0]) - c_k;
-    let flow = co.d * z[3] - co.s * z[1] - co.k_l * z[2];
+fn remainder(co: &FullCoefficients, c_k: f64, r0: f64, z: [f64; 4], load0: f64) -> (f64, f64) {
+    let dc = co.two_a_b.mul_add(reciprocal_near(co, r0, z[0]), -c_k);
+    let flow = co.d.mul_add(z[3], (-co.s).mul_add(z[1], -(co.k_l * z[2])));
     (load0 - aero(co.k_aero_over_m, z[0], z[1]), dc * flow)
 }
 
-/// `m y`, summed over the columns in order.
+/// `m y`, summed over the columns in order with fused multiply-adds.
 #[inline(always)]
 fn mv(m: impl Fn(usize, usize) -> f64, y: [f64; 4]) -> [f64; 4] {
-    std::array::from_fn(|r| m(r, 0) * y[0] + m(r, 1) * y[1] + m(r, 2) * y[2] + m(r, 3) * y[3])
+    let mut out = [0.0; 4];
+    for r in 0..4 {
+        let acc = m(r, 1).mul_add(y[1], m(r, 0) * y[0]);
+        out[r] = m(r, 3).mul_add(y[3], m(r, 2).mul_add(y[2], acc));
+    }
+    out
 }
 
 /// `m (0, k_v, k_p, 0)`.
 #[inline(always)]
 fn ap2(m: impl Fn(usize, usize) -> f64, k: (f64, f64)) -> [f64; 4] {
-    std::array::from_fn(|r| m(r, 1) * k.0 + m(r, 2) * k.1)
+    let mut out = [0.0; 4];
+    for r in 0..4 {
+        out[r] = m(r, 2).mul_add(k.1, m(r, 1) * k.0);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -428,7 +474,8 @@ mod tests {
             let k4 = f(z + k3 * hf, x_r(t + hf));
             z += (k1 + (k2 + k3) * 2.0 + k4) * (hf / 6.0);
         }
-        let got = step(|i| pt[i], &co, z0, x_r0, x_c, decays, constant, h);
+        let r0 = capacity_reciprocal(&co, z0[0]);
+        let got = step(|i| pt[i], &co, z0, r0, x_r0, x_c, decays, constant, h);
         for r in 0..4 {
             assert!(
                 (got[r] - z[r]).abs() < 1e-12 * z[r].abs(),
@@ -443,13 +490,35 @@ mod tests {
 
     #[test]
     fn nearest_rounds_and_clamps() {
-        assert_eq!(nearest(1.0, 1.0, 10.0, 127.0), 0);
-        assert_eq!(nearest(1.149, 1.0, 10.0, 127.0), 1);
-        assert_eq!(nearest(1.151, 1.0, 10.0, 127.0), 2);
-        assert_eq!(nearest(0.0, 1.0, 10.0, 127.0), 0);
-        assert_eq!(nearest(1e9, 1.0, 10.0, 127.0), 127);
-        assert_eq!(nearest(f64::NAN, 1.0, 10.0, 127.0), 0);
-        assert_eq!(nearest(5.0, 5.0, 0.0, 0.0), 0);
+        let k = |c| nearest(c, 1.0, 10.0, 127.0) as usize;
+        assert_eq!(k(1.0), 0);
+        assert_eq!(k(1.149), 1);
+        assert_eq!(k(1.151), 2);
+        assert_eq!(k(0.0), 0);
+        assert_eq!(k(1e9), 127);
+        assert_eq!(k(f64::NAN), 0);
+        assert_eq!(nearest(5.0, 5.0, 0.0, 0.0), 0.0);
+    }
+
+    /// Two Newton steps from the start's reciprocal give the division's value to 1e-9
+    /// relative across the fastest step's motion (1e-12 at mid-stroke), and stay within 1e-6
+    /// up to 2 mm.
+    #[test]
+    fn reciprocal_near_the_start_is_the_division() {
+        let co = coefficients();
+        for &x0 in &[0.0, 0.1, -0.2, 0.23] {
+            let r0 = capacity_reciprocal(&co, x0);
+            for &dx in &[0.0, 1e-5, -2.5e-4, 2e-3] {
+                let exact = capacity_reciprocal(&co, x0 + dx);
+                let rel = (reciprocal_near(&co, r0, x0 + dx) - exact).abs() / exact;
+                let tol = match (dx.abs() <= 2.5e-4, x0.abs() <= 0.1) {
+                    (true, true) => 1e-12,
+                    (true, false) => 1e-9,
+                    (false, _) => 1e-6,
+                };
+                assert!(rel < tol, "x0 {x0}, dx {dx}: {rel:e}");
+            }
+        }
     }
 
     #[test]
