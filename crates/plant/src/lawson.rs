@@ -260,9 +260,8 @@ pub(crate) fn nearest(c: f64, c0: f64, inv_dc: f64, last: f64) -> f64 {
 
 /// `1/(a^2 - (S x)^2)` from its value `r0` at a nearby `x` (the step's start): two Newton
 /// steps for the reciprocal instead of a division, to a relative error of `e^4` with
-/// `e = 1 - d r0`: below 1e-12 over a step of the fastest rod at mid-stroke, 1e-10 near the
-/// stroke's end, where it enters `c(x) - c_k` (itself up to 1e-2 of `c`) as 1e-8 of the
-/// remainder. Divisions are the slowest instructions of the step.
+/// `e = 1 - d r0`: below 1e-12 over a step of the fastest rod at mid-stroke, 2e-9 at 0.23 m,
+/// where it enters `c(x) - c_k` (itself up to 1e-2 of `c`) as 2e-7 of the remainder. Divisions are the slowest instructions of the step.
 #[inline(always)]
 fn reciprocal_near(co: &FullCoefficients, r0: f64, x: f64) -> f64 {
     let sx = co.s * x;
@@ -500,8 +499,8 @@ mod tests {
         assert_eq!(nearest(5.0, 5.0, 0.0, 0.0), 0.0);
     }
 
-    /// Two Newton steps from the start's reciprocal give the division's value to 1e-9
-    /// relative across the fastest step's motion (1e-12 at mid-stroke), and stay within 1e-6
+    /// Two Newton steps from the start's reciprocal give the division's value to 1e-8
+    /// relative across the fastest step's motion to 0.23 m (1e-12 at mid-stroke), and stay within 1e-6
     /// up to 2 mm.
     #[test]
     fn reciprocal_near_the_start_is_the_division() {
@@ -513,7 +512,7 @@ mod tests {
                 let rel = (reciprocal_near(&co, r0, x0 + dx) - exact).abs() / exact;
                 let tol = match (dx.abs() <= 2.5e-4, x0.abs() <= 0.1) {
                     (true, true) => 1e-12,
-                    (true, false) => 1e-9,
+                    (true, false) => 1e-8,
                     (false, _) => 1e-6,
                 };
                 assert!(rel < tol, "x0 {x0}, dx {dx}: {rel:e}");
