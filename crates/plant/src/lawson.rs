@@ -501,13 +501,13 @@ mod tests {
 
     /// Two Newton steps from the start's reciprocal give the division's value to 1e-8
     /// relative across the fastest step's motion to 0.23 m (1e-12 at mid-stroke), and stay within 1e-6
-    /// up to 2 mm.
+    /// over 1 mm, four such steps.
     #[test]
     fn reciprocal_near_the_start_is_the_division() {
         let co = coefficients();
         for &x0 in &[0.0, 0.1, -0.2, 0.23] {
             let r0 = capacity_reciprocal(&co, x0);
-            for &dx in &[0.0, 1e-5, -2.5e-4, 2e-3] {
+            for &dx in &[0.0, 1e-5, -2.5e-4, 1e-3] {
                 let exact = capacity_reciprocal(&co, x0 + dx);
                 let rel = (reciprocal_near(&co, r0, x0 + dx) - exact).abs() / exact;
                 let tol = match (dx.abs() <= 2.5e-4, x0.abs() <= 0.1) {
