@@ -500,8 +500,8 @@ mod tests {
     }
 
     /// Two Newton steps from the start's reciprocal give the division's value to 1e-8
-    /// relative across the fastest step's motion to 0.23 m (1e-12 at mid-stroke), and stay within 1e-6
-    /// over 1 mm, four such steps.
+    /// relative across the fastest step's motion up to 0.23 m (1e-12 at mid-stroke), and
+    /// within 1e-6 over 1 mm, four such steps.
     #[test]
     fn reciprocal_near_the_start_is_the_division() {
         let co = coefficients();
