@@ -47,7 +47,8 @@ pub struct SimulationSpec {
     /// `load.v_s = 0`). `rk4`: classical RK4, any plant and load. `auto`: `lawson` where it
     /// applies, `rk4` elsewhere. The resolved campaign records the choice.
     pub integrator: String,
-    /// Steps per sample. Default 2 with `lawson`, 16 with `rk4`: both accurate to 1e-8 m and
+    /// Steps per sample (with `lawson`: while the fast pair rings, one otherwise). Default 2
+    /// with `lawson`, 16 with `rk4`: both accurate to 1e-8 m and
     /// 1e-4 of the peak pressure with margin 3.4 over the parameter box of
     /// `campaigns/bench.toml` (README, "Integrator and its accuracy").
     pub substeps: Option<u32>,

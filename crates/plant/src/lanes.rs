@@ -26,13 +26,13 @@
 //! ([`FullPlant::fits_lanes`]); other loads use [`ClosedLoop`].
 //!
 //! **Lawson RK4.** With [`Integrator::Lawson`] the lanes take the integrator built for the
-//! stiff pair instead (`lawson.rs`, `lanes_lawson.rs`): 2 steps per sample instead of 16,
-//! each lane from its own table, steps with an event or a sign change of `v` done again with
-//! RK4 at `T_s / 32` and the same event code. It has no scalar twin: one lane
-//! (`FullLanes::<1>`) is the scalar run, and lanes of any width and instruction set give its
-//! results bit for bit (`lawson_lanes_match_one_lane_bit_for_bit`). Measured
-//! (`cargo run --release -p eha-plant --example lanes_speed 5 0`): 31-33 ns per run and
-//! sample on AVX-512 at 16 lanes, against 60 ns for RK4 at 16 substeps.
+//! stiff pair instead (`lawson.rs`, `lanes_lawson.rs`): one step per sample, 2 while the
+//! fast pair rings, instead of 16; each lane from its own table; steps with an event or a
+//! sign change of `v` done again with RK4 at `T_s / 32` and the same event code. It has no
+//! scalar twin: one lane (`FullLanes::<1>`) is the scalar run, and lanes of any width and
+//! instruction set give its results bit for bit (`lawson_lanes_match_one_lane_bit_for_bit`).
+//! Measured (`cargo run --release -p eha-plant --example lanes_speed 7 16 0`): 18-19 ns per
+//! run and sample at 16 lanes, against 61 ns for RK4 at 16 substeps.
 //!
 //! Measured (`cargo run --release -p eha-plant --example lanes_speed 5 4 6 8 12 16`, 2-core
 //! AVX-512 KVM guest, one noisy run): at 4 substeps 15-16 ns per run and sample at 16 lanes
@@ -471,6 +471,15 @@ impl<const L: usize> FullLanes<L> {
             w: self.w,
             x_r: self.x_r,
         };
+    }
+
+    /// Keep lane `i`'s state as the start of the current step.
+    fn save_start_of(&mut self, i: usize) {
+        self.start.x[i] = self.x[i];
+        self.start.v[i] = self.v[i];
+        self.start.p[i] = self.p[i];
+        self.start.w[i] = self.w[i];
+        self.start.x_r[i] = self.x_r[i];
     }
 
     /// Some lane's state is not finite or its rod left the stroke.

@@ -4,6 +4,23 @@
 //! position, `sgn(v)` changing) does that step again from its start with classical RK4 at
 //! [`FINE_STEPS`] steps and the scalar loop's event code ([`eventful_substep`]).
 //!
+//! **Quiet and ringing lanes.** A lane rings (takes `steps` steps per sample) for
+//! [`RING_SAMPLES`] after a command edge, a transition or a fallback step, and in a sample
+//! with an event due; otherwise it is quiet and takes one step of `T_s`. A sample is one
+//! pass over the lanes with the quiet lanes' step, then, if some lane rings, `steps` passes
+//! with the small step; in each pass the lanes of the other kind compute and are put back.
+//! Whether a lane rings depends on that lane alone, so its results do not depend on its
+//! neighbours. Measured (`cargo run --release -p eha-plant --example lanes_speed 7 16 0`):
+//! 18-19 ns per run-sample on AVX-512 and AVX2 at 16 lanes, against 61 for RK4 at 16
+//! substeps in the same process (28-30 with 2 steps in every sample).
+//!
+//! **Vectorisation is fragile here.** The compiler vectorises the step's loop only if
+//! nothing in it can alias the state it stores (stores and reads through `self.lawson`, a
+//! box, are done outside the loop or on copies) and no per-lane select or restore sits in or
+//! next to it; otherwise it falls back to scalar code, 2.5-3 times the instructions
+//! (valgrind's instruction count on `lanes_speed` shows it at once: 825 million against
+//! 2 240 million).
+//!
 //! **The table point in the lanes.** Each lane's current point is copied into a
 //! `[field][lane]` block read with plain vector loads; a first pass over the lanes finds each
 //! lane's nearest point and copies only those that changed (some lane's does at a few percent
@@ -18,8 +35,16 @@ use crate::closed_loop::{Stages, rk4_step};
 use crate::events::{Dynamics, Substep, crosses, eventful_substep, next_event, settle};
 use crate::fault::Effect;
 use crate::lawson::{
-    self, FINE_STEPS, STRIDE, TABLE_POINTS, Table, capacity_reciprocal, inv_capacity, nearest,
+    self, F_B, F_BH, F_E, F_EH, FINE_STEPS, STRIDE, TABLE_POINTS, Table, capacity_reciprocal,
+    inv_capacity, nearest,
 };
+
+/// Samples after a command edge, a fault event or a fallback step during which a lane takes
+/// its `steps` Lawson steps per sample; otherwise it takes one step of `T_s`. The fast pair,
+/// excited by those, decays at 430 1/s or faster: by 2e-4 in 20 ms. One step of `T_s`
+/// misses the pressure tolerance only while it rings (the step's quadrature of the
+/// remainder does not resolve its 4-6 rad per sample), by up to 3.1x at a command edge.
+pub(crate) const RING_SAMPLES: u64 = 20;
 
 /// Which of a lane's tables its effect uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -63,6 +88,17 @@ pub(super) struct LawsonLanes<const L: usize> {
     /// The prefilter's decays over half a fallback step and a whole one.
     fine_half: [f64; L],
     fine_full: [f64; L],
+    /// The prefilter's decays over half a sample and a whole one, for a step of `T_s`.
+    big_half: [f64; L],
+    big_full: [f64; L],
+    /// Whether quiet lanes take one step of `T_s` (with more than one step per sample).
+    adaptive: bool,
+    /// A lane takes the small steps in samples before this one.
+    ring_until: [u64; L],
+    /// The command of the previous sample: an edge starts a ring window.
+    last_x_c: [f64; L],
+    /// The lane takes the small steps in the current sample.
+    ring: [bool; L],
 }
 
 impl<const L: usize> LawsonLanes<L> {
@@ -81,6 +117,12 @@ impl<const L: usize> LawsonLanes<L> {
             fine_steps: [0; L],
             fine_half: [0.0; L],
             fine_full: [0.0; L],
+            big_half: [0.0; L],
+            big_full: [0.0; L],
+            adaptive: false,
+            ring_until: [0; L],
+            last_x_c: [0.0; L],
+            ring: [true; L],
         }
     }
 
@@ -110,6 +152,9 @@ impl<const L: usize> FullLanes<L> {
         }
         law.fine_half[i] = pf.decay(0.5 * hf);
         law.fine_full[i] = pf.decay(hf);
+        law.big_half[i] = pf.decay(0.5 * self.t_s);
+        law.big_full[i] = pf.decay(self.t_s);
+        law.adaptive = self.substeps > 1;
     }
 
     /// Lane `i` integrates under `effect` from now, with its rod at `x`: pick (or build) the
@@ -141,49 +186,100 @@ impl<const L: usize> FullLanes<L> {
         law.fine_only[i] = false;
     }
 
-    /// One sample of every live lane with the Lawson step (module docs).
+    /// One sample of every live lane with the Lawson step (module docs): first the quiet
+    /// lanes' one step of `T_s`, then the ringing lanes' `steps` steps, each pass a loop over
+    /// all lanes in which the others keep their state (one step length per loop: a length
+    /// per lane keeps the compiler from vectorising it).
     #[inline(always)]
     pub(super) fn lawson_sample(&mut self, x_c: &[f64; L]) {
-        let first = self.sample * u64::from(self.substeps);
-        for s in 0..u64::from(self.substeps) {
-            let n_end = first + s + 1;
+        let steps = u64::from(self.substeps);
+        let first = self.sample * steps;
+        let (any_ring, all_ring) = self.lawson_ring(x_c, first + steps);
+        // Pass 0 is the quiet lanes' step, passes 1 to `steps` the ringing lanes' steps; one
+        // loop, so that the step is compiled once.
+        let from = if all_ring { 1 } else { 0 };
+        let to = if any_ring { steps } else { 0 };
+        for pass in from..=to {
+            let big = pass == 0;
+            let n_end = first + pass.max(1);
             if n_end >= self.next_watch {
                 self.start_watching(n_end);
             }
-            let due = n_end >= self.next_transition;
-            let r0 = self.lawson_points();
-            let redo = self.lawson_step(x_c, &r0);
-            let mut reached = false;
-            if self.watching {
-                for i in 0..L {
-                    reached |= crosses(self.start.x[i], self.x[i], self.watch[i]);
-                }
+            let due = !big && n_end >= self.next_transition;
+            let r0 = self.lawson_points(big);
+            let mut redo = self.lawson_step(x_c, &r0, big);
+            if any_ring && !all_ring {
+                redo = self.lawson_restore(big);
             }
-            if redo || reached || due {
-                self.lawson_events(x_c, n_end);
+            if redo || due || self.reached() {
+                self.lawson_events(x_c, n_end, big);
             }
             if self.any_bad() {
-                self.check(n_end);
+                self.check(if big { first + steps } else { n_end });
             }
         }
         self.sample += 1;
     }
 
-    /// Find every lane's nearest table point and copy the ones that changed; returns each
-    /// lane's `1/(a^2 - (S x)^2)` at the step's start, which the step starts from.
+    /// Some lane watching for its jam position crossed it over the last step.
     #[inline(always)]
-    fn lawson_points(&mut self) -> [f64; L] {
+    fn reached(&self) -> bool {
+        let mut reached = false;
+        if self.watching {
+            for i in 0..L {
+                reached |= crosses(self.start.x[i], self.x[i], self.watch[i]);
+            }
+        }
+        reached
+    }
+
+    /// Which lanes take the small steps this sample (its last step ends at `n_last`): all
+    /// without adaptivity; otherwise those in a ring window (opened here by a command edge)
+    /// or with an event due in the sample. Whether some lane does, and whether all do.
+    #[inline(always)]
+    fn lawson_ring(&mut self, x_c: &[f64; L], n_last: u64) -> (bool, bool) {
+        let k = self.sample;
+        let law = self.lawson.as_mut().expect("Lawson lanes");
+        let mut ring = [true; L];
+        let mut ring_until = law.ring_until;
+        let (mut any, mut all) = (false, true);
+        for i in 0..L {
+            if x_c[i] != law.last_x_c[i] {
+                ring_until[i] = k + RING_SAMPLES;
+            }
+            ring[i] = !law.adaptive
+                || ring_until[i] > k
+                || self.transition_at[i] <= n_last
+                || law.fine_only[i];
+            any |= ring[i];
+            all &= ring[i];
+        }
+        law.ring_until = ring_until;
+        law.last_x_c = *x_c;
+        law.ring = ring;
+        (any, all)
+    }
+
+    /// Find the nearest table point of every lane stepping in this pass (the quiet lanes with
+    /// `big`, the ringing ones without) and copy the ones that changed; returns each lane's
+    /// `1/(a^2 - (S x)^2)` at the step's start, which the step starts from.
+    #[inline(always)]
+    fn lawson_points(&mut self, big: bool) -> [f64; L] {
         let law = self.lawson.as_ref().expect("Lawson lanes");
         let mut ks = [0.0; L];
         let mut r0 = [0.0; L];
         let mut changed = false;
+        // Keys of small-step points are even, of whole-sample ones odd.
+        let odd = if big { 1.0 } else { 0.0 };
         for i in 0..L {
             let co = self.coef.get(i);
             r0[i] = capacity_reciprocal(&co, self.x[i]);
             let c = co.two_a_b * r0[i];
             let k = nearest(c, law.c0[i], law.inv_dc[i], law.last[i]);
-            ks[i] = law.base[i] + k;
-            // NaN keys (none yet) never compare equal.
+            let key = (law.base[i] + k).mul_add(2.0, odd);
+            let active = law.ring[i] != big;
+            ks[i] = if active { key } else { law.key[i] };
+            // NaN keys (none yet) never compare equal; a refill skips them.
             changed |= ks[i] != law.key[i];
         }
         if changed {
@@ -197,25 +293,32 @@ impl<const L: usize> FullLanes<L> {
     #[cold]
     #[inline(never)]
     fn lawson_refill(&mut self, ks: &[f64; L]) {
-        let h = self.h;
+        let (h, t_s) = (self.h, self.t_s);
         for i in 0..L {
             let law = self.lawson.as_mut().expect("Lawson lanes");
-            if ks[i] == law.key[i] {
+            if ks[i] == law.key[i] || ks[i].is_nan() {
                 continue;
             }
             let co = self.coef.get(i);
             let tau = self.prefilter[i].tau_r;
-            let k = ks[i] as usize % TABLE_POINTS;
+            let key = ks[i] as usize;
+            let (k, big) = ((key / 2) % TABLE_POINTS, key % 2 == 1);
             let tables = &mut law.tables[i];
             let table = match law.which[i] {
                 Which::Free => &mut tables.free,
                 Which::Friction => tables.friction.as_mut().expect("selected"),
                 Which::Lock => tables.lock.as_mut().expect("selected"),
             };
-            match table.get(&co, tau, h, k) {
+            match table.get(&co, tau, (h, t_s), k) {
                 Some(point) => {
                     for f in 0..STRIDE {
                         law.cur[f][i] = point[f];
+                    }
+                    if big {
+                        for f in 0..16 {
+                            law.cur[F_EH + f][i] = point[F_BH + f];
+                            law.cur[F_E + f][i] = point[F_B + f];
+                        }
                     }
                 }
                 None => law.fine_only[i] = true,
@@ -224,14 +327,22 @@ impl<const L: usize> FullLanes<L> {
         }
     }
 
-    /// One Lawson step of every lane, keeping each lane's start for the fallback; some lane's
-    /// step is to be done again.
+    /// One Lawson step of every lane with the step of this pass (the quiet lanes', `T_s`,
+    /// with `big`; the ringing ones', `h`, without), keeping each lane's start for the
+    /// fallback; some lane's step is to be done again. The lanes of the other kind are put
+    /// back by [`Self::lawson_restore`].
     #[inline(always)]
-    fn lawson_step(&mut self, x_cs: &[f64; L], r0: &[f64; L]) -> bool {
-        let h = self.h;
+    fn lawson_step(&mut self, x_cs: &[f64; L], r0: &[f64; L], big: bool) -> bool {
+        let h = if big { self.t_s } else { self.h };
         let law = self.lawson.as_mut().expect("Lawson lanes");
+        let (decay_half, decay_full) = if big {
+            (law.big_half, law.big_full)
+        } else {
+            (self.decay_half, self.decay_full)
+        };
         // Written here and copied out after the loop: a store through `law` inside it could
-        // alias the lanes' state for all the compiler knows, and the loop would not vectorise.
+        // alias the lanes' state for all the compiler knows, and the loop would not vectorise;
+        // for the same reason the decays are copies, not references into `law`.
         let mut redo = [false; L];
         let fine_only = law.fine_only;
         let mut any = false;
@@ -248,7 +359,7 @@ impl<const L: usize> FullLanes<L> {
             self.start.x_r[i] = self.x_r[i];
             let x_c = x_cs[i];
             let cur = &law.cur;
-            let decays = (self.decay_half[i], self.decay_full[i]);
+            let decays = (decay_half[i], decay_full[i]);
             let z1 = lawson::step(
                 |f| cur[f][i],
                 &co,
@@ -258,7 +369,7 @@ impl<const L: usize> FullLanes<L> {
                 x_c,
                 decays,
                 self.constant[i],
-                h,
+                (h, 0.5 * h, h / 6.0),
             );
             // A locked lane's `L` keeps `v` at zero; the sign test needs no exception.
             let (v0, v1) = (z[1], z1[1]);
@@ -266,24 +377,66 @@ impl<const L: usize> FullLanes<L> {
             redo[i] = flip | fine_only[i];
             any |= redo[i];
             [self.x[i], self.v[i], self.p[i], self.w[i]] = z1;
-            self.x_r[i] = (self.x_r[i] - x_c).mul_add(self.decay_full[i], x_c);
+            self.x_r[i] = (self.x_r[i] - x_c).mul_add(decays.1, x_c);
         }
         law.redo = redo;
         any
     }
 
-    /// The lanes with something in the step ending at `n_end`: those to be redone (a sign
-    /// change of `v`, a singular table, an onset or release inside, the rod reaching its jam
-    /// position) do it again with the fallback; then every lane due applies the transitions
-    /// due at the step's end, as the RK4 lanes do.
+    /// Lanes not stepping in this pass go back to their start, and only the stepping lanes'
+    /// steps are to be redone; whether some is. Out of line, and only in samples where some
+    /// lanes ring and some do not: next to the step's loop it keeps that loop from vectorising.
+    #[inline(never)]
+    fn lawson_restore(&mut self, big: bool) -> bool {
+        let law = self.lawson.as_mut().expect("Lawson lanes");
+        let mut any = false;
+        for i in 0..L {
+            if law.ring[i] == big {
+                self.x[i] = self.start.x[i];
+                self.v[i] = self.start.v[i];
+                self.p[i] = self.start.p[i];
+                self.w[i] = self.start.w[i];
+                self.x_r[i] = self.start.x_r[i];
+                law.redo[i] = false;
+            }
+            any |= law.redo[i];
+        }
+        any
+    }
+
+    /// The lanes of this pass with something in the step ending at `n_end`. A ringing lane
+    /// (`!big`) to be redone (a sign change of `v`, a singular table, an onset or release
+    /// inside, the rod reaching its jam position) does its step again with the fallback; then
+    /// every ringing lane due applies the transitions due at the step's end, as the RK4 lanes
+    /// do. A quiet lane (`big`: one step of `T_s`, the sample's first step ending at
+    /// `n_end`) has no event due in its sample; one to be redone does its whole sample again
+    /// with the fallback. A lane redone or with a transition rings from the next sample.
     #[cold]
     #[inline(never)]
-    fn lawson_events(&mut self, commands: &[f64; L], n_end: u64) {
+    fn lawson_events(&mut self, commands: &[f64; L], n_end: u64, big: bool) {
         let h = self.h;
         let (t0, t1) = ((n_end - 1) as f64 * h, n_end as f64 * h);
+        let steps = u64::from(self.substeps);
+        let rings_from = self.sample + 1 + RING_SAMPLES;
         for i in 0..L {
             let law = self.lawson.as_ref().expect("Lawson lanes");
+            if law.ring[i] == big {
+                continue;
+            }
             let crossed = crosses(self.start.x[i], self.x[i], self.watch[i]);
+            if big {
+                if law.redo[i] || crossed {
+                    for s in 0..steps {
+                        if s > 0 {
+                            self.save_start_of(i);
+                        }
+                        self.lawson_fallback(i, commands[i], n_end + s);
+                        self.transition(i, n_end + s);
+                    }
+                    self.lawson.as_mut().expect("Lawson lanes").ring_until[i] = rings_from;
+                }
+                continue;
+            }
             let due = n_end >= self.transition_at[i];
             let inside = due
                 && self.fault[i]
@@ -294,6 +447,7 @@ impl<const L: usize> FullLanes<L> {
             }
             if redo || due {
                 self.transition(i, n_end);
+                self.lawson.as_mut().expect("Lawson lanes").ring_until[i] = rings_from;
             }
         }
         self.next_transition = self.transition_at.iter().copied().min().unwrap_or(u64::MAX);

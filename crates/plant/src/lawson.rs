@@ -19,6 +19,13 @@
 //!   the remainder would bias the rest state and let `v` chatter about 0.
 //! - A jammed rod has a fixed `c`: its `L` is built at the lock's own `c` (one point).
 //!
+//! **Steps.** One step of `T_s` is accurate except while the fast pair rings (its 4-6 rad
+//! per sample are then more than the step's quadrature of the remainder resolves: up to 3.1
+//! times the pressure tolerance at a command edge). So a lane takes `steps` (2) steps per
+//! sample for 20 samples after anything that excites the pair (a command edge, a fault
+//! event, a fallback step; the pair decays at 430 1/s or faster, by 2e-4 in 20 ms) and one
+//! step otherwise: about one sample in 200 of a lane is a ringing one.
+//!
 //! What the step does not handle is left to classical RK4 at `T_s / 32` over that step (the
 //! caller's fallback, [`FINE_STEPS`] steps): an onset or a release inside it, the rod reaching
 //! a jam position, and `sgn(v)` changing over it (the load's jump inside the step is
@@ -46,8 +53,10 @@ type V4 = SVector<f64, 4>;
 pub enum Integrator {
     /// Classical RK4 in `substeps` equal steps per sample: any plant, any load.
     Rk4 { substeps: u32 },
-    /// Lawson RK4 in `steps` equal steps per sample (module docs): the full plant with the
-    /// paper's load only ([`crate::FullPlant::fits_lanes`]), in [`crate::FullLanes`].
+    /// Lawson RK4 (module docs): `steps` equal steps per sample while the fast pair rings
+    /// (for 20 samples after a command edge, a fault event or a fallback step), one step of
+    /// `T_s` otherwise. The full plant with the paper's load only
+    /// ([`crate::FullPlant::fits_lanes`]), in [`crate::FullLanes`].
     Lawson { steps: u32 },
 }
 
@@ -87,19 +96,24 @@ pub const TABLE_POINTS: usize = 128;
 /// last point serves (a larger remainder, still integrated).
 pub(crate) const TABLE_SPAN: f64 = 0.92;
 
-/// Numbers per table point, padded from 45 to whole cache lines.
+/// Numbers a step reads of a table point, padded from 45 to whole cache lines.
 pub(crate) const STRIDE: usize = 48;
 /// Field offsets in a point: `c_k`, `e^{L h/2}` and `e^{L h}` column by column, `q_c`,
-/// `q_0`, `q_1`.
+/// `q_0`, `q_1`; then the exponentials of a whole sample's step, `e^{L T_s/2}` and
+/// `e^{L T_s}`, which a step of `T_s` reads in place of the first two.
 pub(crate) const F_C: usize = 0;
 pub(crate) const F_EH: usize = 1;
 pub(crate) const F_E: usize = 17;
 pub(crate) const F_QC: usize = 33;
 pub(crate) const F_Q0: usize = 37;
 pub(crate) const F_Q1: usize = 41;
+pub(crate) const F_BH: usize = 48;
+pub(crate) const F_B: usize = 64;
+/// Numbers per stored point.
+pub(crate) const POINT: usize = 80;
 
-/// One table point as [`STRIDE`] numbers.
-pub(crate) type Point = [f64; STRIDE];
+/// One table point as [`POINT`] numbers.
+pub(crate) type Point = [f64; POINT];
 
 /// `1/C_H(x) = 2 a B / (a^2 - (S x)^2)`, as [`FullCoefficients::rates`] computes it.
 #[inline(always)]
@@ -127,7 +141,8 @@ fn linear(co: &FullCoefficients, c: f64, damping: f64, locked: bool) -> M4 {
     a
 }
 
-/// The table point at `c` for `effect`, prefilter time constant `tau` and step `h`; `None`
+/// The table point at `c` for `effect`, prefilter time constant `tau`, step `h` and sample
+/// period `t_s`; `None`
 /// when `L` (or `L + I/tau`) is singular, where `z_p` has no closed form of this kind (no
 /// physical plant: `det L = c_r S c D / M`).
 pub(crate) fn point(
@@ -136,6 +151,7 @@ pub(crate) fn point(
     tau: f64,
     c: f64,
     h: f64,
+    t_s: f64,
 ) -> Option<Point> {
     let (damping, _) = co.effect_terms(effect);
     let l = linear(co, c, damping, effect.locked);
@@ -165,15 +181,21 @@ pub(crate) fn point(
     // relative error is near 1e-10 instead of rounding).
     let d = V4::new(0.1, 0.1, 1e6, 1e3);
     let balanced = M4::from_fn(|r, c| l[(r, c)] * d[c] / d[r]);
-    let half_b = (balanced * (0.5 * h)).exp();
-    let half = M4::from_fn(|r, c| half_b[(r, c)] * d[r] / d[c]);
-    let full = half * half;
-    let mut out = [0.0; STRIDE];
+    let exp_half = |len: f64| {
+        let half_b = (balanced * (0.5 * len)).exp();
+        let half = M4::from_fn(|r, c| half_b[(r, c)] * d[r] / d[c]);
+        (half, half * half)
+    };
+    let (half, full) = exp_half(h);
+    let (big_half, big) = exp_half(t_s);
+    let mut out = [0.0; POINT];
     out[F_C] = c;
     for col in 0..4 {
         for row in 0..4 {
             out[F_EH + 4 * col + row] = half[(row, col)];
             out[F_E + 4 * col + row] = full[(row, col)];
+            out[F_BH + 4 * col + row] = big_half[(row, col)];
+            out[F_B + 4 * col + row] = big[(row, col)];
         }
     }
     for r in 0..4 {
@@ -233,7 +255,7 @@ impl Table {
         &mut self,
         co: &FullCoefficients,
         tau: f64,
-        h: f64,
+        (h, t_s): (f64, f64),
         k: usize,
     ) -> Option<&Point> {
         if self.points[k].is_none() && !self.singular[k] {
@@ -242,7 +264,7 @@ impl Table {
             } else {
                 self.c0 + k as f64 / self.inv_dc
             };
-            self.points[k] = point(co, &self.effect, tau, c, h);
+            self.points[k] = point(co, &self.effect, tau, c, h, t_s);
             self.singular[k] = self.points[k].is_none();
         }
         self.points[k].as_ref()
@@ -293,7 +315,9 @@ pub(crate) fn aero(k_aero_over_m: f64, x: f64, v: f64) -> f64 {
 /// One Lawson RK4 step of length `h` of one run from `z`, reading its table point through
 /// `t(field)` (module docs): `r0` the [`capacity_reciprocal`] at the start, the reference
 /// `x_r0` there, the command `x_c`, the prefilter's decays over `h/2` and `h`, and the
-/// constant term of `v'` (`-(F_0 + F_x)/M`, zero while locked). Returns the state at the
+/// constant term of `v'` (`-(F_0 + F_x)/M`, zero while locked), and the step `h` with
+/// `h/2` and `h/6` (given, not computed: a division per lane in the lanes' loop keeps the
+/// compiler from vectorising it). Returns the state at the
 /// step's end. Written once for every lane, in a fixed order with `f64::mul_add` (one
 /// rounding, on every machine), so that it gives the same bits in any lane and build.
 #[allow(clippy::too_many_arguments)]
@@ -307,7 +331,7 @@ pub(crate) fn step(
     x_c: f64,
     (decay_half, decay_full): (f64, f64),
     constant: f64,
-    h: f64,
+    (h, half, sixth): (f64, f64, f64),
 ) -> [f64; 4] {
     let c_k = t(F_C);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
@@ -316,7 +340,6 @@ pub(crate) fn step(
     let cst = constant - load0;
     let dd = x_r0 - x_c;
     let (ddh, ddf) = (dd * decay_half, dd * decay_full);
-    let (half, sixth) = (0.5 * h, h / 6.0);
     // Loops rather than `array::from_fn`: a closure's `mul_add` would be a library call.
     let mut zph = [0.0; 4];
     let mut zp1 = [0.0; 4];
@@ -413,7 +436,7 @@ mod tests {
         };
         let x_c = 0.1;
         let c = inv_capacity(&co, 0.0);
-        let pt = point(&co, &Effect::NONE, 0.3, c, 5e-4).expect("regular");
+        let pt = point(&co, &Effect::NONE, 0.3, c, 5e-4, 1e-3).expect("regular");
         let (_, constant) = co.effect_terms(&Effect::NONE);
         let zp: [f64; 4] = std::array::from_fn(|r| pt[F_QC + r] * constant + pt[F_Q0 + r] * x_c);
         // At rest the rod sits where the pressure balances F_0, near the command.
@@ -449,7 +472,7 @@ mod tests {
         };
         let (h, tau) = (5e-4, 0.3);
         let c = inv_capacity(&co, 0.0);
-        let pt = point(&co, &Effect::NONE, tau, c, h).expect("regular");
+        let pt = point(&co, &Effect::NONE, tau, c, h, 2.0 * h).expect("regular");
         let (damping, constant) = co.effect_terms(&Effect::NONE);
         let l = linear(&co, c, damping, false);
         let (x_r0, x_c) = (0.05, 0.2);
@@ -474,7 +497,17 @@ mod tests {
             z += (k1 + (k2 + k3) * 2.0 + k4) * (hf / 6.0);
         }
         let r0 = capacity_reciprocal(&co, z0[0]);
-        let got = step(|i| pt[i], &co, z0, r0, x_r0, x_c, decays, constant, h);
+        let got = step(
+            |i| pt[i],
+            &co,
+            z0,
+            r0,
+            x_r0,
+            x_c,
+            decays,
+            constant,
+            (h, 0.5 * h, h / 6.0),
+        );
         for r in 0..4 {
             assert!(
                 (got[r] - z[r]).abs() < 1e-12 * z[r].abs(),
@@ -526,6 +559,6 @@ mod tests {
             w_xr: 0.0,
             ..coefficients()
         };
-        assert!(point(&co, &Effect::NONE, 0.3, inv_capacity(&co, 0.0), 5e-4).is_none());
+        assert!(point(&co, &Effect::NONE, 0.3, inv_capacity(&co, 0.0), 5e-4, 1e-3).is_none());
     }
 }
