@@ -30,7 +30,7 @@
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use super::{FullLanes, LaneModel};
+use super::{FullLanes, Isa, LaneModel};
 use crate::closed_loop::{Stages, rk4_step};
 use crate::events::{Dynamics, Substep, crosses, eventful_substep, next_event, settle};
 use crate::fault::Effect;
@@ -414,6 +414,25 @@ impl<const L: usize> FullLanes<L> {
     #[cold]
     #[inline(never)]
     fn lawson_events(&mut self, commands: &[f64; L], n_end: u64, big: bool) {
+        #[cfg(target_arch = "x86_64")]
+        if self.isa != Isa::Portable {
+            // SAFETY: the lanes only take an instruction set the machine runs, and both
+            // vector sets include FMA.
+            return unsafe { self.lawson_events_fma(commands, n_end, big) };
+        }
+        self.lawson_events_body(commands, n_end, big);
+    }
+
+    /// [`Self::lawson_events`] with fused multiply-add instructions: out of line, it would
+    /// otherwise call the library's `fma` for every `mul_add` of the fallback's RK4.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    fn lawson_events_fma(&mut self, commands: &[f64; L], n_end: u64, big: bool) {
+        self.lawson_events_body(commands, n_end, big);
+    }
+
+    #[inline(always)]
+    fn lawson_events_body(&mut self, commands: &[f64; L], n_end: u64, big: bool) {
         let h = self.h;
         let (t0, t1) = ((n_end - 1) as f64 * h, n_end as f64 * h);
         let steps = u64::from(self.substeps);
@@ -457,6 +476,7 @@ impl<const L: usize> FullLanes<L> {
     /// Lane `i`'s step ending at `n_end` again from its start, with [`FINE_STEPS`] classical
     /// RK4 steps and the fault's events at their own times ([`eventful_substep`]), the
     /// transitions due at each fine step's end applied there.
+    #[inline(always)]
     fn lawson_fallback(&mut self, i: usize, x_c: f64, n_end: u64) {
         let law = self.lawson.as_mut().expect("Lawson lanes");
         law.fine_steps[i] += 1;

@@ -187,7 +187,13 @@ pub(crate) fn point(
         (half, half * half)
     };
     let (half, full) = exp_half(h);
-    let (big_half, big) = exp_half(t_s);
+    // At 2 steps per sample the whole sample's half step is the small step (exactly: `h` is
+    // `T_s / 2`, a power-of-two division).
+    let (big_half, big) = if 2.0 * h == t_s {
+        (full, full * full)
+    } else {
+        exp_half(t_s)
+    };
     let mut out = [0.0; POINT];
     out[F_C] = c;
     for col in 0..4 {
