@@ -288,8 +288,10 @@ pub(crate) fn nearest(c: f64, c0: f64, inv_dc: f64, last: f64) -> f64 {
 
 /// `1/(a^2 - (S x)^2)` from its value `r0` at a nearby `x` (the step's start): two Newton
 /// steps for the reciprocal instead of a division, to a relative error of `e^4` with
-/// `e = 1 - d r0`: below 1e-12 over a step of the fastest rod at mid-stroke, 2e-9 at 0.23 m,
-/// where it enters `c(x) - c_k` (itself up to 1e-2 of `c`) as 2e-7 of the remainder. Divisions are the slowest instructions of the step.
+/// `e = 1 - d r0`: for a rod moving 0.25 mm over the step, below 1e-12 at mid-stroke and
+/// 2e-9 at 0.23 m; for 1 mm (2 m/s over a whole sample's step), within 1e-6. It enters
+/// `c(x) - c_k` (itself up to 1e-2 of `c`) at most as 1e-4 of the remainder, which is itself
+/// a correction. Divisions are the slowest instructions of the step.
 #[inline(always)]
 fn reciprocal_near(co: &FullCoefficients, r0: f64, x: f64) -> f64 {
     let sx = co.s * x;
