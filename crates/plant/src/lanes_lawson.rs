@@ -5,7 +5,7 @@
 //! [`FINE_STEPS`] steps and the scalar loop's event code ([`eventful_substep`]).
 //!
 //! **Quiet and ringing lanes.** A lane rings (takes `steps` steps per sample) for
-//! [`RING_SAMPLES`] after a command edge, a transition or a fallback step, and in a sample
+//! [`RING_SAMPLES`] after a command edge or a change of its fault's phase, and in a sample
 //! with an event due; otherwise it is quiet and takes one step of `T_s`. A sample is one
 //! pass over the lanes with the quiet lanes' step, then, if some lane rings, `steps` passes
 //! with the small step; in each pass the lanes of the other kind compute and are put back.
@@ -39,7 +39,7 @@ use crate::lawson::{
     inv_capacity, nearest,
 };
 
-/// Samples after a command edge, a fault event or a fallback step during which a lane takes
+/// Samples after a command edge or a change of its fault's phase during which a lane takes
 /// its `steps` Lawson steps per sample; otherwise it takes one step of `T_s`. The fast pair,
 /// excited by those, decays at 430 1/s or faster: by 2e-4 in 20 ms. One step of `T_s`
 /// misses the pressure tolerance only while it rings (the step's quadrature of the
@@ -410,7 +410,9 @@ impl<const L: usize> FullLanes<L> {
     /// every ringing lane due applies the transitions due at the step's end, as the RK4 lanes
     /// do. A quiet lane (`big`: one step of `T_s`, the sample's first step ending at
     /// `n_end`) has no event due in its sample; one to be redone does its whole sample again
-    /// with the fallback. A lane redone or with a transition rings from the next sample.
+    /// with the fallback. A lane whose fault changed phase (an onset, a lock, a release)
+    /// rings from the next sample; a sign change of `v` alone does not excite the fast pair
+    /// (the load's jump is `2 K_aero |x|`, a newton), so its fallback step opens no window.
     #[cold]
     #[inline(never)]
     fn lawson_events(&mut self, commands: &[f64; L], n_end: u64, big: bool) {
@@ -443,6 +445,7 @@ impl<const L: usize> FullLanes<L> {
                 continue;
             }
             let crossed = crosses(self.start.x[i], self.x[i], self.watch[i]);
+            let before = self.phase[i];
             if big {
                 if law.redo[i] || crossed {
                     for s in 0..steps {
@@ -452,7 +455,9 @@ impl<const L: usize> FullLanes<L> {
                         self.lawson_fallback(i, commands[i], n_end + s);
                         self.transition(i, n_end + s);
                     }
-                    self.lawson.as_mut().expect("Lawson lanes").ring_until[i] = rings_from;
+                    if self.phase[i] != before {
+                        self.lawson.as_mut().expect("Lawson lanes").ring_until[i] = rings_from;
+                    }
                 }
                 continue;
             }
@@ -466,7 +471,9 @@ impl<const L: usize> FullLanes<L> {
             }
             if redo || due {
                 self.transition(i, n_end);
-                self.lawson.as_mut().expect("Lawson lanes").ring_until[i] = rings_from;
+                if self.phase[i] != before {
+                    self.lawson.as_mut().expect("Lawson lanes").ring_until[i] = rings_from;
+                }
             }
         }
         self.next_transition = self.transition_at.iter().copied().min().unwrap_or(u64::MAX);

@@ -22,9 +22,9 @@
 //! **Steps.** One step of `T_s` is accurate except while the fast pair rings (its 4-6 rad
 //! per sample are then more than the step's quadrature of the remainder resolves: up to 3.1
 //! times the pressure tolerance at a command edge). So a lane takes `steps` (2) steps per
-//! sample for 20 samples after anything that excites the pair (a command edge, a fault
-//! event, a fallback step; the pair decays at 430 1/s or faster, by 2e-4 in 20 ms) and one
-//! step otherwise: about one sample in 200 of a lane is a ringing one.
+//! sample for 20 samples after anything that excites the pair (a command edge, a change of
+//! the fault's phase; the pair decays at 430 1/s or faster, by 2e-4 in 20 ms) and one step
+//! otherwise: about one sample in 200 of a lane is a ringing one.
 //!
 //! What the step does not handle is left to classical RK4 at `T_s / 32` over that step (the
 //! caller's fallback, [`FINE_STEPS`] steps): an onset or a release inside it, the rod reaching
@@ -54,7 +54,7 @@ pub enum Integrator {
     /// Classical RK4 in `substeps` equal steps per sample: any plant, any load.
     Rk4 { substeps: u32 },
     /// Lawson RK4 (module docs): `steps` equal steps per sample while the fast pair rings
-    /// (for 20 samples after a command edge, a fault event or a fallback step), one step of
+    /// (for 20 samples after a command edge or a change of the fault's phase), one step of
     /// `T_s` otherwise. The full plant with the paper's load only
     /// ([`crate::FullPlant::fits_lanes`]), in [`crate::FullLanes`].
     Lawson { steps: u32 },
