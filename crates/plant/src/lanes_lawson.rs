@@ -25,7 +25,8 @@
 //! `[field][lane]` block read with plain vector loads; a first pass over the lanes finds each
 //! lane's nearest point and copies only those that changed (some lane's does at a few percent
 //! of the steps). Gathering the point from the tables at every step instead costs half as
-//! much again (`examples/lawson_lanes.rs`). Points are computed when a lane first needs them.
+//! much again (measured on the prototype, example `lawson_lanes` of commit `ec97c4e`).
+//! Points are computed when a lane first needs them.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]

@@ -32,8 +32,10 @@
 //! otherwise a velocity error of ~1e-6 m/s that the hydraulic stiffness turns into a pressure
 //! error near 1e-4 of the peak). That is one step in a few hundred.
 //!
-//! Accuracy and cost were measured on a prototype first (`examples/lawson.rs`,
-//! `examples/lawson_lanes.rs`); the production scheme's figures are in the README
+//! Accuracy and cost were measured on two prototypes first (examples `lawson` and
+//! `lawson_lanes`, removed once this module replaced them; commit `ec97c4e` has them, with
+//! the variants they compared: table sizes, interpolation, table layouts in the lanes); the
+//! production scheme's figures are in the README
 //! ("Integrator and its accuracy") and checked by `lawson_meets_the_tolerances` in the lanes'
 //! tests.
 
