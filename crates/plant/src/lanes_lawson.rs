@@ -7,17 +7,19 @@
 //! **Quiet and ringing lanes.** A lane rings (takes `steps` steps per sample) for
 //! [`RING_SAMPLES`] after a command edge or a change of its fault's phase, and in a sample
 //! with an event due; otherwise it is quiet and takes one step of `T_s`. A sample is one
-//! pass over the lanes with the quiet lanes' step, then, if some lane rings, `steps` passes
-//! with the small step; in each pass the lanes of the other kind compute and are put back.
-//! Whether a lane rings depends on that lane alone, so its results do not depend on its
-//! neighbours. Measured (`cargo run --release -p eha-plant --example lanes_speed 7 16 0`):
-//! 18-19 ns per run-sample on AVX-512 and AVX2 at 16 lanes, against 61 for RK4 at 16
-//! substeps in the same process (28-30 with 2 steps in every sample).
+//! pass over the lanes in which each takes its first step (of `T_s` or of `h`, by its kind),
+//! then, if some lane rings, `steps - 1` passes for the ringing lanes' other steps, in which
+//! the quiet lanes compute and are put back. Whether a lane rings depends on that lane alone,
+//! so its results do not depend on its neighbours. Measured (`cargo run --release -p
+//! eha-plant --example lanes_speed 7 16 0`): 16.7 ns per run-sample on AVX-512 and 18.4 on
+//! AVX2 at 16 lanes, against 62 for RK4 at 16 substeps in the same process (28-30 with 2
+//! steps in every sample).
 //!
 //! **Vectorisation is fragile here.** The compiler vectorises the step's loop only if
 //! nothing in it can alias the state it stores (stores and reads through `self.lawson`, a
-//! box, are done outside the loop or on copies) and no per-lane select or restore sits in or
-//! next to it; otherwise it falls back to scalar code, 2.5-3 times the instructions
+//! box, are done outside the loop or on copies), no per-lane select or restore sits in or
+//! next to it, and per-lane step lengths come as separate arrays (an array of tuples does
+//! not do); otherwise it falls back to scalar code, 2.5-3 times the instructions
 //! (valgrind's instruction count on `lanes_speed` shows it at once: 825 million against
 //! 2 240 million).
 //!
@@ -196,27 +198,25 @@ impl<const L: usize> FullLanes<L> {
         let steps = u64::from(self.substeps);
         let first = self.sample * steps;
         let (any_ring, all_ring) = self.lawson_ring(x_c, first + steps);
-        // Pass 0 is the quiet lanes' step, passes 1 to `steps` the ringing lanes' steps; one
-        // loop, so that the step is compiled once.
-        let from = if all_ring { 1 } else { 0 };
-        let to = if any_ring { steps } else { 0 };
-        for pass in from..=to {
-            let big = pass == 0;
-            let n_end = first + pass.max(1);
+        // Pass 0 is every lane's first step (the quiet lanes' only one, of `T_s`; the ringing
+        // lanes' first of `h`), the further passes the ringing lanes' other steps.
+        let passes = if any_ring { steps } else { 1 };
+        for pass in 0..passes {
+            let n_end = first + pass + 1;
             if n_end >= self.next_watch {
                 self.start_watching(n_end);
             }
-            let due = !big && n_end >= self.next_transition;
-            let r0 = self.lawson_points(big);
-            let mut redo = self.lawson_step(x_c, &r0, big);
-            if any_ring && !all_ring {
-                redo = self.lawson_restore(big);
+            let due = n_end >= self.next_transition;
+            let r0 = self.lawson_points(pass);
+            let mut redo = self.lawson_step(x_c, &r0);
+            if pass > 0 && !all_ring {
+                redo = self.lawson_restore();
             }
             if redo || due || self.reached() {
-                self.lawson_events(x_c, n_end, big);
+                self.lawson_events(x_c, n_end, pass);
             }
             if self.any_bad() {
-                self.check(if big { first + steps } else { n_end });
+                self.check(n_end);
             }
         }
         self.sample += 1;
@@ -265,21 +265,21 @@ impl<const L: usize> FullLanes<L> {
     /// `big`, the ringing ones without) and copy the ones that changed; returns each lane's
     /// `1/(a^2 - (S x)^2)` at the step's start, which the step starts from.
     #[inline(always)]
-    fn lawson_points(&mut self, big: bool) -> [f64; L] {
+    fn lawson_points(&mut self, pass: u64) -> [f64; L] {
         let law = self.lawson.as_ref().expect("Lawson lanes");
         let mut ks = [0.0; L];
         let mut r0 = [0.0; L];
         let mut changed = false;
-        // Keys of small-step points are even, of whole-sample ones odd.
-        let odd = if big { 1.0 } else { 0.0 };
         for i in 0..L {
             let co = self.coef.get(i);
             r0[i] = capacity_reciprocal(&co, self.x[i]);
             let c = co.two_a_b * r0[i];
             let k = nearest(c, law.c0[i], law.inv_dc[i], law.last[i]);
-            let key = (law.base[i] + k).mul_add(2.0, odd);
-            let active = law.ring[i] != big;
-            ks[i] = if active { key } else { law.key[i] };
+            // Keys of small-step points are even, of whole-sample ones odd.
+            let big = !law.ring[i];
+            let key = (law.base[i] + k).mul_add(2.0, if big { 1.0 } else { 0.0 });
+            // After the first pass only ringing lanes step: the quiet ones keep their point.
+            ks[i] = if pass > 0 && big { law.key[i] } else { key };
             // NaN keys (none yet) never compare equal; a refill skips them.
             changed |= ks[i] != law.key[i];
         }
@@ -333,14 +333,22 @@ impl<const L: usize> FullLanes<L> {
     /// fallback; some lane's step is to be done again. The lanes of the other kind are put
     /// back by [`Self::lawson_restore`].
     #[inline(always)]
-    fn lawson_step(&mut self, x_cs: &[f64; L], r0: &[f64; L], big: bool) -> bool {
-        let h = if big { self.t_s } else { self.h };
+    fn lawson_step(&mut self, x_cs: &[f64; L], r0: &[f64; L]) -> bool {
         let law = self.lawson.as_mut().expect("Lawson lanes");
-        let (decay_half, decay_full) = if big {
-            (law.big_half, law.big_full)
-        } else {
-            (self.decay_half, self.decay_full)
-        };
+        // Each lane's step length and decays, by its kind, as copies made before the loop.
+        let mut decay_half = self.decay_half;
+        let mut decay_full = self.decay_full;
+        let (mut hs, mut halves, mut sixths) = ([self.h; L], [0.5 * self.h; L], [self.h / 6.0; L]);
+        let t_s = self.t_s;
+        for i in 0..L {
+            if !law.ring[i] {
+                hs[i] = t_s;
+                halves[i] = 0.5 * t_s;
+                sixths[i] = t_s / 6.0;
+                decay_half[i] = law.big_half[i];
+                decay_full[i] = law.big_full[i];
+            }
+        }
         // Written here and copied out after the loop: a store through `law` inside it could
         // alias the lanes' state for all the compiler knows, and the loop would not vectorise;
         // for the same reason the decays are copies, not references into `law`.
@@ -370,7 +378,7 @@ impl<const L: usize> FullLanes<L> {
                 x_c,
                 decays,
                 self.constant[i],
-                (h, 0.5 * h, h / 6.0),
+                (hs[i], halves[i], sixths[i]),
             );
             // A locked lane's `L` keeps `v` at zero; the sign test needs no exception.
             let (v0, v1) = (z[1], z1[1]);
@@ -384,15 +392,16 @@ impl<const L: usize> FullLanes<L> {
         any
     }
 
-    /// Lanes not stepping in this pass go back to their start, and only the stepping lanes'
-    /// steps are to be redone; whether some is. Out of line, and only in samples where some
-    /// lanes ring and some do not: next to the step's loop it keeps that loop from vectorising.
+    /// After the first pass, the quiet lanes (done with their sample) go back to where it
+    /// left them, and only the ringing lanes' steps are to be redone; whether some is. Out of
+    /// line, and only in samples where some lanes ring and some do not: next to the step's
+    /// loop it keeps that loop from vectorising.
     #[inline(never)]
-    fn lawson_restore(&mut self, big: bool) -> bool {
+    fn lawson_restore(&mut self) -> bool {
         let law = self.lawson.as_mut().expect("Lawson lanes");
         let mut any = false;
         for i in 0..L {
-            if law.ring[i] == big {
+            if !law.ring[i] {
                 self.x[i] = self.start.x[i];
                 self.v[i] = self.start.v[i];
                 self.p[i] = self.start.p[i];
@@ -405,44 +414,45 @@ impl<const L: usize> FullLanes<L> {
         any
     }
 
-    /// The lanes of this pass with something in the step ending at `n_end`. A ringing lane
-    /// (`!big`) to be redone (a sign change of `v`, a singular table, an onset or release
-    /// inside, the rod reaching its jam position) does its step again with the fallback; then
-    /// every ringing lane due applies the transitions due at the step's end, as the RK4 lanes
-    /// do. A quiet lane (`big`: one step of `T_s`, the sample's first step ending at
-    /// `n_end`) has no event due in its sample; one to be redone does its whole sample again
-    /// with the fallback. A lane whose fault changed phase (an onset, a lock, a release)
-    /// rings from the next sample; a sign change of `v` alone does not excite the fast pair
-    /// (the load's jump is `2 K_aero |x|`, a newton), so its fallback step opens no window.
+    /// The lanes of pass `pass` with something in the step ending at `n_end`. A ringing lane
+    /// to be redone (a sign change of `v`, a singular table, an onset or release inside, the
+    /// rod reaching its jam position) does its step again with the fallback; then every
+    /// ringing lane due applies the transitions due at the step's end, as the RK4 lanes do. A
+    /// quiet lane (one step of `T_s`, in the first pass) has no event due in its sample; one
+    /// to be redone does its whole sample again with the fallback. A lane whose fault changed
+    /// phase (an onset, a lock, a release) rings from the next sample; a sign change of `v`
+    /// alone does not excite the fast pair (the load's jump is `2 K_aero |x|`, a newton), so
+    /// its fallback step opens no window.
     #[cold]
     #[inline(never)]
-    fn lawson_events(&mut self, commands: &[f64; L], n_end: u64, big: bool) {
+    fn lawson_events(&mut self, commands: &[f64; L], n_end: u64, pass: u64) {
         #[cfg(target_arch = "x86_64")]
         if self.isa != Isa::Portable {
             // SAFETY: the lanes only take an instruction set the machine runs, and both
             // vector sets include FMA.
-            return unsafe { self.lawson_events_fma(commands, n_end, big) };
+            return unsafe { self.lawson_events_fma(commands, n_end, pass) };
         }
-        self.lawson_events_body(commands, n_end, big);
+        self.lawson_events_body(commands, n_end, pass);
     }
 
     /// [`Self::lawson_events`] with fused multiply-add instructions: out of line, it would
     /// otherwise call the library's `fma` for every `mul_add` of the fallback's RK4.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "fma")]
-    fn lawson_events_fma(&mut self, commands: &[f64; L], n_end: u64, big: bool) {
-        self.lawson_events_body(commands, n_end, big);
+    fn lawson_events_fma(&mut self, commands: &[f64; L], n_end: u64, pass: u64) {
+        self.lawson_events_body(commands, n_end, pass);
     }
 
     #[inline(always)]
-    fn lawson_events_body(&mut self, commands: &[f64; L], n_end: u64, big: bool) {
+    fn lawson_events_body(&mut self, commands: &[f64; L], n_end: u64, pass: u64) {
         let h = self.h;
         let (t0, t1) = ((n_end - 1) as f64 * h, n_end as f64 * h);
         let steps = u64::from(self.substeps);
         let rings_from = self.sample + 1 + RING_SAMPLES;
         for i in 0..L {
             let law = self.lawson.as_ref().expect("Lawson lanes");
-            if law.ring[i] == big {
+            let big = !law.ring[i];
+            if big && pass > 0 {
                 continue;
             }
             let crossed = crosses(self.start.x[i], self.x[i], self.watch[i]);
