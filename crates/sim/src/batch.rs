@@ -24,9 +24,13 @@ use crate::lane_observer::{ObserverLanes, PlantSample};
 use crate::run::{Outcome, lane_run, run};
 use crate::scenario::{PlantKind, Scenario};
 
-/// Runs per batch of lanes: two AVX-512 registers' worth of `f64`, the fastest width
-/// measured (`cargo run --release -p eha-plant --example lanes_speed`).
-pub const BATCH: usize = 16;
+/// Runs per batch of lanes: four AVX-512 registers' worth of `f64`. The plant's lanes alone
+/// are as fast at 16 (`cargo run --release -p eha-plant --example lanes_speed`), but with
+/// Lawson RK4 the per-sample costs around them (noise blocks, the scoring's masks, the
+/// passes' bookkeeping) spread over more runs: `campaigns/bench.toml` end to end, 16 and 32
+/// interleaved, gave 1 048 / 1 169, 1 196 / 1 419 and 1 224 / 1 360 runs/s. The lane masks
+/// are `u32`s, so 32 is also the most they hold.
+pub const BATCH: usize = 32;
 
 /// [`run`] of every scenario, in order, with the full plants of up to [`BATCH`] runs at a time
 /// in SIMD lanes.
@@ -201,11 +205,12 @@ mod tests {
             integrator: Integrator::RK4,
             ..all[2]
         };
-        let mut more: Vec<Scenario> = (0..10)
+        // Enough Lawson runs for more than one batch of lanes.
+        let mut more: Vec<Scenario> = (0..30)
             .map(|i| Scenario {
                 noise_seed: 77 + i,
-                duration: 30.0,
-                ..all[i as usize]
+                duration: 30.0 - (i / 10) as f64 * 7.5,
+                ..all[i as usize % 10]
             })
             .collect();
         let finer = Scenario {
