@@ -189,10 +189,9 @@ impl<const L: usize> FullLanes<L> {
         law.fine_only[i] = false;
     }
 
-    /// One sample of every live lane with the Lawson step (module docs): first the quiet
-    /// lanes' one step of `T_s`, then the ringing lanes' `steps` steps, each pass a loop over
-    /// all lanes in which the others keep their state (one step length per loop: a length
-    /// per lane keeps the compiler from vectorising it).
+    /// One sample of every live lane with the Lawson step (module docs): a pass in which
+    /// every lane takes its first step (the quiet lanes their only one, of `T_s`), then, if
+    /// some lane rings, the ringing lanes' further steps, the quiet lanes put back after each.
     #[inline(always)]
     pub(super) fn lawson_sample(&mut self, x_c: &[f64; L]) {
         let steps = u64::from(self.substeps);
@@ -261,9 +260,9 @@ impl<const L: usize> FullLanes<L> {
         (any, all)
     }
 
-    /// Find the nearest table point of every lane stepping in this pass (the quiet lanes with
-    /// `big`, the ringing ones without) and copy the ones that changed; returns each lane's
-    /// `1/(a^2 - (S x)^2)` at the step's start, which the step starts from.
+    /// Find the nearest table point, for its kind of step, of every lane stepping in pass
+    /// `pass` (the first: all; later ones: the ringing lanes) and copy the ones that changed;
+    /// returns each lane's `1/(a^2 - (S x)^2)` at the step's start, which the step starts from.
     #[inline(always)]
     fn lawson_points(&mut self, pass: u64) -> [f64; L] {
         let law = self.lawson.as_ref().expect("Lawson lanes");
@@ -328,10 +327,10 @@ impl<const L: usize> FullLanes<L> {
         }
     }
 
-    /// One Lawson step of every lane with the step of this pass (the quiet lanes', `T_s`,
-    /// with `big`; the ringing ones', `h`, without), keeping each lane's start for the
-    /// fallback; some lane's step is to be done again. The lanes of the other kind are put
-    /// back by [`Self::lawson_restore`].
+    /// One Lawson step of every lane, each of its kind's length (a quiet lane's `T_s`, a
+    /// ringing one's `h`), keeping each lane's start for the fallback; some lane's step is to
+    /// be done again. After the first pass the quiet lanes are put back by
+    /// [`Self::lawson_restore`].
     #[inline(always)]
     fn lawson_step(&mut self, x_cs: &[f64; L], r0: &[f64; L]) -> bool {
         let law = self.lawson.as_mut().expect("Lawson lanes");
