@@ -66,7 +66,8 @@ impl Integrator {
     /// RK4 at 16 substeps: accurate to 1e-8 m and 1e-4 of the peak pressure over the
     /// campaigns' parameter box with margin 3.4 on pressure (12 is the fewest that meet it).
     pub const RK4: Self = Self::Rk4 { substeps: 16 };
-    /// Lawson RK4 at 2 steps per sample with a table of [`TABLE_POINTS`]: 1 step misses.
+    /// Lawson RK4 at 2 steps per sample while the fast pair rings, 1 otherwise, with a table
+    /// of [`TABLE_POINTS`]: as accurate as [`Integrator::RK4`] (1 step everywhere misses).
     pub const LAWSON: Self = Self::Lawson { steps: 2 };
 
     /// Steps per sample period.
