@@ -352,11 +352,6 @@ impl<const L: usize> FullLanes<L> {
             },
             isa,
         };
-        if lanes.lawson.is_some() {
-            for i in 0..L {
-                lanes.lawson_lane(i);
-            }
-        }
         for (i, run) in runs.iter().enumerate() {
             lanes.coef.set(i, &run.plant);
             lanes.amplitude[i] = run.command.amplitude;
@@ -385,7 +380,9 @@ impl<const L: usize> FullLanes<L> {
             lanes.transition(i, 0);
         }
         if lanes.lawson.is_some() {
+            // Idle lanes: tables of the idle plant (lanes are set up in order, runs first).
             for i in runs.len()..L {
+                lanes.lawson_lane(i);
                 lanes.lawson_select(i, &Effect::NONE);
             }
         }

@@ -136,7 +136,8 @@ impl<const L: usize> LawsonLanes<L> {
 }
 
 impl<const L: usize> FullLanes<L> {
-    /// Set up lane `i`'s tables (its free table, no point computed yet) and fallback decays.
+    /// Set up lane `i`'s tables (its free table, no point computed yet) and decays, after
+    /// lanes `0..i`.
     pub(super) fn lawson_lane(&mut self, i: usize) {
         let co = self.coef.get(i);
         let half_stroke = self.coef.half_stroke[i];
@@ -148,11 +149,9 @@ impl<const L: usize> FullLanes<L> {
             friction: None,
             lock: None,
         };
-        if i < law.tables.len() {
-            law.tables[i] = tables;
-        } else {
-            law.tables.push(tables);
-        }
+        // Lanes are set up once each, in order (`FullLanes::with_isa`).
+        assert_eq!(law.tables.len(), i, "lanes set up out of order");
+        law.tables.push(tables);
         law.fine_half[i] = pf.decay(0.5 * hf);
         law.fine_full[i] = pf.decay(hf);
         law.big_half[i] = pf.decay(0.5 * self.t_s);

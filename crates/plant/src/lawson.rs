@@ -223,7 +223,8 @@ pub(crate) struct Table {
     pub(crate) c0: f64,
     pub(crate) inv_dc: f64,
     effect: Effect,
-    points: Vec<Option<Point>>,
+    /// Boxed: a table holds 128 points and a run visits a few dozen of them.
+    points: Vec<Option<Box<Point>>>,
     /// A point was asked for and is singular.
     singular: Vec<bool>,
 }
@@ -273,10 +274,10 @@ impl Table {
             } else {
                 self.c0 + k as f64 / self.inv_dc
             };
-            self.points[k] = point(co, &self.effect, tau, c, h, t_s);
+            self.points[k] = point(co, &self.effect, tau, c, h, t_s).map(Box::new);
             self.singular[k] = self.points[k].is_none();
         }
-        self.points[k].as_ref()
+        self.points[k].as_deref()
     }
 }
 
