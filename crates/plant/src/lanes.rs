@@ -442,13 +442,7 @@ impl<const L: usize> FullLanes<L> {
                 self.save_start();
             }
             self.rk4(&x_c);
-            let mut reached = false;
-            if self.watching {
-                for i in 0..L {
-                    reached |= crosses(self.start.x[i], self.x[i], self.watch[i]);
-                }
-            }
-            if reached || due {
+            if due || self.reached() {
                 self.events(&x_c, n_end);
             }
             if self.any_bad() {
@@ -477,6 +471,18 @@ impl<const L: usize> FullLanes<L> {
         self.start.p[i] = self.p[i];
         self.start.w[i] = self.w[i];
         self.start.x_r[i] = self.x_r[i];
+    }
+
+    /// Some lane watching for its jam position crossed it over the last step.
+    #[inline(always)]
+    fn reached(&self) -> bool {
+        let mut reached = false;
+        if self.watching {
+            for i in 0..L {
+                reached |= crosses(self.start.x[i], self.x[i], self.watch[i]);
+            }
+        }
+        reached
     }
 
     /// Some lane's state is not finite or its rod left the stroke.

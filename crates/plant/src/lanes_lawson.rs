@@ -33,7 +33,7 @@
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use super::{FullLanes, Isa, LaneModel};
+use super::{FullLanes, Isa, LaneModel, NEVER};
 use crate::closed_loop::{Stages, rk4_step};
 use crate::events::{Dynamics, Substep, crosses, eventful_substep, next_event, settle};
 use crate::fault::Effect;
@@ -218,18 +218,6 @@ impl<const L: usize> FullLanes<L> {
             }
         }
         self.sample += 1;
-    }
-
-    /// Some lane watching for its jam position crossed it over the last step.
-    #[inline(always)]
-    fn reached(&self) -> bool {
-        let mut reached = false;
-        if self.watching {
-            for i in 0..L {
-                reached |= crosses(self.start.x[i], self.x[i], self.watch[i]);
-            }
-        }
-        reached
     }
 
     /// Which lanes take the small steps this sample (its last step ends at `n_last`): all
@@ -485,7 +473,7 @@ impl<const L: usize> FullLanes<L> {
                 }
             }
         }
-        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(u64::MAX);
+        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
         self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
     }
 
