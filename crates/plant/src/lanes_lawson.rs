@@ -6,22 +6,22 @@
 //!
 //! **Quiet and ringing lanes.** A lane rings (takes `steps` steps per sample) for
 //! [`RING_SAMPLES`] after a command edge or a change of its fault's phase, and in a sample
-//! with an event due; otherwise it is quiet and takes one step of `T_s`. A sample is one
-//! pass over the lanes in which each takes its first step (of `T_s` or of `h`, by its kind),
-//! then, if some lane rings, `steps - 1` passes for the ringing lanes' other steps, in which
-//! the quiet lanes compute and are put back. Whether a lane rings depends on that lane alone,
-//! so its results do not depend on its neighbours. Measured (`cargo run --release -p
-//! eha-plant --example lanes_speed 7 16 0`): 16.7 ns per run-sample on AVX-512 and 18.4 on
-//! AVX2 at 16 lanes, against 62 for RK4 at 16 substeps in the same process (28-30 with 2
-//! steps in every sample).
+//! with an event due, with `steps` RK4 steps; otherwise it is quiet and takes one midpoint
+//! step of `T_s`. A sample is a pass over all lanes with the midpoint step, then, if some
+//! lane rings, `steps` passes over all lanes with the RK4 step; after each pass the lanes it
+//! was not for are put back. One scheme and one step length per pass keep the loop
+//! vectorised. Whether a lane rings depends on that lane alone, so its results do not
+//! depend on its neighbours. Measured: valgrind counts 90 instructions per run-sample for the
+//! plant in a `campaigns/bench.toml` campaign (AVX2 path, 64 runs), 158 with RK4 steps of
+//! `T_s` for the quiet lanes and per-lane step lengths in one pass.
 //!
 //! **Vectorisation is fragile here.** The compiler vectorises the step's loop only if
 //! nothing in it can alias the state it stores (stores and reads through `self.lawson`, a
 //! box, are done outside the loop or on copies), no per-lane select or restore sits in or
-//! next to it, and per-lane step lengths come as separate arrays (an array of tuples does
-//! not do); otherwise it falls back to scalar code, 2.5-3 times the instructions
+//! next to it; otherwise it falls back to scalar code, 2.5-3 times the instructions
 //! (valgrind's instruction count on `lanes_speed` shows it at once: 825 million against
-//! 2 240 million).
+//! 2 240 million). Selects by a lane's kind elsewhere are bit operations on a mask as wide as
+//! the numbers ([`pick`]): `if` selects and `||` on `bool`s came out as scalar branches.
 //!
 //! **The table point in the lanes.** Each lane's current point is copied into a
 //! `[field][lane]` block read with plain vector loads; a first pass over the lanes finds each
@@ -48,6 +48,14 @@ use crate::lawson::{
 /// misses the pressure tolerance only while it rings (the step's quadrature of the
 /// remainder does not resolve its 4-6 rad per sample), by up to 3.1x at a command edge.
 pub(crate) const RING_SAMPLES: u64 = 20;
+
+/// `a` where the mask `m` is all ones, `b` where it is zero: a select by bit operations,
+/// which the lanes' loops vectorise (the compiler turned `if` selects on a lane's kind of
+/// step into scalar conditional moves, a lane at a time).
+#[inline(always)]
+fn pick(m: u64, a: f64, b: f64) -> f64 {
+    f64::from_bits(a.to_bits() & m | b.to_bits() & !m)
+}
 
 /// Which of a lane's tables its effect uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -100,8 +108,10 @@ pub(super) struct LawsonLanes<const L: usize> {
     ring_until: [u64; L],
     /// The command of the previous sample: an edge starts a ring window.
     last_x_c: [f64; L],
-    /// The lane takes the small steps in the current sample.
-    ring: [bool; L],
+    /// All ones where the lane takes the small steps in the current sample, zero where it
+    /// takes one of `T_s`: a mask as wide as the lanes' numbers, so that the loops selecting
+    /// by it vectorise (a `bool` per lane did not).
+    ring: [u64; L],
 }
 
 impl<const L: usize> LawsonLanes<L> {
@@ -125,7 +135,7 @@ impl<const L: usize> LawsonLanes<L> {
             adaptive: false,
             ring_until: [0; L],
             last_x_c: [0.0; L],
-            ring: [true; L],
+            ring: [!0; L],
         }
     }
 
@@ -188,33 +198,51 @@ impl<const L: usize> FullLanes<L> {
         law.fine_only[i] = false;
     }
 
-    /// One sample of every live lane with the Lawson step (module docs): a pass in which
-    /// every lane takes its first step (the quiet lanes their only one, of `T_s`), then, if
-    /// some lane rings, the ringing lanes' further steps, the quiet lanes put back after each.
+    /// One sample of every live lane with the Lawson steps (module docs): a pass in which
+    /// every quiet lane takes its one midpoint step of `T_s`, then, if some lane rings, the
+    /// ringing lanes' `steps` RK4 steps of `h`, each a pass of every lane; the lanes a pass
+    /// is not for compute with the others and are put back after it.
     #[inline(always)]
     pub(super) fn lawson_sample(&mut self, x_c: &[f64; L]) {
         let steps = u64::from(self.substeps);
         let first = self.sample * steps;
         let (any_ring, all_ring) = self.lawson_ring(x_c, first + steps);
-        // Pass 0 is every lane's first step (the quiet lanes' only one, of `T_s`; the ringing
-        // lanes' first of `h`), the further passes the ringing lanes' other steps.
-        let passes = if any_ring { steps } else { 1 };
-        for pass in 0..passes {
-            let n_end = first + pass + 1;
+        if !all_ring {
+            let n_end = first + 1;
             if n_end >= self.next_watch {
                 self.start_watching(n_end);
             }
             let due = n_end >= self.next_transition;
-            let r0 = self.lawson_points(pass);
-            let mut redo = self.lawson_step(x_c, &r0);
-            if pass > 0 && !all_ring {
-                redo = self.lawson_restore();
+            let r0 = self.lawson_points(false);
+            let mut redo = self.lawson_pass::<true>(x_c, &r0);
+            if any_ring {
+                redo = self.lawson_restore(true);
             }
             if redo || due || self.reached() {
-                self.lawson_events(x_c, n_end, pass);
+                self.lawson_events(x_c, n_end, true);
             }
             if self.any_bad() {
                 self.check(n_end);
+            }
+        }
+        if any_ring {
+            for pass in 0..steps {
+                let n_end = first + pass + 1;
+                if n_end >= self.next_watch {
+                    self.start_watching(n_end);
+                }
+                let due = n_end >= self.next_transition;
+                let r0 = self.lawson_points(true);
+                let mut redo = self.lawson_pass::<false>(x_c, &r0);
+                if !all_ring {
+                    redo = self.lawson_restore(false);
+                }
+                if redo || due || self.reached() {
+                    self.lawson_events(x_c, n_end, false);
+                }
+                if self.any_bad() {
+                    self.check(n_end);
+                }
             }
         }
         self.sample += 1;
@@ -227,31 +255,40 @@ impl<const L: usize> FullLanes<L> {
     fn lawson_ring(&mut self, x_c: &[f64; L], n_last: u64) -> (bool, bool) {
         let k = self.sample;
         let law = self.lawson.as_mut().expect("Lawson lanes");
-        let mut ring = [true; L];
+        // Copies, selects and `|` rather than stores through `law`, branches and `||`: the
+        // loop then vectorises (scalar, it was 5 % of a campaign's instructions).
+        let mut ring = [0; L];
         let mut ring_until = law.ring_until;
-        let (mut any, mut all) = (false, true);
+        let (last_x_c, fine_only, fixed) = (law.last_x_c, law.fine_only, !law.adaptive);
+        let transition_at = &self.transition_at;
+        let (mut any, mut all) = (0, !0);
         for i in 0..L {
-            if x_c[i] != law.last_x_c[i] {
-                ring_until[i] = k + RING_SAMPLES;
-            }
-            ring[i] = !law.adaptive
-                || ring_until[i] > k
-                || self.transition_at[i] <= n_last
-                || law.fine_only[i];
+            let edge = x_c[i] != last_x_c[i];
+            ring_until[i] = if edge {
+                k + RING_SAMPLES
+            } else {
+                ring_until[i]
+            };
+            let rings = u64::from(fixed)
+                | u64::from(ring_until[i] > k)
+                | u64::from(transition_at[i] <= n_last)
+                | u64::from(fine_only[i]);
+            ring[i] = rings.wrapping_neg();
             any |= ring[i];
             all &= ring[i];
         }
         law.ring_until = ring_until;
         law.last_x_c = *x_c;
         law.ring = ring;
-        (any, all)
+        (any != 0, all != 0)
     }
 
-    /// Find the nearest table point, for its kind of step, of every lane stepping in pass
-    /// `pass` (the first: all; later ones: the ringing lanes) and copy the ones that changed;
-    /// returns each lane's `1/(a^2 - (S x)^2)` at the step's start, which the step starts from.
+    /// Find the nearest table point, for its kind of step, of every lane (of the ringing ones
+    /// only if `keep_quiet`: the quiet ones are done with the sample) and copy the ones that
+    /// changed; returns each lane's `1/(a^2 - (S x)^2)` at the step's start, which the step
+    /// starts from.
     #[inline(always)]
-    fn lawson_points(&mut self, pass: u64) -> [f64; L] {
+    fn lawson_points(&mut self, keep_quiet: bool) -> [f64; L] {
         let law = self.lawson.as_ref().expect("Lawson lanes");
         let mut ks = [0.0; L];
         let mut r0 = [0.0; L];
@@ -263,9 +300,9 @@ impl<const L: usize> FullLanes<L> {
             let k = nearest(c, law.c0[i], law.inv_dc[i], law.last[i]);
             // Keys of small-step points are even, of whole-sample ones odd.
             let big = !law.ring[i];
-            let key = (law.base[i] + k).mul_add(2.0, if big { 1.0 } else { 0.0 });
-            // After the first pass only ringing lanes step: the quiet ones keep their point.
-            ks[i] = if pass > 0 && big { law.key[i] } else { key };
+            let odd = f64::from_bits(1.0f64.to_bits() & big);
+            let key = (law.base[i] + k).mul_add(2.0, odd);
+            ks[i] = pick(u64::from(keep_quiet).wrapping_neg() & big, law.key[i], key);
             // NaN keys (none yet) never compare equal; a refill skips them.
             changed |= ks[i] != law.key[i];
         }
@@ -314,27 +351,20 @@ impl<const L: usize> FullLanes<L> {
         }
     }
 
-    /// One Lawson step of every lane, each of its kind's length (a quiet lane's `T_s`, a
-    /// ringing one's `h`), keeping each lane's start for the fallback; some lane's step is to
-    /// be done again. After the first pass the quiet lanes are put back by
-    /// [`Self::lawson_restore`].
+    /// One step of every lane, keeping each lane's start for the fallback: a quiet pass
+    /// (`QUIET`) the midpoint step of `T_s`, otherwise the RK4 step of `h`; some lane's step is
+    /// to be done again. The lanes the pass is not for are put back by
+    /// [`Self::lawson_restore`]. One loop for all lanes and one scheme per pass: a choice of
+    /// step length or scheme per lane inside the loop kept it from vectorising.
     #[inline(always)]
-    fn lawson_step(&mut self, x_cs: &[f64; L], r0: &[f64; L]) -> bool {
+    fn lawson_pass<const QUIET: bool>(&mut self, x_cs: &[f64; L], r0: &[f64; L]) -> bool {
         let law = self.lawson.as_mut().expect("Lawson lanes");
-        // Each lane's step length and decays, by its kind, as copies made before the loop.
-        let mut decay_half = self.decay_half;
-        let mut decay_full = self.decay_full;
-        let (mut hs, mut halves, mut sixths) = ([self.h; L], [0.5 * self.h; L], [self.h / 6.0; L]);
-        let t_s = self.t_s;
-        for i in 0..L {
-            if !law.ring[i] {
-                hs[i] = t_s;
-                halves[i] = 0.5 * t_s;
-                sixths[i] = t_s / 6.0;
-                decay_half[i] = law.big_half[i];
-                decay_full[i] = law.big_full[i];
-            }
-        }
+        let (decay_half, decay_full, h) = if QUIET {
+            (law.big_half, law.big_full, self.t_s)
+        } else {
+            (self.decay_half, self.decay_full, self.h)
+        };
+        let (half, sixth) = (0.5 * h, h / 6.0);
         // Written here and copied out after the loop: a store through `law` inside it could
         // alias the lanes' state for all the compiler knows, and the loop would not vectorise;
         // for the same reason the decays are copies, not references into `law`.
@@ -355,20 +385,24 @@ impl<const L: usize> FullLanes<L> {
             let x_c = x_cs[i];
             let cur = &law.cur;
             let decays = (decay_half[i], decay_full[i]);
-            let z1 = lawson::step(
-                |f| cur[f][i],
-                &co,
-                z,
-                r0[i],
-                self.x_r[i],
-                x_c,
-                decays,
-                self.constant[i],
-                (hs[i], halves[i], sixths[i]),
-            );
+            let t = |f: usize| cur[f][i];
+            let (x_r, constant) = (self.x_r[i], self.constant[i]);
+            let (z1, flip) = if QUIET {
+                lawson::midpoint(t, &co, z, r0[i], x_r, x_c, decays, constant, (h, half))
+            } else {
+                lawson::step(
+                    t,
+                    &co,
+                    z,
+                    r0[i],
+                    x_r,
+                    x_c,
+                    decays,
+                    constant,
+                    (h, half, sixth),
+                )
+            };
             // A locked lane's `L` keeps `v` at zero; the sign test needs no exception.
-            let (v0, v1) = (z[1], z1[1]);
-            let flip = ((v0 > 0.0) != (v1 > 0.0)) | ((v0 < 0.0) != (v1 < 0.0));
             redo[i] = flip | fine_only[i];
             any |= redo[i];
             [self.x[i], self.v[i], self.p[i], self.w[i]] = z1;
@@ -378,16 +412,18 @@ impl<const L: usize> FullLanes<L> {
         any
     }
 
-    /// After the first pass, the quiet lanes (done with their sample) go back to where it
-    /// left them, and only the ringing lanes' steps are to be redone; whether some is. Out of
-    /// line, and only in samples where some lanes ring and some do not: next to the step's
-    /// loop it keeps that loop from vectorising.
+    /// After a pass that was not theirs, the lanes that `ringing` (or, if not, the quiet ones)
+    /// go back to the pass's start: a ringing lane to its sample's start after the quiet
+    /// pass, a quiet one to its sample's end after a ringing pass. Only the other lanes'
+    /// steps are to be redone; whether some is. Out of line, and only in samples where some
+    /// lanes ring and some do not: next to the step's loop it keeps that loop from
+    /// vectorising.
     #[inline(never)]
-    fn lawson_restore(&mut self) -> bool {
+    fn lawson_restore(&mut self, ringing: bool) -> bool {
         let law = self.lawson.as_mut().expect("Lawson lanes");
         let mut any = false;
         for i in 0..L {
-            if !law.ring[i] {
+            if (law.ring[i] != 0) == ringing {
                 self.x[i] = self.start.x[i];
                 self.v[i] = self.start.v[i];
                 self.p[i] = self.start.p[i];
@@ -400,45 +436,45 @@ impl<const L: usize> FullLanes<L> {
         any
     }
 
-    /// The lanes of pass `pass` with something in the step ending at `n_end`. A ringing lane
-    /// to be redone (a sign change of `v`, a singular table, an onset or release inside, the
+    /// The lanes of a pass (the quiet ones if `quiet`, else the ringing ones) with something
+    /// in the step ending at `n_end`. A ringing lane to be redone (a sign change of `v`, a singular table, an onset or release inside, the
     /// rod reaching its jam position) does its step again with the fallback; then every
     /// ringing lane due applies the transitions due at the step's end, as the RK4 lanes do. A
-    /// quiet lane (one step of `T_s`, in the first pass) has no event due in its sample; one
+    /// quiet lane (one step of `T_s`) has no event due in its sample; one
     /// to be redone does its whole sample again with the fallback. A lane whose fault changed
     /// phase (an onset, a lock, a release) rings from the next sample; a sign change of `v`
     /// alone does not excite the fast pair (the load's jump is `2 K_aero |x|`, a newton), so
     /// its fallback step opens no window.
     #[cold]
     #[inline(never)]
-    fn lawson_events(&mut self, commands: &[f64; L], n_end: u64, pass: u64) {
+    fn lawson_events(&mut self, commands: &[f64; L], n_end: u64, quiet: bool) {
         #[cfg(target_arch = "x86_64")]
         if self.isa != Isa::Portable {
             // SAFETY: the lanes only take an instruction set the machine runs, and both
             // vector sets include FMA.
-            return unsafe { self.lawson_events_fma(commands, n_end, pass) };
+            return unsafe { self.lawson_events_fma(commands, n_end, quiet) };
         }
-        self.lawson_events_body(commands, n_end, pass);
+        self.lawson_events_body(commands, n_end, quiet);
     }
 
     /// [`Self::lawson_events`] with fused multiply-add instructions: out of line, it would
     /// otherwise call the library's `fma` for every `mul_add` of the fallback's RK4.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "fma")]
-    fn lawson_events_fma(&mut self, commands: &[f64; L], n_end: u64, pass: u64) {
-        self.lawson_events_body(commands, n_end, pass);
+    fn lawson_events_fma(&mut self, commands: &[f64; L], n_end: u64, quiet: bool) {
+        self.lawson_events_body(commands, n_end, quiet);
     }
 
     #[inline(always)]
-    fn lawson_events_body(&mut self, commands: &[f64; L], n_end: u64, pass: u64) {
+    fn lawson_events_body(&mut self, commands: &[f64; L], n_end: u64, quiet: bool) {
         let h = self.h;
         let (t0, t1) = ((n_end - 1) as f64 * h, n_end as f64 * h);
         let steps = u64::from(self.substeps);
         let rings_from = self.sample + 1 + RING_SAMPLES;
         for i in 0..L {
             let law = self.lawson.as_ref().expect("Lawson lanes");
-            let big = !law.ring[i];
-            if big && pass > 0 {
+            let big = law.ring[i] == 0;
+            if big != quiet {
                 continue;
             }
             let crossed = crosses(self.start.x[i], self.x[i], self.watch[i]);

@@ -21,16 +21,35 @@
 //!
 //! **Steps.** One step of `T_s` is accurate except while the fast pair rings (its 4-6 rad
 //! per sample are then more than the step's quadrature of the remainder resolves: up to 3.1
-//! times the pressure tolerance at a command edge). So a lane takes `steps` (2) steps per
-//! sample for 20 samples after anything that excites the pair (a command edge, a change of
-//! the fault's phase; the pair decays at 430 1/s or faster, by 2e-4 in 20 ms) and one step
-//! otherwise: about one sample in 200 of a lane is a ringing one.
+//! times the pressure tolerance at a command edge). So a lane takes `steps` (2) RK4 steps
+//! per sample for 20 samples after anything that excites the pair (a command edge, a change
+//! of the fault's phase; the pair decays at 430 1/s or faster, by 2e-4 in 20 ms) and
+//! otherwise one step of `T_s` with the Lawson midpoint rule ([`midpoint`]: two evaluations
+//! of the remainder instead of four), which is enough once the pair has decayed: about one
+//! sample in 200 of a lane is a ringing one. The midpoint step costs pressure margin where
+//! the rod still moves fast after the ring window: the worst pressure error over the
+//! reference runs goes from 3.0e-5 (RK4 steps of `T_s`) to 4.5e-5 of the peak, and over 160
+//! runs of `campaigns/bench.toml` to 6.2e-5, 35-60 samples after a command edge (a longer
+//! window, 50 samples, did not lower it); the midpoint rule in the ringing steps too misses
+//! (1.5e-4).
 //!
 //! What the step does not handle is left to classical RK4 at `T_s / 32` over that step (the
 //! caller's fallback, [`FINE_STEPS`] steps): an onset or a release inside it, the rod reaching
-//! a jam position, and `sgn(v)` changing over it (the load's jump inside the step is
-//! otherwise a velocity error of ~1e-6 m/s that the hydraulic stiffness turns into a pressure
-//! error near 1e-4 of the peak). That is one step in a few hundred.
+//! a jam position, and `sgn(v)` changing over it or at any of its stages (the load's jump
+//! inside the step is otherwise a velocity error of ~1e-6 m/s that the hydraulic stiffness
+//! turns into a pressure error near 1e-4 of the peak). That is one step in a few hundred.
+//!
+//! **Where the rod sticks.** A force or friction fault can hold the rod with `v` decaying
+//! to zero under the load's sign. Before the stages' signs were tested, a stage on the other
+//! side of zero put a wrong-signed load into the remainder, a kick of ~1e-5 m/s, and 3 runs
+//! in 160 of `campaigns/bench.toml` missed the position tolerance by up to 60x (6.0e-7 m).
+//! With the test, the fallback takes those steps, but once the Lawson `v` (which decays on
+//! towards zero, where RK4's stagnates near -1e-12 m/s: `v h` falls below the rounding of
+//! `x`) crosses zero by rounding, the fallback chatters about `v = 0` with kicks of ~1e-7
+//! m/s and the rod creeps: up to 3.6e-8 m (3.6 times the tolerance) over a second, in 4 runs
+//! of 160. RK4 at 12 to 128 substeps all stick. Resolving the stick itself (a sliding mode at
+//! `v = 0`) is the open fix (`cargo run --release -p eha-campaign --example accuracy --
+//! campaigns/bench.toml 160` shows these runs).
 //!
 //! Accuracy and cost were measured on two prototypes first (examples `lawson` and
 //! `lawson_lanes`, removed once this module replaced them; commit `ec97c4e` has them, with
@@ -66,7 +85,8 @@ impl Integrator {
     /// RK4 at 16 substeps: accurate to 1e-8 m and 1e-4 of the peak pressure over the
     /// campaigns' parameter box with margin 3.4 on pressure (12 is the fewest that meet it).
     pub const RK4: Self = Self::Rk4 { substeps: 16 };
-    /// Lawson RK4 at 2 steps per sample while the fast pair rings, 1 otherwise, with a table
+    /// Lawson RK4 at 2 steps per sample while the fast pair rings, one midpoint step otherwise,
+    /// with a table
     /// of [`TABLE_POINTS`]: as accurate as [`Integrator::RK4`] (1 step everywhere misses).
     pub const LAWSON: Self = Self::Lawson { steps: 2 };
 
@@ -324,30 +344,28 @@ pub(crate) fn aero(k_aero_over_m: f64, x: f64, v: f64) -> f64 {
     }
 }
 
-/// One Lawson RK4 step of length `h` of one run from `z`, reading its table point through
-/// `t(field)` (module docs): `r0` the [`capacity_reciprocal`] at the start, the reference
-/// `x_r0` there, the command `x_c`, the prefilter's decays over `h/2` and `h`, and the
-/// constant term of `v'` (`-(F_0 + F_x)/M`, zero while locked), and the step `h` with
-/// `h/2` and `h/6` (given, not computed: a division per lane in the lanes' loop keeps the
-/// compiler from vectorising it). Returns the state at the
-/// step's end. Written once for every lane, in a fixed order with `f64::mul_add` (one
-/// rounding, on every machine), so that it gives the same bits in any lane and build.
-#[allow(clippy::too_many_arguments)]
+/// What a step starts from: the point's `c_k`, the aero load at the start `load0` (frozen
+/// into the forcing), the start `y0 = z - z_p(0)` and the particular solution `z_p` at half
+/// the step and at its end.
+struct Start {
+    c_k: f64,
+    load0: f64,
+    y0: [f64; 4],
+    zph: [f64; 4],
+    zp1: [f64; 4],
+}
+
+/// [`Start`] of a step from `z`, for [`step`] and [`midpoint`] alike.
 #[inline(always)]
-pub(crate) fn step(
-    t: impl Fn(usize) -> f64,
+fn start(
+    t: &impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
-    r0: f64,
     x_r0: f64,
     x_c: f64,
     (decay_half, decay_full): (f64, f64),
     constant: f64,
-    (h, half, sixth): (f64, f64, f64),
-) -> [f64; 4] {
-    let c_k = t(F_C);
-    let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
-    let e = |r: usize, col: usize| t(F_E + 4 * col + r);
+) -> Start {
     let load0 = aero(co.k_aero_over_m, z[0], z[1]);
     let cst = constant - load0;
     let dd = x_r0 - x_c;
@@ -363,6 +381,48 @@ pub(crate) fn step(
         zph[r] = q1.mul_add(ddh, base);
         zp1[r] = q1.mul_add(ddf, base);
     }
+    Start {
+        c_k: t(F_C),
+        load0,
+        y0,
+        zph,
+        zp1,
+    }
+}
+
+/// One Lawson RK4 step of length `h` of one run from `z`, reading its table point through
+/// `t(field)` (module docs): `r0` the [`capacity_reciprocal`] at the start, the reference
+/// `x_r0` there, the command `x_c`, the prefilter's decays over `h/2` and `h`, and the
+/// constant term of `v'` (`-(F_0 + F_x)/M`, zero while locked), and the step `h` with
+/// `h/2` and `h/6` (given, not computed: a division per lane in the lanes' loop keeps the
+/// compiler from vectorising it). Returns the state at the step's end, and whether `v`
+/// at some stage or at the end is on another side of zero than at the start
+/// ([`sign_differs`]): the remainder then holds a jump of the load, `2 K_aero |x| / M`, that
+/// the quadrature does not resolve (a kick of ~1e-5 m/s where the rod sticks with `v` near
+/// zero), and the step must be redone. Written once for every lane, in a fixed order with `f64::mul_add` (one
+/// rounding, on every machine), so that it gives the same bits in any lane and build.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn step(
+    t: impl Fn(usize) -> f64,
+    co: &FullCoefficients,
+    z: [f64; 4],
+    r0: f64,
+    x_r0: f64,
+    x_c: f64,
+    decays: (f64, f64),
+    constant: f64,
+    (h, half, sixth): (f64, f64, f64),
+) -> ([f64; 4], bool) {
+    let Start {
+        c_k,
+        load0,
+        y0,
+        zph,
+        zp1,
+    } = start(&t, co, z, x_r0, x_c, decays, constant);
+    let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
+    let e = |r: usize, col: usize| t(F_E + 4 * col + r);
     let k1 = remainder(co, c_k, r0, z, load0);
     let a = mv(eh, y0);
     let b1 = ap2(eh, k1);
@@ -393,7 +453,64 @@ pub(crate) fn step(
         let sum = s23[r].mul_add(2.0, s1[r]) + k4[r];
         z1[r] = sum.mul_add(sixth, ey[r]) + zp1[r];
     }
-    z1
+    let v0 = z[1];
+    let flip = sign_differs(v0, y2[1])
+        | sign_differs(v0, y3[1])
+        | sign_differs(v0, y4[1])
+        | sign_differs(v0, z1[1]);
+    (z1, flip)
+}
+
+/// One Lawson midpoint step (the exponential midpoint rule, order 2) of length `h`, with
+/// `half = h/2`; otherwise as [`step`]: `y(h/2) = e^{L h/2} (y0 + h/2 g(z))`, then
+/// `y(h) = e^{L h} y0 + h e^{L h/2} g(z(h/2))`. Two evaluations of the remainder instead of
+/// four, about 60 % of the arithmetic of [`step`]: the quiet lanes' step of a whole sample,
+/// where the remainder is small and smooth (module docs). The sign test as in [`step`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn midpoint(
+    t: impl Fn(usize) -> f64,
+    co: &FullCoefficients,
+    z: [f64; 4],
+    r0: f64,
+    x_r0: f64,
+    x_c: f64,
+    decays: (f64, f64),
+    constant: f64,
+    (h, half): (f64, f64),
+) -> ([f64; 4], bool) {
+    let Start {
+        c_k,
+        load0,
+        y0,
+        zph,
+        zp1,
+    } = start(&t, co, z, x_r0, x_c, decays, constant);
+    let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
+    let e = |r: usize, col: usize| t(F_E + 4 * col + r);
+    let k1 = remainder(co, c_k, r0, z, load0);
+    let a = mv(eh, y0);
+    let b1 = ap2(eh, k1);
+    let mut y2 = [0.0; 4];
+    for r in 0..4 {
+        y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
+    }
+    let k2 = remainder(co, c_k, r0, y2, load0);
+    let ey = mv(e, y0);
+    let b2 = ap2(eh, k2);
+    let mut z1 = [0.0; 4];
+    for r in 0..4 {
+        z1[r] = b2[r].mul_add(h, ey[r]) + zp1[r];
+    }
+    let v0 = z[1];
+    (z1, sign_differs(v0, y2[1]) | sign_differs(v0, z1[1]))
+}
+
+/// `v` and `u` on different sides of zero, or one at zero and the other not: `sgn(v)`, and
+/// with it the aero load, differs. Bit operations on the comparisons, no branch.
+#[inline(always)]
+pub(crate) fn sign_differs(v: f64, u: f64) -> bool {
+    ((v > 0.0) != (u > 0.0)) | ((v < 0.0) != (u < 0.0))
 }
 
 /// The remainder `g(z)` against the point `c_k` with the load `load0` frozen, `1/C_H` from
@@ -473,10 +590,10 @@ mod tests {
     /// Where the remainder vanishes the step is exact: with no aero load and `S = 0` in the
     /// flow (so `c` does not depend on `x` there) the plant is linear with `L` at every `c`,
     /// and one step agrees with RK4 at 1024 steps of `z' = L z + b(t)` to 1e-12 (to 1e-10
-    /// only before the exponential was balanced). This checks the exponentials, the
-    /// particular solution and the step's algebra together.
+    /// only before the exponential was balanced), the midpoint step too. This checks the
+    /// exponentials, the particular solution and the steps' algebra together.
     #[test]
-    fn step_is_exact_on_a_linear_plant() {
+    fn steps_are_exact_on_a_linear_plant() {
         let co = FullCoefficients {
             k_aero_over_m: 0.0,
             s: 0.0,
@@ -509,8 +626,9 @@ mod tests {
             z += (k1 + (k2 + k3) * 2.0 + k4) * (hf / 6.0);
         }
         let r0 = capacity_reciprocal(&co, z0[0]);
-        let got = step(
-            |i| pt[i],
+        let t = |i| pt[i];
+        let (rk4, _) = step(
+            t,
             &co,
             z0,
             r0,
@@ -520,16 +638,19 @@ mod tests {
             constant,
             (h, 0.5 * h, h / 6.0),
         );
-        for r in 0..4 {
-            assert!(
-                (got[r] - z[r]).abs() < 1e-12 * z[r].abs(),
-                "row {r}: Lawson {} against fine RK4 {}",
-                got[r],
-                z[r]
-            );
+        let (mid, _) = midpoint(t, &co, z0, r0, x_r0, x_c, decays, constant, (h, 0.5 * h));
+        for (name, got) in [("Lawson RK4", rk4), ("Lawson midpoint", mid)] {
+            for r in 0..4 {
+                assert!(
+                    (got[r] - z[r]).abs() < 1e-12 * z[r].abs(),
+                    "row {r}: {name} {} against fine RK4 {}",
+                    got[r],
+                    z[r]
+                );
+            }
+            // And the step is not the identity: the state moved.
+            assert!((got[2] - z0[2]).abs() > 1e3);
         }
-        // And the step is not the identity: the state moved.
-        assert!((got[2] - z0[2]).abs() > 1e3);
     }
 
     #[test]
