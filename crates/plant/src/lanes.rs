@@ -787,6 +787,36 @@ fn first_index(pred: impl Fn(u64) -> bool, guess: f64) -> u64 {
     n
 }
 
+/// Every lane at once, read in place: for callers that take the lanes' sample as arrays (the
+/// campaign's observers), where the per-lane accessors above would copy each lane out.
+impl<const L: usize> FullLanes<L> {
+    /// Rod positions, m ([`FullLanes::position`]).
+    pub fn positions(&self) -> &[f64; L] {
+        &self.x
+    }
+
+    /// Prefiltered references, m ([`FullLanes::reference`]).
+    pub fn references(&self) -> &[f64; L] {
+        &self.x_r
+    }
+
+    /// Rods locked by a jam now ([`FullLanes::jammed`]).
+    pub fn jams(&self) -> &[bool; L] {
+        &self.locked
+    }
+
+    /// Where each lane's fault is in its life ([`FullLanes::phase`]).
+    pub fn phases(&self) -> &[Phase; L] {
+        &self.phase
+    }
+
+    /// Lanes that hold a run that has not diverged ([`FullLanes::diverged`]): idle lanes are
+    /// not running, and a run stops running where it diverges.
+    pub fn running(&self) -> &[bool; L] {
+        &self.live
+    }
+}
+
 #[cfg(test)]
 #[path = "lanes_tests.rs"]
 mod tests;

@@ -78,30 +78,21 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
     let bits = |live: &[bool; BATCH]| (0..BATCH).map(|i| u32::from(live[i]) << i).sum::<u32>();
     let mut live_bits = bits(&live);
     let mut simulated = [0u64; BATCH];
-    let mut end_phase: [Phase; BATCH] = std::array::from_fn(|i| lanes.phase(i));
-    let mut plants = PlantSample {
-        t: 0.0,
-        x: [0.0; BATCH],
-        u: [0.0; BATCH],
-        jammed: [false; BATCH],
-        phases: [Phase::Pending; BATCH],
-    };
+    let mut end_phase: [Phase; BATCH] = *lanes.phases();
     // The first sample at which some lane has simulated all of its samples.
     let next_end = |live: &[bool; BATCH]| (0..BATCH).filter(|&i| live[i]).map(|i| samples[i]).min();
     let mut until = next_end(&live);
     let mut k = 0u64;
     while going > 0 {
-        plants.t = lanes.time();
-        for i in 0..BATCH {
-            plants.x[i] = lanes.position(i);
-            plants.jammed[i] = lanes.jammed(i);
-            plants.phases[i] = lanes.phase(i);
-            // Lanes that stopped keep feeding their detectors their last input: nobody reads
-            // their estimates, and a diverged plant's state would be no better.
-            if live[i] {
-                plants.u[i] = lanes.reference(i);
-            }
-        }
+        // Read in place. Lanes that stopped feed their detectors whatever their plants give:
+        // nobody reads their estimates.
+        let plants = PlantSample {
+            t: lanes.time(),
+            x: lanes.positions(),
+            u: lanes.references(),
+            jammed: lanes.jams(),
+            phases: lanes.phases(),
+        };
         observers.sample(&plants, &live, live_bits);
         k += 1;
         if until == Some(k) {
@@ -120,13 +111,22 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
             break;
         }
         lanes.advance();
+        // A live lane whose plant stopped running diverged; tested for every lane at once.
+        let running = lanes.running();
+        let mut stopped = false;
         for i in 0..BATCH {
-            if live[i] && lanes.diverged(i).is_some() {
-                (live[i], simulated[i], end_phase[i]) = (false, k, lanes.phase(i));
-                going -= 1;
-                until = next_end(&live);
-                live_bits = bits(&live);
+            stopped |= live[i] & !running[i];
+        }
+        if stopped {
+            for i in 0..BATCH {
+                if live[i] && !running[i] {
+                    debug_assert!(lanes.diverged(i).is_some());
+                    (live[i], simulated[i], end_phase[i]) = (false, k, lanes.phase(i));
+                    going -= 1;
+                }
             }
+            until = next_end(&live);
+            live_bits = bits(&live);
         }
     }
     (0..batch.len())

@@ -18,15 +18,17 @@ use crate::noise::NoiseLanes;
 use crate::run::DetectorOutcome;
 use crate::scenario::Scenario;
 
-/// What a sample of the lanes reads off their plants.
-pub(crate) struct PlantSample {
+/// What a sample of the lanes reads off their plants, borrowed from [`eha_plant::FullLanes`]
+/// rather than copied out lane by lane (the copy cost more per run-sample than scoring the
+/// common sample does).
+pub(crate) struct PlantSample<'a> {
     /// Time of the sample, s.
     pub t: f64,
     /// Rod positions, m; references (the detectors' input `u`), m.
-    pub x: [f64; BATCH],
-    pub u: [f64; BATCH],
-    pub jammed: [bool; BATCH],
-    pub phases: [Phase; BATCH],
+    pub x: &'a [f64; BATCH],
+    pub u: &'a [f64; BATCH],
+    pub jammed: &'a [bool; BATCH],
+    pub phases: &'a [Phase; BATCH],
 }
 
 /// Noise, detectors and scoring of up to [`BATCH`] runs.
@@ -56,9 +58,14 @@ impl ObserverLanes {
     }
 
     /// Measure, estimate and score `plants`' sample in the lanes that are `live` (the same
-    /// lanes as the bits of `live_bits`); the other lanes keep feeding their detectors their
-    /// last input, and their estimates are read by nobody.
-    pub(crate) fn sample(&mut self, plants: &PlantSample, live: &[bool; BATCH], live_bits: u32) {
+    /// lanes as the bits of `live_bits`); the other lanes' detectors go on with whatever their
+    /// plants give, and their estimates are read by nobody.
+    pub(crate) fn sample(
+        &mut self,
+        plants: &PlantSample<'_>,
+        live: &[bool; BATCH],
+        live_bits: u32,
+    ) {
         #[cfg(target_arch = "x86_64")]
         match self.isa {
             // SAFETY: `Isa::detect` found these instructions on this machine.
@@ -71,25 +78,25 @@ impl ObserverLanes {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    fn sample_avx512(&mut self, plants: &PlantSample, live: &[bool; BATCH], live_bits: u32) {
+    fn sample_avx512(&mut self, plants: &PlantSample<'_>, live: &[bool; BATCH], live_bits: u32) {
         self.sample_body(plants, live, live_bits);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn sample_avx2(&mut self, plants: &PlantSample, live: &[bool; BATCH], live_bits: u32) {
+    fn sample_avx2(&mut self, plants: &PlantSample<'_>, live: &[bool; BATCH], live_bits: u32) {
         self.sample_body(plants, live, live_bits);
     }
 
     /// `Observer::sample` for every lane. Rust does not contract `a * b + c` into a fused
     /// multiply-add, so the `fma` feature leaves every result as the scalar code's.
     #[inline(always)]
-    fn sample_body(&mut self, plants: &PlantSample, live: &[bool; BATCH], live_bits: u32) {
+    fn sample_body(&mut self, plants: &PlantSample<'_>, live: &[bool; BATCH], live_bits: u32) {
         let p = plants;
-        self.noise.measure(&p.x, &p.jammed, live, &mut self.y);
-        self.detectors.update(&self.y, &p.u, &mut self.estimates);
+        self.noise.measure(p.x, p.jammed, live, &mut self.y);
+        self.detectors.update(&self.y, p.u, &mut self.estimates);
         self.scores
-            .update(p.t, &self.y, &p.phases, live_bits, &self.estimates);
+            .update(p.t, &self.y, p.phases, live_bits, &self.estimates);
     }
 
     /// Lane `i`'s samples where an alarm would be false.
