@@ -8,6 +8,19 @@
 //! the lanes that fail the test; the engagement (when the fault engaged) is the run's, kept
 //! once per lane. `lanes_are_the_scorers_bit_for_bit` checks the outcome against the
 //! scorers fed one run at a time.
+//!
+//! The per-sample work is kept to what changes from one sample to the next:
+//! - a lane's [`Region`] changes only where its fault's phase does (a few times a run) or its
+//!   grace time ends, so it is kept and worked out again only then, from a pass that compares
+//!   each lane's kind of phase with the last one's;
+//! - the pass over the estimates builds one mask per detector, of the lanes where the estimate
+//!   may move the peak or is above the lowest threshold, and the lanes of that mask (a few)
+//!   are tested again one by one for which of those it is;
+//! - the healthy samples and the samples a saturated scorer only counts are counted as runs
+//!   ([`Runs`]), which change only where a lane's bit flips.
+//!
+//! Measured (valgrind, `campaigns/bench.toml`, 256 runs, AVX2): 1 263 instructions per call
+//! of [`ScoreLanes::update`] (32 lanes) before this, about 39 per run-sample.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
@@ -19,6 +32,60 @@ use crate::detectors::DetectorId;
 use crate::run::DetectorOutcome;
 use crate::scenario::{PlantKind, Scenario};
 use crate::score::{Region, Scorer, not_above, within};
+
+/// Per-lane counts of the samples in which a lane's bit was set, kept as runs: a count moves
+/// only where the lane's bit flips, so a sample in which no bit flips costs one comparison
+/// for every lane rather than an addition per lane.
+#[derive(Clone, Debug)]
+struct Runs {
+    /// The bits of the last sample counted.
+    on: u32,
+    /// Per lane: the sample at which its current run of set bits started, and the samples of
+    /// its runs before that one.
+    since: [u64; BATCH],
+    before: [u64; BATCH],
+}
+
+impl Runs {
+    const NONE: Self = Self {
+        on: 0,
+        since: [0; BATCH],
+        before: [0; BATCH],
+    };
+
+    /// Count the sample numbered `k` (from 0) in the lanes whose bit is set in `on`.
+    #[inline(always)]
+    fn count(&mut self, k: u64, on: u32) {
+        let mut flips = self.on ^ on;
+        while flips != 0 {
+            let i = flips.trailing_zeros() as usize;
+            flips &= flips - 1;
+            if on >> i & 1 != 0 {
+                self.since[i] = k;
+            } else {
+                self.before[i] += k - self.since[i];
+            }
+        }
+        self.on = on;
+    }
+
+    /// Lane `i`'s count after `n` samples.
+    fn total(&self, i: usize, n: u64) -> u64 {
+        let run = if self.on >> i & 1 != 0 {
+            n - self.since[i]
+        } else {
+            0
+        };
+        self.before[i] + run
+    }
+
+    /// Lane `i`'s count after `n` samples, and start it again from zero.
+    fn take(&mut self, i: usize, n: u64) -> u64 {
+        let total = self.total(i, n);
+        (self.before[i], self.since[i]) = (0, n);
+        total
+    }
+}
 
 /// One detector's scoring in every lane.
 #[derive(Clone, Debug)]
@@ -36,7 +103,7 @@ struct Bank {
     /// Bit `i` of `saturated[k]`: lane `i`'s scorer is [`Scorer::saturated`] in regions of
     /// the `k`-th kind ([`KINDS`]); samples it would only count are counted in `pending`.
     saturated: [u32; 3],
-    pending: [u64; BATCH],
+    pending: Runs,
 }
 
 /// The kinds of region (`Region::kind`): where alarms are false, the fault window, the grace
@@ -56,10 +123,9 @@ impl Bank {
         }
     }
 
-    /// Hand lane `i`'s counted samples to its scorer.
-    fn hand_over(&mut self, i: usize) {
-        self.scorers[i].count_saturated(self.pending[i]);
-        self.pending[i] = 0;
+    /// Hand lane `i`'s counted samples, after `n` samples, to its scorer.
+    fn hand_over(&mut self, i: usize, n: u64) {
+        self.scorers[i].count_saturated(self.pending.take(i, n));
     }
 }
 
@@ -80,19 +146,92 @@ fn floor_factor(peak: f64) -> f64 {
     }
 }
 
+/// What an estimate `f_hat` does in a lane, against the lane's `bound` and the [`floor_factor`]
+/// of its peak ratio: it may move the peak (`|f_hat|` is not proved within the floor); it is
+/// above the lowest threshold (not [`within`] it). (Whether it is above every threshold, where
+/// `Scorer::tally` only counts a saturated scorer's sample, the pass over every lane tests
+/// against [`ScoreLanes::update`]'s `high`.)
+#[derive(Clone, Copy)]
+struct Tests {
+    moves: bool,
+    above: bool,
+}
+
+impl Tests {
+    #[inline(always)]
+    fn of(f_hat: f64, floor_factor: f64, bound: f64, gamma_min: f64) -> Self {
+        let a = f_hat.abs();
+        let floor = floor_factor * bound;
+        let stays = (floor >= 16.0 * f64::MIN_POSITIVE) & not_above(a, floor);
+        Self {
+            moves: !stays,
+            above: !within(f_hat, gamma_min, bound),
+        }
+    }
+
+    /// Neither of the two ([`Tests::of`]) for a `floor_factor` that is NaN or positive (as
+    /// [`floor_factor`] gives), with `low = gamma_min * bound`: one expression of three
+    /// comparisons, so that the pass over every lane keeps them in vector masks and packs one
+    /// mask per four lanes. Built as the tests or-ed, the compiler packed each test into a
+    /// mask of its own: 27 instructions per four lanes for three tests, against 14 in one
+    /// expression.
+    ///
+    /// Why it is the same: a floor of at least `16 * MIN_POSITIVE` from a positive factor
+    /// needs `bound > 0`, which makes `within`'s `bound >= 0` hold, and `not_above(a, b)` is
+    /// `!(a > b)`. `quick_test_is_the_tests` checks it on the awkward values.
+    #[inline(always)]
+    fn none(f_hat: f64, floor_factor: f64, bound: f64, low: f64) -> bool {
+        let a = f_hat.abs();
+        let floor = floor_factor * bound;
+        (floor >= 16.0 * f64::MIN_POSITIVE) & !((a > floor) | (a > low))
+    }
+}
+
+/// The kind of a fault's phase. A fault's phase only moves forward (pending, then engaged and
+/// released, or missed) and keeps its times within a kind, so a lane whose phase is of the
+/// kind it was at the last sample has the phase it had.
+#[inline(always)]
+fn kind_of(phase: &Phase) -> u8 {
+    match phase {
+        Phase::Pending => 0,
+        Phase::Engaged { .. } => 1,
+        Phase::Released { .. } => 2,
+        Phase::Missed => 3,
+    }
+}
+
+/// No kind of phase: a lane's region is worked out at its first sample.
+const NO_KIND: u8 = u8::MAX;
+
 /// Every detector's scoring for [`BATCH`] runs.
 #[derive(Clone, Debug)]
 pub(crate) struct ScoreLanes {
     banks: Vec<Bank>,
     gamma_min: f64,
     gamma_max: f64,
-    // Per lane: the run's load bounds and grace time, its samples where alarms are false, and
-    // the fault's engagement time once it engaged.
+    // Per lane: the run's load bounds and grace time.
     k_max: [f64; BATCH],
     f_0max: [f64; BATCH],
     t_grace: [f64; BATCH],
-    healthy: [u64; BATCH],
-    t_on: [Option<f64>; BATCH],
+    /// Samples scored so far.
+    samples: u64,
+    /// Per lane: the region of the last sample, and the kind of phase it came from.
+    region: [Region; BATCH],
+    phase_kind: [u8; BATCH],
+    /// Bits of the lanes whose region is one where an alarm is false; after a release; the
+    /// grace time after one.
+    is_false: u32,
+    released: u32,
+    grace: u32,
+    /// The earliest [`Region::grace_end`] of the lanes in their grace time (infinite for
+    /// none): the next time some lane's region changes with no change of phase.
+    grace_end: f64,
+    /// Samples where an alarm would be false, in live lanes.
+    healthy: Runs,
+    /// Bit `i`: lane `i`'s fault engaged in a sample it was live, at `t_on[i]` (faults engage
+    /// once a run).
+    engaged: u32,
+    t_on: [f64; BATCH],
 }
 
 impl ScoreLanes {
@@ -114,7 +253,7 @@ impl ScoreLanes {
                     peak: [f64::NAN; BATCH],
                     floor: [f64::NAN; BATCH],
                     saturated: [0; 3],
-                    pending: [0; BATCH],
+                    pending: Runs::NONE,
                 })
                 .collect(),
             gamma_min: scorer.gammas().0,
@@ -122,14 +261,23 @@ impl ScoreLanes {
             k_max: std::array::from_fn(|i| lane(i).bounds.k_max),
             f_0max: std::array::from_fn(|i| lane(i).bounds.f_0max),
             t_grace: std::array::from_fn(|i| lane(i).t_grace),
-            healthy: [0; BATCH],
-            t_on: [None; BATCH],
+            samples: 0,
+            region: [Region::Healthy; BATCH],
+            phase_kind: [NO_KIND; BATCH],
+            is_false: 0,
+            released: 0,
+            grace: 0,
+            grace_end: f64::INFINITY,
+            healthy: Runs::NONE,
+            engaged: 0,
+            t_on: [f64::NAN; BATCH],
         }
     }
 
     /// Score the sample at `t` of every lane whose bit is set in `live`: measurements `y`,
     /// the faults' `phases`, and `estimates[d]` of detector `d`, as each run's
-    /// `Observer::score` does.
+    /// `Observer::score` does. Samples come in order of time, and a lane that stops being
+    /// live does not come back, as a run's samples do.
     // Inlined into `ObserverLanes::sample`, to be compiled for its instruction set.
     #[inline(always)]
     pub(crate) fn update(
@@ -141,89 +289,137 @@ impl ScoreLanes {
         estimates: &[[f64; BATCH]],
     ) {
         // Lane masks are bits of a `u32`, built by loops without branches that vectorise.
-        let mut bound = [0.0; BATCH];
+        let k = self.samples;
+        self.samples += 1;
+        // Per lane: the bound, the lowest threshold, and the highest where the bound is of
+        // zero or above (elsewhere no estimate is above it, as `Scorer::tally` has it).
+        let (mut bound, mut low, mut high) = ([0.0; BATCH], [0.0; BATCH], [0.0; BATCH]);
+        let (gamma_min, gamma_max) = (self.gamma_min, self.gamma_max);
         for i in 0..BATCH {
             // `LoadBounds::at`.
             bound[i] = self.k_max[i] * y[i].abs() + self.f_0max[i];
-        }
-        let mut region = [Region::Healthy; BATCH];
-        // An alarm would be false (the sample counts towards the peak and the healthy time);
-        // the sample follows a release; the other kinds of region.
-        let (mut is_false, mut released) = (0u32, 0u32);
-        for i in 0..BATCH {
-            region[i] = Region::of(phases[i], t, self.t_grace[i]);
-            let (f, r) = match region[i] {
-                Region::Healthy => (true, false),
-                Region::Fault { t_on } => {
-                    if live >> i & 1 != 0 {
-                        self.t_on[i] = Some(t_on);
-                    }
-                    (false, false)
-                }
-                Region::Grace { .. } => (false, true),
-                Region::Released { .. } => (true, true),
+            low[i] = gamma_min * bound[i];
+            high[i] = if bound[i] >= 0.0 {
+                gamma_max * bound[i]
+            } else {
+                f64::INFINITY
             };
-            is_false |= u32::from(f) << i;
-            released |= u32::from(r) << i;
         }
-        // Fault window: neither false nor after a release; grace: after one, not false.
-        let kinds = [is_false, !is_false & !released, !is_false & released];
-        is_false &= live;
+        let mut changed = 0u32;
         for i in 0..BATCH {
-            self.healthy[i] += u64::from(is_false >> i & 1);
+            changed |= u32::from(kind_of(&phases[i]) != self.phase_kind[i]) << i;
         }
+        // Released lanes pass their grace time in order of `grace_end`: some lane's `t <
+        // grace_end` (`Region::of`) fails.
+        if not_above(self.grace_end, t) {
+            changed |= self.grace;
+        }
+        if changed != 0 {
+            self.regions(t, phases, changed);
+        }
+        let (is_false, released) = (self.is_false, self.released);
+        // Fault window: neither false nor after a release; grace: after one, not false.
+        let kinds = [is_false, !is_false & !released, self.grace];
+        self.engaged |= live & kinds[1];
+        let is_false = is_false & live;
+        self.healthy.count(k, is_false);
         for (bank, f_hat) in self.banks.iter_mut().zip(estimates) {
-            let (mut moves, mut above, mut above_all) = (0u32, 0u32, 0u32);
+            let (mut hot, mut exceeds) = (0u32, 0u32);
             for i in 0..BATCH {
-                let a = f_hat[i].abs();
-                let floor = bank.floor[i] * bound[i];
-                let stays = (floor >= 16.0 * f64::MIN_POSITIVE) & not_above(a, floor);
-                moves |= u32::from(!stays) << i;
-                above |= u32::from(!within(f_hat[i], self.gamma_min, bound[i])) << i;
+                let none = Tests::none(f_hat[i], bank.floor[i], bound[i], low[i]);
+                hot |= u32::from(!none) << i;
                 // `Scorer::tally`'s test for a sample it only counts.
-                let exceeds = (bound[i] >= 0.0) & (a > self.gamma_max * bound[i]);
-                above_all |= u32::from(exceeds) << i;
-            }
-            // The peak moves seldom: divide only in the lanes where it may.
-            let mut moves = moves & is_false;
-            while moves != 0 {
-                let i = moves.trailing_zeros() as usize;
-                moves &= moves - 1;
-                bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
-                bank.floor[i] = floor_factor(bank.peak[i]);
+                exceeds |= u32::from(f_hat[i].abs() > high[i]) << i;
             }
             let saturated = (0..3).fold(0, |m, k| m | bank.saturated[k] & kinds[k]);
-            let counted = live & saturated & above_all;
-            for i in 0..BATCH {
-                bank.pending[i] += u64::from(counted >> i & 1);
+            let counted = live & saturated & exceeds;
+            bank.pending.count(k, counted);
+            // The lanes that need a look of their own, one by one (a sample counted outside
+            // the false regions needs none: about a fifth of the lanes' samples on
+            // `campaigns/bench.toml`); the peak moves seldom, and only there is there a
+            // division.
+            let mut above = 0u32;
+            let mut look = hot & live & !(counted & !is_false);
+            while look != 0 {
+                let i = look.trailing_zeros() as usize;
+                look &= look - 1;
+                let tests = Tests::of(f_hat[i], bank.floor[i], bound[i], gamma_min);
+                if tests.moves & (is_false >> i & 1 != 0) {
+                    bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
+                    bank.floor[i] = floor_factor(bank.peak[i]);
+                }
+                above |= u32::from(tests.above) << i;
             }
             let rests = bank.rests & !released | bank.rests_released & released;
             let mut busy = live & !counted & (above | !rests);
             while busy != 0 {
                 let i = busy.trailing_zeros() as usize;
                 busy &= busy - 1;
-                bank.hand_over(i);
-                bank.scorers[i].tally(t, f_hat[i], bound[i], region[i], |_, _| {});
+                bank.hand_over(i, k + 1);
+                let region = self.region[i];
+                bank.scorers[i].tally(t, f_hat[i], bound[i], region, |_, _| {});
                 bank.read(i);
+            }
+        }
+    }
+
+    /// Work out again the region of the lanes whose bit is set in `lanes`, from their
+    /// `phases` at `t`.
+    #[cold]
+    #[inline(never)]
+    fn regions(&mut self, t: f64, phases: &[Phase; BATCH], lanes: u32) {
+        let mut lanes = lanes;
+        while lanes != 0 {
+            let i = lanes.trailing_zeros() as usize;
+            lanes &= lanes - 1;
+            let region = Region::of(phases[i], t, self.t_grace[i]);
+            // An alarm would be false; the sample follows a release.
+            let (f, r) = match region {
+                Region::Healthy => (true, false),
+                Region::Fault { t_on } => {
+                    self.t_on[i] = t_on;
+                    (false, false)
+                }
+                Region::Grace { .. } => (false, true),
+                Region::Released { .. } => (true, true),
+            };
+            let bit = 1 << i;
+            let set = |mask: &mut u32, on: bool| *mask = *mask & !bit | if on { bit } else { 0 };
+            set(&mut self.is_false, f);
+            set(&mut self.released, r);
+            set(&mut self.grace, r & !f);
+            self.region[i] = region;
+            self.phase_kind[i] = kind_of(&phases[i]);
+        }
+        let mut grace = self.grace;
+        self.grace_end = f64::INFINITY;
+        while grace != 0 {
+            let i = grace.trailing_zeros() as usize;
+            grace &= grace - 1;
+            if let Region::Grace { t_off } = self.region[i] {
+                let end = Region::grace_end(t_off, self.t_grace[i]);
+                self.grace_end = self.grace_end.min(end);
             }
         }
     }
 
     /// Lane `i`'s samples where an alarm would be false.
     pub(crate) fn healthy_samples(&self, i: usize) -> u64 {
-        self.healthy[i]
+        self.healthy.total(i, self.samples)
     }
 
     /// Lane `i`'s outcome per detector, as `Observer::finish` gives it.
     pub(crate) fn outcomes(&mut self, i: usize) -> Vec<DetectorOutcome> {
+        let healthy = self.healthy_samples(i);
+        let t_on = (self.engaged >> i & 1 != 0).then_some(self.t_on[i]);
         let mut outcomes = Vec::with_capacity(self.banks.len());
         for bank in &mut self.banks {
-            bank.hand_over(i);
+            bank.hand_over(i, self.samples);
             outcomes.push(DetectorOutcome {
                 id: bank.id,
                 // Some sample counted towards the peak exactly when one counted as healthy.
-                peak_ratio: (self.healthy[i] > 0).then_some(bank.peak[i]),
-                scores: bank.scorers[i].scores_given(self.t_on[i]),
+                peak_ratio: (healthy > 0).then_some(bank.peak[i]),
+                scores: bank.scorers[i].scores_given(t_on),
             });
         }
         outcomes
@@ -233,6 +429,60 @@ impl ScoreLanes {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `Tests::none` is `Tests::of` finding nothing, on zeros of either sign, subnormals,
+    /// infinities, NaN and bounds below zero, for lowest thresholds from tiny to huge.
+    #[test]
+    fn quick_test_is_the_tests() {
+        let tiny = f64::MIN_POSITIVE;
+        let values = [
+            0.0,
+            -0.0,
+            tiny / 4.0,
+            tiny,
+            16.0 * tiny,
+            1e-300,
+            0.5,
+            1.0,
+            1.0 + f64::EPSILON,
+            2.0,
+            37.5,
+            1e300,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NAN,
+        ];
+        let signed: Vec<f64> = values.iter().flat_map(|&v| [v, -v]).collect();
+        let peaks = [
+            f64::NAN,
+            tiny / 2.0,
+            tiny,
+            0.3,
+            1.0,
+            1.7,
+            1e300,
+            f64::INFINITY,
+        ];
+        let mut checked = 0u64;
+        for gamma_min in [1e-9, 0.3, 1.0, 1.25, 1e9] {
+            for &peak in &peaks {
+                let factor = floor_factor(peak);
+                for &bound in &signed {
+                    for &f_hat in &signed {
+                        let t = Tests::of(f_hat, factor, bound, gamma_min);
+                        let none = Tests::none(f_hat, factor, bound, gamma_min * bound);
+                        assert_eq!(
+                            none,
+                            !(t.moves | t.above),
+                            "f_hat {f_hat:e}, bound {bound:e}, peak {peak:e}, gamma {gamma_min:e}"
+                        );
+                        checked += u64::from(none);
+                    }
+                }
+            }
+        }
+        assert!(checked > 100, "{checked}");
+    }
 
     /// Lanes fed estimates that walk below and above every threshold through every phase of a
     /// fault (engaged, released, missed), NaN now and then, long runs above every threshold,

@@ -27,9 +27,18 @@ impl Region {
         match phase {
             Phase::Pending | Phase::Missed => Region::Healthy,
             Phase::Engaged { since, .. } => Region::Fault { t_on: since },
-            Phase::Released { at, .. } if t < at + t_grace - 1e-9 => Region::Grace { t_off: at },
+            Phase::Released { at, .. } if t < Self::grace_end(at, t_grace) => {
+                Region::Grace { t_off: at }
+            }
             Phase::Released { at, .. } => Region::Released { t_off: at },
         }
+    }
+
+    /// The time (s) from which a release at `t_off` (s) is past its grace time `t_grace`
+    /// (s): samples before it are in [`Region::Grace`]. The lanes keep it, so as to work a
+    /// released lane's region out again only once it is due.
+    pub(crate) fn grace_end(t_off: f64, t_grace: f64) -> f64 {
+        t_off + t_grace - 1e-9
     }
 
     fn alarm_is_false(&self) -> bool {
