@@ -31,7 +31,7 @@ use crate::decision::Grid;
 use crate::detectors::DetectorId;
 use crate::run::DetectorOutcome;
 use crate::scenario::{PlantKind, Scenario};
-use crate::score::{Region, Scorer, not_above, within};
+use crate::score::{Region, Scorer, not_above};
 
 /// Per-lane counts of the samples in which a lane's bit was set, kept as runs: a count moves
 /// only where the lane's bit flips, so a sample in which no bit flips costs one comparison
@@ -104,6 +104,12 @@ struct Bank {
     /// the `k`-th kind ([`KINDS`]); samples it would only count are counted in `pending`.
     saturated: [u32; 3],
     pending: Runs,
+    /// Per lane, the threshold factor its estimate is tested against: the grid's highest
+    /// where its scorer is saturated in the lane's kind of region (a sample above it is only
+    /// counted), the lowest elsewhere (a sample within it leaves a resting scorer as it is).
+    /// Kept where either changes ([`Bank::select`]), so that the pass over every lane tests
+    /// each estimate once for both.
+    gamma: [f64; BATCH],
 }
 
 /// The kinds of region (`Region::kind`): where alarms are false, the fault window, the grace
@@ -111,8 +117,9 @@ struct Bank {
 const KINDS: [(bool, bool); 3] = [(false, true), (true, false), (false, false)];
 
 impl Bank {
-    /// Lane `i`'s masks from its scorer, after a call of [`Scorer::tally`].
-    fn read(&mut self, i: usize) {
+    /// Lane `i`'s masks and threshold from its scorer, after a call of [`Scorer::tally`], in
+    /// a region of the `kind`-th kind ([`KINDS`]).
+    fn read(&mut self, i: usize, kind: usize, gammas: (f64, f64)) {
         let scorer = &self.scorers[i];
         let bit = 1 << i;
         let set = |mask: &mut u32, on: bool| *mask = *mask & !bit | if on { bit } else { 0 };
@@ -121,6 +128,14 @@ impl Bank {
         for (mask, kind) in self.saturated.iter_mut().zip(KINDS) {
             set(mask, scorer.saturated() == Some(kind));
         }
+        self.select(i, kind, gammas);
+    }
+
+    /// Lane `i`'s threshold factor ([`Bank::gamma`]) in a region of the `kind`-th kind, of
+    /// the grid's lowest and highest `gammas`.
+    fn select(&mut self, i: usize, kind: usize, (gamma_min, gamma_max): (f64, f64)) {
+        let saturated = self.saturated[kind] >> i & 1 != 0;
+        self.gamma[i] = if saturated { gamma_max } else { gamma_min };
     }
 
     /// Hand lane `i`'s counted samples, after `n` samples, to its scorer.
@@ -143,47 +158,6 @@ fn floor_factor(peak: f64) -> f64 {
         peak * (1.0 - 8.0 * f64::EPSILON)
     } else {
         f64::NAN
-    }
-}
-
-/// What an estimate `f_hat` does in a lane, against the lane's `bound` and the [`floor_factor`]
-/// of its peak ratio: it may move the peak (`|f_hat|` is not proved within the floor); it is
-/// above the lowest threshold (not [`within`] it). (Whether it is above every threshold, where
-/// `Scorer::tally` only counts a saturated scorer's sample, the pass over every lane tests
-/// against [`ScoreLanes::update`]'s `high`.)
-#[derive(Clone, Copy)]
-struct Tests {
-    moves: bool,
-    above: bool,
-}
-
-impl Tests {
-    #[inline(always)]
-    fn of(f_hat: f64, floor_factor: f64, bound: f64, gamma_min: f64) -> Self {
-        let a = f_hat.abs();
-        let floor = floor_factor * bound;
-        let stays = (floor >= 16.0 * f64::MIN_POSITIVE) & not_above(a, floor);
-        Self {
-            moves: !stays,
-            above: !within(f_hat, gamma_min, bound),
-        }
-    }
-
-    /// Neither of the two ([`Tests::of`]) for a `floor_factor` that is NaN or positive (as
-    /// [`floor_factor`] gives), with `low = gamma_min * bound`: one expression of three
-    /// comparisons, so that the pass over every lane keeps them in vector masks and packs one
-    /// mask per four lanes. Built as the tests or-ed, the compiler packed each test into a
-    /// mask of its own: 27 instructions per four lanes for three tests, against 14 in one
-    /// expression.
-    ///
-    /// Why it is the same: a floor of at least `16 * MIN_POSITIVE` from a positive factor
-    /// needs `bound > 0`, which makes `within`'s `bound >= 0` hold, and `not_above(a, b)` is
-    /// `!(a > b)`. `quick_test_is_the_tests` checks it on the awkward values.
-    #[inline(always)]
-    fn none(f_hat: f64, floor_factor: f64, bound: f64, low: f64) -> bool {
-        let a = f_hat.abs();
-        let floor = floor_factor * bound;
-        (floor >= 16.0 * f64::MIN_POSITIVE) & !((a > floor) | (a > low))
     }
 }
 
@@ -215,8 +189,10 @@ pub(crate) struct ScoreLanes {
     t_grace: [f64; BATCH],
     /// Samples scored so far.
     samples: u64,
-    /// Per lane: the region of the last sample, and the kind of phase it came from.
+    /// Per lane: the region of the last sample, its kind (an index of [`KINDS`]), and the
+    /// kind of phase it came from.
     region: [Region; BATCH],
+    kind: [usize; BATCH],
     phase_kind: [u8; BATCH],
     /// Bits of the lanes whose region is one where an alarm is false; after a release; the
     /// grace time after one.
@@ -254,6 +230,7 @@ impl ScoreLanes {
                     floor: [f64::NAN; BATCH],
                     saturated: [0; 3],
                     pending: Runs::NONE,
+                    gamma: [scorer.gammas().0; BATCH],
                 })
                 .collect(),
             gamma_min: scorer.gammas().0,
@@ -263,6 +240,7 @@ impl ScoreLanes {
             t_grace: std::array::from_fn(|i| lane(i).t_grace),
             samples: 0,
             region: [Region::Healthy; BATCH],
+            kind: [0; BATCH],
             phase_kind: [NO_KIND; BATCH],
             is_false: 0,
             released: 0,
@@ -291,19 +269,14 @@ impl ScoreLanes {
         // Lane masks are bits of a `u32`, built by loops without branches that vectorise.
         let k = self.samples;
         self.samples += 1;
-        // Per lane: the bound, the lowest threshold, and the highest where the bound is of
-        // zero or above (elsewhere no estimate is above it, as `Scorer::tally` has it).
-        let (mut bound, mut low, mut high) = ([0.0; BATCH], [0.0; BATCH], [0.0; BATCH]);
-        let (gamma_min, gamma_max) = (self.gamma_min, self.gamma_max);
+        let mut bound = [0.0; BATCH];
+        // Lanes with a bound of zero or above: elsewhere (below zero, or NaN) no estimate is
+        // within a threshold nor above every one (`within`, `Scorer::tally`).
+        let mut sound = 0u32;
         for i in 0..BATCH {
             // `LoadBounds::at`.
             bound[i] = self.k_max[i] * y[i].abs() + self.f_0max[i];
-            low[i] = gamma_min * bound[i];
-            high[i] = if bound[i] >= 0.0 {
-                gamma_max * bound[i]
-            } else {
-                f64::INFINITY
-            };
+            sound |= u32::from(bound[i] >= 0.0) << i;
         }
         let mut changed = 0u32;
         for i in 0..BATCH {
@@ -323,42 +296,42 @@ impl ScoreLanes {
         self.engaged |= live & kinds[1];
         let is_false = is_false & live;
         self.healthy.count(k, is_false);
+        let gammas = (self.gamma_min, self.gamma_max);
         for (bank, f_hat) in self.banks.iter_mut().zip(estimates) {
-            let (mut hot, mut exceeds) = (0u32, 0u32);
+            // The estimate may move the peak (it is not proved within the floor); it is above
+            // the lane's threshold (`Bank::gamma`).
+            let (mut moves, mut over) = (0u32, 0u32);
             for i in 0..BATCH {
-                let none = Tests::none(f_hat[i], bank.floor[i], bound[i], low[i]);
-                hot |= u32::from(!none) << i;
-                // `Scorer::tally`'s test for a sample it only counts.
-                exceeds |= u32::from(f_hat[i].abs() > high[i]) << i;
+                let a = f_hat[i].abs();
+                let floor = bank.floor[i] * bound[i];
+                let stays = (floor >= 16.0 * f64::MIN_POSITIVE) & not_above(a, floor);
+                moves |= u32::from(!stays) << i;
+                over |= u32::from(a > bank.gamma[i] * bound[i]) << i;
             }
             let saturated = (0..3).fold(0, |m, k| m | bank.saturated[k] & kinds[k]);
-            let counted = live & saturated & exceeds;
+            // Where the scorer is saturated, above every threshold (a sample `Scorer::tally`
+            // would only count); elsewhere, not within the lowest.
+            let over = over & sound | !sound & !saturated;
+            let counted = live & saturated & over;
             bank.pending.count(k, counted);
-            // The lanes that need a look of their own, one by one (a sample counted outside
-            // the false regions needs none: about a fifth of the lanes' samples on
-            // `campaigns/bench.toml`); the peak moves seldom, and only there is there a
-            // division.
-            let mut above = 0u32;
-            let mut look = hot & live & !(counted & !is_false);
-            while look != 0 {
-                let i = look.trailing_zeros() as usize;
-                look &= look - 1;
-                let tests = Tests::of(f_hat[i], bank.floor[i], bound[i], gamma_min);
-                if tests.moves & (is_false >> i & 1 != 0) {
-                    bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
-                    bank.floor[i] = floor_factor(bank.peak[i]);
-                }
-                above |= u32::from(tests.above) << i;
+            // The peak moves seldom: divide only in the lanes where it may.
+            let mut moves = moves & is_false;
+            while moves != 0 {
+                let i = moves.trailing_zeros() as usize;
+                moves &= moves - 1;
+                bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
+                bank.floor[i] = floor_factor(bank.peak[i]);
             }
+            // A saturated scorer does not rest: there `over | !rests` holds.
             let rests = bank.rests & !released | bank.rests_released & released;
-            let mut busy = live & !counted & (above | !rests);
+            let mut busy = live & !counted & (over | !rests);
             while busy != 0 {
                 let i = busy.trailing_zeros() as usize;
                 busy &= busy - 1;
                 bank.hand_over(i, k + 1);
                 let region = self.region[i];
                 bank.scorers[i].tally(t, f_hat[i], bound[i], region, |_, _| {});
-                bank.read(i);
+                bank.read(i, self.kind[i], gammas);
             }
         }
     }
@@ -388,7 +361,19 @@ impl ScoreLanes {
             set(&mut self.is_false, f);
             set(&mut self.released, r);
             set(&mut self.grace, r & !f);
+            // `KINDS`' order: where alarms are false, the fault window, the grace time.
+            let kind = if f {
+                0
+            } else if r {
+                2
+            } else {
+                1
+            };
+            for bank in &mut self.banks {
+                bank.select(i, kind, (self.gamma_min, self.gamma_max));
+            }
             self.region[i] = region;
+            self.kind[i] = kind;
             self.phase_kind[i] = kind_of(&phases[i]);
         }
         let mut grace = self.grace;
@@ -429,65 +414,14 @@ impl ScoreLanes {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// `Tests::none` is `Tests::of` finding nothing, on zeros of either sign, subnormals,
-    /// infinities, NaN and bounds below zero, for lowest thresholds from tiny to huge.
-    #[test]
-    fn quick_test_is_the_tests() {
-        let tiny = f64::MIN_POSITIVE;
-        let values = [
-            0.0,
-            -0.0,
-            tiny / 4.0,
-            tiny,
-            16.0 * tiny,
-            1e-300,
-            0.5,
-            1.0,
-            1.0 + f64::EPSILON,
-            2.0,
-            37.5,
-            1e300,
-            f64::MAX,
-            f64::INFINITY,
-            f64::NAN,
-        ];
-        let signed: Vec<f64> = values.iter().flat_map(|&v| [v, -v]).collect();
-        let peaks = [
-            f64::NAN,
-            tiny / 2.0,
-            tiny,
-            0.3,
-            1.0,
-            1.7,
-            1e300,
-            f64::INFINITY,
-        ];
-        let mut checked = 0u64;
-        for gamma_min in [1e-9, 0.3, 1.0, 1.25, 1e9] {
-            for &peak in &peaks {
-                let factor = floor_factor(peak);
-                for &bound in &signed {
-                    for &f_hat in &signed {
-                        let t = Tests::of(f_hat, factor, bound, gamma_min);
-                        let none = Tests::none(f_hat, factor, bound, gamma_min * bound);
-                        assert_eq!(
-                            none,
-                            !(t.moves | t.above),
-                            "f_hat {f_hat:e}, bound {bound:e}, peak {peak:e}, gamma {gamma_min:e}"
-                        );
-                        checked += u64::from(none);
-                    }
-                }
-            }
-        }
-        assert!(checked > 100, "{checked}");
-    }
+    use crate::decision::LoadBounds;
+    use crate::score::within;
 
     /// Lanes fed estimates that walk below and above every threshold through every phase of a
     /// fault (engaged, released, missed), NaN now and then, long runs above every threshold,
-    /// one lane always below, with lanes stopping at different samples: each lane's outcome
-    /// is that of its own scorers fed its samples.
+    /// one lane always below, bounds below zero (always in one lane, now and then in another)
+    /// or NaN (a NaN measurement now and then), with lanes stopping at different samples:
+    /// each lane's outcome is that of its own scorers fed its samples.
     #[test]
     fn lanes_are_the_scorers_bit_for_bit() {
         let grid = Grid {
@@ -499,6 +433,15 @@ mod tests {
         let batch: Vec<Scenario> = (0..BATCH - 2)
             .map(|i| Scenario {
                 t_grace: 0.2 + 0.05 * i as f64,
+                bounds: LoadBounds {
+                    // `k_max * |y|` is up to 0.75 N.
+                    f_0max: match i {
+                        7 => -20.0,
+                        8 => -0.4,
+                        _ => base.bounds.f_0max,
+                    },
+                    ..base.bounds
+                },
                 ..base
             })
             .collect();
@@ -531,7 +474,10 @@ mod tests {
                     _ => Phase::Released { since: on, at: off },
                 }
             });
-            let y: [f64; BATCH] = std::array::from_fn(|_| 0.3 * (next() - 0.5));
+            let y: [f64; BATCH] = std::array::from_fn(|i| {
+                let y = 0.3 * (next() - 0.5);
+                if i == 9 && k % 97 == 5 { f64::NAN } else { y }
+            });
             let estimates: Vec<[f64; BATCH]> = (0..ids.len())
                 .map(|d| {
                     std::array::from_fn(|i| {
