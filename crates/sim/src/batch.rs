@@ -84,8 +84,10 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
     let mut until = next_end(&live);
     let mut k = 0u64;
     while going > 0 {
-        // Read in place. Lanes that stopped feed their detectors whatever their plants give:
-        // nobody reads their estimates.
+        // Read in place: copied lane by lane through the accessors, the sample and the
+        // divergence test below cost 18 instructions per run-sample (valgrind,
+        // `campaigns/bench.toml`), against 1 now. Lanes that stopped feed their detectors
+        // whatever their plants give: nobody reads their estimates.
         let plants = PlantSample {
             t: lanes.time(),
             x: lanes.positions(),

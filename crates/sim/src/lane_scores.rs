@@ -11,16 +11,20 @@
 //!
 //! The per-sample work is kept to what changes from one sample to the next:
 //! - a lane's [`Region`] changes only where its fault's phase does (a few times a run) or its
-//!   grace time ends, so it is kept and worked out again only then, from a pass that compares
-//!   each lane's kind of phase with the last one's;
-//! - the pass over the estimates builds one mask per detector, of the lanes where the estimate
-//!   may move the peak or is above the lowest threshold, and the lanes of that mask (a few)
-//!   are tested again one by one for which of those it is;
+//!   grace time ends, so it is kept, with its masks, and worked out again only then, found by
+//!   a pass that compares each lane's kind of phase with the last one's;
+//! - each lane's estimate is tested once, against its own threshold: the grid's highest where
+//!   its scorer is saturated (the sample is then only counted if above it), the lowest
+//!   elsewhere (the sample then changes nothing in a resting scorer if within it); a fifth of
+//!   the lanes' samples on `campaigns/bench.toml` are saturated ones counted;
 //! - the healthy samples and the samples a saturated scorer only counts are counted as runs
 //!   ([`Runs`]), which change only where a lane's bit flips.
 //!
-//! Measured (valgrind, `campaigns/bench.toml`, 256 runs, AVX2): 1 263 instructions per call
-//! of [`ScoreLanes::update`] (32 lanes) before this, about 39 per run-sample.
+//! Measured with valgrind on `campaigns/bench.toml` (256 runs, AVX2), as the instructions of
+//! `ObserverLanes::sample` less those with [`ScoreLanes::update`] emptied: 1 650 per call (52
+//! per run-sample) when the regions and masks were built for every lane at every sample and
+//! every lane above the lowest threshold was tested again for the highest, 727 (23) with
+//! this; [`Scorer::tally`], called for the same lanes, is another 19 per run-sample.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
