@@ -8,6 +8,23 @@
 //! the lanes that fail the test; the engagement (when the fault engaged) is the run's, kept
 //! once per lane. `lanes_are_the_scorers_bit_for_bit` checks the outcome against the
 //! scorers fed one run at a time.
+//!
+//! The per-sample work is kept to what changes from one sample to the next:
+//! - a lane's [`Region`] changes only where its fault's phase does (a few times a run) or its
+//!   grace time ends, so it is kept, with its masks, and worked out again only then, found by
+//!   a pass that compares each lane's kind of phase with the last one's;
+//! - each lane's estimate is tested once, against its own threshold: the grid's highest where
+//!   its scorer is saturated (the sample is then only counted if above it), the lowest
+//!   elsewhere (the sample then changes nothing in a resting scorer if within it); a fifth of
+//!   the lanes' samples on `campaigns/bench.toml` are saturated ones counted;
+//! - the healthy samples and the samples a saturated scorer only counts are counted as runs
+//!   ([`Runs`]), which change only where a lane's bit flips.
+//!
+//! Measured with valgrind on `campaigns/bench.toml` (256 runs, AVX2), as the instructions of
+//! `ObserverLanes::sample` less those with [`ScoreLanes::update`] emptied: 1 650 per call (52
+//! per run-sample) when the regions and masks were built for every lane at every sample and
+//! every lane above the lowest threshold was tested again for the highest, 727 (23) with
+//! this; [`Scorer::tally`], called for the same lanes, is another 19 per run-sample.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
@@ -18,7 +35,61 @@ use crate::decision::Grid;
 use crate::detectors::DetectorId;
 use crate::run::DetectorOutcome;
 use crate::scenario::{PlantKind, Scenario};
-use crate::score::{Region, Scorer, not_above, within};
+use crate::score::{Region, Scorer, not_above};
+
+/// Per-lane counts of the samples in which a lane's bit was set, kept as runs: a count moves
+/// only where the lane's bit flips, so a sample in which no bit flips costs one comparison
+/// for every lane rather than an addition per lane.
+#[derive(Clone, Debug)]
+struct Runs {
+    /// The bits of the last sample counted.
+    on: u32,
+    /// Per lane: the sample at which its current run of set bits started, and the samples of
+    /// its runs before that one.
+    since: [u64; BATCH],
+    before: [u64; BATCH],
+}
+
+impl Runs {
+    const NONE: Self = Self {
+        on: 0,
+        since: [0; BATCH],
+        before: [0; BATCH],
+    };
+
+    /// Count the sample numbered `k` (from 0) in the lanes whose bit is set in `on`.
+    #[inline(always)]
+    fn count(&mut self, k: u64, on: u32) {
+        let mut flips = self.on ^ on;
+        while flips != 0 {
+            let i = flips.trailing_zeros() as usize;
+            flips &= flips - 1;
+            if on >> i & 1 != 0 {
+                self.since[i] = k;
+            } else {
+                self.before[i] += k - self.since[i];
+            }
+        }
+        self.on = on;
+    }
+
+    /// Lane `i`'s count after `n` samples.
+    fn total(&self, i: usize, n: u64) -> u64 {
+        let run = if self.on >> i & 1 != 0 {
+            n - self.since[i]
+        } else {
+            0
+        };
+        self.before[i] + run
+    }
+
+    /// Lane `i`'s count after `n` samples, and start it again from zero.
+    fn take(&mut self, i: usize, n: u64) -> u64 {
+        let total = self.total(i, n);
+        (self.before[i], self.since[i]) = (0, n);
+        total
+    }
+}
 
 /// One detector's scoring in every lane.
 #[derive(Clone, Debug)]
@@ -36,7 +107,13 @@ struct Bank {
     /// Bit `i` of `saturated[k]`: lane `i`'s scorer is [`Scorer::saturated`] in regions of
     /// the `k`-th kind ([`KINDS`]); samples it would only count are counted in `pending`.
     saturated: [u32; 3],
-    pending: [u64; BATCH],
+    pending: Runs,
+    /// Per lane, the threshold factor its estimate is tested against: the grid's highest
+    /// where its scorer is saturated in the lane's kind of region (a sample above it is only
+    /// counted), the lowest elsewhere (a sample within it leaves a resting scorer as it is).
+    /// Kept where either changes ([`Bank::select`]), so that the pass over every lane tests
+    /// each estimate once for both.
+    gamma: [f64; BATCH],
 }
 
 /// The kinds of region (`Region::kind`): where alarms are false, the fault window, the grace
@@ -44,8 +121,9 @@ struct Bank {
 const KINDS: [(bool, bool); 3] = [(false, true), (true, false), (false, false)];
 
 impl Bank {
-    /// Lane `i`'s masks from its scorer, after a call of [`Scorer::tally`].
-    fn read(&mut self, i: usize) {
+    /// Lane `i`'s masks and threshold from its scorer, after a call of [`Scorer::tally`], in
+    /// a region of the `kind`-th kind ([`KINDS`]).
+    fn read(&mut self, i: usize, kind: usize, gammas: (f64, f64)) {
         let scorer = &self.scorers[i];
         let bit = 1 << i;
         let set = |mask: &mut u32, on: bool| *mask = *mask & !bit | if on { bit } else { 0 };
@@ -54,12 +132,19 @@ impl Bank {
         for (mask, kind) in self.saturated.iter_mut().zip(KINDS) {
             set(mask, scorer.saturated() == Some(kind));
         }
+        self.select(i, kind, gammas);
     }
 
-    /// Hand lane `i`'s counted samples to its scorer.
-    fn hand_over(&mut self, i: usize) {
-        self.scorers[i].count_saturated(self.pending[i]);
-        self.pending[i] = 0;
+    /// Lane `i`'s threshold factor ([`Bank::gamma`]) in a region of the `kind`-th kind, of
+    /// the grid's lowest and highest `gammas`.
+    fn select(&mut self, i: usize, kind: usize, (gamma_min, gamma_max): (f64, f64)) {
+        let saturated = self.saturated[kind] >> i & 1 != 0;
+        self.gamma[i] = if saturated { gamma_max } else { gamma_min };
+    }
+
+    /// Hand lane `i`'s counted samples, after `n` samples, to its scorer.
+    fn hand_over(&mut self, i: usize, n: u64) {
+        self.scorers[i].count_saturated(self.pending.take(i, n));
     }
 }
 
@@ -80,19 +165,53 @@ fn floor_factor(peak: f64) -> f64 {
     }
 }
 
+/// The kind of a fault's phase. A fault's phase only moves forward (pending, then engaged and
+/// released, or missed) and keeps its times within a kind, so a lane whose phase is of the
+/// kind it was at the last sample has the phase it had.
+#[inline(always)]
+fn kind_of(phase: &Phase) -> u8 {
+    match phase {
+        Phase::Pending => 0,
+        Phase::Engaged { .. } => 1,
+        Phase::Released { .. } => 2,
+        Phase::Missed => 3,
+    }
+}
+
+/// No kind of phase: a lane's region is worked out at its first sample.
+const NO_KIND: u8 = u8::MAX;
+
 /// Every detector's scoring for [`BATCH`] runs.
 #[derive(Clone, Debug)]
 pub(crate) struct ScoreLanes {
     banks: Vec<Bank>,
     gamma_min: f64,
     gamma_max: f64,
-    // Per lane: the run's load bounds and grace time, its samples where alarms are false, and
-    // the fault's engagement time once it engaged.
+    // Per lane: the run's load bounds and grace time.
     k_max: [f64; BATCH],
     f_0max: [f64; BATCH],
     t_grace: [f64; BATCH],
-    healthy: [u64; BATCH],
-    t_on: [Option<f64>; BATCH],
+    /// Samples scored so far.
+    samples: u64,
+    /// Per lane: the region of the last sample, its kind (an index of [`KINDS`]), and the
+    /// kind of phase it came from.
+    region: [Region; BATCH],
+    kind: [usize; BATCH],
+    phase_kind: [u8; BATCH],
+    /// Bits of the lanes whose region is one where an alarm is false; after a release; the
+    /// grace time after one.
+    is_false: u32,
+    released: u32,
+    grace: u32,
+    /// The earliest [`Region::grace_end`] of the lanes in their grace time (infinite for
+    /// none): the next time some lane's region changes with no change of phase.
+    grace_end: f64,
+    /// Samples where an alarm would be false, in live lanes.
+    healthy: Runs,
+    /// Bit `i`: lane `i`'s fault engaged in a sample it was live, at `t_on[i]` (faults engage
+    /// once a run).
+    engaged: u32,
+    t_on: [f64; BATCH],
 }
 
 impl ScoreLanes {
@@ -114,7 +233,8 @@ impl ScoreLanes {
                     peak: [f64::NAN; BATCH],
                     floor: [f64::NAN; BATCH],
                     saturated: [0; 3],
-                    pending: [0; BATCH],
+                    pending: Runs::NONE,
+                    gamma: [scorer.gammas().0; BATCH],
                 })
                 .collect(),
             gamma_min: scorer.gammas().0,
@@ -122,14 +242,24 @@ impl ScoreLanes {
             k_max: std::array::from_fn(|i| lane(i).bounds.k_max),
             f_0max: std::array::from_fn(|i| lane(i).bounds.f_0max),
             t_grace: std::array::from_fn(|i| lane(i).t_grace),
-            healthy: [0; BATCH],
-            t_on: [None; BATCH],
+            samples: 0,
+            region: [Region::Healthy; BATCH],
+            kind: [0; BATCH],
+            phase_kind: [NO_KIND; BATCH],
+            is_false: 0,
+            released: 0,
+            grace: 0,
+            grace_end: f64::INFINITY,
+            healthy: Runs::NONE,
+            engaged: 0,
+            t_on: [f64::NAN; BATCH],
         }
     }
 
     /// Score the sample at `t` of every lane whose bit is set in `live`: measurements `y`,
     /// the faults' `phases`, and `estimates[d]` of detector `d`, as each run's
-    /// `Observer::score` does.
+    /// `Observer::score` does. Samples come in order of time, and a lane that stops being
+    /// live does not come back, as a run's samples do.
     // Inlined into `ObserverLanes::sample`, to be compiled for its instruction set.
     #[inline(always)]
     pub(crate) fn update(
@@ -141,49 +271,53 @@ impl ScoreLanes {
         estimates: &[[f64; BATCH]],
     ) {
         // Lane masks are bits of a `u32`, built by loops without branches that vectorise.
+        let k = self.samples;
+        self.samples += 1;
         let mut bound = [0.0; BATCH];
+        // Lanes with a bound of zero or above: elsewhere (below zero, or NaN) no estimate is
+        // within a threshold nor above every one (`within`, `Scorer::tally`).
+        let mut sound = 0u32;
         for i in 0..BATCH {
             // `LoadBounds::at`.
             bound[i] = self.k_max[i] * y[i].abs() + self.f_0max[i];
+            sound |= u32::from(bound[i] >= 0.0) << i;
         }
-        let mut region = [Region::Healthy; BATCH];
-        // An alarm would be false (the sample counts towards the peak and the healthy time);
-        // the sample follows a release; the other kinds of region.
-        let (mut is_false, mut released) = (0u32, 0u32);
+        let mut changed = 0u32;
         for i in 0..BATCH {
-            region[i] = Region::of(phases[i], t, self.t_grace[i]);
-            let (f, r) = match region[i] {
-                Region::Healthy => (true, false),
-                Region::Fault { t_on } => {
-                    if live >> i & 1 != 0 {
-                        self.t_on[i] = Some(t_on);
-                    }
-                    (false, false)
-                }
-                Region::Grace { .. } => (false, true),
-                Region::Released { .. } => (true, true),
-            };
-            is_false |= u32::from(f) << i;
-            released |= u32::from(r) << i;
+            changed |= u32::from(kind_of(&phases[i]) != self.phase_kind[i]) << i;
         }
+        // Released lanes pass their grace time in order of `grace_end`: some lane's `t <
+        // grace_end` (`Region::of`) fails.
+        if not_above(self.grace_end, t) {
+            changed |= self.grace;
+        }
+        if changed != 0 {
+            self.regions(t, phases, changed);
+        }
+        let (is_false, released) = (self.is_false, self.released);
         // Fault window: neither false nor after a release; grace: after one, not false.
-        let kinds = [is_false, !is_false & !released, !is_false & released];
-        is_false &= live;
-        for i in 0..BATCH {
-            self.healthy[i] += u64::from(is_false >> i & 1);
-        }
+        let kinds = [is_false, !is_false & !released, self.grace];
+        self.engaged |= live & kinds[1];
+        let is_false = is_false & live;
+        self.healthy.count(k, is_false);
+        let gammas = (self.gamma_min, self.gamma_max);
         for (bank, f_hat) in self.banks.iter_mut().zip(estimates) {
-            let (mut moves, mut above, mut above_all) = (0u32, 0u32, 0u32);
+            // The estimate may move the peak (it is not proved within the floor); it is above
+            // the lane's threshold (`Bank::gamma`).
+            let (mut moves, mut over) = (0u32, 0u32);
             for i in 0..BATCH {
                 let a = f_hat[i].abs();
                 let floor = bank.floor[i] * bound[i];
                 let stays = (floor >= 16.0 * f64::MIN_POSITIVE) & not_above(a, floor);
                 moves |= u32::from(!stays) << i;
-                above |= u32::from(!within(f_hat[i], self.gamma_min, bound[i])) << i;
-                // `Scorer::tally`'s test for a sample it only counts.
-                let exceeds = (bound[i] >= 0.0) & (a > self.gamma_max * bound[i]);
-                above_all |= u32::from(exceeds) << i;
+                over |= u32::from(a > bank.gamma[i] * bound[i]) << i;
             }
+            let saturated = (0..3).fold(0, |m, k| m | bank.saturated[k] & kinds[k]);
+            // Where the scorer is saturated, above every threshold (a sample `Scorer::tally`
+            // would only count); elsewhere, not within the lowest.
+            let over = over & sound | !sound & !saturated;
+            let counted = live & saturated & over;
+            bank.pending.count(k, counted);
             // The peak moves seldom: divide only in the lanes where it may.
             let mut moves = moves & is_false;
             while moves != 0 {
@@ -192,38 +326,89 @@ impl ScoreLanes {
                 bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
                 bank.floor[i] = floor_factor(bank.peak[i]);
             }
-            let saturated = (0..3).fold(0, |m, k| m | bank.saturated[k] & kinds[k]);
-            let counted = live & saturated & above_all;
-            for i in 0..BATCH {
-                bank.pending[i] += u64::from(counted >> i & 1);
-            }
+            // A saturated scorer does not rest: there `over | !rests` holds.
             let rests = bank.rests & !released | bank.rests_released & released;
-            let mut busy = live & !counted & (above | !rests);
+            let mut busy = live & !counted & (over | !rests);
             while busy != 0 {
                 let i = busy.trailing_zeros() as usize;
                 busy &= busy - 1;
-                bank.hand_over(i);
-                bank.scorers[i].tally(t, f_hat[i], bound[i], region[i], |_, _| {});
-                bank.read(i);
+                bank.hand_over(i, k + 1);
+                let region = self.region[i];
+                bank.scorers[i].tally(t, f_hat[i], bound[i], region, |_, _| {});
+                bank.read(i, self.kind[i], gammas);
+            }
+        }
+    }
+
+    /// Work out again the region of the lanes whose bit is set in `lanes`, from their
+    /// `phases` at `t`.
+    #[cold]
+    #[inline(never)]
+    fn regions(&mut self, t: f64, phases: &[Phase; BATCH], lanes: u32) {
+        let mut lanes = lanes;
+        while lanes != 0 {
+            let i = lanes.trailing_zeros() as usize;
+            lanes &= lanes - 1;
+            let region = Region::of(phases[i], t, self.t_grace[i]);
+            // An alarm would be false; the sample follows a release.
+            let (f, r) = match region {
+                Region::Healthy => (true, false),
+                Region::Fault { t_on } => {
+                    self.t_on[i] = t_on;
+                    (false, false)
+                }
+                Region::Grace { .. } => (false, true),
+                Region::Released { .. } => (true, true),
+            };
+            let bit = 1 << i;
+            let set = |mask: &mut u32, on: bool| *mask = *mask & !bit | if on { bit } else { 0 };
+            set(&mut self.is_false, f);
+            set(&mut self.released, r);
+            set(&mut self.grace, r & !f);
+            // `KINDS`' order: where alarms are false, the fault window, the grace time.
+            let kind = if f {
+                0
+            } else if r {
+                2
+            } else {
+                1
+            };
+            for bank in &mut self.banks {
+                bank.select(i, kind, (self.gamma_min, self.gamma_max));
+            }
+            self.region[i] = region;
+            self.kind[i] = kind;
+            self.phase_kind[i] = kind_of(&phases[i]);
+        }
+        let mut grace = self.grace;
+        self.grace_end = f64::INFINITY;
+        while grace != 0 {
+            let i = grace.trailing_zeros() as usize;
+            grace &= grace - 1;
+            if let Region::Grace { t_off } = self.region[i] {
+                let end = Region::grace_end(t_off, self.t_grace[i]);
+                self.grace_end = self.grace_end.min(end);
             }
         }
     }
 
     /// Lane `i`'s samples where an alarm would be false.
     pub(crate) fn healthy_samples(&self, i: usize) -> u64 {
-        self.healthy[i]
+        self.healthy.total(i, self.samples)
     }
 
     /// Lane `i`'s outcome per detector, as `Observer::finish` gives it.
     pub(crate) fn outcomes(&mut self, i: usize) -> Vec<DetectorOutcome> {
+        let healthy = self.healthy_samples(i);
+        let t_on = (self.engaged >> i & 1 != 0).then_some(self.t_on[i]);
         let mut outcomes = Vec::with_capacity(self.banks.len());
         for bank in &mut self.banks {
-            bank.hand_over(i);
+            bank.hand_over(i, self.samples);
             outcomes.push(DetectorOutcome {
                 id: bank.id,
                 // Some sample counted towards the peak exactly when one counted as healthy.
-                peak_ratio: (self.healthy[i] > 0).then_some(bank.peak[i]),
-                scores: bank.scorers[i].scores_given(self.t_on[i]),
+                peak_ratio: (healthy > 0).then_some(bank.peak[i]),
+                scores: bank.scorers[i].scores_given(t_on),
             });
         }
         outcomes
@@ -233,11 +418,14 @@ impl ScoreLanes {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::decision::LoadBounds;
+    use crate::score::within;
 
     /// Lanes fed estimates that walk below and above every threshold through every phase of a
     /// fault (engaged, released, missed), NaN now and then, long runs above every threshold,
-    /// one lane always below, with lanes stopping at different samples: each lane's outcome
-    /// is that of its own scorers fed its samples.
+    /// one lane always below, bounds below zero (always in one lane, now and then in another)
+    /// or NaN (a NaN measurement now and then), with lanes stopping at different samples:
+    /// each lane's outcome is that of its own scorers fed its samples.
     #[test]
     fn lanes_are_the_scorers_bit_for_bit() {
         let grid = Grid {
@@ -249,6 +437,15 @@ mod tests {
         let batch: Vec<Scenario> = (0..BATCH - 2)
             .map(|i| Scenario {
                 t_grace: 0.2 + 0.05 * i as f64,
+                bounds: LoadBounds {
+                    // `k_max * |y|` is up to 0.75 N.
+                    f_0max: match i {
+                        7 => -20.0,
+                        8 => -0.4,
+                        _ => base.bounds.f_0max,
+                    },
+                    ..base.bounds
+                },
                 ..base
             })
             .collect();
@@ -281,7 +478,10 @@ mod tests {
                     _ => Phase::Released { since: on, at: off },
                 }
             });
-            let y: [f64; BATCH] = std::array::from_fn(|_| 0.3 * (next() - 0.5));
+            let y: [f64; BATCH] = std::array::from_fn(|i| {
+                let y = 0.3 * (next() - 0.5);
+                if i == 9 && k % 97 == 5 { f64::NAN } else { y }
+            });
             let estimates: Vec<[f64; BATCH]> = (0..ids.len())
                 .map(|d| {
                     std::array::from_fn(|i| {
