@@ -81,6 +81,9 @@ impl Noise {
 /// stays in L1 beside the rest of a batch's state.
 const BLOCK: usize = 32;
 
+// A lane's bit in `NoiseLanes::vibrates`.
+const _: () = assert!(BATCH <= 64);
+
 /// The noise of [`BATCH`] runs, lane by lane.
 ///
 /// Every lane still going draws one sensor-noise sample per sample from the start, so lane
@@ -97,6 +100,8 @@ pub(crate) struct NoiseLanes {
     /// Lane `i`'s sensor-noise stream: the words of its run's `Noise::normal`.
     normal: Vec<Words>,
     sigma: [f64; BATCH],
+    /// Bit `i` set if lane `i`'s run has vibration.
+    vibrates: u64,
     /// `block[j][i]`: lane `i`'s draw for the `j`-th sample of the block, unscaled.
     block: Box<[[f64; BATCH]; BLOCK]>,
     /// The next row of `block` to use; `BLOCK` when it is used up.
@@ -112,6 +117,9 @@ impl NoiseLanes {
         Self {
             sigma: std::array::from_fn(|i| runs.get(i).map_or(0.0, |r| r.sigma)),
             normal: batch.iter().map(|s| Words::new(s.noise_seed)).collect(),
+            vibrates: (runs.iter().enumerate())
+                .map(|(i, r)| u64::from(r.amplitude > 0.0) << i)
+                .sum(),
             runs,
             block: Box::new([[0.0; BATCH]; BLOCK]),
             at: BLOCK,
@@ -144,10 +152,16 @@ impl NoiseLanes {
             };
             y[i] = if live[i] { noisy } else { y[i] };
         }
-        for (i, run) in self.runs.iter_mut().enumerate() {
-            if live[i] && jammed[i] {
-                y[i] = run.shake(y[i], true);
-            }
+        // The lanes that shake, a bit each, found without a branch per lane: few do.
+        let mut shaking = 0;
+        for i in 0..BATCH {
+            shaking |= u64::from(live[i] & jammed[i]) << i;
+        }
+        shaking &= self.vibrates;
+        while shaking != 0 {
+            let i = shaking.trailing_zeros() as usize;
+            shaking &= shaking - 1;
+            y[i] = self.runs[i].shake(y[i], true);
         }
     }
 
