@@ -39,18 +39,25 @@
 //! inside the step is otherwise a velocity error of ~1e-6 m/s that the hydraulic stiffness
 //! turns into a pressure error near 1e-4 of the peak). That is one step in a few hundred.
 //!
-//! **Where the rod sticks.** A force or friction fault can hold the rod with `v` decaying
-//! to zero under the load's sign. Before the stages' signs were tested, a stage on the other
-//! side of zero put a wrong-signed load into the remainder, a kick of ~1e-5 m/s, and 3 runs
-//! in 160 of `campaigns/bench.toml` missed the position tolerance by up to 60x (6.0e-7 m).
-//! With the test, the fallback takes those steps, but once the Lawson `v` (which decays on
-//! towards zero, where RK4's stagnates near -1e-12 m/s: `v h` falls below the rounding of
-//! `x`) crosses zero by rounding, the fallback chatters about `v = 0` with kicks of ~1e-7
-//! m/s and the rod creeps: up to 3.6e-8 m (3.6 times the tolerance) over a second, in 4 runs
-//! of 160. RK4 at 12 to 128 substeps all stick. Resolving the stick itself (a sliding mode at
-//! `v = 0`) is the open fix (`cargo run --release -p eha-campaign --example accuracy --
-//! campaigns/bench.toml 160` shows these runs).
+//! **Where the rod comes to rest under the load's sign.** A force or friction fault can
+//! hold the rod with `v` decaying to zero under one sign of the load. Two things went wrong
+//! there, found by `cargo run --release -p eha-campaign --example accuracy --
+//! campaigns/bench.toml 160` (the tolerances over a campaign's own runs), both fixed:
+//! - a stage on the other side of zero put a wrong-signed load into the remainder, a kick of
+//!   ~1e-5 m/s: 3 runs in 160 missed the position tolerance by up to 60x (6.0e-7 m). The
+//!   sign test now covers every stage.
+//! - the Lawson `v` decays on towards zero (RK4's stagnates near -1e-12 m/s once `v h` is below
+//!   the rounding of `x`) until rounding crosses it; each crossing flipped the load and kicked
+//!   the rod (3.6e-8 m of creep in a second). Within [`V_REST`] of zero the load keeps the
+//!   step start's sign.
 //!
+//! Where the load's sign truly chatters (the net force within `+-K_aero |x|` at rest: a
+//! sliding mode of the exact `sgn(v)`), every fixed-step scheme creeps by an amount linear in
+//! its step, RK4 included, and RK4 at 128 substeps is no converged reference: on run 85 of
+//! `bench.toml` RK4 at 16, 32 and 64 substeps are 7.1e-8, 3.1e-8 and 1.0e-8 m from it, and the
+//! Lawson lanes, whose fallback takes those samples at `T_s / 32`, 3.1e-8 m; 2 runs in 160.
+//! Resolving the sliding mode (the stick at `v = 0` as a state) is the fix, not a finer step.
+
 //! Accuracy and cost were measured on two prototypes first (examples `lawson` and
 //! `lawson_lanes`, removed once this module replaced them; commit `ec97c4e` has them, with
 //! the variants they compared: table sizes, interpolation, table layouts in the lanes); the
@@ -396,9 +403,9 @@ fn start(
 /// constant term of `v'` (`-(F_0 + F_x)/M`, zero while locked), and the step `h` with
 /// `h/2` and `h/6` (given, not computed: a division per lane in the lanes' loop keeps the
 /// compiler from vectorising it). Returns the state at the step's end, and whether `v`
-/// at some stage or at the end is on another side of zero than at the start
-/// ([`sign_differs`]): the remainder then holds a jump of the load, `2 K_aero |x| / M`, that
-/// the quadrature does not resolve (a kick of ~1e-5 m/s where the rod sticks with `v` near
+/// at some stage or at the end is on another side of zero than at the start, beyond
+/// [`V_REST`]: the remainder then holds a jump of the load, `2 K_aero |x| / M`, that the
+/// quadrature does not resolve (a kick of ~1e-5 m/s where the rod sticks with `v` near
 /// zero), and the step must be redone. Written once for every lane, in a fixed order with `f64::mul_add` (one
 /// rounding, on every machine), so that it gives the same bits in any lane and build.
 #[allow(clippy::too_many_arguments)]
@@ -423,28 +430,28 @@ pub(crate) fn step(
     } = start(&t, co, z, x_r0, x_c, decays, constant);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
-    let k1 = remainder(co, c_k, r0, z, load0);
+    let k1 = remainder(co, c_k, r0, z, load0, z[1]);
     let a = mv(eh, y0);
     let b1 = ap2(eh, k1);
     let mut y2 = [0.0; 4];
     for r in 0..4 {
         y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
     }
-    let k2 = remainder(co, c_k, r0, y2, load0);
+    let k2 = remainder(co, c_k, r0, y2, load0, z[1]);
     let y3 = [
         a[0] + zph[0],
         k2.0.mul_add(half, a[1]) + zph[1],
         k2.1.mul_add(half, a[2]) + zph[2],
         a[3] + zph[3],
     ];
-    let k3 = remainder(co, c_k, r0, y3, load0);
+    let k3 = remainder(co, c_k, r0, y3, load0, z[1]);
     let ey = mv(e, y0);
     let b3 = ap2(eh, k3);
     let mut y4 = [0.0; 4];
     for r in 0..4 {
         y4[r] = b3[r].mul_add(h, ey[r]) + zp1[r];
     }
-    let k4 = remainder(co, c_k, r0, y4, load0);
+    let k4 = remainder(co, c_k, r0, y4, load0, z[1]);
     let s1 = ap2(e, k1);
     let s23 = ap2(eh, (k2.0 + k3.0, k2.1 + k3.1));
     let k4 = [0.0, k4.0, k4.1, 0.0];
@@ -454,10 +461,11 @@ pub(crate) fn step(
         z1[r] = sum.mul_add(sixth, ey[r]) + zp1[r];
     }
     let v0 = z[1];
-    let flip = sign_differs(v0, y2[1])
-        | sign_differs(v0, y3[1])
-        | sign_differs(v0, y4[1])
-        | sign_differs(v0, z1[1]);
+    let flip = crosses_zero(v0, y2[1])
+        | crosses_zero(v0, y3[1])
+        | crosses_zero(v0, y4[1])
+        | crosses_zero(v0, z1[1]);
+    z1[1] = keep_side(v0, z1[1]);
     (z1, flip)
 }
 
@@ -488,14 +496,14 @@ pub(crate) fn midpoint(
     } = start(&t, co, z, x_r0, x_c, decays, constant);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
-    let k1 = remainder(co, c_k, r0, z, load0);
+    let k1 = remainder(co, c_k, r0, z, load0, z[1]);
     let a = mv(eh, y0);
     let b1 = ap2(eh, k1);
     let mut y2 = [0.0; 4];
     for r in 0..4 {
         y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
     }
-    let k2 = remainder(co, c_k, r0, y2, load0);
+    let k2 = remainder(co, c_k, r0, y2, load0, z[1]);
     let ey = mv(e, y0);
     let b2 = ap2(eh, k2);
     let mut z1 = [0.0; 4];
@@ -503,7 +511,9 @@ pub(crate) fn midpoint(
         z1[r] = b2[r].mul_add(h, ey[r]) + zp1[r];
     }
     let v0 = z[1];
-    (z1, sign_differs(v0, y2[1]) | sign_differs(v0, z1[1]))
+    let flip = crosses_zero(v0, y2[1]) | crosses_zero(v0, z1[1]);
+    z1[1] = keep_side(v0, z1[1]);
+    (z1, flip)
 }
 
 /// `v` and `u` on different sides of zero, or one at zero and the other not: `sgn(v)`, and
@@ -518,10 +528,44 @@ pub(crate) fn sign_differs(v: f64, u: f64) -> bool {
 /// closure in [`step`]: a closure is compiled without the instruction set of the function it
 /// is written in, so its `mul_add` would be a library call (closures here only index).
 #[inline(always)]
-fn remainder(co: &FullCoefficients, c_k: f64, r0: f64, z: [f64; 4], load0: f64) -> (f64, f64) {
+fn remainder(
+    co: &FullCoefficients,
+    c_k: f64,
+    r0: f64,
+    z: [f64; 4],
+    load0: f64,
+    v0: f64,
+) -> (f64, f64) {
     let dc = co.two_a_b.mul_add(reciprocal_near(co, r0, z[0]), -c_k);
     let flow = co.d.mul_add(z[3], (-co.s).mul_add(z[1], -(co.k_l * z[2])));
-    (load0 - aero(co.k_aero_over_m, z[0], z[1]), dc * flow)
+    // Within `V_REST` of zero the load keeps the start's sign.
+    let v = if z[1].abs() <= V_REST { v0 } else { z[1] };
+    (load0 - aero(co.k_aero_over_m, z[0], v), dc * flow)
+}
+
+/// Speeds, m/s, within which of zero the Lawson steps keep the load's sign of the step's
+/// start. A rod held by a force (or a friction fault) comes to rest with `v` decaying to zero
+/// under one sign of the load, the rest state sitting on the switch `v = 0`; the exact
+/// solution never crosses it, but the particular solution's `v` carries rounding of ~1e-16
+/// m/s, so the Lawson `v` crosses zero by rounding, the load's sign flips, and the rod is
+/// kicked (~1e-7 m/s through the fallback, ~1e-5 in the step) again and again: it crept by up
+/// to 3.6e-8 m in a second (4 runs in 160 of `campaigns/bench.toml`). RK4 does not cross: its
+/// `v` stagnates near -1e-12 m/s once `v h` is below the rounding of `x`. Over a 40 s run the
+/// band moves the rod by at most 4e-11 m, and a true reversal leaves it within a step.
+pub(crate) const V_REST: f64 = 1e-12;
+
+/// `sgn(v)` differs from the start's `v0` beyond the band [`V_REST`].
+#[inline(always)]
+fn crosses_zero(v0: f64, v: f64) -> bool {
+    sign_differs(v0, v) & (v.abs() > V_REST)
+}
+
+/// `v1` at a step's end put back on the side of the start's `v0` where it crossed zero
+/// within [`V_REST`]: the load keeps its sign into the next step.
+#[inline(always)]
+fn keep_side(v0: f64, v1: f64) -> f64 {
+    let back = sign_differs(v0, v1) & (v1.abs() <= V_REST) & (v0 != 0.0);
+    if back { v1.abs().copysign(v0) } else { v1 }
 }
 
 /// `m y`, summed over the columns in order with fused multiply-adds.
