@@ -226,6 +226,15 @@ impl Isa {
             (isa, best) => isa == best,
         }
     }
+
+    /// Every instruction set this machine runs, the portable one first: what tests of code
+    /// compiled per instruction set go through.
+    pub fn all_here() -> Vec<Self> {
+        [Isa::Portable, Isa::Avx2, Isa::Avx512]
+            .into_iter()
+            .filter(|isa| isa.runs_here())
+            .collect()
+    }
 }
 
 /// `L` full-plant closed loops advanced together (module docs). Lanes past the runs given

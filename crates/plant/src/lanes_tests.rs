@@ -128,18 +128,11 @@ fn assert_lanes_match<const L: usize>(runs: &[LaneRun], isa: Isa, substeps: u32,
     assert!(stopped.iter().any(Option::is_some), "a lane diverged");
 }
 
-fn isas() -> Vec<Isa> {
-    [Isa::Portable, Isa::Avx2, Isa::Avx512]
-        .into_iter()
-        .filter(|isa| isa.runs_here())
-        .collect()
-}
-
 #[test]
 fn lanes_match_the_scalar_loop_bit_for_bit() {
     let runs = mixed_runs();
     assert_eq!(runs.len(), 16);
-    for isa in isas() {
+    for isa in Isa::all_here() {
         // 16 lanes; 40 s covers every fault.
         assert_lanes_match::<16>(&runs, isa, 4, 40_000);
     }
@@ -186,7 +179,7 @@ fn lawson_lanes_match_one_lane_bit_for_bit() {
             }
         }
     };
-    for isa in isas() {
+    for isa in Isa::all_here() {
         let mut lanes = FullLanes::<16>::with_isa(&runs, T_S, lawson, isa);
         check(
             &mut || {

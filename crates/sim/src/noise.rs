@@ -564,7 +564,7 @@ mod tests {
             })
             .collect();
         let refs: Vec<&Scenario> = batch.iter().collect();
-        for isa in isas() {
+        for isa in Isa::all_here() {
             let mut lanes = NoiseLanes::new(&refs);
             lanes.isa = isa;
             let mut runs: Vec<Noise> = batch.iter().map(Noise::new).collect();
@@ -594,14 +594,6 @@ mod tests {
                 );
             }
         }
-    }
-
-    /// The instruction sets this machine runs.
-    fn isas() -> Vec<Isa> {
-        [Isa::Portable, Isa::Avx2, Isa::Avx512]
-            .into_iter()
-            .filter(|isa| isa.runs_here())
-            .collect()
     }
 
     /// [`Words`] gives the words `ChaCha8Rng` gives, through each of its methods in any mix,
@@ -677,7 +669,7 @@ mod tests {
         let want_passes = rng.drawn == 1;
         let mut words = [0; 2 * BLOCK];
         words[..2].copy_from_slice(&[bits as u32, (bits >> 32) as u32]);
-        for isa in isas() {
+        for isa in Isa::all_here() {
             let mut x = [0.0; BLOCK];
             // SAFETY: `isa` runs here.
             let passes = unsafe { first_test_for(isa, &words, &mut x) } > 0;
@@ -733,7 +725,7 @@ mod tests {
     fn blocks_are_standard_normal() {
         use rand::Rng;
         const REFILLS: usize = 1300;
-        for isa in isas() {
+        for isa in Isa::all_here() {
             let (mut slow, mut tail) = (0, 0);
             for first_seed in [0, 7_000_000_000] {
                 let batch: Vec<Scenario> = (0..BATCH)
