@@ -11,9 +11,10 @@
 //! lane rings, `steps` passes over all lanes with the RK4 step; after each pass the lanes it
 //! was not for are put back. One scheme and one step length per pass keep the loop
 //! vectorised. Whether a lane rings depends on that lane alone, so its results do not
-//! depend on its neighbours. Measured: valgrind counts 90 instructions per run-sample for the
-//! plant in a `campaigns/bench.toml` campaign (AVX2 path, 64 runs), 158 with RK4 steps of
-//! `T_s` for the quiet lanes and per-lane step lengths in one pass.
+//! depend on its neighbours. Measured (valgrind, AVX2 path, a 256-run campaign of
+//! `campaigns/bench.toml`): 108 instructions per run-sample in `FullLanes::advance` and 13
+//! out of line (the fallback, table points), against about 160 with RK4 steps of `T_s` for
+//! the quiet lanes and per-lane step lengths in one pass.
 //!
 //! **Vectorisation is fragile here.** The compiler vectorises the step's loop only if
 //! nothing in it can alias the state it stores (stores and reads through `self.lawson`, a
