@@ -397,6 +397,37 @@ fn start(
     }
 }
 
+/// The stage both steps open with: the remainder `k1` at the start, `a = e^{L h/2} y0`, the
+/// half step's state `y2 = a + h/2 e^{L h/2} k1 + z_p(h/2)` and the remainder `k2` there.
+struct HalfStage {
+    k1: (f64, f64),
+    a: [f64; 4],
+    y2: [f64; 4],
+    k2: (f64, f64),
+}
+
+/// [`HalfStage`] of a step from `z`.
+#[inline(always)]
+fn half_stage(
+    eh: impl Fn(usize, usize) -> f64,
+    co: &FullCoefficients,
+    (c_k, r0, load0): (f64, f64, f64),
+    z: [f64; 4],
+    y0: [f64; 4],
+    zph: [f64; 4],
+    half: f64,
+) -> HalfStage {
+    let k1 = remainder(co, c_k, r0, z, load0, z[1]);
+    let a = mv(&eh, y0);
+    let b1 = ap2(&eh, k1);
+    let mut y2 = [0.0; 4];
+    for r in 0..4 {
+        y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
+    }
+    let k2 = remainder(co, c_k, r0, y2, load0, z[1]);
+    HalfStage { k1, a, y2, k2 }
+}
+
 /// One Lawson RK4 step of length `h` of one run from `z`, reading its table point through
 /// `t(field)` (module docs): `r0` the [`capacity_reciprocal`] at the start, the reference
 /// `x_r0` there, the command `x_c`, the prefilter's decays over `h/2` and `h`, and the
@@ -430,14 +461,7 @@ pub(crate) fn step(
     } = start(&t, co, z, x_r0, x_c, decays, constant);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
-    let k1 = remainder(co, c_k, r0, z, load0, z[1]);
-    let a = mv(eh, y0);
-    let b1 = ap2(eh, k1);
-    let mut y2 = [0.0; 4];
-    for r in 0..4 {
-        y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
-    }
-    let k2 = remainder(co, c_k, r0, y2, load0, z[1]);
+    let HalfStage { k1, a, y2, k2 } = half_stage(eh, co, (c_k, r0, load0), z, y0, zph, half);
     let y3 = [
         a[0] + zph[0],
         k2.0.mul_add(half, a[1]) + zph[1],
@@ -496,14 +520,7 @@ pub(crate) fn midpoint(
     } = start(&t, co, z, x_r0, x_c, decays, constant);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
-    let k1 = remainder(co, c_k, r0, z, load0, z[1]);
-    let a = mv(eh, y0);
-    let b1 = ap2(eh, k1);
-    let mut y2 = [0.0; 4];
-    for r in 0..4 {
-        y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
-    }
-    let k2 = remainder(co, c_k, r0, y2, load0, z[1]);
+    let HalfStage { y2, k2, .. } = half_stage(eh, co, (c_k, r0, load0), z, y0, zph, half);
     let ey = mv(e, y0);
     let b2 = ap2(eh, k2);
     let mut z1 = [0.0; 4];
