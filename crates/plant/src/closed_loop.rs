@@ -33,6 +33,7 @@ use crate::command::{Prefilter, SquareWave};
 use crate::events::{Dynamics, Substep, due, eventful_substep, settle, upcoming, watched};
 use crate::fault::{Effect, Fault, FaultKind, Phase};
 use crate::model::Plant;
+use crate::params::holds_at_rest;
 
 /// Why a run stopped being physical.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -83,6 +84,8 @@ pub struct ClosedLoop<P, const N: usize> {
     command: SquareWave,
     fault: Option<Fault>,
     phase: Phase,
+    /// The rod is at rest, held by the load (`events::eventful_substep`).
+    stuck: bool,
     z: SVector<f64, N>,
     x_r: f64,
     sample: u64,
@@ -117,6 +120,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
             command,
             fault,
             phase: Phase::Pending,
+            stuck: false,
             z: SVector::zeros(),
             x_r: 0.0,
             sample: 0,
@@ -167,15 +171,26 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         });
         for i in 0..u64::from(self.substeps) {
             let t_end = (first + i + 1) as f64 * self.h;
-            match self.fault {
-                Some(fault) if !quiet => self.eventful(&fault, x_c, first + i),
-                _ => {
-                    let effect = self.effect();
-                    self.rk4(x_c, &effect);
-                    if effect.locked {
-                        self.z[1] = 0.0;
-                    }
+            if quiet {
+                let (z0, x_r0) = (self.z, self.x_r);
+                let effect = self.held_effect();
+                let flips = self.rk4(x_c, &effect);
+                if effect.locked {
+                    self.z[1] = 0.0;
                 }
+                // The rod may have come to rest or been freed inside: the substep again, with
+                // that instant located.
+                let turned = if effect.locked {
+                    self.stuck && !self.rests()
+                } else {
+                    flips | (z0[1] == 0.0)
+                };
+                if turned {
+                    (self.z, self.x_r) = (z0, x_r0);
+                    self.eventful(x_c, first + i);
+                }
+            } else {
+                self.eventful(x_c, first + i);
             }
             if !quiet {
                 self.update_fault(t_end);
@@ -186,27 +201,27 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         Ok(())
     }
 
-    /// Substep `n` with the fault's events at their own times ([`eventful_substep`]), out of
-    /// line (the plain steps' loop stays small), with fused multiply-add instructions where
-    /// the machine has them.
+    /// Substep `n` with the fault's events at their own times and the rod's rest under the
+    /// load ([`eventful_substep`]), out of line (the plain steps' loop stays small), with
+    /// fused multiply-add instructions where the machine has them.
     #[inline(never)]
-    fn eventful(&mut self, fault: &Fault, x_c: f64, n: u64) {
+    fn eventful(&mut self, x_c: f64, n: u64) {
         #[cfg(target_arch = "x86_64")]
         if self.fused {
             // SAFETY: `fused` is set only where the machine has FMA.
-            return unsafe { self.eventful_fused(fault, x_c, n) };
+            return unsafe { self.eventful_fused(x_c, n) };
         }
-        self.eventful_body(fault, x_c, n);
+        self.eventful_body(x_c, n);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "fma")]
-    fn eventful_fused(&mut self, fault: &Fault, x_c: f64, n: u64) {
-        self.eventful_body(fault, x_c, n);
+    fn eventful_fused(&mut self, x_c: f64, n: u64) {
+        self.eventful_body(x_c, n);
     }
 
     #[inline(always)]
-    fn eventful_body(&mut self, fault: &Fault, x_c: f64, n: u64) {
+    fn eventful_body(&mut self, x_c: f64, n: u64) {
         let step = Substep {
             t0: n as f64 * self.h,
             h: self.h,
@@ -217,20 +232,24 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         };
         let mut z: [f64; N] = self.z.into();
         let model = PlantModel(&self.plant);
-        eventful_substep(&model, fault, &step, &mut z, &mut self.x_r, &mut self.phase);
+        let fault = self.fault.as_ref();
+        let (x_r, phase, stuck) = (&mut self.x_r, &mut self.phase, &mut self.stuck);
+        eventful_substep(&model, fault, &step, &mut z, x_r, phase, stuck);
         self.z = SVector::from(z);
     }
 
+    /// One plain RK4 substep; whether `v` changed sides inside it ([`rk4_step_flips`]).
     #[inline(always)]
-    fn rk4(&mut self, x_c: f64, effect: &Effect) {
+    fn rk4(&mut self, x_c: f64, effect: &Effect) -> bool {
         let stages = Stages::new(self.x_r, x_c, self.decay_half, self.decay_full);
         let f = PlantRates {
             plant: &self.plant,
             effect,
         };
-        let (z, x_r) = rk4_step(&f, self.z.into(), stages, self.h);
+        let (z, x_r, flips) = rk4_step_flips(&f, self.z.into(), stages, self.h);
         self.z = SVector::from(z);
         self.x_r = x_r;
+        flips
     }
 
     /// Apply the transitions due at time `t`: onset of faults that engage at onset, release.
@@ -240,7 +259,28 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         self.phase = phase;
         if stop {
             self.z[1] = 0.0;
+            self.stuck = false;
         }
+    }
+
+    /// The effect the plant integrates under: the fault's, locked while the load holds the
+    /// rod at rest.
+    fn held_effect(&self) -> Effect {
+        let effect = self.effect();
+        Effect {
+            locked: effect.locked | self.stuck,
+            ..effect
+        }
+    }
+
+    /// The load holds the rod at rest at the current state (`v` taken as zero).
+    fn rests(&self) -> bool {
+        let effect = self.effect();
+        let f = PlantRates {
+            plant: &self.plant,
+            effect: &effect,
+        };
+        f.rests(self.z.into(), self.x_r)
     }
 
     fn check(&self, t: f64) -> Result<(), Divergence> {
@@ -264,6 +304,12 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     /// What the fault does to the plant now.
     pub fn effect(&self) -> Effect {
         effect_of(self.phase, self.fault.as_ref())
+    }
+
+    /// The rod is at rest, held there by the load's direction-dependent part (a sliding mode
+    /// of the exact `sgn(v)`; README, "Rest under the load").
+    pub fn stuck(&self) -> bool {
+        self.stuck
     }
 
     /// Time of the current sample `t_k = k T_s`, s.
@@ -371,6 +417,11 @@ impl Stages {
 /// function it is written in (`#[target_feature]`), so its `mul_add`s would be library calls.
 pub(crate) trait Rates<const N: usize> {
     fn at(&self, z: [f64; N], x_r: f64) -> [f64; N];
+
+    /// The load holds a rod at rest at `z` (its `v` taken as zero) with the reference `x_r`,
+    /// under this right-hand side's effect, which must not be locked
+    /// ([`crate::params::holds_at_rest`]).
+    fn rests(&self, z: [f64; N], x_r: f64) -> bool;
 }
 
 /// A plant's derivative under a fault effect.
@@ -399,6 +450,15 @@ impl<P: Plant<N>, const N: usize> Rates<N> for PlantRates<'_, P> {
             .derivative(&SVector::from(z), x_r, self.effect)
             .into()
     }
+
+    #[inline(always)]
+    fn rests(&self, z: [f64; N], x_r: f64) -> bool {
+        let mut z = SVector::from(z);
+        z[1] = 0.0;
+        // With `sgn(0) = 0` the derivative at rest has no direction-dependent load.
+        let net = self.plant.derivative(&z, x_r, self.effect)[1];
+        holds_at_rest(net, self.plant.stiction(&z))
+    }
 }
 
 /// One classical RK4 step of `z' = f(z, x_r)` over `h` with the reference `stages`; returns
@@ -412,15 +472,38 @@ pub(crate) fn rk4_step<const N: usize>(
     stages: Stages,
     h: f64,
 ) -> ([f64; N], f64) {
+    let (z, x_r, _) = rk4_step_flips(f, z, stages, h);
+    (z, x_r)
+}
+
+/// [`rk4_step`], and whether the rod's velocity `z[1]` at a stage or at the end is on the
+/// other side of zero than at the start, or on it (never for a start at zero): the load's
+/// sign then changed inside the step. Where the load can hold the rod at rest, its sliding
+/// mode shows as such stage crossings with the end's `v` on the start's side, chattering
+/// step after step (`events::eventful_substep` takes it as the rod coming to rest).
+#[inline(always)]
+pub(crate) fn rk4_step_flips<const N: usize>(
+    f: &impl Rates<N>,
+    z: [f64; N],
+    stages: Stages,
+    h: f64,
+) -> ([f64; N], f64, bool) {
     use std::array::from_fn;
     let half = 0.5 * h;
     let k1 = f.at(z, stages.start);
-    let k2 = f.at(from_fn(|j| k1[j].mul_add(half, z[j])), stages.half);
-    let k3 = f.at(from_fn(|j| k2[j].mul_add(half, z[j])), stages.half);
-    let k4 = f.at(from_fn(|j| k3[j].mul_add(h, z[j])), stages.end);
+    let y2 = from_fn(|j| k1[j].mul_add(half, z[j]));
+    let k2 = f.at(y2, stages.half);
+    let y3 = from_fn(|j| k2[j].mul_add(half, z[j]));
+    let k3 = f.at(y3, stages.half);
+    let y4 = from_fn(|j| k3[j].mul_add(h, z[j]));
+    let k4 = f.at(y4, stages.end);
     let sixth = h / 6.0;
-    let z = from_fn(|j| ((k2[j] + k3[j]).mul_add(2.0, k1[j]) + k4[j]).mul_add(sixth, z[j]));
-    (z, stages.end)
+    let z1: [f64; N] =
+        from_fn(|j| ((k2[j] + k3[j]).mul_add(2.0, k1[j]) + k4[j]).mul_add(sixth, z[j]));
+    let v0 = z[1];
+    let flips = (v0 != 0.0)
+        & ((v0 * y2[1] <= 0.0) | (v0 * y3[1] <= 0.0) | (v0 * y4[1] <= 0.0) | (v0 * z1[1] <= 0.0));
+    (z1, stages.end, flips)
 }
 
 /// What a fault in `phase` does to the plant.

@@ -298,7 +298,7 @@ fn integrator_converges_on_the_paper_run() {
 fn reference_runs_meet_the_tolerances_at_the_accurate_substeps() {
     use crate::reference_runs::bench_like_runs;
     let runs = bench_like_runs();
-    assert_eq!(runs.len(), 10);
+    assert_eq!(runs.len(), 11);
     // At the fewest substeps that meet it, and at the campaigns' default of 16 (measured
     // worst 1.3e-9 m and 2.9e-5, a margin of 3.4 on the pressure).
     for substeps in [ACCURATE_SUBSTEPS, 16] {
@@ -359,10 +359,13 @@ fn folded_derivative_is_eq16_to_rounding() {
                 named.name
             );
         }
-        // Measured: at most 3e-17 m and 1.4e-14 of the peak pressure.
+        // Measured: at most 3e-17 m and 1.4e-14 of the peak pressure, except where a rod
+        // nearly at rest comes to rest under the load: the instant `v` reaches zero is then
+        // ill-conditioned (on `friction x5` at 10 s the two plants' rounding of a `v` of
+        // ~1e-16 m/s moves it by 5e-12 s in 2.4e-6 s), 1.7e-12 of the peak.
         assert!(dx_max < 1e-15, "{}: max |dx| = {dx_max:e} m", named.name);
         assert!(
-            dp_max < 1e-12 * p_peak,
+            dp_max < 1e-11 * p_peak,
             "{}: max |dp| = {dp_max:e} Pa of peak {p_peak:e} Pa",
             named.name
         );
@@ -439,4 +442,38 @@ fn events_happen_at_their_own_times() {
             );
         }
     }
+}
+
+/// Where the load holds a resting rod (its direction-dependent part outweighing the other
+/// forces), the rod sticks: `v = 0` held until the load no longer holds it. Without that,
+/// the exact sign chatters inside every step and each fixed-step scheme creeps by an amount
+/// linear in its step: on this run RK4 at 16, 32 and 64 substeps were 2.3e-8, 1.3e-8 and
+/// 4.3e-9 m from RK4 at 128, itself not converged. With it 16 and 128 agree to 2.4e-10 m.
+#[test]
+fn a_rod_the_load_holds_sticks_and_the_steps_converge() {
+    use crate::reference_runs::bench_like_runs;
+    let runs = bench_like_runs();
+    let held = runs
+        .iter()
+        .find(|r| r.name.starts_with("force 665 N"))
+        .expect("the run");
+    let r = &held.run;
+    let new = |substeps| ClosedLoop::new(r.plant, r.command, r.prefilter, r.fault, T_S, substeps);
+    let (mut coarse, mut fine) = (new(16), new(128));
+    let (mut stuck_samples, mut dx_max) = (0, 0.0f64);
+    for _ in 0..27_000 {
+        coarse.advance().unwrap();
+        fine.advance().unwrap();
+        if fine.stuck() {
+            stuck_samples += 1;
+            assert_eq!(fine.velocity(), 0.0);
+            // Stuck where the load can hold the rod: on the braking side of neutral.
+            assert!(fine.position() > 0.0);
+        }
+        dx_max = dx_max.max((coarse.position() - fine.position()).abs());
+    }
+    // Measured: stuck for 1 613 samples (from 23.4 s to the command edge at 25 s), and
+    // 2.4e-10 m.
+    assert!(stuck_samples > 1000, "stuck for {stuck_samples} samples");
+    assert!(dx_max < 1e-9, "max |dx| = {dx_max:e} m");
 }

@@ -12,7 +12,7 @@
 //! event in the current substep: their results stay the scalar loop's bit for bit. A substep
 //! without an event is exactly the plain RK4 step.
 
-use crate::closed_loop::{Rates, Stages, effect_of, rk4_step};
+use crate::closed_loop::{Rates, Stages, effect_of, rk4_step, rk4_step_flips};
 use crate::command::Prefilter;
 use crate::fault::{Effect, Fault, FaultKind, Phase};
 
@@ -156,18 +156,27 @@ fn next_phase(fault: &Fault, phase: Phase, t: f64, h: f64, x: f64) -> (Phase, bo
     }
 }
 
-/// One substep from `t0` to `t0 + h` of a loop with a fault, with the fault's events at their
-/// own times (module docs): updates the state `z`, the reference `x_r` and the `phase`.
+/// One substep from `t0` to `t0 + h` with the fault's events at their own times (module
+/// docs) and the rod's rest under the load ([`crate::params::holds_at_rest`]): updates the
+/// state `z`, the reference `x_r`, the fault's `phase` and whether the rod is `stuck`.
 /// Transitions due at the substep's end are left to the caller ([`settle`] there), as for a
 /// plain step. Written once for the scalar loop and the lanes (same arithmetic, same bits).
+///
+/// A rod not held whose `v` reaches zero inside a piece (or starts it at zero) where the
+/// load holds it at rest sticks there: `v = 0` and `x` fixed, the hydraulics and motor going
+/// on as under a jam. A stuck rod is free again, from rest, at the first instant the load no
+/// longer holds it. Both instants are located by bisection on the RK4 piece's length. A
+/// piece without either is the plain RK4 step, bit for bit.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn eventful_substep<const N: usize>(
     model: &impl Dynamics<N>,
-    fault: &Fault,
+    fault: Option<&Fault>,
     step: &Substep,
     z: &mut [f64; N],
     x_r: &mut f64,
     phase: &mut Phase,
+    stuck: &mut bool,
 ) {
     let h = step.h;
     let t1 = step.t0 + h;
@@ -175,25 +184,42 @@ pub(crate) fn eventful_substep<const N: usize>(
     let mut off = 0.0f64;
     while off < h {
         let t = step.t0 + off;
-        let end = next_event(fault, *phase, t, t1, h).map_or(h, |e| e - step.t0);
+        let end = fault
+            .and_then(|f| next_event(f, *phase, t, t1, h))
+            .map_or(h, |e| e - step.t0);
         let len = end - off;
-        let effect = effect_of(*phase, Some(fault));
-        let rates = model.under(&effect);
-        let (z1, x_r1) = rk4_step(&rates, *z, step.stages(*x_r, len), len);
-        if let Some(x_j) = watched(fault, *phase, t, h)
+        let effect = effect_of(*phase, fault);
+        let free = model.under(&effect);
+        if !effect.locked && !*stuck && z[1] == 0.0 && free.rests(*z, *x_r) {
+            *stuck = true;
+        }
+        let held = Effect {
+            locked: true,
+            ..effect
+        };
+        let rates = model.under(if *stuck { &held } else { &effect });
+        let piece = Piece {
+            rates: &rates,
+            step,
+            z: *z,
+            x_r: *x_r,
+        };
+        let (z1, x_r1, flips) = piece.to(len);
+        if let Some(x_j) = fault.and_then(|f| watched(f, *phase, t, h))
             && crosses(z[0], z1[0], x_j)
         {
             // Integrate free up to the crossing, lock there, go on locked.
             let theta = locate(&rates, step, *z, *x_r, z1, len, x_j);
-            let (zc, x_rc) = if theta == len {
-                (z1, x_r1)
+            let (zc, x_rc, _) = if theta == len {
+                (z1, x_r1, flips)
             } else {
-                rk4_step(&rates, *z, step.stages(*x_r, theta), theta)
+                piece.to(theta)
             };
             *z = zc;
             *x_r = x_rc;
             z[0] = x_j;
             z[1] = 0.0;
+            *stuck = false;
             *phase = Phase::Engaged {
                 since: t + theta,
                 at: x_j,
@@ -201,19 +227,106 @@ pub(crate) fn eventful_substep<const N: usize>(
             off += theta;
             continue;
         }
-        *z = z1;
-        *x_r = x_r1;
-        if effect.locked {
+        // The piece up to `theta` (of `len`), ending at rest, stuck or freed there.
+        let mut rest_at = None;
+        if *stuck && !free.rests(z1, x_r1) {
+            // Freed inside: held up to the first instant the load no longer holds the rod.
+            rest_at = Some((piece.first(Change::Freed, &free, len), false));
+        } else if !effect.locked && !*stuck && flips {
+            // `v` reaches zero inside (at a stage, or at the end): the rod sticks where it
+            // first does if the load holds it there. Bisection on the piece's length for the
+            // first piece with a stage across zero: the stages span the piece, so the instant
+            // is found to within a piece of where `v` is that small (the rod moves `v` times
+            // that, below a picometre in a sliding mode).
+            let theta = piece.first(Change::Flips, &free, len);
+            let (zc, x_rc, _) = piece.to(theta);
+            if free.rests(zc, x_rc) {
+                rest_at = Some((theta, true));
+            }
+        }
+        if let Some((theta, sticks)) = rest_at {
+            let (zc, x_rc, _) = if theta == len {
+                (z1, x_r1, flips)
+            } else {
+                piece.to(theta)
+            };
+            *z = zc;
+            *x_r = x_rc;
+            z[1] = 0.0;
+            *stuck = sticks;
+            if theta < len {
+                off += theta;
+                continue;
+            }
+        } else {
+            *z = z1;
+            *x_r = x_r1;
+        }
+        if effect.locked || *stuck {
             z[1] = 0.0;
         }
         off = end;
-        if end < h {
+        if end < h
+            && let Some(fault) = fault
+        {
             let (next, stop) = settle(fault, *phase, step.t0 + end, h, z[0]);
             *phase = next;
             if stop {
                 z[1] = 0.0;
+                *stuck = false;
             }
         }
+    }
+}
+
+/// An RK4 step of any length from the start `(z, x_r)` of a piece of substep: methods, not
+/// closures, so that inlined into a function compiled for an instruction set they are
+/// compiled for it too (a closure's `mul_add` is a library call).
+struct Piece<'a, R, const N: usize> {
+    rates: &'a R,
+    step: &'a Substep,
+    z: [f64; N],
+    x_r: f64,
+}
+
+/// What [`Piece::first`] looks for.
+#[derive(Clone, Copy)]
+enum Change {
+    /// `v` at a stage or at the end across zero ([`rk4_step_flips`]).
+    Flips,
+    /// The load no longer holding the rod at rest, under the free right-hand side.
+    Freed,
+}
+
+impl<R: Rates<N>, const N: usize> Piece<'_, R, N> {
+    /// The step of length `len`: the state and reference at its end, and whether `v` changed
+    /// sides inside it.
+    #[inline(always)]
+    fn to(&self, len: f64) -> ([f64; N], f64, bool) {
+        rk4_step_flips(self.rates, self.z, self.step.stages(self.x_r, len), len)
+    }
+
+    /// The first length in `(0, len]` whose step shows `change` (`free` the right-hand side
+    /// the rod is free under), to `1e-12 len`, for a change absent at 0 and present at `len`:
+    /// bisection, returning the bracket's end where it is present (so that the state there is
+    /// past the change).
+    #[inline(always)]
+    fn first(&self, change: Change, free: &impl Rates<N>, len: f64) -> f64 {
+        let (mut a, mut b) = (0.0f64, len);
+        while b - a > 1e-12 * len {
+            let mid = 0.5 * (a + b);
+            let (z, x_r, flips) = self.to(mid);
+            let present = match change {
+                Change::Flips => flips,
+                Change::Freed => !free.rests(z, x_r),
+            };
+            if present {
+                b = mid;
+            } else {
+                a = mid;
+            }
+        }
+        b
     }
 }
 

@@ -45,7 +45,7 @@
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use crate::closed_loop::{Divergence, DivergenceReason, Rates, Stages, effect_of, rk4_step};
+use crate::closed_loop::{Divergence, DivergenceReason, Rates, Stages, effect_of, rk4_step_flips};
 use crate::command::{Prefilter, SquareWave};
 use crate::events::{
     Dynamics, Substep, crosses, due, eventful_substep, next_event, settle, upcoming,
@@ -80,6 +80,11 @@ impl Rates<4> for LaneRates {
     fn at(&self, z: [f64; 4], x_r: f64) -> [f64; 4] {
         self.coef
             .rates((z[0], z[1], z[2], z[3]), x_r, self.locked, self.terms)
+    }
+
+    #[inline(always)]
+    fn rests(&self, z: [f64; 4], _x_r: f64) -> bool {
+        self.coef.holds_at_rest(z[0], z[2], self.terms.1)
     }
 }
 
@@ -253,8 +258,13 @@ pub struct FullLanes<const L: usize> {
     p: [f64; L],
     w: [f64; L],
     x_r: [f64; L],
-    // The fault's effect now, per lane, and its terms of `v'`.
+    // The fault's effect now, per lane, and its terms of `v'`: `locked` while a jam or the
+    // load holds the rod (`stuck`), `jammed` while a jam does.
     locked: [bool; L],
+    jammed: [bool; L],
+    stuck: [bool; L],
+    /// The last RK4 step's `v` changed sides inside it (`rk4_step_flips`).
+    flipped: [bool; L],
     damping: [f64; L],
     constant: [f64; L],
     /// The jam position a lane watches for now; NaN when it watches for none.
@@ -330,6 +340,9 @@ impl<const L: usize> FullLanes<L> {
             w: [0.0; L],
             x_r: [0.0; L],
             locked: [false; L],
+            jammed: [false; L],
+            stuck: [false; L],
+            flipped: [false; L],
             damping: [0.0; L],
             constant: [0.0; L],
             watch: [f64::NAN; L],
@@ -445,13 +458,10 @@ impl<const L: usize> FullLanes<L> {
             if n_end >= self.next_watch {
                 self.start_watching(n_end);
             }
-            // The start of the substep, kept only when a lane may need it again.
             let due = n_end >= self.next_transition;
-            if self.watching || due {
-                self.save_start();
-            }
+            self.save_start();
             self.rk4(&x_c);
-            if due || self.reached() {
+            if due || self.reached() || self.turned() {
                 self.events(&x_c, n_end);
             }
             if self.any_bad() {
@@ -494,6 +504,30 @@ impl<const L: usize> FullLanes<L> {
         reached
     }
 
+    /// Some live lane's rod came to rest or was freed over the last step, as
+    /// `ClosedLoop::advance` tests it: a free rod's `v` reached zero (or started at zero), a
+    /// stuck one is no longer held by the load.
+    #[inline(always)]
+    fn turned(&self) -> bool {
+        let mut any = false;
+        for i in 0..L {
+            any |= self.live[i] & self.turned_lane(i);
+        }
+        any
+    }
+
+    /// [`FullLanes::turned`] of lane `i`.
+    #[inline(always)]
+    fn turned_lane(&self, i: usize) -> bool {
+        let v0 = self.start.v[i];
+        let rests = self
+            .coef
+            .get(i)
+            .holds_at_rest(self.x[i], self.p[i], self.constant[i]);
+        let held = self.locked[i];
+        (held & self.stuck[i] & !rests) | (!held & (self.flipped[i] | (v0 == 0.0)))
+    }
+
     /// Some lane's state is not finite or its rod left the stroke.
     #[inline(always)]
     fn any_bad(&self) -> bool {
@@ -530,7 +564,8 @@ impl<const L: usize> FullLanes<L> {
                 self.decay_half[i],
                 self.decay_full[i],
             );
-            let (z, x_r) = rk4_step(&f, z, stages, h);
+            let (z, x_r, flips) = rk4_step_flips(&f, z, stages, h);
+            self.flipped[i] = flips;
             self.x[i] = z[0];
             self.v[i] = if locked { 0.0 } else { z[1] };
             self.p[i] = z[2];
@@ -579,12 +614,13 @@ impl<const L: usize> FullLanes<L> {
         let t1 = n_end as f64 * h;
         for i in 0..L {
             let crossed = crosses(start.x[i], self.x[i], self.watch[i]);
-            if !crossed && n_end < self.transition_at[i] {
+            let turned = self.live[i] && self.turned_lane(i);
+            if !crossed && !turned && n_end < self.transition_at[i] {
                 continue;
             }
-            if let Some(fault) = self.fault[i]
-                && (crossed || next_event(&fault, self.phase[i], t0, t1, h).is_some())
-            {
+            let fault = self.fault[i];
+            let inside = fault.is_some_and(|f| next_event(&f, self.phase[i], t0, t1, h).is_some());
+            if crossed || turned || inside {
                 let step = Substep {
                     t0,
                     h,
@@ -596,7 +632,16 @@ impl<const L: usize> FullLanes<L> {
                 let mut z = [start.x[i], start.v[i], start.p[i], start.w[i]];
                 let mut x_r = start.x_r[i];
                 let model = LaneModel(self.coef.get(i));
-                eventful_substep(&model, &fault, &step, &mut z, &mut x_r, &mut self.phase[i]);
+                let (phase, stuck) = (&mut self.phase[i], &mut self.stuck[i]);
+                eventful_substep(
+                    &model,
+                    fault.as_ref(),
+                    &step,
+                    &mut z,
+                    &mut x_r,
+                    phase,
+                    stuck,
+                );
                 [self.x[i], self.v[i], self.p[i], self.w[i]] = z;
                 self.x_r[i] = x_r;
             }
@@ -616,6 +661,7 @@ impl<const L: usize> FullLanes<L> {
             self.phase[i] = phase;
             if stop {
                 self.v[i] = 0.0;
+                self.stuck[i] = false;
             }
         }
         self.refresh(i, n_end);
@@ -625,10 +671,15 @@ impl<const L: usize> FullLanes<L> {
     /// `n_now`.
     fn refresh(&mut self, i: usize, n_now: u64) {
         let effect = effect_of(self.phase[i], self.fault[i].as_ref());
+        let held = Effect {
+            locked: effect.locked | self.stuck[i],
+            ..effect
+        };
         if self.lawson.is_some() {
-            self.lawson_select(i, &effect);
+            self.lawson_select(i, &held);
         }
-        self.locked[i] = effect.locked;
+        self.locked[i] = held.locked;
+        self.jammed[i] = effect.locked;
         (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&effect);
         if self.phase[i] != Phase::Pending {
             self.watch[i] = f64::NAN;
@@ -672,8 +723,10 @@ impl<const L: usize> FullLanes<L> {
             (self.x[i], self.v[i], self.p[i], self.w[i], self.x_r[i]) = (0.0, 0.0, 0.0, 0.0, 0.0);
             self.amplitude[i] = 0.0;
             self.watch[i] = f64::NAN;
+            self.stuck[i] = false;
             self.refresh(i, n_end);
             self.locked[i] = false;
+            self.jammed[i] = false;
             (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&Effect::NONE);
             if self.lawson.is_some() {
                 self.lawson_select(i, &Effect::NONE);
@@ -766,7 +819,12 @@ impl<const L: usize> FullLanes<L> {
 
     /// Lane `i`'s rod is locked by a jam now.
     pub fn jammed(&self, i: usize) -> bool {
-        self.locked[i]
+        self.jammed[i]
+    }
+
+    /// Lane `i`'s rod is at rest, held there by the load ([`crate::ClosedLoop::stuck`]).
+    pub fn stuck(&self, i: usize) -> bool {
+        self.stuck[i]
     }
 }
 
@@ -811,7 +869,7 @@ impl<const L: usize> FullLanes<L> {
 
     /// Rods locked by a jam now ([`FullLanes::jammed`]).
     pub fn jams(&self) -> &[bool; L] {
-        &self.locked
+        &self.jammed
     }
 
     /// Where each lane's fault is in its life ([`FullLanes::phase`]).

@@ -35,8 +35,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::{FullLanes, Isa, LaneModel, NEVER};
-use crate::closed_loop::{Stages, rk4_step};
-use crate::events::{Dynamics, Substep, crosses, eventful_substep, next_event, settle};
+use crate::events::{Substep, crosses, eventful_substep, next_event, settle};
 use crate::fault::Effect;
 use crate::lawson::{
     self, F_B, F_BH, F_E, F_EH, FINE_STEPS, STRIDE, TABLE_POINTS, Table, capacity_reciprocal,
@@ -371,6 +370,7 @@ impl<const L: usize> FullLanes<L> {
         // for the same reason the decays are copies, not references into `law`.
         let mut redo = [false; L];
         let fine_only = law.fine_only;
+        let stuck = self.stuck;
         let mut any = false;
         for i in 0..L {
             let co = self.coef.get(i);
@@ -403,8 +403,10 @@ impl<const L: usize> FullLanes<L> {
                     (h, half, sixth),
                 )
             };
-            // A locked lane's `L` keeps `v` at zero; the sign test needs no exception.
-            redo[i] = flip | fine_only[i];
+            // A locked lane's `L` keeps `v` at zero; the sign test needs no exception. A rod
+            // the load held at rest and no longer holds is freed inside the step.
+            let freed = stuck[i] & !co.holds_at_rest(z1[0], z1[2], constant);
+            redo[i] = flip | fine_only[i] | freed;
             any |= redo[i];
             [self.x[i], self.v[i], self.p[i], self.w[i]] = z1;
             self.x_r[i] = (self.x_r[i] - x_c).mul_add(decays.1, x_c);
@@ -530,28 +532,31 @@ impl<const L: usize> FullLanes<L> {
         let first = (n_end - 1) * u64::from(FINE_STEPS);
         for j in 0..u64::from(FINE_STEPS) {
             let n = first + j;
-            match self.fault[i] {
-                Some(fault) => {
-                    let step = Substep {
-                        t0: n as f64 * hf,
-                        h: hf,
-                        x_c,
-                        prefilter: self.prefilter[i],
-                        decay_half: fine_half,
-                        decay_full: fine_full,
-                    };
-                    let phase = &mut self.phase[i];
-                    eventful_substep(&model, &fault, &step, &mut z, &mut x_r, phase);
-                    let (next, stop) = settle(&fault, *phase, (n + 1) as f64 * hf, hf, z[0]);
-                    *phase = next;
-                    if stop {
-                        z[1] = 0.0;
-                    }
-                }
-                None => {
-                    let rates = model.under(&Effect::NONE);
-                    let stages = Stages::new(x_r, x_c, fine_half, fine_full);
-                    (z, x_r) = rk4_step(&rates, z, stages, hf);
+            let step = Substep {
+                t0: n as f64 * hf,
+                h: hf,
+                x_c,
+                prefilter: self.prefilter[i],
+                decay_half: fine_half,
+                decay_full: fine_full,
+            };
+            let fault = self.fault[i];
+            let (phase, stuck) = (&mut self.phase[i], &mut self.stuck[i]);
+            eventful_substep(
+                &model,
+                fault.as_ref(),
+                &step,
+                &mut z,
+                &mut x_r,
+                phase,
+                stuck,
+            );
+            if let Some(fault) = fault {
+                let (next, stop) = settle(&fault, *phase, (n + 1) as f64 * hf, hf, z[0]);
+                *phase = next;
+                if stop {
+                    z[1] = 0.0;
+                    *stuck = false;
                 }
             }
         }

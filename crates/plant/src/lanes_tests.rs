@@ -112,6 +112,7 @@ fn assert_lanes_match<const L: usize>(runs: &[LaneRun], isa: Isa, substeps: u32,
             assert_eq!(lanes.command(i).to_bits(), sim.command().to_bits());
             assert_eq!(lanes.phase(i), sim.phase(), "lane {i}, sample {k}");
             assert_eq!(lanes.jammed(i), sim.jammed());
+            assert_eq!(lanes.stuck(i), sim.stuck(), "lane {i}, sample {k}");
             assert_eq!(lanes.fault_active(i), sim.fault_active());
             assert_eq!(lanes.diverged(i), None);
         }
@@ -131,10 +132,10 @@ fn assert_lanes_match<const L: usize>(runs: &[LaneRun], isa: Isa, substeps: u32,
 #[test]
 fn lanes_match_the_scalar_loop_bit_for_bit() {
     let runs = mixed_runs();
-    assert_eq!(runs.len(), 16);
+    assert_eq!(runs.len(), 17);
     for isa in Isa::all_here() {
-        // 16 lanes; 40 s covers every fault.
-        assert_lanes_match::<16>(&runs, isa, 4, 40_000);
+        // 32 lanes, 15 of them idle; 40 s covers every fault.
+        assert_lanes_match::<32>(&runs, isa, 4, 40_000);
     }
 }
 
@@ -180,14 +181,14 @@ fn lawson_lanes_match_one_lane_bit_for_bit() {
         }
     };
     for isa in Isa::all_here() {
-        let mut lanes = FullLanes::<16>::with_isa(&runs, T_S, lawson, isa);
+        let mut lanes = FullLanes::<32>::with_isa(&runs, T_S, lawson, isa);
         check(
             &mut || {
                 lanes.advance();
-                (0..16).map(|i| snapshot(&lanes, i)).collect()
+                (0..runs.len()).map(|i| snapshot(&lanes, i)).collect()
             },
             0,
-            &format!("{isa:?}, 16 lanes"),
+            &format!("{isa:?}, 32 lanes"),
         );
     }
     let mut lanes = FullLanes::<8>::new(&runs[9..14], T_S, lawson);
@@ -204,7 +205,7 @@ fn lawson_lanes_match_one_lane_bit_for_bit() {
         (0..samples).for_each(|_| lane.advance());
         lane.diverged(0).is_some()
     };
-    assert!(diverged(10), "the unstable run diverges");
+    assert!(diverged(11), "the unstable run diverges");
 }
 
 /// A lane's state, reference and phase as bits (a diverged lane's phase only).

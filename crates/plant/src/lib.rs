@@ -36,4 +36,4 @@ pub use fault::{Effect, Fault, FaultKind, Phase};
 pub use lanes::{FullLanes, Isa, LaneRun};
 pub use lawson::{Integrator, TABLE_POINTS};
 pub use model::{FullCoefficients, FullPlant, FullState, Plant, ReducedPlant, ReducedState};
-pub use params::{AeroLoad, Params, Reduced, sgn};
+pub use params::{AeroLoad, Params, Reduced, holds_at_rest, sgn};

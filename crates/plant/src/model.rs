@@ -7,7 +7,7 @@
 use nalgebra::SVector;
 
 use crate::fault::Effect;
-use crate::params::{AeroLoad, Params};
+use crate::params::{AeroLoad, Params, holds_at_rest};
 
 /// State of the full plant `(x, v, p, w)`.
 pub type FullState = SVector<f64, 4>;
@@ -28,6 +28,13 @@ pub trait Plant<const N: usize> {
 
     /// Half the stroke, m: a state with `|x|` beyond it has left the actuator.
     fn half_stroke(&self) -> f64;
+
+    /// The load's direction-dependent part at `z` as an acceleration opposing the motion
+    /// ([`AeroLoad::stiction`] over the mass): a rod at rest stays there while it outweighs
+    /// the other forces ([`crate::params::holds_at_rest`]). Zero for a load without a jump.
+    fn stiction(&self, _z: &SVector<f64, N>) -> f64 {
+        0.0
+    }
 }
 
 /// The full nonlinear plant of paper eq. 16 with its PD controller, motor inductance neglected.
@@ -157,6 +164,15 @@ impl FullCoefficients {
         [v, drive, flow * inv_c, w_dot]
     }
 
+    /// A rod at rest at `x` with pressure `p` stays at rest under the constant term
+    /// `constant` of `v'` ([`FullCoefficients::effect_terms`]): the load's `K_aero x / M`
+    /// outweighs `S p / M + constant`, the derivative's `v'` at `v = 0` (in magnitude the
+    /// same number [`FullCoefficients::rates`] gives there; [`holds_at_rest`]).
+    #[inline(always)]
+    pub fn holds_at_rest(&self, x: f64, p: f64, constant: f64) -> bool {
+        holds_at_rest(self.s_over_m.mul_add(p, constant), self.k_aero_over_m * x)
+    }
+
     /// The full plant's derivative `(x', v', p', w')` at state `(x, v, p, w)` and reference
     /// `x_r` with the load of the paper's form, the fault entering as `locked` and its
     /// [`FullCoefficients::effect_terms`]. A locked rod must come with `v = +0`: `x' = v`
@@ -221,6 +237,16 @@ impl Plant<4> for FullPlant {
     fn half_stroke(&self) -> f64 {
         0.5 * self.params.l
     }
+
+    #[inline(always)]
+    fn stiction(&self, z: &FullState) -> f64 {
+        if self.fits_lanes() {
+            // As the lanes compute it: `K_aero x / M`.
+            self.coef.k_aero_over_m * z[0]
+        } else {
+            self.load.stiction(z[0]) * self.coef.inv_m
+        }
+    }
 }
 
 /// The reduced closed loop `M x'' + c x' + k x = k x_r - F_aero + f` of paper eq. 18: fast
@@ -264,6 +290,10 @@ impl Plant<2> for ReducedPlant {
 
     fn half_stroke(&self) -> f64 {
         0.5 * self.params.l
+    }
+
+    fn stiction(&self, z: &ReducedState) -> f64 {
+        self.load.stiction(z[0]) / self.params.m
     }
 }
 

@@ -156,6 +156,34 @@ impl AeroLoad {
         };
         self.k_aero * magnitude * sgn(x) * direction + self.f_0
     }
+
+    /// The part of the load that flips with the rod's direction, `K_aero |x|^alpha sgn(x)`
+    /// (N), taken as opposing the motion: where it is positive (`x > 0`) it brakes the rod
+    /// either way like dry friction, and a rod at rest whose other forces it outweighs stays
+    /// at rest (the sliding mode of the exact sign; spec section 3, README "Rest under the
+    /// load"). Zero with a smoothed sign, which has no jump at `v = 0`.
+    #[inline]
+    pub fn stiction(&self, x: f64) -> f64 {
+        if self.v_s > 0.0 || self.k_aero == 0.0 {
+            return 0.0;
+        }
+        let magnitude = if self.alpha == 1.0 {
+            x.abs()
+        } else {
+            x.abs().powf(self.alpha)
+        };
+        self.k_aero * magnitude * sgn(x)
+    }
+}
+
+/// A rod at rest stays at rest: the load's direction-dependent part `bound` (an acceleration
+/// opposing the motion, [`AeroLoad::stiction`] over the mass) is positive and at least the
+/// acceleration `net` of every other force. Then either direction of motion is braked back
+/// to rest at once, and the solution of the exact sign's discontinuous equation (in
+/// Filippov's sense, the limit of every integrator as its step shrinks) keeps `v = 0`.
+#[inline(always)]
+pub fn holds_at_rest(net: f64, bound: f64) -> bool {
+    (bound > 0.0) & (net.abs() <= bound)
 }
 
 /// `sgn` with `sgn(0) = 0`, as the spec requires (`f64::signum(0.0)` is 1).

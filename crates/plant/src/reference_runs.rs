@@ -46,6 +46,10 @@ impl Plant<4> for Eq16Plant {
     fn half_stroke(&self) -> f64 {
         0.5 * self.params.l
     }
+
+    fn stiction(&self, z: &FullState) -> f64 {
+        self.load.stiction(z[0]) / self.params.m
+    }
 }
 
 impl From<&FullPlant> for Eq16Plant {
@@ -211,6 +215,18 @@ pub fn bench_like_runs() -> Vec<NamedRun> {
                 (3.0, -5.0),
                 (0.1, 10.0),
                 Some(jam(Some(0.15), 6.3, 9.0)),
+            ),
+        ),
+        // Run 85 of `campaigns/bench.toml`, rounded: the force fault brings the rod to rest at
+        // 0.146 m where the load holds it (from 23.4 s to the command edge at 25 s), the
+        // sliding mode of the exact sign (`events::eventful_substep`).
+        run(
+            "force 665 N, the rod held at rest by the load",
+            bench_like(
+                (1.03e9, 0.928e-6, 0.947e-9, 97.5, 189.0),
+                (3.69, -22.5),
+                (0.148, 10.0),
+                Some(force(665.4, 22.61, 4.57)),
             ),
         ),
     ]
