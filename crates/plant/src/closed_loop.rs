@@ -25,7 +25,13 @@
 //! Events happen at their own times, not on the step grid (module `events`): a substep
 //! with an onset or a release inside is split there, and a jam at a given position engages
 //! at the located instant the rod reaches that position, locking it exactly there. The
-//! engagement and release times reported are those instants.
+//! engagement and release times reported are those instants. A rod that comes to rest where
+//! the load holds it (its direction-dependent part outweighing the other forces) sticks, and
+//! is freed when the load no longer holds it, both at located instants too: a plain substep
+//! whose `v` crosses zero at a stage or at its end, or whose stuck rod the load no longer
+//! holds, is done again with the event code. That is the Filippov solution of the exact
+//! sign's discontinuous equation (README, "Rest under the load"); without it the sign
+//! chatters in every step and RK4 creeps by an amount linear in its step.
 
 use nalgebra::SVector;
 

@@ -20,7 +20,9 @@
 //! back to the per-lane code. A lane with an event inside the substep (an onset or release
 //! there, or its rod reaching its jam position) does that substep again from its start with
 //! the scalar loop's own code for it (`events::eventful_substep`), so events happen at their
-//! own times in the lanes as in the scalar loop.
+//! own times in the lanes as in the scalar loop. So does a lane whose `v` crossed zero in the
+//! substep (at a stage or at its end) or whose rod, stuck at rest, the load no longer holds:
+//! the scalar loop locates the rod's rest and release there (`ClosedLoop::stuck`).
 //!
 //! Only the load of the paper's form runs in lanes: `alpha = 1` and the exact sign
 //! ([`FullPlant::fits_lanes`]); other loads use [`ClosedLoop`].

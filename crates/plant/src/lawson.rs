@@ -52,11 +52,13 @@
 //!   step start's sign.
 //!
 //! Where the load's sign truly chatters (the net force within `+-K_aero |x|` at rest: a
-//! sliding mode of the exact `sgn(v)`), every fixed-step scheme creeps by an amount linear in
-//! its step, RK4 included, and RK4 at 128 substeps is no converged reference: on run 85 of
-//! `bench.toml` RK4 at 16, 32 and 64 substeps are 7.1e-8, 3.1e-8 and 1.0e-8 m from it, and the
-//! Lawson lanes, whose fallback takes those samples at `T_s / 32`, 3.1e-8 m; 2 runs in 160.
-//! Resolving the sliding mode (the stick at `v = 0` as a state) is the fix, not a finer step.
+//! sliding mode of the exact `sgn(v)`), every fixed-step scheme crept by an amount linear in
+//! its step, RK4 included (on run 85 of `bench.toml` RK4 at 16, 32 and 64 substeps were 2.3e-8,
+//! 1.3e-8 and 4.3e-9 m from RK4 at 128). The rod now sticks there (`events::eventful_substep`):
+//! a step with a stage across zero goes to the fallback, which locates the stick; a stuck rod
+//! steps locked, from a lock table at its own `c`, and a step at whose end the load no longer
+//! holds it goes to the fallback, which locates the release. All 160 runs then meet the
+//! position tolerance (worst 5.1e-10 m).
 
 //! Accuracy and cost were measured on two prototypes first (examples `lawson` and
 //! `lawson_lanes`, removed once this module replaced them; commit `ec97c4e` has them, with
