@@ -22,7 +22,12 @@
 //! next to it; otherwise it falls back to scalar code, 2.5-3 times the instructions
 //! (valgrind's instruction count on `lanes_speed` shows it at once: 825 million against
 //! 2 240 million). Selects by a lane's kind elsewhere are bit operations on a mask as wide as
-//! the numbers ([`pick`]): `if` selects and `||` on `bool`s came out as scalar branches.
+//! the numbers ([`pick`]): `if` selects and `||` on `bool`s came out as scalar branches. And
+//! with the table block borrowed inside the loop (through its box), the AVX-512 build read
+//! every table field with a gather (`vgatherqpd`, 90 in `advance_avx512`) instead of a plain
+//! load, while the AVX2 build, the one valgrind runs, had none: a reference to the block
+//! taken before the loop made the campaign 1.10-1.41 times as fast (interleaved pairs).
+//! `objdump -d target/release/eha-mc | grep gather` within the lanes' functions shows it.
 //!
 //! **The table point in the lanes.** Each lane's current point is copied into a
 //! `[field][lane]` block read with plain vector loads; a first pass over the lanes finds each
@@ -371,6 +376,7 @@ impl<const L: usize> FullLanes<L> {
         let mut redo = [false; L];
         let fine_only = law.fine_only;
         let stuck = self.stuck;
+        let cur: &[[f64; L]; STRIDE] = &law.cur;
         let mut any = false;
         for i in 0..L {
             let co = self.coef.get(i);
@@ -384,7 +390,6 @@ impl<const L: usize> FullLanes<L> {
             ] = z;
             self.start.x_r[i] = self.x_r[i];
             let x_c = x_cs[i];
-            let cur = &law.cur;
             let decays = (decay_half[i], decay_full[i]);
             let t = |f: usize| cur[f][i];
             let (x_r, constant) = (self.x_r[i], self.constant[i]);
