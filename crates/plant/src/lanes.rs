@@ -273,6 +273,8 @@ pub struct FullLanes<const L: usize> {
     watch: [f64; L],
     /// Some lane watches for its jam position.
     watching: bool,
+    /// Bumped wherever some lane's phase may have changed ([`FullLanes::phase_epoch`]).
+    epoch: u64,
     /// The state at the start of the current substep, when a lane may need it.
     start: Start<L>,
     // Per-lane bookkeeping, touched only when something is due.
@@ -349,6 +351,7 @@ impl<const L: usize> FullLanes<L> {
             constant: [0.0; L],
             watch: [f64::NAN; L],
             watching: false,
+            epoch: 0,
             start: Start {
                 x: [0.0; L],
                 v: [0.0; L],
@@ -672,6 +675,9 @@ impl<const L: usize> FullLanes<L> {
     /// Lane `i`'s effect, jam watch and next transition from its phase, at substep end
     /// `n_now`.
     fn refresh(&mut self, i: usize, n_now: u64) {
+        // Every change of a phase (a transition, an event inside a step, a divergence) comes
+        // with a refresh.
+        self.epoch += 1;
         let effect = effect_of(self.phase[i], self.fault[i].as_ref());
         let held = Effect {
             locked: effect.locked | self.stuck[i],
@@ -877,6 +883,13 @@ impl<const L: usize> FullLanes<L> {
     /// Where each lane's fault is in its life ([`FullLanes::phase`]).
     pub fn phases(&self) -> &[Phase; L] {
         &self.phase
+    }
+
+    /// A number that changes whenever some lane's phase may have changed (and at times when
+    /// none did): while it stays, [`FullLanes::phases`] stays, and a reader of the phases
+    /// that only reacts to their changes need not look at them.
+    pub fn phase_epoch(&self) -> u64 {
+        self.epoch
     }
 
     /// Lanes that hold a run that has not diverged ([`FullLanes::diverged`]): idle lanes are

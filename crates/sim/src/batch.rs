@@ -94,6 +94,7 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
             u: lanes.references(),
             jammed: lanes.jams(),
             phases: lanes.phases(),
+            phase_epoch: lanes.phase_epoch(),
         };
         observers.sample(&plants, &live, live_bits);
         k += 1;

@@ -29,6 +29,9 @@ pub(crate) struct PlantSample<'a> {
     pub u: &'a [f64; BATCH],
     pub jammed: &'a [bool; BATCH],
     pub phases: &'a [Phase; BATCH],
+    /// [`eha_plant::FullLanes::phase_epoch`]: the phases are the last sample's while it
+    /// stays.
+    pub phase_epoch: u64,
 }
 
 /// Noise, detectors and scoring of up to [`BATCH`] runs.
@@ -95,8 +98,13 @@ impl ObserverLanes {
         let p = plants;
         self.noise.measure(p.x, p.jammed, live, &mut self.y);
         self.detectors.update(&self.y, p.u, &mut self.estimates);
-        self.scores
-            .update(p.t, &self.y, p.phases, live_bits, &self.estimates);
+        self.scores.update(
+            p.t,
+            &self.y,
+            (p.phases, p.phase_epoch),
+            live_bits,
+            &self.estimates,
+        );
     }
 
     /// Lane `i`'s samples where an alarm would be false.

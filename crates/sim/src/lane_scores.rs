@@ -198,6 +198,11 @@ pub(crate) struct ScoreLanes {
     region: [Region; BATCH],
     kind: [usize; BATCH],
     phase_kind: [u8; BATCH],
+    /// The phases' epoch at the last sample (`PlantSample::phase_epoch`): while it stays, no
+    /// phase changed and the pass comparing each lane's kind of phase is skipped (it was a
+    /// sixth of the lanes' noise, detectors and scoring on AVX-512: the phases are 24-byte
+    /// enums, read lane by lane).
+    epoch: u64,
     /// Bits of the lanes whose region is one where an alarm is false; after a release; the
     /// grace time after one.
     is_false: u32,
@@ -246,6 +251,7 @@ impl ScoreLanes {
             region: [Region::Healthy; BATCH],
             kind: [0; BATCH],
             phase_kind: [NO_KIND; BATCH],
+            epoch: u64::MAX,
             is_false: 0,
             released: 0,
             grace: 0,
@@ -257,16 +263,17 @@ impl ScoreLanes {
     }
 
     /// Score the sample at `t` of every lane whose bit is set in `live`: measurements `y`,
-    /// the faults' `phases`, and `estimates[d]` of detector `d`, as each run's
-    /// `Observer::score` does. Samples come in order of time, and a lane that stops being
-    /// live does not come back, as a run's samples do.
+    /// the faults' `phases` with their epoch (a number that changes wherever some phase may
+    /// have changed), and `estimates[d]` of detector `d`, as each run's `Observer::score`
+    /// does. Samples come in order of time, and a lane that stops being live does not come
+    /// back, as a run's samples do.
     // Inlined into `ObserverLanes::sample`, to be compiled for its instruction set.
     #[inline(always)]
     pub(crate) fn update(
         &mut self,
         t: f64,
         y: &[f64; BATCH],
-        phases: &[Phase; BATCH],
+        (phases, epoch): (&[Phase; BATCH], u64),
         live: u32,
         estimates: &[[f64; BATCH]],
     ) {
@@ -283,8 +290,11 @@ impl ScoreLanes {
             sound |= u32::from(bound[i] >= 0.0) << i;
         }
         let mut changed = 0u32;
-        for i in 0..BATCH {
-            changed |= u32::from(kind_of(&phases[i]) != self.phase_kind[i]) << i;
+        if epoch != self.epoch {
+            self.epoch = epoch;
+            for i in 0..BATCH {
+                changed |= u32::from(kind_of(&phases[i]) != self.phase_kind[i]) << i;
+            }
         }
         // Released lanes pass their grace time in order of `grace_end`: some lane's `t <
         // grace_end` (`Region::of`) fails.
@@ -464,6 +474,7 @@ mod tests {
         };
         let (n, t_s) = (6000u64, base.t_s);
         let (mut shortcuts, mut tallied, mut saturated) = (0u64, 0u64, 0u64);
+        let (mut epoch, mut last_phases) = (0u64, [Phase::Pending; BATCH]);
         for k in 0..n {
             let t = k as f64 * t_s;
             let live: [bool; BATCH] =
@@ -500,7 +511,12 @@ mod tests {
                 })
                 .collect();
             let live_bits = (0..BATCH).map(|i| u32::from(live[i]) << i).sum();
-            lanes.update(t, &y, &phases, live_bits, &estimates);
+            // The epoch moves only where a phase changed, as the plant's lanes may have it.
+            if phases != last_phases {
+                epoch += 1;
+                last_phases = phases;
+            }
+            lanes.update(t, &y, (&phases, epoch), live_bits, &estimates);
             for i in (0..batch.len()).filter(|&i| live[i]) {
                 let bound = batch[i].bounds.at(y[i]);
                 let region = Region::of(phases[i], t, batch[i].t_grace);
