@@ -464,7 +464,6 @@ impl<const L: usize> FullLanes<L> {
                 self.start_watching(n_end);
             }
             let due = n_end >= self.next_transition;
-            self.save_start();
             self.rk4(&x_c);
             if due || self.reached() || self.turned() {
                 self.events(&x_c, n_end);
@@ -474,18 +473,6 @@ impl<const L: usize> FullLanes<L> {
             }
         }
         self.sample += 1;
-    }
-
-    /// Keep the state as the start of the current step.
-    #[inline(always)]
-    fn save_start(&mut self) {
-        self.start = Start {
-            x: self.x,
-            v: self.v,
-            p: self.p,
-            w: self.w,
-            x_r: self.x_r,
-        };
     }
 
     /// Keep lane `i`'s state as the start of the current step.
@@ -563,6 +550,15 @@ impl<const L: usize> FullLanes<L> {
                 terms: (self.damping[i], self.constant[i]),
             };
             let z = [self.x[i], self.v[i], self.p[i], self.w[i]];
+            // The substep's start, for a lane whose substep is done again (`events`): stored
+            // in this loop, not copied before it, one pass over the lanes.
+            [
+                self.start.x[i],
+                self.start.v[i],
+                self.start.p[i],
+                self.start.w[i],
+            ] = z;
+            self.start.x_r[i] = self.x_r[i];
             let stages = Stages::new(
                 self.x_r[i],
                 commands[i],
