@@ -13,18 +13,23 @@
 //! - a lane's [`Region`] changes only where its fault's phase does (a few times a run) or its
 //!   grace time ends, so it is kept, with its masks, and worked out again only then, found by
 //!   a pass that compares each lane's kind of phase with the last one's;
-//! - each lane's estimate is tested once, against its own threshold: the grid's highest where
-//!   its scorer is saturated (the sample is then only counted if above it), the lowest
-//!   elsewhere (the sample then changes nothing in a resting scorer if within it); a fifth of
-//!   the lanes' samples on `campaigns/bench.toml` are saturated ones counted;
-//! - the healthy samples and the samples a saturated scorer only counts are counted as runs
+//! - each lane's estimate is tested once, against its own thresholds: where its scorer is
+//!   settled ([`Scorer::settled`]: the alarms below the estimate on, those above it off),
+//!   the band between them (a sample within it is then only counted), the lowest threshold
+//!   elsewhere (a sample within it then changes nothing in a resting scorer); a fifth of
+//!   the lanes' samples on `campaigns/bench.toml` are settled ones counted;
+//! - the healthy samples and the samples a settled scorer only counts are counted as runs
 //!   ([`Runs`]), which change only where a lane's bit flips.
 //!
 //! Measured with valgrind on `campaigns/bench.toml` (256 runs, AVX2), as the instructions of
 //! `ObserverLanes::sample` less those with [`ScoreLanes::update`] emptied: 1 650 per call (52
 //! per run-sample) when the regions and masks were built for every lane at every sample and
 //! every lane above the lowest threshold was tested again for the highest, 727 (23) with
-//! this; [`Scorer::tally`], called for the same lanes, is another 19 per run-sample.
+//! this; [`Scorer::tally`], called for the same lanes, was another 19 per run-sample while
+//! only a scorer with every alarm on was settled, and 4 since the partial bands (of its calls
+//! on 2 000 runs, four in five were samples within one: sustained false alarms at the low
+//! thresholds, partial detections; 64 runs: 586.2 M instructions in all before, 551.3 M
+//! after).
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
@@ -104,16 +109,20 @@ struct Bank {
     peak: [f64; BATCH],
     /// [`floor_factor`] of `peak`.
     floor: [f64; BATCH],
-    /// Bit `i` of `saturated[k]`: lane `i`'s scorer is [`Scorer::saturated`] in regions of
-    /// the `k`-th kind ([`KINDS`]); samples it would only count are counted in `pending`.
-    saturated: [u32; 3],
+    /// Bit `i` of `settled[k]`: lane `i`'s scorer is [`Scorer::settled`] in regions of the
+    /// `k`-th kind ([`KINDS`]), in the band `band_lo[i]`, `band_hi[i]`; samples it would
+    /// only count are counted in `pending`.
+    settled: [u32; 3],
+    band_lo: [f64; BATCH],
+    band_hi: [f64; BATCH],
     pending: Runs,
-    /// Per lane, the threshold factor its estimate is tested against: the grid's highest
-    /// where its scorer is saturated in the lane's kind of region (a sample above it is only
-    /// counted), the lowest elsewhere (a sample within it leaves a resting scorer as it is).
-    /// Kept where either changes ([`Bank::select`]), so that the pass over every lane tests
-    /// each estimate once for both.
+    /// Per lane, the threshold factors its estimate is tested against: where its scorer is
+    /// settled in the lane's kind of region, its band (a sample within it is only counted);
+    /// elsewhere the grid's lowest and infinity (a sample within the lowest leaves a resting
+    /// scorer as it is). Kept where either changes ([`Bank::select`]), so that the pass over
+    /// every lane tests each estimate once for both.
     gamma: [f64; BATCH],
+    gamma_hi: [f64; BATCH],
 }
 
 /// The kinds of region (`Region::kind`): where alarms are false, the fault window, the grace
@@ -123,28 +132,36 @@ const KINDS: [(bool, bool); 3] = [(false, true), (true, false), (false, false)];
 impl Bank {
     /// Lane `i`'s masks and threshold from its scorer, after a call of [`Scorer::tally`], in
     /// a region of the `kind`-th kind ([`KINDS`]).
-    fn read(&mut self, i: usize, kind: usize, gammas: (f64, f64)) {
+    fn read(&mut self, i: usize, kind: usize, gamma_min: f64) {
         let scorer = &self.scorers[i];
         let bit = 1 << i;
         let set = |mask: &mut u32, on: bool| *mask = *mask & !bit | if on { bit } else { 0 };
         set(&mut self.rests, scorer.rests(false));
         set(&mut self.rests_released, scorer.rests(true));
-        for (mask, kind) in self.saturated.iter_mut().zip(KINDS) {
-            set(mask, scorer.saturated() == Some(kind));
+        let settled = scorer.settled();
+        for (mask, kind) in self.settled.iter_mut().zip(KINDS) {
+            set(mask, settled.is_some_and(|s| s.kind == kind));
         }
-        self.select(i, kind, gammas);
+        if let Some(band) = settled {
+            (self.band_lo[i], self.band_hi[i]) = (band.lo, band.hi);
+        }
+        self.select(i, kind, gamma_min);
     }
 
-    /// Lane `i`'s threshold factor ([`Bank::gamma`]) in a region of the `kind`-th kind, of
-    /// the grid's lowest and highest `gammas`.
-    fn select(&mut self, i: usize, kind: usize, (gamma_min, gamma_max): (f64, f64)) {
-        let saturated = self.saturated[kind] >> i & 1 != 0;
-        self.gamma[i] = if saturated { gamma_max } else { gamma_min };
+    /// Lane `i`'s threshold factors ([`Bank::gamma`]) in a region of the `kind`-th kind,
+    /// with the grid's lowest `gamma_min`.
+    fn select(&mut self, i: usize, kind: usize, gamma_min: f64) {
+        let settled = self.settled[kind] >> i & 1 != 0;
+        (self.gamma[i], self.gamma_hi[i]) = if settled {
+            (self.band_lo[i], self.band_hi[i])
+        } else {
+            (gamma_min, f64::INFINITY)
+        };
     }
 
     /// Hand lane `i`'s counted samples, after `n` samples, to its scorer.
     fn hand_over(&mut self, i: usize, n: u64) {
-        self.scorers[i].count_saturated(self.pending.take(i, n));
+        self.scorers[i].count_settled(self.pending.take(i, n));
     }
 }
 
@@ -186,7 +203,6 @@ const NO_KIND: u8 = u8::MAX;
 pub(crate) struct ScoreLanes {
     banks: Vec<Bank>,
     gamma_min: f64,
-    gamma_max: f64,
     // Per lane: the run's load bounds and grace time.
     k_max: [f64; BATCH],
     f_0max: [f64; BATCH],
@@ -237,13 +253,15 @@ impl ScoreLanes {
                     rests_released: if scorer.rests(true) { !0 } else { 0 },
                     peak: [f64::NAN; BATCH],
                     floor: [f64::NAN; BATCH],
-                    saturated: [0; 3],
+                    settled: [0; 3],
+                    band_lo: [f64::NAN; BATCH],
+                    band_hi: [f64::NAN; BATCH],
                     pending: Runs::NONE,
                     gamma: [scorer.gammas().0; BATCH],
+                    gamma_hi: [f64::INFINITY; BATCH],
                 })
                 .collect(),
             gamma_min: scorer.gammas().0,
-            gamma_max: scorer.gammas().1,
             k_max: std::array::from_fn(|i| lane(i).bounds.k_max),
             f_0max: std::array::from_fn(|i| lane(i).bounds.f_0max),
             t_grace: std::array::from_fn(|i| lane(i).t_grace),
@@ -310,23 +328,24 @@ impl ScoreLanes {
         self.engaged |= live & kinds[1];
         let is_false = is_false & live;
         self.healthy.count(k, is_false);
-        let gammas = (self.gamma_min, self.gamma_max);
+        let gamma_min = self.gamma_min;
         for (bank, f_hat) in self.banks.iter_mut().zip(estimates) {
             // The estimate may move the peak (it is not proved within the floor); it is above
-            // the lane's threshold (`Bank::gamma`).
-            let (mut moves, mut over) = (0u32, 0u32);
+            // the lane's threshold (`Bank::gamma`), and not above its upper one.
+            let (mut moves, mut over, mut under) = (0u32, 0u32, 0u32);
             for i in 0..BATCH {
                 let a = f_hat[i].abs();
                 let floor = bank.floor[i] * bound[i];
                 let stays = (floor >= 16.0 * f64::MIN_POSITIVE) & not_above(a, floor);
                 moves |= u32::from(!stays) << i;
                 over |= u32::from(a > bank.gamma[i] * bound[i]) << i;
+                under |= u32::from(not_above(a, bank.gamma_hi[i] * bound[i])) << i;
             }
-            let saturated = (0..3).fold(0, |m, k| m | bank.saturated[k] & kinds[k]);
-            // Where the scorer is saturated, above every threshold (a sample `Scorer::tally`
-            // would only count); elsewhere, not within the lowest.
-            let over = over & sound | !sound & !saturated;
-            let counted = live & saturated & over;
+            let settled = (0..3).fold(0, |m, k| m | bank.settled[k] & kinds[k]);
+            // Where the scorer is settled, within its band (a sample `Scorer::tally` would
+            // only count: `Settled::holds`); elsewhere, not within the lowest threshold.
+            let over = over & sound | !sound & !settled;
+            let counted = live & settled & over & under;
             bank.pending.count(k, counted);
             // The peak moves seldom: divide only in the lanes where it may.
             let mut moves = moves & is_false;
@@ -336,7 +355,7 @@ impl ScoreLanes {
                 bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
                 bank.floor[i] = floor_factor(bank.peak[i]);
             }
-            // A saturated scorer does not rest: there `over | !rests` holds.
+            // A settled scorer does not rest (some alarm is on): there `over | !rests` holds.
             let rests = bank.rests & !released | bank.rests_released & released;
             let mut busy = live & !counted & (over | !rests);
             while busy != 0 {
@@ -345,7 +364,7 @@ impl ScoreLanes {
                 bank.hand_over(i, k + 1);
                 let region = self.region[i];
                 bank.scorers[i].tally(t, f_hat[i], bound[i], region, |_, _| {});
-                bank.read(i, self.kind[i], gammas);
+                bank.read(i, self.kind[i], gamma_min);
             }
         }
     }
@@ -384,7 +403,7 @@ impl ScoreLanes {
                 1
             };
             for bank in &mut self.banks {
-                bank.select(i, kind, (self.gamma_min, self.gamma_max));
+                bank.select(i, kind, self.gamma_min);
             }
             self.region[i] = region;
             self.kind[i] = kind;
@@ -473,7 +492,7 @@ mod tests {
             (state >> 11) as f64 / (1u64 << 53) as f64
         };
         let (n, t_s) = (6000u64, base.t_s);
-        let (mut shortcuts, mut tallied, mut saturated) = (0u64, 0u64, 0u64);
+        let (mut shortcuts, mut tallied, mut saturated, mut partial) = (0u64, 0u64, 0u64, 0u64);
         let (mut epoch, mut last_phases) = (0u64, [Phase::Pending; BATCH]);
         for k in 0..n {
             let t = k as f64 * t_s;
@@ -529,14 +548,16 @@ mod tests {
                         && within(estimates[d][i], scorer.gammas().0, bound);
                     shortcuts += u64::from(quiet);
                     tallied += u64::from(!quiet);
-                    saturated += u64::from(scorer.saturated().is_some());
+                    let band = scorer.settled();
+                    saturated += u64::from(band.is_some_and(|b| b.hi.is_infinite()));
+                    partial += u64::from(band.is_some_and(|b| b.hi.is_finite()));
                     scorer.update(t, estimates[d][i], bound, region);
                 }
             }
         }
         assert!(
-            shortcuts > 50_000 && tallied > 15_000 && saturated > 5_000,
-            "{shortcuts} {tallied} {saturated}"
+            shortcuts > 50_000 && tallied > 15_000 && saturated > 5_000 && partial > 1_000,
+            "{shortcuts} {tallied} {saturated} {partial}"
         );
         for i in 0..batch.len() {
             assert_eq!(lanes.healthy_samples(i), healthy[i], "lane {i}");

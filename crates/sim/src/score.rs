@@ -157,9 +157,11 @@ pub(crate) fn not_above(a: f64, b: f64) -> bool {
 ///
 /// A sample usually changes nothing: every point at rest and the estimate within the lowest
 /// threshold. [`Scorer::update_with`] sees that with one comparison (and [`crate::run_batch`]
-/// tests it for every lane at once); and when every alarm is on and the estimate is above
-/// every threshold it only counts the sample; otherwise it runs one loop per kind of region. `update_is_the_reference_update` checks that this decides and
-/// scores exactly as the plain loop over every point with every branch.
+/// tests it for every lane at once); and when the alarms are settled ([`Settled`]: those on
+/// below the estimate, those off above it, nothing else to record) it only counts the
+/// sample; otherwise it runs one loop per kind of region. `update_is_the_reference_update`
+/// checks that this decides and scores exactly as the plain loop over every point with every
+/// branch.
 #[derive(Clone, Debug)]
 pub struct Scorer {
     tallies: Vec<Tally>,
@@ -175,12 +177,38 @@ pub struct Scorer {
     cleared: bool,
     /// The largest `gamma` of the grid.
     gamma_max: f64,
-    /// Every tally's alarm is on (and each has detected, inside the fault window), in a
-    /// region of this kind (`Region::kind`): a sample of that kind above every threshold
-    /// then only lengthens each run of exceedances and, where alarms are false, each false
-    /// alarm. Such samples are counted in `pending` and applied at the next other sample.
-    saturated: Option<(bool, bool)>,
+    /// The tallies are settled in a band ([`Settled`]): a sample of its kind within the band
+    /// then only lengthens the runs of exceedances of the alarms that are on and, where
+    /// alarms are false, their false alarms. Such samples are counted in `pending` and
+    /// applied at the next other sample.
+    settled: Option<Settled>,
     pending: u64,
+}
+
+/// Some tallies' alarms on and settled, the others off and at rest, in a region of the kind
+/// `kind` (`Region::kind`): every alarm on has its `gamma` at most `lo`, its run of
+/// exceedances confirmed and, inside the fault window, its detection; every alarm off has
+/// its `gamma` at least `hi`, no exceedance being counted and, after a release, its
+/// clearance. An estimate `lo * bound < |f_hat| <= hi * bound` (bound at zero or above) then
+/// changes nothing but counts. Every alarm on (`hi` infinite) is the saturated scorer, where
+/// the estimate sits above every threshold through a detection or a false alarm; alarms on
+/// below the estimate and off above it are a partial detection or a sustained false alarm
+/// at the low thresholds, which on `campaigns/bench.toml` are four in five of the samples
+/// that are neither at rest nor saturated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Settled {
+    pub(crate) kind: (bool, bool),
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
+}
+
+impl Settled {
+    /// `|f_hat|` is within the band, for a bound of zero or above (NaN is not).
+    #[inline(always)]
+    pub(crate) fn holds(&self, f_hat: f64, bound: f64) -> bool {
+        let a = f_hat.abs();
+        (bound >= 0.0) & (a > self.lo * bound) & not_above(a, self.hi * bound)
+    }
 }
 
 impl Scorer {
@@ -205,7 +233,7 @@ impl Scorer {
                 .iter()
                 .copied()
                 .fold(f64::NEG_INFINITY, f64::max),
-            saturated: None,
+            settled: None,
             pending: 0,
             // `all` of no tallies.
             cleared: tallies.is_empty(),
@@ -256,10 +284,13 @@ impl Scorer {
         mut alarm_out: impl FnMut(usize, bool),
     ) {
         let kind = region.kind();
-        if self.saturated == Some(kind) && bound >= 0.0 && f_hat.abs() > self.gamma_max * bound {
+        if let Some(settled) = self.settled
+            && settled.kind == kind
+            && settled.holds(f_hat, bound)
+        {
             self.pending += 1;
-            for i in 0..self.tallies.len() {
-                alarm_out(i, true);
+            for (i, tally) in self.tallies.iter().enumerate() {
+                alarm_out(i, tally.alarm);
             }
             return;
         }
@@ -290,12 +321,30 @@ impl Scorer {
             }
         };
         self.cleared = self.tallies.iter().all(|t| t.clear_after_release.is_some());
-        let fault = matches!(region, Region::Fault { .. });
-        let saturated = self
-            .tallies
-            .iter()
-            .all(|t| t.alarm && (!fault || t.detected_at.is_some()));
-        self.saturated = saturated.then_some(kind);
+        self.settled = self.settle(kind, release.is_some());
+    }
+
+    /// The band the tallies are settled in after a sample in a region of the kind `kind`
+    /// (after a release if `released`), if they are ([`Settled`]) with some alarm on.
+    fn settle(&self, kind: (bool, bool), released: bool) -> Option<Settled> {
+        let (fault, _) = kind;
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        for t in &self.tallies {
+            let gamma = t.decision.gamma;
+            if t.alarm {
+                // On: its run confirmed (the alarm says so), detected inside the window.
+                if fault && t.detected_at.is_none() {
+                    return None;
+                }
+                lo = lo.max(gamma);
+            } else {
+                if !t.decision.at_rest() || (released && t.clear_after_release.is_none()) {
+                    return None;
+                }
+                hi = hi.min(gamma);
+            }
+        }
+        (lo > f64::NEG_INFINITY && lo < hi).then_some(Settled { kind, lo, hi })
     }
 
     /// A sample within the lowest threshold (`within(f_hat, gamma_min, bound)`) would leave
@@ -303,9 +352,9 @@ impl Scorer {
     /// this for every lane at once and call [`Scorer::tally`] only for the others.
     #[inline]
     pub(crate) fn rests(&self, release: bool) -> bool {
-        // Not saturated: no samples pending, and no shortcut for samples above every
-        // threshold to take first.
-        self.quiet && self.saturated.is_none() && (!release || self.cleared)
+        // Not settled: no samples pending, and no shortcut for samples within a band to take
+        // first.
+        self.quiet && self.settled.is_none() && (!release || self.cleared)
     }
 
     /// The smallest and the largest `gamma` of the grid.
@@ -313,17 +362,17 @@ impl Scorer {
         (self.gamma_min, self.gamma_max)
     }
 
-    /// The kind of region (`Region::kind`) in which every alarm is on, if any: a sample of
-    /// that kind above every threshold is then only counted.
-    pub(crate) fn saturated(&self) -> Option<(bool, bool)> {
-        self.saturated
+    /// The band the tallies are settled in, if any ([`Settled`]): a sample of its kind
+    /// within it is then only counted.
+    pub(crate) fn settled(&self) -> Option<Settled> {
+        self.settled
     }
 
-    /// Count `n` samples that [`Scorer::tally`] would only have counted, [`Scorer::saturated`]
+    /// Count `n` samples that [`Scorer::tally`] would only have counted, [`Scorer::settled`]
     /// as it is: the lanes count them for every lane at once, and hand them over before the
     /// lane's next call of [`Scorer::tally`] or [`Scorer::scores_given`].
-    pub(crate) fn count_saturated(&mut self, n: u64) {
-        debug_assert!(n == 0 || self.saturated.is_some());
+    pub(crate) fn count_settled(&mut self, n: u64) {
+        debug_assert!(n == 0 || self.settled.is_some());
         self.pending += n;
     }
 
@@ -352,15 +401,19 @@ impl Scorer {
         self.peak_ratio = Some(self.peak_ratio.map_or(ratio, |p| p.max(ratio)));
     }
 
-    /// Apply the samples counted while saturated.
+    /// Apply the samples counted while settled: to the alarms that are on.
     fn apply_pending(&mut self) {
         if self.pending == 0 {
             return;
         }
-        let Some((_, is_false)) = self.saturated else {
-            unreachable!("samples are pending only while saturated")
+        let Some(Settled {
+            kind: (_, is_false),
+            ..
+        }) = self.settled
+        else {
+            unreachable!("samples are pending only while settled")
         };
-        for tally in &mut self.tallies {
+        for tally in self.tallies.iter_mut().filter(|t| t.alarm) {
             tally.decision.exceed_for(self.pending);
             if is_false {
                 tally.fa_samples += self.pending;
@@ -386,9 +439,12 @@ impl Scorer {
     pub(crate) fn scores_given(&self, t_on: Option<f64>) -> Vec<Score> {
         // `engaged` and `t_on` are set together, on every sample in the fault window.
         let engaged = t_on.is_some();
-        // Samples counted while saturated where alarms are false are false-alarm time.
-        let pending_false = match self.saturated {
-            Some((_, true)) => self.pending,
+        // Samples counted while settled where alarms are false are false-alarm time of the
+        // alarms that are on.
+        let pending_false = match self.settled {
+            Some(Settled {
+                kind: (_, true), ..
+            }) => self.pending,
             _ => 0,
         };
         self.tallies
@@ -400,7 +456,7 @@ impl Scorer {
                 latency: t.detected_at.zip(t_on).map(|(t_det, t_on)| t_det - t_on),
                 false_alarm: t.fa_episodes > 0,
                 fa_episodes: t.fa_episodes,
-                fa_time: (t.fa_samples + pending_false) as f64 * self.t_s,
+                fa_time: (t.fa_samples + if t.alarm { pending_false } else { 0 }) as f64 * self.t_s,
                 fall: t.fall,
                 clear_after_release: t.clear_after_release,
             })

@@ -223,10 +223,11 @@ impl Reference {
     }
 }
 
-/// The scorer's update (shortcuts for samples below every threshold and for samples above
-/// every threshold with every alarm on, one loop per kind of region) decides and scores
-/// exactly as the update first written, on estimates that walk below and above every
-/// threshold through all four regions, with long runs above every threshold in three.
+/// The scorer's update (shortcuts for samples below every threshold and for samples within
+/// the band of settled alarms, one loop per kind of region) decides and scores exactly as
+/// the update first written, on estimates that walk below and above every threshold through
+/// all four regions, with long runs above every threshold in three and between thresholds in
+/// three.
 #[test]
 fn update_is_the_reference_update() {
     let grid = Grid {
@@ -237,7 +238,7 @@ fn update_is_the_reference_update() {
         let mut fast = Scorer::new(&grid, T_S);
         let mut reference = Reference::new(&grid);
         let mut state = 0x2545_f491_4f6c_dd1du64 ^ seed;
-        let (mut shortcuts, mut counted) = (0, 0);
+        let (mut shortcuts, mut counted, mut partial) = (0, 0, 0);
         for k in 0..4000 {
             state ^= state << 13;
             state ^= state >> 7;
@@ -247,8 +248,12 @@ fn update_is_the_reference_update() {
             // and stays off, then one that outlasts the release.
             let burst = (k + 31 * seed as usize) % 97 < 12;
             let long = [500..700, 1200..1400, 1940..1960, 2000..2010, 2600..2800];
+            // Long runs between the thresholds: the alarms below on, those above off.
+            let between = [300..450, 1500..1700, 3000..3300];
             let size = if long.iter().any(|r| r.contains(&k)) {
                 3.0
+            } else if between.iter().any(|r| r.contains(&k)) {
+                1.3 + 0.1 * u
             } else if (1960..2000).contains(&k) {
                 0.0
             } else if burst {
@@ -261,8 +266,16 @@ fn update_is_the_reference_update() {
             let region = region(t);
             let (mut a, mut b) = (Vec::new(), Vec::new());
             let was_quiet = fast.quiet;
-            if fast.saturated.is_some() && f_hat.abs() > 2.0 {
-                counted += 1;
+            if let Some(band) = fast.settled
+                && band.kind == region.kind()
+                && band.holds(f_hat, 1.0)
+            {
+                // Every alarm on, or those below the estimate.
+                if band.hi.is_infinite() {
+                    counted += 1;
+                } else {
+                    partial += 1;
+                }
             }
             fast.update_with(t, f_hat, 1.0, region, |i, alarm| a.push((i, alarm)));
             reference.update(t, f_hat, 1.0, region, |i, alarm| b.push((i, alarm)));
@@ -276,6 +289,7 @@ fn update_is_the_reference_update() {
         }
         assert!(shortcuts > 1000, "the shortcut was taken {shortcuts} times");
         assert!(counted > 400, "{counted} saturated samples counted");
+        assert!(partial > 400, "{partial} samples counted in a partial band");
         assert_eq!(fast.scores(), reference.scores());
         assert_eq!(fast.peak_ratio(), reference.peak_ratio);
         assert!(
