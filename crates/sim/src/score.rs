@@ -157,7 +157,7 @@ pub(crate) fn not_above(a: f64, b: f64) -> bool {
 ///
 /// A sample usually changes nothing: every point at rest and the estimate within the lowest
 /// threshold. [`Scorer::update_with`] sees that with one comparison (and [`crate::run_batch`]
-/// tests it for every lane at once); and when the alarms are settled ([`Settled`]: those on
+/// tests it for every lane at once); and when the alarms are settled (`Settled`: those on
 /// below the estimate, those off above it, nothing else to record) it only counts the
 /// sample; otherwise it runs one loop per kind of region. `update_is_the_reference_update`
 /// checks that this decides and scores exactly as the plain loop over every point with every
