@@ -50,9 +50,12 @@ use crate::lawson::{
 /// Samples after a command edge or a change of its fault's phase during which a lane takes
 /// its `steps` Lawson steps per sample; otherwise it takes one step of `T_s`. The fast pair,
 /// excited by those, decays at 430 1/s or faster: by 2e-4 in 20 ms. One step of `T_s`
-/// misses the pressure tolerance only while it rings (the step's quadrature of the
-/// remainder does not resolve its 4-6 rad per sample), by up to 3.1x at a command edge.
-pub(crate) const RING_SAMPLES: u64 = 20;
+/// misses the pressure tolerance while it rings (the step's quadrature of the remainder does
+/// not resolve its 4-6 rad per sample), by up to 3.1x at a command edge; 20 samples would
+/// cover that, and the 30 more keep the midpoint step off the rod's fast motion after an
+/// edge (`lawson.rs`: the worst pressure error over 2 640 bench runs 8.8e-5 of the peak
+/// with 20, 7.6e-5 with 50).
+pub(crate) const RING_SAMPLES: u64 = 50;
 
 /// `a` where the mask `m` is all ones, `b` where it is zero: a select by bit operations,
 /// which the lanes' loops vectorise (the compiler turned `if` selects on a lane's kind of

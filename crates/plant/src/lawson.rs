@@ -22,16 +22,17 @@
 //! **Steps.** One step of `T_s` is accurate except while the fast pair rings (its 4-6 rad
 //! per sample are then more than the step's quadrature of the remainder resolves: up to 3.1
 //! times the pressure tolerance at a command edge). So a lane takes `steps` (2) RK4 steps
-//! per sample for 20 samples after anything that excites the pair (a command edge, a change
+//! per sample for 50 samples after anything that excites the pair (a command edge, a change
 //! of the fault's phase; the pair decays at 430 1/s or faster, by 2e-4 in 20 ms) and
 //! otherwise one step of `T_s` with the Lawson midpoint rule ([`midpoint`]: two evaluations
-//! of the remainder instead of four), which is enough once the pair has decayed: about one
-//! sample in 200 of a lane is a ringing one. The midpoint step costs pressure margin where
-//! the rod still moves fast after the ring window: the worst pressure error over the
-//! reference runs goes from 3.0e-5 (RK4 steps of `T_s`) to 4.5e-5 of the peak, and over 160
-//! runs of `campaigns/bench.toml` to 6.2e-5, 35-60 samples after a command edge (a longer
-//! window, 50 samples, did not lower it); the midpoint rule in the ringing steps too misses
-//! (1.5e-4).
+//! of the remainder instead of four), which is enough once the pair has decayed and the rod
+//! slowed: about one sample in 50 of a lane is a ringing one. The midpoint step costs
+//! pressure margin where the rod still moves fast after a command edge: with a window of 20
+//! samples (all the pair needs) the worst pressure error over 2 640 runs of
+//! `campaigns/bench.toml` was 8.8e-5 of the peak, 22-50 samples after an edge, and 270 runs
+//! were over half the tolerance; with 50, 7.6e-5 (at a jam's release, not after an edge) and
+//! 48 runs, for 4 % more instructions. Over the reference runs 4.1e-5 (RK4 steps of `T_s`:
+//! 3.0e-5); the midpoint rule in the ringing steps too misses (1.5e-4).
 //!
 //! What the step does not handle is left to classical RK4 at `T_s / 32` over that step (the
 //! caller's fallback, [`FINE_STEPS`] steps): an onset or a release inside it, the rod reaching
@@ -84,7 +85,7 @@ pub enum Integrator {
     /// Classical RK4 in `substeps` equal steps per sample: any plant, any load.
     Rk4 { substeps: u32 },
     /// Lawson RK4 (module docs): `steps` equal steps per sample while the fast pair rings
-    /// (for 20 samples after a command edge or a change of the fault's phase), one step of
+    /// (for 50 samples after a command edge or a change of the fault's phase), one step of
     /// `T_s` otherwise. The full plant with the paper's load only
     /// ([`crate::FullPlant::fits_lanes`]), in [`crate::FullLanes`].
     Lawson { steps: u32 },
