@@ -632,17 +632,7 @@ impl<const L: usize> FullLanes<L> {
                 };
                 let mut z = [start.x[i], start.v[i], start.p[i], start.w[i]];
                 let mut x_r = start.x_r[i];
-                let model = LaneModel(self.coef.get(i));
-                let (phase, stuck) = (&mut self.phase[i], &mut self.stuck[i]);
-                eventful_substep(
-                    &model,
-                    fault.as_ref(),
-                    &step,
-                    &mut z,
-                    &mut x_r,
-                    phase,
-                    stuck,
-                );
+                self.eventful_of(i, &step, &mut z, &mut x_r);
                 [self.x[i], self.v[i], self.p[i], self.w[i]] = z;
                 self.x_r[i] = x_r;
             }
@@ -650,6 +640,15 @@ impl<const L: usize> FullLanes<L> {
         }
         self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
         self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
+    }
+
+    /// [`eventful_substep`] of lane `i` (its plant, fault, phase and rest) from `(z, x_r)`.
+    #[inline(always)]
+    fn eventful_of(&mut self, i: usize, step: &Substep, z: &mut [f64; 4], x_r: &mut f64) {
+        let model = LaneModel(self.coef.get(i));
+        let fault = self.fault[i];
+        let (phase, stuck) = (&mut self.phase[i], &mut self.stuck[i]);
+        eventful_substep(&model, fault.as_ref(), step, z, x_r, phase, stuck);
     }
 
     /// `ClosedLoop::update_fault` of lane `i` at substep end `n_end`.

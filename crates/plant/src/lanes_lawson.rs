@@ -39,8 +39,8 @@
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use super::{FullLanes, Isa, LaneModel, NEVER};
-use crate::events::{Substep, crosses, eventful_substep, next_event, settle};
+use super::{FullLanes, Isa, NEVER};
+use crate::events::{Substep, crosses, next_event, settle};
 use crate::fault::Effect;
 use crate::lawson::{
     self, F_B, F_BH, F_E, F_EH, FINE_STEPS, STRIDE, TABLE_POINTS, Table, capacity_reciprocal,
@@ -536,7 +536,6 @@ impl<const L: usize> FullLanes<L> {
         let s = &self.start;
         let mut z = [s.x[i], s.v[i], s.p[i], s.w[i]];
         let mut x_r = s.x_r[i];
-        let model = LaneModel(self.coef.get(i));
         let first = (n_end - 1) * u64::from(FINE_STEPS);
         for j in 0..u64::from(FINE_STEPS) {
             let n = first + j;
@@ -548,18 +547,9 @@ impl<const L: usize> FullLanes<L> {
                 decay_half: fine_half,
                 decay_full: fine_full,
             };
-            let fault = self.fault[i];
+            self.eventful_of(i, &step, &mut z, &mut x_r);
             let (phase, stuck) = (&mut self.phase[i], &mut self.stuck[i]);
-            eventful_substep(
-                &model,
-                fault.as_ref(),
-                &step,
-                &mut z,
-                &mut x_r,
-                phase,
-                stuck,
-            );
-            if let Some(fault) = fault {
+            if let Some(fault) = self.fault[i] {
                 let (next, stop) = settle(&fault, *phase, (n + 1) as f64 * hf, hf, z[0]);
                 *phase = next;
                 if stop {
