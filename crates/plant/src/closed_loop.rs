@@ -272,11 +272,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     /// The effect the plant integrates under: the fault's, locked while the load holds the
     /// rod at rest.
     fn held_effect(&self) -> Effect {
-        let effect = self.effect();
-        Effect {
-            locked: effect.locked | self.stuck,
-            ..effect
-        }
+        self.effect().held_if(self.stuck)
     }
 
     /// The load holds the rod at rest at the current state (`v` taken as zero).

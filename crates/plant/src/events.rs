@@ -193,10 +193,7 @@ pub(crate) fn eventful_substep<const N: usize>(
         if !effect.locked && !*stuck && z[1] == 0.0 && free.rests(*z, *x_r) {
             *stuck = true;
         }
-        let held = Effect {
-            locked: true,
-            ..effect
-        };
+        let held = effect.held_if(true);
         let rates = model.under(if *stuck { &held } else { &effect });
         let piece = Piece {
             rates: &rates,

@@ -65,6 +65,15 @@ impl Effect {
         friction: 1.0,
         load: 0.0,
     };
+
+    /// This effect with the rod also held where `held` (at rest under the load: `x` and `v`
+    /// fixed as under a jam).
+    pub fn held_if(self, held: bool) -> Self {
+        Self {
+            locked: self.locked | held,
+            ..self
+        }
+    }
 }
 
 /// Where a fault is in its life during a run.

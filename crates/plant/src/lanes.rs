@@ -674,10 +674,7 @@ impl<const L: usize> FullLanes<L> {
         // with a refresh.
         self.epoch += 1;
         let effect = effect_of(self.phase[i], self.fault[i].as_ref());
-        let held = Effect {
-            locked: effect.locked | self.stuck[i],
-            ..effect
-        };
+        let held = effect.held_if(self.stuck[i]);
         if self.lawson.is_some() {
             self.lawson_select(i, &held);
         }
