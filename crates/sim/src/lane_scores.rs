@@ -257,11 +257,11 @@ impl ScoreLanes {
                     band_lo: [f64::NAN; BATCH],
                     band_hi: [f64::NAN; BATCH],
                     pending: Runs::NONE,
-                    gamma: [scorer.gammas().0; BATCH],
+                    gamma: [scorer.gamma_min(); BATCH],
                     gamma_hi: [f64::INFINITY; BATCH],
                 })
                 .collect(),
-            gamma_min: scorer.gammas().0,
+            gamma_min: scorer.gamma_min(),
             k_max: std::array::from_fn(|i| lane(i).bounds.k_max),
             f_0max: std::array::from_fn(|i| lane(i).bounds.f_0max),
             t_grace: std::array::from_fn(|i| lane(i).t_grace),
@@ -545,7 +545,7 @@ mod tests {
                     let after_release =
                         matches!(region, Region::Grace { .. } | Region::Released { .. });
                     let quiet = scorer.rests(after_release)
-                        && within(estimates[d][i], scorer.gammas().0, bound);
+                        && within(estimates[d][i], scorer.gamma_min(), bound);
                     shortcuts += u64::from(quiet);
                     tallied += u64::from(!quiet);
                     let band = scorer.settled();

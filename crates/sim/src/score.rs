@@ -175,8 +175,6 @@ pub struct Scorer {
     quiet: bool,
     /// Every tally has its clearance after release: a release has nothing left to record.
     cleared: bool,
-    /// The largest `gamma` of the grid.
-    gamma_max: f64,
     /// The tallies are settled in a band ([`Settled`]): a sample of its kind within the band
     /// then only lengthens the runs of exceedances of the alarms that are on and, where
     /// alarms are false, their false alarms. Such samples are counted in `pending` and
@@ -228,11 +226,6 @@ impl Scorer {
             .collect::<Vec<_>>();
         Self {
             gamma_min: grid.gammas.iter().copied().fold(f64::INFINITY, f64::min),
-            gamma_max: grid
-                .gammas
-                .iter()
-                .copied()
-                .fold(f64::NEG_INFINITY, f64::max),
             settled: None,
             pending: 0,
             // `all` of no tallies.
@@ -357,9 +350,9 @@ impl Scorer {
         self.quiet && self.settled.is_none() && (!release || self.cleared)
     }
 
-    /// The smallest and the largest `gamma` of the grid.
-    pub(crate) fn gammas(&self) -> (f64, f64) {
-        (self.gamma_min, self.gamma_max)
+    /// The smallest `gamma` of the grid.
+    pub(crate) fn gamma_min(&self) -> f64 {
+        self.gamma_min
     }
 
     /// The band the tallies are settled in, if any ([`Settled`]): a sample of its kind
