@@ -4,7 +4,8 @@ use std::collections::HashSet;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use polars::prelude::{Column as PlColumn, DataFrame, DataType, ParquetReader, SerReader};
+use polars_core::prelude::{Column as PlColumn, DataFrame, DataType, PolarsError};
+use polars_io::prelude::{ParquetReader, SerReader};
 
 use crate::{ARROW_SCHEMA_KEY, Column, ColumnData, Metadata, OPTIONAL_KEY, StoreError, Table};
 
@@ -118,7 +119,7 @@ fn open(path: &Path) -> Result<ParquetReader<File>, StoreError> {
     Ok(ParquetReader::new(file))
 }
 
-fn decode_error(path: &Path, e: polars::prelude::PolarsError) -> StoreError {
+fn decode_error(path: &Path, e: PolarsError) -> StoreError {
     StoreError::Decode {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -181,11 +182,11 @@ impl Footer {
 
 enum Unreadable {
     Type(String),
-    Polars(polars::prelude::PolarsError),
+    Polars(PolarsError),
 }
 
-impl From<polars::prelude::PolarsError> for Unreadable {
-    fn from(e: polars::prelude::PolarsError) -> Self {
+impl From<PolarsError> for Unreadable {
+    fn from(e: PolarsError) -> Self {
         Self::Polars(e)
     }
 }
@@ -302,7 +303,7 @@ mod tests {
 
     #[test]
     fn nulls_in_a_file_from_another_writer_read_as_optional() {
-        use polars::prelude::{DataFrame, ParquetWriter};
+        use polars_io::prelude::ParquetWriter;
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("foreign.parquet");
         let mut frame = DataFrame::new(

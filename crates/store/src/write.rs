@@ -5,11 +5,9 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use polars::frame::chunk_df_for_writing;
-use polars::prelude::{
-    BatchedWriter, Column as PlColumn, DataFrame, KeyValueMetadata, ParquetCompression,
-    ParquetWriter, PolarsError, PolarsResult, Schema,
-};
+use polars_core::frame::chunk_df_for_writing;
+use polars_core::prelude::{Column as PlColumn, DataFrame, PolarsError, PolarsResult, Schema};
+use polars_io::prelude::{BatchedWriter, KeyValueMetadata, ParquetCompression, ParquetWriter};
 
 use crate::atomic::TempFile;
 use crate::{ARROW_SCHEMA_KEY, Column, ColumnData, Metadata, OPTIONAL_KEY, StoreError, Table};
@@ -345,7 +343,7 @@ mod tests {
     }
 
     fn row_groups(path: &Path) -> usize {
-        use polars::prelude::{ParquetReader, SerReader};
+        use polars_io::prelude::{ParquetReader, SerReader};
         let mut reader = ParquetReader::new(File::open(path).unwrap());
         reader.get_metadata().unwrap().row_groups.len()
     }
