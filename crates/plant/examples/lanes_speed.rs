@@ -13,7 +13,8 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use eha_plant::reference_runs::{Eq16Plant, bench_like_runs};
-use eha_plant::{ClosedLoop, FullLanes, Integrator, Isa, LaneRun, Plant};
+use eha_plant::{ClosedLoop, FullLanes, Integrator, LaneRun, Plant};
+use eha_simd::Isa;
 
 const RUNS: usize = 32;
 const SAMPLES: u64 = 40_000;

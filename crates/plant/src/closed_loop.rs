@@ -10,17 +10,20 @@
 //! 1.6e-9 m and 8.5e-5, both just after a jam locks or frees a moving rod; at 8, pressure
 //! errors reach 3.4e-4 after jams and command steps), which the tests
 //! `integrator_converges_on_the_paper_run` and
-//! `reference_runs_meet_the_tolerances_at_the_accurate_substeps` check. The campaigns use 16
-//! (worst 1.3e-9 m and 2.9e-5: a margin of 3.4 on the pressure). Position error
-//! below about 1e-9 m does not shrink with the step: the load's `sgn(v)` switches inside a
-//! step (without it, `K_aero = 0`, the error falls to 1e-11 m at 12 substeps). The
+//! `reference_runs_meet_the_tolerances_at_the_accurate_substeps` check. RK4 campaigns take
+//! 16 ([`crate::Integrator::RK4`]; worst 1.3e-9 m and 2.9e-5: a margin of 3.4 on the
+//! pressure). Position error below about 1e-9 m does not shrink with the step: the load's
+//! `sgn(v)` switches inside a step (without it, `K_aero = 0`, the error falls to 1e-11 m at
+//! 12 substeps). The
 //! prefilter is solved exactly inside each step (the command is held over the sample), so
 //! the reference has no integration error.
 //!
-//! The step ([`rk4_step`]) is written with `f64::mul_add`, correctly rounded on every machine,
-//! and [`ClosedLoop::advance`] runs a build with fused multiply-add instructions where the
-//! machine has them (same results, faster). The lane-batched loop ([`crate::FullLanes`])
-//! shares the step, so its results are this loop's bit for bit.
+//! The step (module `rk4`) is written with `f64::mul_add`, correctly rounded on every machine,
+//! and [`ClosedLoop::advance`] runs a build for the widest instruction set the machine has
+//! (`eha_simd::Isa::run`: same results, with fused multiply-add instructions faster). The
+//! lane-batched loop ([`crate::FullLanes`]) is a layer over this one: it takes the same step,
+//! the same event code and the same tests ([`turned`], [`divergence`]), so its results are
+//! this loop's bit for bit.
 //!
 //! Events happen at their own times, not on the step grid (module `events`): a substep
 //! with an onset or a release inside is split there, and a jam at a given position engages
@@ -33,13 +36,17 @@
 //! sign's discontinuous equation (README, "Rest under the load"); without it the sign
 //! chatters in every step and RK4 creeps by an amount linear in its step.
 
+use eha_simd::{Isa, Kernel};
 use nalgebra::SVector;
 
 use crate::command::{Prefilter, SquareWave};
-use crate::events::{Dynamics, Substep, due, eventful_substep, settle, upcoming, watched};
-use crate::fault::{Effect, Fault, FaultKind, Phase};
+use crate::events::{
+    Dynamics, Substep, due, effect_of, eventful_substep, settle, upcoming, watched,
+};
+use crate::fault::{Effect, Fault, Phase};
 use crate::model::Plant;
 use crate::params::holds_at_rest;
+use crate::rk4::{Rates, Stages, rk4_step_flips};
 
 /// Why a run stopped being physical.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -101,8 +108,9 @@ pub struct ClosedLoop<P, const N: usize> {
     prefilter: Prefilter,
     decay_half: f64,
     decay_full: f64,
-    /// The machine has fused multiply-add instructions.
-    fused: bool,
+    /// What the steps are compiled for: the widest this machine runs (all give the same
+    /// results; the vector ones have fused multiply-add instructions).
+    isa: Isa,
 }
 
 impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
@@ -136,7 +144,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
             prefilter,
             decay_half: prefilter.decay(0.5 * h),
             decay_full: prefilter.decay(h),
-            fused: has_fma(),
+            isa: Isa::detect(),
         };
         sim.update_fault(0.0);
         sim
@@ -144,20 +152,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
 
     /// Integrate from `t_k` to `t_{k+1}`.
     pub fn advance(&mut self) -> Result<(), Divergence> {
-        #[cfg(target_arch = "x86_64")]
-        if self.fused {
-            // SAFETY: `fused` is set only where the machine has FMA.
-            return unsafe { self.advance_fused() };
-        }
-        self.advance_body()
-    }
-
-    /// [`ClosedLoop::advance`] compiled with fused multiply-add instructions: the same
-    /// results as without (`f64::mul_add` is correctly rounded either way), faster.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "fma")]
-    fn advance_fused(&mut self) -> Result<(), Divergence> {
-        self.advance_body()
+        self.isa.run(Advance(self))
     }
 
     #[inline(always)]
@@ -186,12 +181,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
                 }
                 // The rod may have come to rest or been freed inside: the substep again, with
                 // that instant located.
-                let turned = if effect.locked {
-                    self.stuck && !self.rests()
-                } else {
-                    flips | (z0[1] == 0.0)
-                };
-                if turned {
+                if turned(effect.locked, self.stuck, || self.rests(), flips, z0[1]) {
                     (self.z, self.x_r) = (z0, x_r0);
                     self.eventful(x_c, first + i);
                 }
@@ -208,22 +198,11 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     }
 
     /// Substep `n` with the fault's events at their own times and the rod's rest under the
-    /// load ([`eventful_substep`]), out of line (the plain steps' loop stays small), with
-    /// fused multiply-add instructions where the machine has them.
+    /// load ([`eventful_substep`]), out of line (the plain steps' loop stays small), compiled
+    /// for the loop's instruction set.
     #[inline(never)]
     fn eventful(&mut self, x_c: f64, n: u64) {
-        #[cfg(target_arch = "x86_64")]
-        if self.fused {
-            // SAFETY: `fused` is set only where the machine has FMA.
-            return unsafe { self.eventful_fused(x_c, n) };
-        }
-        self.eventful_body(x_c, n);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "fma")]
-    fn eventful_fused(&mut self, x_c: f64, n: u64) {
-        self.eventful_body(x_c, n);
+        self.isa.run(Eventful(self, x_c, n));
     }
 
     #[inline(always)]
@@ -286,21 +265,10 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     }
 
     fn check(&self, t: f64) -> Result<(), Divergence> {
-        if !self.z.iter().all(|v| v.is_finite()) {
-            return Err(Divergence {
-                t,
-                reason: DivergenceReason::NonFinite,
-            });
+        match divergence(self.z.into(), self.plant.half_stroke()) {
+            Some(reason) => Err(Divergence { t, reason }),
+            None => Ok(()),
         }
-        let half_stroke = self.plant.half_stroke();
-        if self.z[0].abs() > half_stroke {
-            let reason = DivergenceReason::LeftStroke {
-                x: self.z[0],
-                half_stroke,
-            };
-            return Err(Divergence { t, reason });
-        }
-        Ok(())
     }
 
     /// What the fault does to the plant now.
@@ -380,50 +348,69 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     }
 }
 
-/// The machine has fused multiply-add instructions.
-pub(crate) fn has_fma() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
+/// [`ClosedLoop::advance`] as a kernel compiled per instruction set.
+struct Advance<'a, P, const N: usize>(&'a mut ClosedLoop<P, N>);
 
-/// The prefiltered reference at the start, middle and end of a step, with the command held:
-/// the prefilter solved exactly.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Stages {
-    start: f64,
-    half: f64,
-    end: f64,
-}
+impl<P: Plant<N>, const N: usize> Kernel for Advance<'_, P, N> {
+    type Output = Result<(), Divergence>;
 
-impl Stages {
-    /// From the reference `x_r` at the start, the command `x_c` and the prefilter's decay
-    /// over half a step and a whole one.
     #[inline(always)]
-    pub(crate) fn new(x_r: f64, x_c: f64, decay_half: f64, decay_full: f64) -> Self {
-        Self {
-            start: x_r,
-            half: (x_r - x_c).mul_add(decay_half, x_c),
-            end: (x_r - x_c).mul_add(decay_full, x_c),
-        }
+    fn run(self, _: Isa) -> Self::Output {
+        self.0.advance_body()
     }
 }
 
-/// A right-hand side `z' = f(z, x_r)` for [`rk4_step`]. A trait with an always-inlined
-/// method rather than a closure: a closure is compiled without the instruction set of the
-/// function it is written in (`#[target_feature]`), so its `mul_add`s would be library calls.
-pub(crate) trait Rates<const N: usize> {
-    fn at(&self, z: [f64; N], x_r: f64) -> [f64; N];
+/// [`ClosedLoop::eventful`] as a kernel compiled per instruction set.
+struct Eventful<'a, P, const N: usize>(&'a mut ClosedLoop<P, N>, f64, u64);
 
-    /// The load holds a rod at rest at `z` (its `v` taken as zero) with the reference `x_r`,
-    /// under this right-hand side's effect, which must not be locked
-    /// ([`crate::params::holds_at_rest`]).
-    fn rests(&self, z: [f64; N], x_r: f64) -> bool;
+impl<P: Plant<N>, const N: usize> Kernel for Eventful<'_, P, N> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self, _: Isa) {
+        self.0.eventful_body(self.1, self.2);
+    }
+}
+
+/// After a plain substep that started with velocity `v0`: the rod may have come to rest or
+/// been freed inside it, so that the substep is to be done again with the event code, which
+/// locates that instant. Held (`locked`, by a jam or by the load), it may have been freed if
+/// the load held it (`stuck`) and no longer `rests()` there; free, if its velocity changed
+/// sides at a stage or at the end (`flips`, [`rk4_step_flips`]) or started at zero. The one
+/// test, for the scalar loop and the lanes (which pass `rests` evaluated: `&` has no
+/// short-circuit to keep their loop vectorised).
+#[inline(always)]
+pub(crate) fn turned(
+    locked: bool,
+    stuck: bool,
+    rests: impl FnOnce() -> bool,
+    flips: bool,
+    v0: f64,
+) -> bool {
+    if locked {
+        stuck && !rests()
+    } else {
+        flips | (v0 == 0.0)
+    }
+}
+
+/// Why the state `z` (position first) with the stroke's half `half_stroke` is no longer
+/// physical, if it is not: a state not finite, or the rod out of the stroke.
+#[inline(always)]
+pub(crate) fn divergence<const N: usize>(
+    z: [f64; N],
+    half_stroke: f64,
+) -> Option<DivergenceReason> {
+    if !z.iter().all(|v| v.is_finite()) {
+        Some(DivergenceReason::NonFinite)
+    } else if z[0].abs() > half_stroke {
+        Some(DivergenceReason::LeftStroke {
+            x: z[0],
+            half_stroke,
+        })
+    } else {
+        None
+    }
 }
 
 /// A plant's derivative under a fault effect.
@@ -460,72 +447,6 @@ impl<P: Plant<N>, const N: usize> Rates<N> for PlantRates<'_, P> {
         // With `sgn(0) = 0` the derivative at rest has no direction-dependent load.
         let net = self.plant.derivative(&z, x_r, self.effect)[1];
         holds_at_rest(net, self.plant.stiction(&z))
-    }
-}
-
-/// One classical RK4 step of `z' = f(z, x_r)` over `h` with the reference `stages`; returns
-/// the new state and the reference at the end. The one definition of the step, shared by
-/// [`ClosedLoop`] and the lanes ([`crate::FullLanes`]), written with `f64::mul_add` (one
-/// rounding per multiply-add, the same on every machine).
-#[inline(always)]
-pub(crate) fn rk4_step<const N: usize>(
-    f: &impl Rates<N>,
-    z: [f64; N],
-    stages: Stages,
-    h: f64,
-) -> ([f64; N], f64) {
-    let (z, x_r, _) = rk4_step_flips(f, z, stages, h);
-    (z, x_r)
-}
-
-/// [`rk4_step`], and whether the rod's velocity `z[1]` at a stage or at the end is on the
-/// other side of zero than at the start, or on it (never for a start at zero): the load's
-/// sign then changed inside the step. Where the load can hold the rod at rest, its sliding
-/// mode shows as such stage crossings with the end's `v` on the start's side, chattering
-/// step after step (`events::eventful_substep` takes it as the rod coming to rest).
-#[inline(always)]
-pub(crate) fn rk4_step_flips<const N: usize>(
-    f: &impl Rates<N>,
-    z: [f64; N],
-    stages: Stages,
-    h: f64,
-) -> ([f64; N], f64, bool) {
-    use std::array::from_fn;
-    let half = 0.5 * h;
-    let k1 = f.at(z, stages.start);
-    let y2 = from_fn(|j| k1[j].mul_add(half, z[j]));
-    let k2 = f.at(y2, stages.half);
-    let y3 = from_fn(|j| k2[j].mul_add(half, z[j]));
-    let k3 = f.at(y3, stages.half);
-    let y4 = from_fn(|j| k3[j].mul_add(h, z[j]));
-    let k4 = f.at(y4, stages.end);
-    let sixth = h / 6.0;
-    let z1: [f64; N] =
-        from_fn(|j| ((k2[j] + k3[j]).mul_add(2.0, k1[j]) + k4[j]).mul_add(sixth, z[j]));
-    let v0 = z[1];
-    let flips = (v0 != 0.0)
-        & ((v0 * y2[1] <= 0.0) | (v0 * y3[1] <= 0.0) | (v0 * y4[1] <= 0.0) | (v0 * z1[1] <= 0.0));
-    (z1, stages.end, flips)
-}
-
-/// What a fault in `phase` does to the plant.
-pub(crate) fn effect_of(phase: Phase, fault: Option<&Fault>) -> Effect {
-    match (phase, fault) {
-        (Phase::Engaged { .. }, Some(fault)) => match fault.kind {
-            FaultKind::Jam { .. } => Effect {
-                locked: true,
-                ..Effect::NONE
-            },
-            FaultKind::Friction { multiplier } => Effect {
-                friction: multiplier,
-                ..Effect::NONE
-            },
-            FaultKind::Force { force } => Effect {
-                load: force,
-                ..Effect::NONE
-            },
-        },
-        _ => Effect::NONE,
     }
 }
 

@@ -1,4 +1,5 @@
 use super::*;
+use crate::fault::FaultKind;
 use crate::model::{FullPlant, ReducedPlant};
 use crate::params::{AeroLoad, Params};
 
@@ -274,9 +275,10 @@ fn errors_against_128(run: &crate::LaneRun, substeps: u32) -> crate::reference_r
 
 /// Issue 2's accuracy requirement: on the paper's run (no vibration: it only touches the
 /// measurement) the rod position at every sample is within 1e-8 m, and the pressure within
-/// 1e-4 of its peak, of the same scheme at 128 substeps; at the campaigns' 4 substeps
-/// (measured 8.4e-9 m and 1.8e-5, no margin to speak of on the position) and at
-/// [`ACCURATE_SUBSTEPS`] (9.4e-10 m and 4.7e-7).
+/// 1e-4 of its peak, of the same scheme at 128 substeps; at 4 substeps, the fewest that meet
+/// it on this run (measured 8.4e-9 m and 1.8e-5, no margin to speak of on the position), and
+/// at [`ACCURATE_SUBSTEPS`] (9.4e-10 m and 4.7e-7). The campaigns' RK4 runs take 16
+/// ([`crate::Integrator::RK4`]).
 #[test]
 fn integrator_converges_on_the_paper_run() {
     let paper = crate::reference_runs::paper();
@@ -327,8 +329,8 @@ fn reference_runs_meet_the_tolerances_at_the_accurate_substeps() {
 }
 
 /// The folded derivative (one division, fused multiply-adds) is eq. 16 as printed up to
-/// rounding, on every reference run at the campaigns' 4 substeps: the folding leaves the
-/// integrator's accuracy where it was.
+/// rounding, on every reference run at 4 substeps (coarse steps, where rounding differences
+/// would grow most): the folding leaves the integrator's accuracy where it was.
 #[test]
 fn folded_derivative_is_eq16_to_rounding() {
     use crate::reference_runs::{Eq16Plant, bench_like_runs};

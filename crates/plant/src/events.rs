@@ -12,9 +12,9 @@
 //! event in the current substep: their results stay the scalar loop's bit for bit. A substep
 //! without an event is exactly the plain RK4 step.
 
-use crate::closed_loop::{Rates, Stages, effect_of, rk4_step, rk4_step_flips};
 use crate::command::Prefilter;
 use crate::fault::{Effect, Fault, FaultKind, Phase};
+use crate::rk4::{Rates, Stages, rk4_step, rk4_step_flips};
 
 /// Events within this fraction of a step of a step boundary are taken at the boundary (a
 /// piece of step shorter than that is not worth integrating).
@@ -92,6 +92,27 @@ pub(crate) fn watched(fault: &Fault, phase: Phase, t: f64, h: f64) -> Option<f64
             },
         ) if due(t, fault.onset, h) => Some(x_j),
         _ => None,
+    }
+}
+
+/// What a fault in `phase` does to the plant.
+pub(crate) fn effect_of(phase: Phase, fault: Option<&Fault>) -> Effect {
+    match (phase, fault) {
+        (Phase::Engaged { .. }, Some(fault)) => match fault.kind {
+            FaultKind::Jam { .. } => Effect {
+                locked: true,
+                ..Effect::NONE
+            },
+            FaultKind::Friction { multiplier } => Effect {
+                friction: multiplier,
+                ..Effect::NONE
+            },
+            FaultKind::Force { force } => Effect {
+                load: force,
+                ..Effect::NONE
+            },
+        },
+        _ => Effect::NONE,
     }
 }
 

@@ -26,13 +26,10 @@
 //! of the fault's phase; the pair decays at 430 1/s or faster, by 2e-4 in 20 ms) and
 //! otherwise one step of `T_s` with the Lawson midpoint rule ([`midpoint`]: two evaluations
 //! of the remainder instead of four), which is enough once the pair has decayed and the rod
-//! slowed: about one sample in 50 of a lane is a ringing one. The midpoint step costs
-//! pressure margin where the rod still moves fast after a command edge: with a window of 20
-//! samples (all the pair needs) the worst pressure error over 2 640 runs of
-//! `campaigns/bench.toml` was 8.8e-5 of the peak, 22-50 samples after an edge, and 270 runs
-//! were over half the tolerance; with 50, 7.6e-5 (at a jam's release, not after an edge) and
-//! 48 runs, for 4 % more instructions. Over the reference runs 4.1e-5 (RK4 steps of `T_s`:
-//! 3.0e-5); the midpoint rule in the ringing steps too misses (1.5e-4).
+//! slowed: about one sample in 50 of a lane is a ringing one. The window is longer than the
+//! pair needs because the midpoint step costs pressure margin where the rod still moves fast
+//! after a command edge; the midpoint rule in the ringing steps too misses the tolerance
+//! (`docs/engine.md` has the errors over the bench campaign's runs for each choice).
 //!
 //! What the step does not handle is left to classical RK4 at `T_s / 32` over that step (the
 //! caller's fallback, [`FINE_STEPS`] steps): an onset or a release inside it, the rod reaching
@@ -41,32 +38,27 @@
 //! turns into a pressure error near 1e-4 of the peak). That is one step in a few hundred.
 //!
 //! **Where the rod comes to rest under the load's sign.** A force or friction fault can
-//! hold the rod with `v` decaying to zero under one sign of the load. Two things went wrong
-//! there, found by `cargo run --release -p eha-campaign --example accuracy --
-//! campaigns/bench.toml 160` (the tolerances over a campaign's own runs), both fixed:
-//! - a stage on the other side of zero put a wrong-signed load into the remainder, a kick of
-//!   ~1e-5 m/s: 3 runs in 160 missed the position tolerance by up to 60x (6.0e-7 m). The
-//!   sign test now covers every stage.
+//! hold the rod with `v` decaying to zero under one sign of the load. Two things need care
+//! there:
+//! - a stage on the other side of zero would put a wrong-signed load into the remainder, a
+//!   kick of ~1e-5 m/s, enough to miss the position tolerance many times over: the sign test
+//!   covers every stage.
 //! - the Lawson `v` decays on towards zero (RK4's stagnates near -1e-12 m/s once `v h` is below
-//!   the rounding of `x`) until rounding crosses it; each crossing flipped the load and kicked
-//!   the rod (3.6e-8 m of creep in a second). Within [`V_REST`] of zero the load keeps the
+//!   the rounding of `x`) until rounding crosses it; each crossing would flip the load and kick
+//!   the rod (creep of some 1e-8 m in a second). Within [`V_REST`] of zero the load keeps the
 //!   step start's sign.
 //!
 //! Where the load's sign truly chatters (the net force within `+-K_aero |x|` at rest: a
-//! sliding mode of the exact `sgn(v)`), every fixed-step scheme crept by an amount linear in
-//! its step, RK4 included (on run 85 of `bench.toml` RK4 at 16, 32 and 64 substeps were 2.3e-8,
-//! 1.3e-8 and 4.3e-9 m from RK4 at 128). The rod now sticks there (`events::eventful_substep`):
-//! a step with a stage across zero goes to the fallback, which locates the stick; a stuck rod
-//! steps locked, from a lock table at its own `c`, and a step at whose end the load no longer
-//! holds it goes to the fallback, which locates the release. All 160 runs then meet the
-//! position tolerance (worst 5.1e-10 m).
-
-//! Accuracy and cost were measured on two prototypes first (examples `lawson` and
-//! `lawson_lanes`, removed once this module replaced them; commit `ec97c4e` has them, with
-//! the variants they compared: table sizes, interpolation, table layouts in the lanes); the
-//! production scheme's figures are in the README
-//! ("Integrator and its accuracy") and checked by `lawson_meets_the_tolerances` in the lanes'
-//! tests.
+//! sliding mode of the exact `sgn(v)`), every fixed-step scheme creeps by an amount linear in
+//! its step, RK4 included. So the rod sticks there (`events::eventful_substep`): a step with
+//! a stage across zero goes to the fallback, which locates the stick; a stuck rod steps
+//! locked, from a lock table at its own `c`, and a step at whose end the load no longer holds
+//! it goes to the fallback, which locates the release.
+//!
+//! `cargo run --release -p eha-campaign --example accuracy -- campaigns/bench.toml 160` checks
+//! the tolerances over a campaign's own runs, and `lawson_meets_the_tolerances` in the lanes'
+//! tests over the reference runs; the README ("Integrator and its accuracy") and
+//! `docs/engine.md` have the figures.
 
 // Rows of several arrays are walked by one index.
 #![allow(clippy::needless_range_loop)]

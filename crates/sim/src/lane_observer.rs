@@ -7,7 +7,8 @@
 //! are written to vectorise, and compiled for the portable x86-64 baseline they get SSE2, two
 //! lanes to an instruction.
 
-use eha_plant::{Isa, Phase};
+use eha_plant::Phase;
+use eha_simd::Isa;
 
 use crate::batch::BATCH;
 use crate::decision::Grid;

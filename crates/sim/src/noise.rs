@@ -10,7 +10,8 @@
 #![allow(clippy::needless_range_loop)]
 use std::convert::Infallible;
 
-use eha_plant::{FaultKind, Isa};
+use eha_plant::FaultKind;
+use eha_simd::Isa;
 use rand::{RngExt, SeedableRng, TryRng};
 use rand_chacha::rand_core::block::Generator;
 use rand_chacha::{ChaCha8Core, ChaCha8Rng};

@@ -1,7 +1,7 @@
-//! The lanes with the Lawson integrator ([`crate::Integrator::Lawson`], the scheme in
-//! `lawson.rs`): every lane takes the Lawson step from its own table point, and a lane whose
-//! step holds something the step does not handle (an event, the rod reaching its jam
-//! position, `sgn(v)` changing) does that step again from its start with classical RK4 at
+//! The lanes with the Lawson integrator ([`crate::Integrator::Lawson`], whose kernels are the
+//! crate's `lawson` module): every lane takes the Lawson step from its own table point, and a
+//! lane whose step holds something the step does not handle (an event, the rod reaching its
+//! jam position, `sgn(v)` changing) does that step again from its start with classical RK4 at
 //! [`FINE_STEPS`] steps and the scalar loop's event code ([`eventful_substep`]).
 //!
 //! **Quiet and ringing lanes.** A lane rings (takes `steps` steps per sample) for
@@ -10,36 +10,32 @@
 //! step of `T_s`. A sample is a pass over all lanes with the midpoint step, then, if some
 //! lane rings, `steps` passes over all lanes with the RK4 step; after each pass the lanes it
 //! was not for are put back. One scheme and one step length per pass keep the loop
-//! vectorised. Whether a lane rings depends on that lane alone, so its results do not
-//! depend on its neighbours. Measured (valgrind, AVX2 path, a 256-run campaign of
-//! `campaigns/bench.toml`): 108 instructions per run-sample in `FullLanes::advance` and 13
-//! out of line (the fallback, table points), against about 160 with RK4 steps of `T_s` for
-//! the quiet lanes and per-lane step lengths in one pass.
+//! vectorised (per-lane step lengths in one pass cost half as much again). Whether a lane
+//! rings depends on that lane alone, so its results do not depend on its neighbours.
 //!
 //! **Vectorisation is fragile here.** The compiler vectorises the step's loop only if
 //! nothing in it can alias the state it stores (stores and reads through `self.lawson`, a
 //! box, are done outside the loop or on copies), no per-lane select or restore sits in or
 //! next to it; otherwise it falls back to scalar code, 2.5-3 times the instructions
-//! (valgrind's instruction count on `lanes_speed` shows it at once: 825 million against
-//! 2 240 million). Selects by a lane's kind elsewhere are bit operations on a mask as wide as
-//! the numbers ([`pick`]): `if` selects and `||` on `bool`s came out as scalar branches. And
-//! with the table block borrowed inside the loop (through its box), the AVX-512 build read
-//! every table field with a gather (`vgatherqpd`, 90 in `advance_avx512`) instead of a plain
-//! load, while the AVX2 build, the one valgrind runs, had none: a reference to the block
-//! taken before the loop made the campaign 1.10-1.41 times as fast (interleaved pairs).
+//! (valgrind's instruction count on the example `lanes_speed` shows it at once). Selects by a
+//! lane's kind elsewhere are bit operations on a mask as wide as the numbers ([`pick`]): `if`
+//! selects and `||` on `bool`s came out as scalar branches. And with the table block borrowed
+//! inside the loop (through its box), the AVX-512 build read every table field with a gather
+//! (`vgatherqpd`) instead of a plain load: a reference to the block is taken before the loop.
 //! `objdump -d target/release/eha-mc | grep gather` within the lanes' functions shows it.
 //!
 //! **The table point in the lanes.** Each lane's current point is copied into a
 //! `[field][lane]` block read with plain vector loads; a first pass over the lanes finds each
 //! lane's nearest point and copies only those that changed (some lane's does at a few percent
-//! of the steps). Gathering the point from the tables at every step instead costs half as
-//! much again (measured on the prototype, example `lawson_lanes` of commit `ec97c4e`).
-//! Points are computed when a lane first needs them.
+//! of the steps), which costs less than gathering the point from the tables at every step.
+//! Points are computed when a lane first needs them. `docs/engine.md` has the figures.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use super::{FullLanes, Isa, NEVER};
+use eha_simd::{Isa, Kernel};
+
+use super::{FullLanes, NEVER};
 use crate::events::{Substep, crosses, next_event, settle};
 use crate::fault::Effect;
 use crate::lawson::{
@@ -459,21 +455,14 @@ impl<const L: usize> FullLanes<L> {
     #[cold]
     #[inline(never)]
     fn lawson_events(&mut self, commands: &[f64; L], n_end: u64, quiet: bool) {
-        #[cfg(target_arch = "x86_64")]
-        if self.isa != Isa::Portable {
-            // SAFETY: the lanes only take an instruction set the machine runs, and both
-            // vector sets include FMA.
-            return unsafe { self.lawson_events_fma(commands, n_end, quiet) };
-        }
-        self.lawson_events_body(commands, n_end, quiet);
-    }
-
-    /// [`Self::lawson_events`] with fused multiply-add instructions: out of line, it would
-    /// otherwise call the library's `fma` for every `mul_add` of the fallback's RK4.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "fma")]
-    fn lawson_events_fma(&mut self, commands: &[f64; L], n_end: u64, quiet: bool) {
-        self.lawson_events_body(commands, n_end, quiet);
+        // Out of line, it is compiled for the lanes' instruction set on its own (else every
+        // `mul_add` of the fallback's RK4 would be a call of the library's `fma`).
+        self.isa.run(LawsonEvents {
+            lanes: self,
+            commands,
+            n_end,
+            quiet,
+        });
     }
 
     #[inline(always)]
@@ -560,5 +549,22 @@ impl<const L: usize> FullLanes<L> {
         }
         [self.x[i], self.v[i], self.p[i], self.w[i]] = z;
         self.x_r[i] = x_r;
+    }
+}
+
+/// [`FullLanes::lawson_events`] as a kernel compiled per instruction set.
+struct LawsonEvents<'a, const L: usize> {
+    lanes: &'a mut FullLanes<L>,
+    commands: &'a [f64; L],
+    n_end: u64,
+    quiet: bool,
+}
+
+impl<const L: usize> Kernel for LawsonEvents<'_, L> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self, _: Isa) {
+        (self.lanes).lawson_events_body(self.commands, self.n_end, self.quiet);
     }
 }

@@ -1,65 +1,67 @@
-//! Several full-plant closed loops advanced together, one per SIMD lane.
+//! Several full-plant closed loops advanced together, one per SIMD lane: a layer over the
+//! scalar loop ([`ClosedLoop`]) that calls its kernels and never the reverse.
 //!
 //! [`FullLanes`] holds `L` independent runs of [`ClosedLoop`]`<FullPlant, 4>` (each with its
 //! own parameters, load, command, prefilter and fault) in structure-of-arrays form, and
 //! advances them all one sample at a time with the same RK4 substeps. The integration is one
 //! loop over the lanes whose body is the scalar step, so the compiler turns it into vector
-//! instructions; it is compiled for AVX-512 and AVX2 and chosen at run time
-//! (`is_x86_feature_detected!`), with a plain fallback, so no `-C target-cpu` is needed.
+//! instructions; it is compiled for each instruction set and the widest the machine runs is
+//! chosen at run time (`eha_simd::Isa::run`), so no `-C target-cpu` is needed.
 //!
 //! **Bit for bit the scalar loop.** Each lane does the scalar loop's arithmetic in the same
-//! order: the derivative ([`FullCoefficients::rates`]) and the RK4 step are the same code;
-//! Rust never reassociates nor contracts `a * b + c` by itself, and the explicit
-//! `f64::mul_add`s are one correct rounding whether they become `vfmadd` (AVX2, AVX-512) or
-//! the C library's `fma` (the portable build, slow). So every lane's trajectory, event times
-//! and divergence are exactly those of `ClosedLoop` on the same run, on any of the three
-//! builds; `lanes_match_the_scalar_loop_bit_for_bit` checks it on mixed lanes. The fault
-//! bookkeeping (jam watch, onset, release, divergence check) is the scalar loop's too, but
-//! runs only at the substeps where a lane has something due, found with one comparison per
-//! substep; the jam-position and divergence checks are vectorised tests whose rare hits fall
-//! back to the per-lane code. A lane with an event inside the substep (an onset or release
-//! there, or its rod reaching its jam position) does that substep again from its start with
-//! the scalar loop's own code for it (`events::eventful_substep`), so events happen at their
-//! own times in the lanes as in the scalar loop. So does a lane whose `v` crossed zero in the
-//! substep (at a stage or at its end) or whose rod, stuck at rest, the load no longer holds:
-//! the scalar loop locates the rod's rest and release there (`ClosedLoop::stuck`).
+//! order: the derivative ([`FullCoefficients::rates`](crate::FullCoefficients::rates)) and the RK4 step (module `rk4`) are the
+//! same code, and so are the tests of a substep to do again (`closed_loop::turned`) and of a
+//! divergence (`closed_loop::divergence`). So every lane's trajectory, event times and
+//! divergence are exactly those of `ClosedLoop` on the same run, on every instruction set;
+//! `lanes_match_the_scalar_loop_bit_for_bit` checks it on mixed lanes. The fault bookkeeping
+//! (jam watch, onset, release, divergence check) is the scalar loop's too, but runs only at the
+//! substeps where a lane has something due, found with one comparison per substep; the
+//! jam-position and divergence checks are vectorised tests whose rare hits fall back to the
+//! per-lane code. A lane with an event inside the substep (an onset or release there, or its
+//! rod reaching its jam position) does that substep again from its start with the scalar
+//! loop's own code for it (`events::eventful_substep`), so events happen at their own times in
+//! the lanes as in the scalar loop. So does a lane whose `v` crossed zero in the substep (at a
+//! stage or at its end) or whose rod, stuck at rest, the load no longer holds: the scalar loop
+//! locates the rod's rest and release there (`ClosedLoop::stuck`).
 //!
 //! Only the load of the paper's form runs in lanes: `alpha = 1` and the exact sign
 //! ([`FullPlant::fits_lanes`]); other loads use [`ClosedLoop`].
 //!
 //! **Lawson RK4.** With [`Integrator::Lawson`] the lanes take the integrator built for the
-//! stiff pair instead (`lawson.rs`, `lanes_lawson.rs`): one step per sample, 2 while the
-//! fast pair rings, instead of 16; each lane from its own table; steps with an event or a
-//! sign change of `v` done again with RK4 at `T_s / 32` and the same event code. It has no
-//! scalar twin: one lane (`FullLanes::<1>`) is the scalar run, and lanes of any width and
+//! stiff pair instead (submodule `lawson`): one step per sample, 2 while the fast pair rings,
+//! instead of 16; each lane from its own table; steps with an event or a sign change of `v`
+//! done again with RK4 at `T_s / 32` and the scalar event code. Its kernels are scalar and
+//! live below the lanes (the crate's `lawson` module: the tables, the step, the midpoint
+//! step), but its driver (which lanes ring, the table points, the fallback) exists only here,
+//! once: a scalar copy of it would be a second implementation to keep in step. So one lane
+//! (`FullLanes::<1>`, portable) is the one-run Lawson path, and lanes of any width and
 //! instruction set give its results bit for bit (`lawson_lanes_match_one_lane_bit_for_bit`).
-//! Measured (`cargo run --release -p eha-plant --example lanes_speed 7 16 0`): 18-19 ns per
-//! run and sample at 16 lanes, against 61 ns for RK4 at 16 substeps.
-//!
-//! Measured (`cargo run --release -p eha-plant --example lanes_speed 5 4 6 8 12 16`, 2-core
-//! AVX-512 KVM guest, one noisy run): at 4 substeps 15-16 ns per run and sample at 16 lanes
-//! on AVX-512, 25 ns on AVX2, against 110 ns for the scalar loop and 175-190 ns for eq. 16
-//! as printed; at 16 lanes on AVX-512, 24 ns at 6 substeps, 31 ns at 8, 45 ns at 12 and
-//! 60 ns at 16 (linear in the substeps, 3.7 ns per substep).
+//! `docs/engine.md` has the lanes' measured costs.
 //!
 //! [`ClosedLoop`]: crate::ClosedLoop
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use crate::closed_loop::{Divergence, DivergenceReason, Rates, Stages, effect_of, rk4_step_flips};
+use eha_simd::{Isa, Kernel};
+
+use crate::closed_loop::{Divergence, divergence, turned};
 use crate::command::{Prefilter, SquareWave};
 use crate::events::{
-    Dynamics, Substep, crosses, due, eventful_substep, next_event, settle, upcoming,
+    Substep, crosses, due, effect_of, eventful_substep, next_event, settle, upcoming,
 };
 use crate::fault::{Effect, Fault, FaultKind, Phase};
 use crate::lawson::Integrator;
-use crate::model::{FullCoefficients, FullPlant, Plant};
+use crate::model::FullPlant;
 use crate::params::{AeroLoad, Params};
+use crate::rk4::{Stages, rk4_step_flips};
 
-#[path = "lanes_lawson.rs"]
-mod lawson_lanes;
-use lawson_lanes::LawsonLanes;
+mod access;
+mod coefficients;
+mod lawson;
+
+use coefficients::{Coefficients, LaneModel, LaneRates};
+use lawson::LawsonLanes;
 
 /// One run for a lane: what [`crate::ClosedLoop::new`] takes besides the sampling.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -68,40 +70,6 @@ pub struct LaneRun {
     pub command: SquareWave,
     pub prefilter: Prefilter,
     pub fault: Option<Fault>,
-}
-
-/// One lane's derivative under its fault effect.
-struct LaneRates {
-    coef: FullCoefficients,
-    locked: bool,
-    terms: (f64, f64),
-}
-
-impl Rates<4> for LaneRates {
-    #[inline(always)]
-    fn at(&self, z: [f64; 4], x_r: f64) -> [f64; 4] {
-        self.coef
-            .rates((z[0], z[1], z[2], z[3]), x_r, self.locked, self.terms)
-    }
-
-    #[inline(always)]
-    fn rests(&self, z: [f64; 4], _x_r: f64) -> bool {
-        self.coef.holds_at_rest(z[0], z[2], self.terms.1)
-    }
-}
-
-/// One lane's plant as the [`Dynamics`] of [`eventful_substep`].
-struct LaneModel(FullCoefficients);
-
-impl Dynamics<4> for LaneModel {
-    #[inline(always)]
-    fn under<'a>(&'a self, effect: &'a Effect) -> impl Rates<4> + 'a {
-        LaneRates {
-            coef: self.0,
-            locked: effect.locked,
-            terms: self.0.effect_terms(effect),
-        }
-    }
 }
 
 /// The lanes' state at the start of a substep, for the lanes handed to [`eventful_substep`].
@@ -116,133 +84,6 @@ struct Start<const L: usize> {
 
 /// A substep index that never comes.
 const NEVER: u64 = u64::MAX;
-
-/// The coefficients of `L` plants, field by field.
-#[derive(Clone, Copy, Debug)]
-struct Coefficients<const L: usize> {
-    w_xr: [f64; L],
-    w_v: [f64; L],
-    w_w: [f64; L],
-    w_p: [f64; L],
-    s_over_m: [f64; L],
-    inv_m: [f64; L],
-    k_aero_over_m: [f64; L],
-    f_0: [f64; L],
-    f_v: [f64; L],
-    s: [f64; L],
-    d: [f64; L],
-    k_l: [f64; L],
-    a_sq: [f64; L],
-    two_a_b: [f64; L],
-    half_stroke: [f64; L],
-}
-
-impl<const L: usize> Coefficients<L> {
-    fn splat(plant: &FullPlant) -> Self {
-        let c = plant.coefficients();
-        Self {
-            w_xr: [c.w_xr; L],
-            w_v: [c.w_v; L],
-            w_w: [c.w_w; L],
-            w_p: [c.w_p; L],
-            s_over_m: [c.s_over_m; L],
-            inv_m: [c.inv_m; L],
-            k_aero_over_m: [c.k_aero_over_m; L],
-            f_0: [c.f_0; L],
-            f_v: [c.f_v; L],
-            s: [c.s; L],
-            d: [c.d; L],
-            k_l: [c.k_l; L],
-            a_sq: [c.a_sq; L],
-            two_a_b: [c.two_a_b; L],
-            half_stroke: [plant.half_stroke(); L],
-        }
-    }
-
-    fn set(&mut self, i: usize, plant: &FullPlant) {
-        let c = plant.coefficients();
-        self.w_xr[i] = c.w_xr;
-        self.w_v[i] = c.w_v;
-        self.w_w[i] = c.w_w;
-        self.w_p[i] = c.w_p;
-        self.s_over_m[i] = c.s_over_m;
-        self.inv_m[i] = c.inv_m;
-        self.k_aero_over_m[i] = c.k_aero_over_m;
-        self.f_0[i] = c.f_0;
-        self.f_v[i] = c.f_v;
-        self.s[i] = c.s;
-        self.d[i] = c.d;
-        self.k_l[i] = c.k_l;
-        self.a_sq[i] = c.a_sq;
-        self.two_a_b[i] = c.two_a_b;
-        self.half_stroke[i] = plant.half_stroke();
-    }
-
-    #[inline(always)]
-    fn get(&self, i: usize) -> FullCoefficients {
-        FullCoefficients {
-            w_xr: self.w_xr[i],
-            w_v: self.w_v[i],
-            w_w: self.w_w[i],
-            w_p: self.w_p[i],
-            s_over_m: self.s_over_m[i],
-            inv_m: self.inv_m[i],
-            k_aero_over_m: self.k_aero_over_m[i],
-            f_0: self.f_0[i],
-            f_v: self.f_v[i],
-            s: self.s[i],
-            d: self.d[i],
-            k_l: self.k_l[i],
-            a_sq: self.a_sq[i],
-            two_a_b: self.two_a_b[i],
-        }
-    }
-}
-
-/// Which instructions the lanes are compiled for on this machine. All give the same results:
-/// `Portable` is the plain build, whose `f64::mul_add` may be a library call.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Isa {
-    /// AVX-512 (F, DQ, VL) with FMA.
-    Avx512,
-    /// AVX2 with FMA.
-    Avx2,
-    Portable,
-}
-
-impl Isa {
-    /// The widest this machine runs.
-    pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            if has!("fma") && has!("avx512f") && has!("avx512dq") && has!("avx512vl") {
-                return Isa::Avx512;
-            }
-            if has!("fma") && has!("avx2") {
-                return Isa::Avx2;
-            }
-        }
-        Isa::Portable
-    }
-
-    /// This machine runs code compiled for `self`.
-    pub fn runs_here(self) -> bool {
-        match (self, Isa::detect()) {
-            (Isa::Portable, _) | (Isa::Avx2, Isa::Avx2 | Isa::Avx512) => true,
-            (isa, best) => isa == best,
-        }
-    }
-
-    /// Every instruction set this machine runs, the portable one first: what tests of code
-    /// compiled per instruction set go through.
-    pub fn all_here() -> Vec<Self> {
-        [Isa::Portable, Isa::Avx2, Isa::Avx512]
-            .into_iter()
-            .filter(|isa| isa.runs_here())
-            .collect()
-    }
-}
 
 /// `L` full-plant closed loops advanced together (module docs). Lanes past the runs given
 /// are idle: they integrate a resting plant and report nothing.
@@ -421,26 +262,7 @@ impl<const L: usize> FullLanes<L> {
     /// Integrate every live lane from `t_k` to `t_{k+1}`. A lane that diverges stops there
     /// (see [`FullLanes::diverged`]); the others go on.
     pub fn advance(&mut self) {
-        #[cfg(target_arch = "x86_64")]
-        match self.isa {
-            // SAFETY: `with_isa` only accepts an instruction set the machine runs.
-            Isa::Avx512 => return unsafe { self.advance_avx512() },
-            Isa::Avx2 => return unsafe { self.advance_avx2() },
-            Isa::Portable => {}
-        }
-        self.advance_body();
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    fn advance_avx512(&mut self) {
-        self.advance_body();
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn advance_avx2(&mut self) {
-        self.advance_body();
+        self.isa.run(Advance(self));
     }
 
     #[inline(always)]
@@ -511,13 +333,12 @@ impl<const L: usize> FullLanes<L> {
     /// [`FullLanes::turned`] of lane `i`.
     #[inline(always)]
     fn turned_lane(&self, i: usize) -> bool {
-        let v0 = self.start.v[i];
         let rests = self
             .coef
             .get(i)
             .holds_at_rest(self.x[i], self.p[i], self.constant[i]);
-        let held = self.locked[i];
-        (held & self.stuck[i] & !rests) | (!held & (self.flipped[i] | (v0 == 0.0)))
+        let (locked, stuck) = (self.locked[i], self.stuck[i]);
+        turned(locked, stuck, || rests, self.flipped[i], self.start.v[i])
     }
 
     /// Some lane's state is not finite or its rod left the stroke.
@@ -697,22 +518,14 @@ impl<const L: usize> FullLanes<L> {
         };
     }
 
-    /// `ClosedLoop::check` of every live lane at substep end `n_end`; a lane that fails stops.
+    /// `ClosedLoop::check` ([`divergence`]) of every live lane at substep end `n_end`; a lane that fails stops.
     #[cold]
     #[inline(never)]
     fn check(&mut self, n_end: u64) {
         let t = n_end as f64 * self.h;
         for i in 0..L {
             let z = [self.x[i], self.v[i], self.p[i], self.w[i]];
-            let half_stroke = self.coef.half_stroke[i];
-            let reason = if !z.iter().all(|v| v.is_finite()) {
-                DivergenceReason::NonFinite
-            } else if z[0].abs() > half_stroke {
-                DivergenceReason::LeftStroke {
-                    x: z[0],
-                    half_stroke,
-                }
-            } else {
+            let Some(reason) = divergence(z, self.coef.half_stroke[i]) else {
                 continue;
             };
             if self.live[i] {
@@ -735,96 +548,17 @@ impl<const L: usize> FullLanes<L> {
         self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
         self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
     }
+}
 
-    /// The integrator the lanes use.
-    pub fn integrator(&self) -> Integrator {
-        self.integrator
-    }
+/// [`FullLanes::advance`] as a kernel compiled per instruction set.
+struct Advance<'a, const L: usize>(&'a mut FullLanes<L>);
 
-    /// Lawson steps lane `i` did again with classical RK4 so far (zero with RK4): the
-    /// scheme's fallback, for diagnostics.
-    pub fn fallback_steps(&self, i: usize) -> u64 {
-        self.lawson.as_ref().map_or(0, |law| law.fine_steps(i))
-    }
+impl<const L: usize> Kernel for Advance<'_, L> {
+    type Output = ();
 
-    /// Number of runs (the lanes in use, from lane 0).
-    pub fn runs(&self) -> usize {
-        self.runs
-    }
-
-    /// The instruction set the lanes run on.
-    pub fn isa(&self) -> Isa {
-        self.isa
-    }
-
-    /// Time of the current sample `t_k = k T_s`, s.
-    pub fn time(&self) -> f64 {
-        self.sample as f64 * self.t_s
-    }
-
-    /// Index `k` of the current sample.
-    pub fn sample(&self) -> u64 {
-        self.sample
-    }
-
-    /// Lane `i` diverged: when and why. Its other accessors are then meaningless, except
-    /// [`FullLanes::phase`], which stays where the divergence left it.
-    pub fn diverged(&self, i: usize) -> Option<Divergence> {
-        self.diverged[i]
-    }
-
-    /// Rod position `x` of lane `i`, m.
-    pub fn position(&self, i: usize) -> f64 {
-        self.x[i]
-    }
-
-    /// Rod velocity `v` of lane `i`, m/s.
-    pub fn velocity(&self, i: usize) -> f64 {
-        self.v[i]
-    }
-
-    /// Chamber pressure difference `p` of lane `i`, Pa.
-    pub fn pressure(&self, i: usize) -> f64 {
-        self.p[i]
-    }
-
-    /// Motor speed `w` of lane `i`, rad/s.
-    pub fn motor_speed(&self, i: usize) -> f64 {
-        self.w[i]
-    }
-
-    /// Prefiltered reference `x_r` of lane `i`, m: the detectors' input `u`.
-    pub fn reference(&self, i: usize) -> f64 {
-        self.x_r[i]
-    }
-
-    /// Raw command `x_c` of lane `i` at the current sample, m.
-    pub fn command(&self, i: usize) -> f64 {
-        let command = SquareWave {
-            amplitude: self.amplitude[i],
-            period: self.period[i],
-        };
-        command.at(self.time())
-    }
-
-    /// Where lane `i`'s fault is in its life.
-    pub fn phase(&self, i: usize) -> Phase {
-        self.phase[i]
-    }
-
-    /// A fault is engaged in lane `i` now (any kind).
-    pub fn fault_active(&self, i: usize) -> bool {
-        matches!(self.phase[i], Phase::Engaged { .. })
-    }
-
-    /// Lane `i`'s rod is locked by a jam now.
-    pub fn jammed(&self, i: usize) -> bool {
-        self.jammed[i]
-    }
-
-    /// Lane `i`'s rod is at rest, held there by the load ([`crate::ClosedLoop::stuck`]).
-    pub fn stuck(&self, i: usize) -> bool {
-        self.stuck[i]
+    #[inline(always)]
+    fn run(self, _: Isa) {
+        self.0.advance_body();
     }
 }
 
@@ -854,43 +588,5 @@ fn first_index(pred: impl Fn(u64) -> bool, guess: f64) -> u64 {
     n
 }
 
-/// Every lane at once, read in place: for callers that take the lanes' sample as arrays (the
-/// campaign's observers), where the per-lane accessors above would copy each lane out.
-impl<const L: usize> FullLanes<L> {
-    /// Rod positions, m ([`FullLanes::position`]).
-    pub fn positions(&self) -> &[f64; L] {
-        &self.x
-    }
-
-    /// Prefiltered references, m ([`FullLanes::reference`]).
-    pub fn references(&self) -> &[f64; L] {
-        &self.x_r
-    }
-
-    /// Rods locked by a jam now ([`FullLanes::jammed`]).
-    pub fn jams(&self) -> &[bool; L] {
-        &self.jammed
-    }
-
-    /// Where each lane's fault is in its life ([`FullLanes::phase`]).
-    pub fn phases(&self) -> &[Phase; L] {
-        &self.phase
-    }
-
-    /// A number that changes whenever some lane's phase may have changed (and at times when
-    /// none did): while it stays, [`FullLanes::phases`] stays, and a reader of the phases
-    /// that only reacts to their changes need not look at them.
-    pub fn phase_epoch(&self) -> u64 {
-        self.epoch
-    }
-
-    /// Lanes that hold a run that has not diverged ([`FullLanes::diverged`]): idle lanes are
-    /// not running, and a run stops running where it diverges.
-    pub fn running(&self) -> &[bool; L] {
-        &self.live
-    }
-}
-
 #[cfg(test)]
-#[path = "lanes_tests.rs"]
 mod tests;
