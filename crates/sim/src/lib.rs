@@ -18,21 +18,18 @@
 //! # Ok::<(), eha_detect::DetectError>(())
 //! ```
 
-mod batch;
 mod decision;
 mod detectors;
-mod lane_detectors;
-mod lane_observer;
-mod lane_scores;
+mod lanes;
 mod noise;
 mod run;
 mod scenario;
 mod score;
 mod trace;
 
-pub use batch::{BATCH, run_batch};
 pub use decision::{Decision, Grid, LoadBounds};
 pub use detectors::{AnyDetector, DetectorId, DetectorSettings, Detectors};
+pub use lanes::{BATCH, run_batch};
 pub use run::{DetectorOutcome, Outcome, run};
 pub use scenario::{PlantKind, Scenario};
 pub use score::{Region, Score, Scorer};

@@ -42,7 +42,7 @@ pub struct Scenario {
     /// (**assumed**).
     pub t_s: f64,
     /// How the truth plant is integrated between samples. Lawson RK4 takes only the full
-    /// plant with the paper's load form (`FullPlant::fits_lanes`); [`crate::run`] panics on
+    /// plant with the paper's load form (`FullPlant::fits_lanes`); `run` panics on
     /// another (campaigns refuse such files).
     pub integrator: Integrator,
     /// Seed of this run's measurement noise and jam vibration (ChaCha8, two streams).

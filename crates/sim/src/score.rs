@@ -156,8 +156,8 @@ pub(crate) fn not_above(a: f64, b: f64) -> bool {
 /// Scores one detector's estimates at every point of a grid, sample by sample.
 ///
 /// A sample usually changes nothing: every point at rest and the estimate within the lowest
-/// threshold. [`Scorer::update_with`] sees that with one comparison (and [`crate::run_batch`]
-/// tests it for every lane at once); and when the alarms are settled (`Settled`: those on
+/// threshold. [`Scorer::update_with`] sees that with one comparison (and the lanes test it for
+/// every lane at once); and when the alarms are settled (`Settled`: those on
 /// below the estimate, those off above it, nothing else to record) it only counts the
 /// sample; otherwise it runs one loop per kind of region. `update_is_the_reference_update`
 /// checks that this decides and scores exactly as the plain loop over every point with every
@@ -266,7 +266,7 @@ impl Scorer {
     }
 
     /// The grid points' part of [`Scorer::update_with`]: all of it but the peak ratio and the
-    /// engagement, which the lanes ([`crate::lane_scores`]) keep themselves.
+    /// engagement, which the lanes (module `lanes::scores`) keep themselves.
     #[inline]
     pub(crate) fn tally(
         &mut self,

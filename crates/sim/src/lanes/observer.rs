@@ -1,21 +1,21 @@
 //! Everything of [`BATCH`] runs past their plants, one run per lane: measurement noise
 //! ([`NoiseLanes`]), detectors ([`DetectorLanes`]) and scoring ([`ScoreLanes`]), one sample at
-//! a time, what `Observer` does for one run in [`crate::run`].
+//! a time, what `Observer` does for one run in `run`.
 //!
-//! A sample of all three is one function compiled for the instruction set found at run time
-//! (AVX-512, AVX2, or the portable one), as the plant's lanes are: the lane loops of all three
-//! are written to vectorise, and compiled for the portable x86-64 baseline they get SSE2, two
-//! lanes to an instruction.
+//! A sample of all three is one kernel compiled for the instruction set found at run time
+//! (AVX-512, AVX2, or the portable one; `eha_simd::Isa::run`), as the plant's lanes are: the
+//! lane loops of all three are written to vectorise, and compiled for the portable x86-64
+//! baseline they get SSE2, two lanes to an instruction.
 
 use eha_plant::Phase;
-use eha_simd::Isa;
+use eha_simd::{Isa, Kernel};
 
-use crate::batch::BATCH;
+use super::BATCH;
+use super::detectors::DetectorLanes;
+use super::noise::NoiseLanes;
+use super::scores::ScoreLanes;
 use crate::decision::Grid;
 use crate::detectors::Detectors;
-use crate::lane_detectors::DetectorLanes;
-use crate::lane_scores::ScoreLanes;
-use crate::noise::NoiseLanes;
 use crate::run::DetectorOutcome;
 use crate::scenario::Scenario;
 
@@ -70,26 +70,13 @@ impl ObserverLanes {
         live: &[bool; BATCH],
         live_bits: u32,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        match self.isa {
-            // SAFETY: `Isa::detect` found these instructions on this machine.
-            Isa::Avx512 => return unsafe { self.sample_avx512(plants, live, live_bits) },
-            Isa::Avx2 => return unsafe { self.sample_avx2(plants, live, live_bits) },
-            Isa::Portable => {}
-        }
-        self.sample_body(plants, live, live_bits);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-    fn sample_avx512(&mut self, plants: &PlantSample<'_>, live: &[bool; BATCH], live_bits: u32) {
-        self.sample_body(plants, live, live_bits);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn sample_avx2(&mut self, plants: &PlantSample<'_>, live: &[bool; BATCH], live_bits: u32) {
-        self.sample_body(plants, live, live_bits);
+        let isa = self.isa;
+        isa.run(Sample {
+            lanes: self,
+            plants,
+            live,
+            live_bits,
+        });
     }
 
     /// `Observer::sample` for every lane. Rust does not contract `a * b + c` into a fused
@@ -116,5 +103,22 @@ impl ObserverLanes {
     /// Lane `i`'s outcome per detector.
     pub(crate) fn outcomes(&mut self, i: usize) -> Vec<DetectorOutcome> {
         self.scores.outcomes(i)
+    }
+}
+
+/// [`ObserverLanes::sample`] as a kernel compiled per instruction set.
+struct Sample<'a, 'p> {
+    lanes: &'a mut ObserverLanes,
+    plants: &'a PlantSample<'p>,
+    live: &'a [bool; BATCH],
+    live_bits: u32,
+}
+
+impl Kernel for Sample<'_, '_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self, _: Isa) {
+        (self.lanes).sample_body(self.plants, self.live, self.live_bits);
     }
 }

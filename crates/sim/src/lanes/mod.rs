@@ -9,10 +9,10 @@
 //! and score as the scalar code does, bit for bit (each has its own test). Scenarios the lanes
 //! do not take (the reduced plant, a load of another form) are run one by one with [`run`].
 //!
-//! Measured on `campaigns/bench.toml`-like runs at 16 substeps (`cargo run --release -p
-//! eha-sim --example batch_speed`, 2-core AVX-512 KVM guest, shared): the plant about 60 ns
-//! of CPU per run and sample, everything else about 15 ns (30 before the lanes took it over,
-//! from the plant's share of a profile), 330 runs/s on one core.
+//! This module is a layer over the one-run reference path (`run`, `noise`, `score`,
+//! `detectors`): it calls their kernels and takes their thresholds, and none of them imports
+//! it. Its submodules: `observer` (a sample past the plants, compiled per instruction set),
+//! `noise`, `detectors` and `scores`. `docs/engine.md` has the measured costs.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
@@ -20,16 +20,20 @@ use eha_plant::{FullLanes, FullPlant, Integrator, Phase};
 
 use crate::decision::Grid;
 use crate::detectors::Detectors;
-use crate::lane_observer::{ObserverLanes, PlantSample};
 use crate::run::{Outcome, lane_run, run};
 use crate::scenario::{PlantKind, Scenario};
 
+mod detectors;
+mod noise;
+mod observer;
+mod scores;
+
+use observer::{ObserverLanes, PlantSample};
+
 /// Runs per batch of lanes: four AVX-512 registers' worth of `f64`. The plant's lanes alone
-/// are as fast at 16 (`cargo run --release -p eha-plant --example lanes_speed`), but with
-/// Lawson RK4 the per-sample costs around them (noise blocks, the scoring's masks, the
-/// passes' bookkeeping) spread over more runs: `campaigns/bench.toml` end to end, 16 and 32
-/// interleaved, gave 1 048 / 1 169, 1 196 / 1 419 and 1 224 / 1 360 runs/s. The lane masks
-/// are `u32`s, so 32 is also the most they hold.
+/// are as fast at 16, but with Lawson RK4 the per-sample costs around them (noise blocks, the
+/// scoring's masks, the passes' bookkeeping) spread over more runs (`docs/engine.md`: 32 is
+/// faster end to end). The lane masks are `u32`s, so 32 is also the most they hold.
 pub const BATCH: usize = 32;
 
 /// [`run`] of every scenario, in order, with the full plants of up to [`BATCH`] runs at a time
@@ -85,9 +89,8 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
     let mut k = 0u64;
     while going > 0 {
         // Read in place: copied lane by lane through the accessors, the sample and the
-        // divergence test below cost 18 instructions per run-sample (valgrind,
-        // `campaigns/bench.toml`), against 1 now. Lanes that stopped feed their detectors
-        // whatever their plants give: nobody reads their estimates.
+        // divergence test below cost many times as much. Lanes that stopped feed their
+        // detectors whatever their plants give: nobody reads their estimates.
         let plants = PlantSample {
             t: lanes.time(),
             x: lanes.positions(),

@@ -1,5 +1,5 @@
 //! The scoring of [`BATCH`] runs at once, one run per lane: what each run's [`Scorer`]s do in
-//! [`crate::run`], with the common sample tested for every lane together.
+//! `run`, with the common sample tested for every lane together.
 //!
 //! Most samples change nothing in a scorer but, where alarms are false, maybe the peak ratio:
 //! every grid point at rest and the estimate within the lowest threshold. The lanes keep, per
@@ -16,26 +16,17 @@
 //! - each lane's estimate is tested once, against its own thresholds: where its scorer is
 //!   settled ([`Scorer::settled`]: the alarms below the estimate on, those above it off),
 //!   the band between them (a sample within it is then only counted), the lowest threshold
-//!   elsewhere (a sample within it then changes nothing in a resting scorer); a fifth of
-//!   the lanes' samples on `campaigns/bench.toml` are settled ones counted;
+//!   elsewhere (a sample within it then changes nothing in a resting scorer);
 //! - the healthy samples and the samples a settled scorer only counts are counted as runs
 //!   ([`Runs`]), which change only where a lane's bit flips.
 //!
-//! Measured with valgrind on `campaigns/bench.toml` (256 runs, AVX2), as the instructions of
-//! `ObserverLanes::sample` less those with [`ScoreLanes::update`] emptied: 1 650 per call (52
-//! per run-sample) when the regions and masks were built for every lane at every sample and
-//! every lane above the lowest threshold was tested again for the highest, 727 (23) with
-//! this; [`Scorer::tally`], called for the same lanes, was another 19 per run-sample while
-//! only a scorer with every alarm on was settled, and 4 since the partial bands (of its calls
-//! on 2 000 runs, four in five were samples within one: sustained false alarms at the low
-//! thresholds, partial detections; 64 runs: 586.2 M instructions in all before, 551.3 M
-//! after).
+//! `docs/engine.md` has what these cost and saved.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 use eha_plant::Phase;
 
-use crate::batch::BATCH;
+use super::BATCH;
 use crate::decision::Grid;
 use crate::detectors::DetectorId;
 use crate::run::DetectorOutcome;

@@ -6,7 +6,7 @@
 #![allow(clippy::needless_range_loop)]
 use eha_detect::{FirstOrder, PiObserver};
 
-use crate::batch::BATCH;
+use super::BATCH;
 use crate::detectors::{AnyDetector, Detectors};
 
 /// One detector of the campaign, for every lane: its design (shared) and state (per lane).
