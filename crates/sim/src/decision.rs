@@ -20,8 +20,9 @@ impl Default for LoadBounds {
 }
 
 impl LoadBounds {
-    /// The bound `K_MAX |y| + F_0MAX` in N at measured position `y` (m).
-    #[inline]
+    /// The bound `K_MAX |y| + F_0MAX` in N at measured position `y` (m). The lanes compute
+    /// every lane's with this too.
+    #[inline(always)]
     pub fn at(&self, y: f64) -> f64 {
         self.k_max * y.abs() + self.f_0max
     }
@@ -66,6 +67,13 @@ impl Grid {
     }
 }
 
+/// `|F_hat| = a` is above the threshold `gamma * bound`, strictly (NaN is above none): the
+/// alarm's test, for one tally ([`Decision::update`]) or every lane at once.
+#[inline(always)]
+pub(crate) fn exceeds(a: f64, gamma: f64, bound: f64) -> bool {
+    a > gamma * bound
+}
+
 /// `a_k = 1` once `|F_hat| > gamma * bound` has held for `n_c` consecutive samples.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Decision {
@@ -82,7 +90,7 @@ impl Decision {
     /// Feed one sample; returns the decision `a_k`.
     #[inline]
     pub fn update(&mut self, f_hat: f64, bound: f64) -> bool {
-        self.run = if f_hat.abs() > self.gamma * bound {
+        self.run = if exceeds(f_hat.abs(), self.gamma, bound) {
             self.run.saturating_add(1)
         } else {
             0

@@ -4,7 +4,7 @@ use std::cmp::Ordering;
 
 use eha_plant::Phase;
 
-use crate::decision::{Decision, Grid};
+use crate::decision::{Decision, Grid, exceeds};
 
 /// Where a sample falls with respect to the fault, which decides what an alarm there means.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -144,7 +144,43 @@ fn tally_all<const FAULT: bool, const FALSE: bool>(
 pub(crate) fn within(f_hat: f64, gamma: f64, bound: f64) -> bool {
     // `&` rather than `&&`: no branch, so that the lanes' test of every lane at once
     // vectorises.
-    (bound >= 0.0) & not_above(f_hat.abs(), gamma * bound)
+    sound(bound) & not_above(f_hat.abs(), gamma * bound)
+}
+
+/// A bound the thresholds mean something against: zero or above. Below zero (a negative
+/// `F_0MAX`) or NaN, no estimate is within a threshold nor above every one.
+#[inline(always)]
+pub(crate) fn sound(bound: f64) -> bool {
+    bound >= 0.0
+}
+
+/// The floor factor of the peak ratio `peak` ([`keeps_peak`]); NaN, which proves nothing,
+/// where the reasoning needs care (no peak yet, which is NaN or `None`, a peak that is
+/// subnormal, zero or infinite). Computed once per new peak, by a scorer and by the lanes.
+#[inline]
+pub(crate) fn peak_floor(peak: f64) -> f64 {
+    if (f64::MIN_POSITIVE..f64::INFINITY).contains(&peak) {
+        peak * (1.0 - 8.0 * f64::EPSILON)
+    } else {
+        f64::NAN
+    }
+}
+
+/// `|f_hat| = a` provably leaves the peak ratio whose floor factor is `floor` ([`peak_floor`])
+/// as it is at `bound`: `fl(a / bound) <= peak`, so `max` keeps the peak and no division is
+/// needed. The one test, for a scorer and for every lane at once.
+///
+/// The proof: with `c = fl(peak (1 - 8 eps))` for a normal `peak`, `a <= fl(c bound)`, and
+/// that product at least `16 MIN_POSITIVE` (normal, so each rounding is relative), `fl(c
+/// bound) <= peak bound (1 - 8 eps) (1 + eps/2)^2 < peak bound` (two roundings of at most half
+/// an ulp each), so the exact quotient is below `peak` and, rounding being monotone and `peak`
+/// a float, so is its rounding. A bound of zero or below, or NaN, gives no product in range;
+/// an infinite one a quotient of 0 (or NaN), which `max` ignores; a NaN `a` passes, and `max`
+/// ignores it too.
+#[inline(always)]
+pub(crate) fn keeps_peak(a: f64, floor: f64, bound: f64) -> bool {
+    let product = floor * bound;
+    (product >= 16.0 * f64::MIN_POSITIVE) & not_above(a, product)
 }
 
 /// `a` is not above `b`: `a <= b`, or either is NaN.
@@ -169,6 +205,8 @@ pub struct Scorer {
     engaged: bool,
     t_on: Option<f64>,
     peak_ratio: Option<f64>,
+    /// [`peak_floor`] of the peak ratio.
+    peak_floor: f64,
     /// The smallest `gamma` of the grid.
     gamma_min: f64,
     /// Every tally is at rest: no run of exceedances, no alarm (so no false alarm either).
@@ -205,7 +243,7 @@ impl Settled {
     #[inline(always)]
     pub(crate) fn holds(&self, f_hat: f64, bound: f64) -> bool {
         let a = f_hat.abs();
-        (bound >= 0.0) & (a > self.lo * bound) & not_above(a, self.hi * bound)
+        sound(bound) & exceeds(a, self.lo, bound) & not_above(a, self.hi * bound)
     }
 }
 
@@ -235,6 +273,7 @@ impl Scorer {
             engaged: false,
             t_on: None,
             peak_ratio: None,
+            peak_floor: f64::NAN,
             quiet: true,
         }
     }
@@ -369,29 +408,18 @@ impl Scorer {
         self.pending += n;
     }
 
-    /// `peak = max(peak, |f_hat| / bound)`, dividing only when the sample may be a new peak:
-    /// `x <= peak` gives `fl(x) <= peak` (rounding is monotone and `peak` is a float), and
-    /// `|f_hat| <= floor` with `floor` a few units in the last place below the exact
-    /// `peak * bound` gives `x <= peak`. Where that reasoning needs care (no peak yet, a
-    /// non-finite or NaN peak or bound, a bound not above zero, a floor near the subnormals)
-    /// it divides.
+    /// `peak = max(peak, |f_hat| / bound)`, dividing only when the sample may be a new peak
+    /// ([`keeps_peak`]).
     #[inline]
     fn update_peak(&mut self, f_hat: f64, bound: f64) {
         let a = f_hat.abs();
-        if let Some(peak) = self.peak_ratio
-            && bound > 0.0
-            && bound < f64::INFINITY
-            && (0.0..f64::INFINITY).contains(&peak)
-        {
-            // Two roundings of at most half an ulp each, against a margin of four.
-            let floor = peak * bound * (1.0 - 4.0 * f64::EPSILON);
-            if floor >= 16.0 * f64::MIN_POSITIVE && not_above(a, floor) {
-                // `a` within the floor, or NaN: `max` keeps the peak either way.
-                return;
-            }
+        if keeps_peak(a, self.peak_floor, bound) {
+            return;
         }
         let ratio = a / bound;
-        self.peak_ratio = Some(self.peak_ratio.map_or(ratio, |p| p.max(ratio)));
+        let peak = self.peak_ratio.map_or(ratio, |p| p.max(ratio));
+        self.peak_ratio = Some(peak);
+        self.peak_floor = peak_floor(peak);
     }
 
     /// Apply the samples counted while settled: to the alarms that are on.

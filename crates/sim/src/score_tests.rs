@@ -345,3 +345,57 @@ fn peak_ratio_is_the_largest_quotient() {
         }
     }
 }
+
+/// The shortcut's proof, on its own: wherever [`keeps_peak`] holds, `max` keeps the peak
+/// bit for bit, for peaks and bounds across the range (subnormal, tiny, huge, infinite, NaN,
+/// zero and negative bounds) and estimates within a few ulps of `peak * bound` either way.
+#[test]
+fn keeps_peak_proves_the_peak_stays() {
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut bits = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let specials = [
+        0.0,
+        -1.0,
+        f64::MIN_POSITIVE,
+        f64::MIN_POSITIVE * 0.5,
+        f64::INFINITY,
+        f64::NAN,
+        1e-300,
+        1e300,
+    ];
+    let (mut kept, mut tried) = (0u32, 0u32);
+    // Positive finite floats of any exponent, now and then a special value.
+    let any = |bits: u64| {
+        if bits.is_multiple_of(16) {
+            specials[(bits >> 4) as usize % specials.len()]
+        } else {
+            f64::from_bits(bits >> 2)
+        }
+    };
+    for _ in 0..200_000 {
+        let (peak, bound) = (any(bits()), any(bits()));
+        let x = peak * bound;
+        let ulps = (bits() % 33) as i64 - 16;
+        let a = if x.is_finite() && x > 0.0 {
+            f64::from_bits((x.to_bits() as i64 + ulps).max(0) as u64)
+        } else {
+            any(bits())
+        };
+        tried += 1;
+        if keeps_peak(a, peak_floor(peak), bound) {
+            kept += 1;
+            assert_eq!(
+                peak.max(a / bound).to_bits(),
+                peak.to_bits(),
+                "peak {peak:e}, bound {bound:e}, |f_hat| {a:e}"
+            );
+        }
+    }
+    // The shortcut is taken often enough to matter, and not always.
+    assert!(kept > tried / 50 && kept < tried, "{kept} of {tried}");
+}

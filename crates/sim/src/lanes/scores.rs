@@ -6,7 +6,9 @@
 //! detector, the peak ratios and whether each lane's scorer rests ([`Scorer::rests`]) as
 //! arrays, test every lane in one pass without branches, and call [`Scorer::tally`] only for
 //! the lanes that fail the test; the engagement (when the fault engaged) is the run's, kept
-//! once per lane. `lanes_are_the_scorers_bit_for_bit` checks the outcome against the
+//! once per lane. Every test of a sample is the scalar scorer's own function ([`LoadBounds::at`],
+//! `exceeds`, `sound`, `keeps_peak`, `not_above`), so the lanes decide with the scorer's
+//! thresholds and margins. `lanes_are_the_scorers_bit_for_bit` checks the outcome against the
 //! scorers fed one run at a time.
 //!
 //! The per-sample work is kept to what changes from one sample to the next:
@@ -27,11 +29,11 @@
 use eha_plant::Phase;
 
 use super::BATCH;
-use crate::decision::Grid;
+use crate::decision::{Grid, LoadBounds, exceeds};
 use crate::detectors::DetectorId;
 use crate::run::DetectorOutcome;
 use crate::scenario::{PlantKind, Scenario};
-use crate::score::{Region, Scorer, not_above};
+use crate::score::{Region, Scorer, keeps_peak, not_above, peak_floor, sound};
 
 /// Per-lane counts of the samples in which a lane's bit was set, kept as runs: a count moves
 /// only where the lane's bit flips, so a sample in which no bit flips costs one comparison
@@ -98,7 +100,7 @@ struct Bank {
     /// Peak ratio so far where alarms are false; NaN before the first such sample (`max`
     /// then takes the first ratio, as `Scorer` does from `None`).
     peak: [f64; BATCH],
-    /// [`floor_factor`] of `peak`.
+    /// [`peak_floor`] of `peak`.
     floor: [f64; BATCH],
     /// Bit `i` of `settled[k]`: lane `i`'s scorer is [`Scorer::settled`] in regions of the
     /// `k`-th kind ([`KINDS`]), in the band `band_lo[i]`, `band_hi[i]`; samples it would
@@ -153,23 +155,6 @@ impl Bank {
     /// Hand lane `i`'s counted samples, after `n` samples, to its scorer.
     fn hand_over(&mut self, i: usize, n: u64) {
         self.scorers[i].count_settled(self.pending.take(i, n));
-    }
-}
-
-/// A factor `c` of the peak ratio `peak` such that `|f_hat| <= fl(c * bound)`, with that
-/// product at least `16 * MIN_POSITIVE`, proves `fl(|f_hat| / bound) <= peak`, so that `max`
-/// keeps the peak and no division is needed; NaN (which proves nothing) where the reasoning
-/// needs care. The proof: for a normal `peak`, `fl(c * bound) <= peak * bound * (1 - 8 eps)
-/// (1 + eps/2)^2 < peak * bound` (two roundings of at most half an ulp each), so the exact
-/// quotient is below `peak` and, rounding being monotone and `peak` a float, so is its
-/// rounding; a bound of zero or below, or NaN, gives no product in range, and an infinite
-/// one a quotient of 0 (or NaN), which `max` ignores. `Scorer::update_peak` reasons the same
-/// way, with the factor in the per-sample work.
-fn floor_factor(peak: f64) -> f64 {
-    if (f64::MIN_POSITIVE..f64::INFINITY).contains(&peak) {
-        peak * (1.0 - 8.0 * f64::EPSILON)
-    } else {
-        f64::NAN
     }
 }
 
@@ -292,11 +277,14 @@ impl ScoreLanes {
         let mut bound = [0.0; BATCH];
         // Lanes with a bound of zero or above: elsewhere (below zero, or NaN) no estimate is
         // within a threshold nor above every one (`within`, `Scorer::tally`).
-        let mut sound = 0u32;
+        let mut sounds = 0u32;
         for i in 0..BATCH {
-            // `LoadBounds::at`.
-            bound[i] = self.k_max[i] * y[i].abs() + self.f_0max[i];
-            sound |= u32::from(bound[i] >= 0.0) << i;
+            let bounds = LoadBounds {
+                k_max: self.k_max[i],
+                f_0max: self.f_0max[i],
+            };
+            bound[i] = bounds.at(y[i]);
+            sounds |= u32::from(sound(bound[i])) << i;
         }
         let mut changed = 0u32;
         if epoch != self.epoch {
@@ -326,16 +314,14 @@ impl ScoreLanes {
             let (mut moves, mut over, mut under) = (0u32, 0u32, 0u32);
             for i in 0..BATCH {
                 let a = f_hat[i].abs();
-                let floor = bank.floor[i] * bound[i];
-                let stays = (floor >= 16.0 * f64::MIN_POSITIVE) & not_above(a, floor);
-                moves |= u32::from(!stays) << i;
-                over |= u32::from(a > bank.gamma[i] * bound[i]) << i;
+                moves |= u32::from(!keeps_peak(a, bank.floor[i], bound[i])) << i;
+                over |= u32::from(exceeds(a, bank.gamma[i], bound[i])) << i;
                 under |= u32::from(not_above(a, bank.gamma_hi[i] * bound[i])) << i;
             }
             let settled = (0..3).fold(0, |m, k| m | bank.settled[k] & kinds[k]);
             // Where the scorer is settled, within its band (a sample `Scorer::tally` would
             // only count: `Settled::holds`); elsewhere, not within the lowest threshold.
-            let over = over & sound | !sound & !settled;
+            let over = over & sounds | !sounds & !settled;
             let counted = live & settled & over & under;
             bank.pending.count(k, counted);
             // The peak moves seldom: divide only in the lanes where it may.
@@ -344,7 +330,7 @@ impl ScoreLanes {
                 let i = moves.trailing_zeros() as usize;
                 moves &= moves - 1;
                 bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
-                bank.floor[i] = floor_factor(bank.peak[i]);
+                bank.floor[i] = peak_floor(bank.peak[i]);
             }
             // A settled scorer does not rest (some alarm is on): there `over | !rests` holds.
             let rests = bank.rests & !released | bank.rests_released & released;
