@@ -36,7 +36,7 @@
 //! sign's discontinuous equation (README, "Rest under the load"); without it the sign
 //! chatters in every step and RK4 creeps by an amount linear in its step.
 
-use eha_simd::{Isa, Kernel};
+use eha_simd::{Here, Kernel};
 use nalgebra::SVector;
 
 use crate::command::{Prefilter, SquareWave};
@@ -110,7 +110,7 @@ pub struct ClosedLoop<P, const N: usize> {
     decay_full: f64,
     /// What the steps are compiled for: the widest this machine runs (all give the same
     /// results; the vector ones have fused multiply-add instructions).
-    isa: Isa,
+    isa: Here,
 }
 
 impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
@@ -144,7 +144,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
             prefilter,
             decay_half: prefilter.decay(0.5 * h),
             decay_full: prefilter.decay(h),
-            isa: Isa::detect(),
+            isa: Here::detect(),
         };
         sim.update_fault(0.0);
         sim
@@ -355,7 +355,7 @@ impl<P: Plant<N>, const N: usize> Kernel for Advance<'_, P, N> {
     type Output = Result<(), Divergence>;
 
     #[inline(always)]
-    fn run(self, _: Isa) -> Self::Output {
+    fn run(self, _: Here) -> Self::Output {
         self.0.advance_body()
     }
 }
@@ -367,7 +367,7 @@ impl<P: Plant<N>, const N: usize> Kernel for Eventful<'_, P, N> {
     type Output = ();
 
     #[inline(always)]
-    fn run(self, _: Isa) {
+    fn run(self, _: Here) {
         self.0.eventful_body(self.1, self.2);
     }
 }

@@ -9,8 +9,9 @@
 //! runs everywhere.
 //!
 //! A [`Kernel`] is the code to compile for each: a value holding what the code works on, whose
-//! [`Kernel::run`] is `#[inline(always)]`, so that it is compiled into each of [`Isa::run`]'s
-//! versions with that version's instructions. The instruction set is an argument, not only
+//! [`Kernel::run`] is `#[inline(always)]`, so that it is compiled into each of [`Here::run`]'s
+//! versions with that version's instructions. A [`Here`] is an instruction set checked to run
+//! on this machine: lane types keep one, so that dispatching costs a match, not a check. The instruction set is an argument, not only
 //! detected, so that tests can run every one this machine has ([`Isa::all_here`]) and check
 //! that they give the same results bit for bit: they do when the code does the same operations
 //! in the same order, since Rust neither reassociates nor contracts `a * b + c` by itself and
@@ -21,7 +22,7 @@
 //! a trait carries without a macro.
 //!
 //! ```
-//! use eha_simd::{Isa, Kernel};
+//! use eha_simd::{Here, Isa, Kernel};
 //!
 //! /// The sum of squares of a slice, with fused multiply-adds.
 //! struct SumSquares<'a>(&'a [f64]);
@@ -29,7 +30,7 @@
 //! impl Kernel for SumSquares<'_> {
 //!     type Output = f64;
 //!     #[inline(always)]
-//!     fn run(self, _isa: Isa) -> f64 {
+//!     fn run(self, _: Here) -> f64 {
 //!         self.0.iter().fold(0.0, |s, x| x.mul_add(*x, s))
 //!     }
 //! }
@@ -99,22 +100,54 @@ impl Isa {
             .collect()
     }
 
-    /// Run `kernel` compiled for `self`, which it is handed.
+    /// Run `kernel` compiled for `self` ([`Here::run`]).
     ///
     /// # Panics
     ///
     /// If this machine does not run `self`.
     #[inline(always)]
     pub fn run<K: Kernel>(self, kernel: K) -> K::Output {
-        assert!(self.runs_here(), "this machine does not run {self:?}");
-        match self {
-            // SAFETY: the machine runs `self` (asserted above).
+        match Here::new(self) {
+            Some(here) => here.run(kernel),
+            None => panic!("this machine does not run {self:?}"),
+        }
+    }
+}
+
+/// An instruction set this machine runs, checked once: what lane types keep (so that running
+/// their kernels needs no check per call) and what a [`Kernel`] is handed (so that it may use
+/// the set's intrinsics). Only [`Here::new`] and [`Here::detect`] make one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Here(Isa);
+
+impl Here {
+    /// `isa`, if this machine runs it.
+    pub fn new(isa: Isa) -> Option<Self> {
+        isa.runs_here().then_some(Self(isa))
+    }
+
+    /// The widest instruction set this machine runs ([`Isa::detect`]).
+    pub fn detect() -> Self {
+        Self(Isa::detect())
+    }
+
+    /// The instruction set.
+    #[inline(always)]
+    pub fn isa(self) -> Isa {
+        self.0
+    }
+
+    /// Run `kernel` compiled for this instruction set, which it is handed.
+    #[inline(always)]
+    pub fn run<K: Kernel>(self, kernel: K) -> K::Output {
+        match self.0 {
+            // SAFETY: a `Here` is made only for an instruction set this machine runs.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx512 => unsafe { x86::avx512(kernel) },
-            // SAFETY: the machine runs `self` (asserted above).
+            // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2 => unsafe { x86::avx2(kernel) },
-            _ => kernel.run(Isa::Portable),
+            _ => kernel.run(Self(Isa::Portable)),
         }
     }
 }
@@ -125,24 +158,23 @@ impl Isa {
 pub trait Kernel {
     type Output;
 
-    /// The code, with the instruction set it is compiled for: code that chooses intrinsics by
-    /// it (`unsafe`, on this guarantee) may, since [`Isa::run`] hands it only one the machine
-    /// runs.
-    fn run(self, isa: Isa) -> Self::Output;
+    /// The code, with the instruction set it is compiled for, which this machine runs: code
+    /// may choose intrinsics by it.
+    fn run(self, here: Here) -> Self::Output;
 }
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{Isa, Kernel};
+    use super::{Here, Isa, Kernel};
 
     #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
     pub(super) fn avx512<K: Kernel>(kernel: K) -> K::Output {
-        kernel.run(Isa::Avx512)
+        kernel.run(Here(Isa::Avx512))
     }
 
     #[target_feature(enable = "avx2,fma")]
     pub(super) fn avx2<K: Kernel>(kernel: K) -> K::Output {
-        kernel.run(Isa::Avx2)
+        kernel.run(Here(Isa::Avx2))
     }
 }
 
@@ -156,8 +188,8 @@ mod tests {
     impl Kernel for Which {
         type Output = Isa;
         #[inline(always)]
-        fn run(self, isa: Isa) -> Isa {
-            isa
+        fn run(self, here: Here) -> Isa {
+            here.isa()
         }
     }
 
@@ -174,11 +206,13 @@ mod tests {
     #[test]
     fn an_instruction_set_the_machine_lacks_is_refused() {
         for isa in [Isa::Avx2, Isa::Avx512] {
+            assert_eq!(Here::new(isa).is_some(), isa.runs_here());
             if !isa.runs_here() {
                 let refused = std::panic::catch_unwind(|| isa.run(Which));
                 assert!(refused.is_err(), "{isa:?}");
             }
         }
+        assert_eq!(Here::detect().isa(), Isa::detect());
     }
 
     /// A vectorised loop with fused multiply-adds gives the same bits on every instruction
@@ -189,7 +223,7 @@ mod tests {
         impl Kernel for Axpy<'_> {
             type Output = ();
             #[inline(always)]
-            fn run(self, _: Isa) {
+            fn run(self, _: Here) {
                 for x in self.0.iter_mut() {
                     *x = x.mul_add(self.1, 1.0 / 3.0);
                 }

@@ -26,7 +26,7 @@ impl<const L: usize> FullLanes<L> {
 
     /// The instruction set the lanes run on.
     pub fn isa(&self) -> Isa {
-        self.isa
+        self.isa.isa()
     }
 
     /// Time of the current sample `t_k = k T_s`, s.

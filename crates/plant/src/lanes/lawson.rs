@@ -33,7 +33,7 @@
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use eha_simd::{Isa, Kernel};
+use eha_simd::{Here, Kernel};
 
 use super::{FullLanes, NEVER};
 use crate::events::{Substep, crosses, next_event, settle};
@@ -564,7 +564,7 @@ impl<const L: usize> Kernel for LawsonEvents<'_, L> {
     type Output = ();
 
     #[inline(always)]
-    fn run(self, _: Isa) {
+    fn run(self, _: Here) {
         (self.lanes).lawson_events_body(self.commands, self.n_end, self.quiet);
     }
 }

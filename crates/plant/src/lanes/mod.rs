@@ -43,7 +43,7 @@
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use eha_simd::{Isa, Kernel};
+use eha_simd::{Here, Isa, Kernel};
 
 use crate::closed_loop::{Divergence, divergence, turned};
 use crate::command::{Prefilter, SquareWave};
@@ -139,7 +139,7 @@ pub struct FullLanes<const L: usize> {
     integrator: Integrator,
     /// The Lawson integrator's tables and points, with [`Integrator::Lawson`].
     lawson: Option<Box<LawsonLanes<L>>>,
-    isa: Isa,
+    isa: Here,
 }
 
 impl<const L: usize> FullLanes<L> {
@@ -159,6 +159,9 @@ impl<const L: usize> FullLanes<L> {
     /// compare the instruction sets.
     pub fn with_isa(runs: &[LaneRun], t_s: f64, integrator: Integrator, isa: Isa) -> Self {
         let substeps = integrator.steps();
+        let Some(here) = Here::new(isa) else {
+            panic!("this machine does not run {isa:?}")
+        };
         assert!(runs.len() <= L, "{} runs for {L} lanes", runs.len());
         assert!(
             t_s > 0.0 && substeps > 0,
@@ -168,7 +171,6 @@ impl<const L: usize> FullLanes<L> {
             runs.iter().all(|r| r.plant.fits_lanes()),
             "a plant's load does not fit the lanes"
         );
-        assert!(isa.runs_here(), "this machine does not run {isa:?}");
         let idle = FullPlant::new(Params::default(), AeroLoad::default());
         let h = t_s / f64::from(substeps);
         let idle_filter = Prefilter::default();
@@ -218,7 +220,7 @@ impl<const L: usize> FullLanes<L> {
                 Integrator::Lawson { .. } => Some(Box::new(LawsonLanes::new())),
                 Integrator::Rk4 { .. } => None,
             },
-            isa,
+            isa: here,
         };
         for (i, run) in runs.iter().enumerate() {
             lanes.coef.set(i, &run.plant);
@@ -557,7 +559,7 @@ impl<const L: usize> Kernel for Advance<'_, L> {
     type Output = ();
 
     #[inline(always)]
-    fn run(self, _: Isa) {
+    fn run(self, _: Here) {
         self.0.advance_body();
     }
 }

@@ -13,7 +13,7 @@
 #![allow(clippy::needless_range_loop)]
 use std::convert::Infallible;
 
-use eha_simd::{Isa, Kernel};
+use eha_simd::{Here, Isa, Kernel};
 use rand::{SeedableRng, TryRng};
 use rand_chacha::ChaCha8Core;
 use rand_chacha::rand_core::block::Generator;
@@ -53,7 +53,7 @@ pub(crate) struct NoiseLanes {
     /// The next row of `block` to use; `BLOCK` when it is used up.
     at: usize,
     /// What [`Self::refill`] is compiled for.
-    isa: Isa,
+    isa: Here,
 }
 
 impl NoiseLanes {
@@ -69,7 +69,7 @@ impl NoiseLanes {
             runs,
             block: Box::new([[0.0; BATCH]; BLOCK]),
             at: BLOCK,
-            isa: Isa::detect(),
+            isa: Here::detect(),
         }
     }
 
@@ -130,11 +130,11 @@ impl Kernel for Refill<'_> {
     type Output = ();
 
     #[inline(always)]
-    fn run(self, isa: Isa) {
+    fn run(self, here: Here) {
         let lanes = self.lanes;
         for (i, words) in lanes.normal.iter_mut().enumerate() {
             if self.live[i] && lanes.sigma[i] > 0.0 {
-                words.draw_block(&mut lanes.block, i, isa);
+                words.draw_block(&mut lanes.block, i, here);
             }
         }
         lanes.at = 0;
@@ -184,10 +184,9 @@ impl Words {
     /// to that first test at once, in [`first_test`], and `StandardNormal` itself draws the
     /// first draw that fails it, from the words that draw begins at; the block goes on after.
     ///
-    /// `isa` is the one the block is compiled for ([`Kernel::run`]'s, so one this machine
-    /// runs).
+    /// `here` is the instruction set the block is compiled for ([`Kernel::run`]'s).
     #[inline(always)]
-    fn draw_block(&mut self, block: &mut [[f64; BATCH]; BLOCK], lane: usize, isa: Isa) {
+    fn draw_block(&mut self, block: &mut [[f64; BATCH]; BLOCK], lane: usize, here: Here) {
         let mut j = 0;
         while j < BLOCK {
             self.top_up();
@@ -195,7 +194,7 @@ impl Words {
             let words = self.buf[self.at..self.at + 2 * BLOCK]
                 .try_into()
                 .expect("top_up buffers a block's words");
-            let passed = first_test_for(isa, words, &mut x);
+            let passed = first_test_for(here, words, &mut x);
             if j == 0 && passed == BLOCK {
                 // Most blocks: a loop of known length, unrolled.
                 for k in 0..BLOCK {
@@ -290,24 +289,23 @@ fn first_test(words: &[u32; 2 * BLOCK], x: &mut [f64; BLOCK]) -> usize {
 /// The exponent bits of [2, 4).
 const TWO: u64 = 1024 << 52;
 
-/// [`first_test`] in the version for `isa` (which the machine must run: the one a [`Kernel`]
-/// is handed, inlined into the function compiled for it).
+/// [`first_test`] in the version for `here` (the set a [`Kernel`] is handed, inlined into the
+/// function compiled for it).
 ///
 /// The vector versions are written out: LLVM makes a `u64` of two `u32`s word by word, and
 /// for AVX2 looks the table up entry by entry (for generic x86-64 it takes gathers to be
 /// slow); here a vector of `u64`s is one load (x86 is little-endian), the table's entries four
 /// or eight to a gather.
 #[inline(always)]
-fn first_test_for(isa: Isa, words: &[u32; 2 * BLOCK], x: &mut [f64; BLOCK]) -> usize {
-    match isa {
-        // SAFETY: the machine runs `isa` (checked: one load of a cached flag per block).
+fn first_test_for(here: Here, words: &[u32; 2 * BLOCK], x: &mut [f64; BLOCK]) -> usize {
+    match here.isa() {
+        // SAFETY: a `Here` is made only for an instruction set this machine runs.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx512 if isa.runs_here() => unsafe { first_test_avx512(words, x) },
+        Isa::Avx512 => unsafe { first_test_avx512(words, x) },
         // SAFETY: as above.
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 if isa.runs_here() => unsafe { first_test_avx2(words, x) },
-        Isa::Portable => first_test(words, x),
-        _ => panic!("this machine does not run {isa:?}"),
+        Isa::Avx2 => unsafe { first_test_avx2(words, x) },
+        _ => first_test(words, x),
     }
 }
 
@@ -472,7 +470,7 @@ mod tests {
         let refs: Vec<&Scenario> = batch.iter().collect();
         for isa in Isa::all_here() {
             let mut lanes = NoiseLanes::new(&refs);
-            lanes.isa = isa;
+            lanes.isa = Here::new(isa).expect("all_here");
             let mut runs: Vec<Noise> = batch.iter().map(Noise::new).collect();
             measure_as_the_runs(&mut lanes, &mut runs);
         }
@@ -577,7 +575,8 @@ mod tests {
         words[..2].copy_from_slice(&[bits as u32, (bits >> 32) as u32]);
         for isa in Isa::all_here() {
             let mut x = [0.0; BLOCK];
-            let passes = first_test_for(isa, &words, &mut x) > 0;
+            let here = Here::new(isa).expect("all_here");
+            let passes = first_test_for(here, &words, &mut x) > 0;
             assert_eq!(passes, want_passes, "{isa:?}: {bits:#x}");
             if passes {
                 assert_eq!(x[0].to_bits(), want.to_bits(), "{isa:?}: {bits:#x}");
@@ -642,7 +641,7 @@ mod tests {
                     .collect();
                 let refs: Vec<&Scenario> = batch.iter().collect();
                 let mut lanes = NoiseLanes::new(&refs);
-                lanes.isa = isa;
+                lanes.isa = Here::new(isa).expect("all_here");
                 let mut rngs: Vec<ChaCha8Rng> = batch
                     .iter()
                     .map(|s| ChaCha8Rng::seed_from_u64(s.noise_seed))

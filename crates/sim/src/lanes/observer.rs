@@ -8,7 +8,7 @@
 //! baseline they get SSE2, two lanes to an instruction.
 
 use eha_plant::Phase;
-use eha_simd::{Isa, Kernel};
+use eha_simd::{Here, Kernel};
 
 use super::BATCH;
 use super::detectors::DetectorLanes;
@@ -44,7 +44,7 @@ pub(crate) struct ObserverLanes {
     /// This sample's measurements, and estimates per detector.
     y: [f64; BATCH],
     estimates: Vec<[f64; BATCH]>,
-    isa: Isa,
+    isa: Here,
 }
 
 impl ObserverLanes {
@@ -57,7 +57,7 @@ impl ObserverLanes {
             scores: ScoreLanes::new(batch, &detectors.ids(), grid),
             y: [0.0; BATCH],
             estimates: vec![[0.0; BATCH]; detectors.list.len()],
-            isa: Isa::detect(),
+            isa: Here::detect(),
         }
     }
 
@@ -118,7 +118,7 @@ impl Kernel for Sample<'_, '_> {
     type Output = ();
 
     #[inline(always)]
-    fn run(self, _: Isa) {
+    fn run(self, _: Here) {
         (self.lanes).sample_body(self.plants, self.live, self.live_bits);
     }
 }

@@ -191,9 +191,8 @@ pub(crate) struct ScoreLanes {
     kind: [usize; BATCH],
     phase_kind: [u8; BATCH],
     /// The phases' epoch at the last sample (`PlantSample::phase_epoch`): while it stays, no
-    /// phase changed and the pass comparing each lane's kind of phase is skipped (it was a
-    /// sixth of the lanes' noise, detectors and scoring on AVX-512: the phases are 24-byte
-    /// enums, read lane by lane).
+    /// phase changed and the pass comparing each lane's kind of phase is skipped (a costly
+    /// pass: the phases are 24-byte enums, read lane by lane).
     epoch: u64,
     /// Bits of the lanes whose region is one where an alarm is false; after a release; the
     /// grace time after one.
