@@ -1,12 +1,14 @@
 //! The scoring of [`BATCH`] runs at once, one run per lane: what each run's [`Scorer`]s do in
-//! [`crate::run`], with the common sample tested for every lane together.
+//! `run`, with the common sample tested for every lane together.
 //!
 //! Most samples change nothing in a scorer but, where alarms are false, maybe the peak ratio:
 //! every grid point at rest and the estimate within the lowest threshold. The lanes keep, per
 //! detector, the peak ratios and whether each lane's scorer rests ([`Scorer::rests`]) as
 //! arrays, test every lane in one pass without branches, and call [`Scorer::tally`] only for
 //! the lanes that fail the test; the engagement (when the fault engaged) is the run's, kept
-//! once per lane. `lanes_are_the_scorers_bit_for_bit` checks the outcome against the
+//! once per lane. Every test of a sample is the scalar scorer's own function ([`LoadBounds::at`],
+//! `exceeds`, `sound`, `keeps_peak`, `not_above`), so the lanes decide with the scorer's
+//! thresholds and margins. `lanes_are_the_scorers_bit_for_bit` checks the outcome against the
 //! scorers fed one run at a time.
 //!
 //! The per-sample work is kept to what changes from one sample to the next:
@@ -16,31 +18,22 @@
 //! - each lane's estimate is tested once, against its own thresholds: where its scorer is
 //!   settled ([`Scorer::settled`]: the alarms below the estimate on, those above it off),
 //!   the band between them (a sample within it is then only counted), the lowest threshold
-//!   elsewhere (a sample within it then changes nothing in a resting scorer); a fifth of
-//!   the lanes' samples on `campaigns/bench.toml` are settled ones counted;
+//!   elsewhere (a sample within it then changes nothing in a resting scorer);
 //! - the healthy samples and the samples a settled scorer only counts are counted as runs
 //!   ([`Runs`]), which change only where a lane's bit flips.
 //!
-//! Measured with valgrind on `campaigns/bench.toml` (256 runs, AVX2), as the instructions of
-//! `ObserverLanes::sample` less those with [`ScoreLanes::update`] emptied: 1 650 per call (52
-//! per run-sample) when the regions and masks were built for every lane at every sample and
-//! every lane above the lowest threshold was tested again for the highest, 727 (23) with
-//! this; [`Scorer::tally`], called for the same lanes, was another 19 per run-sample while
-//! only a scorer with every alarm on was settled, and 4 since the partial bands (of its calls
-//! on 2 000 runs, four in five were samples within one: sustained false alarms at the low
-//! thresholds, partial detections; 64 runs: 586.2 M instructions in all before, 551.3 M
-//! after).
+//! `docs/engine.md` has what these cost and saved.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
 use eha_plant::Phase;
 
-use crate::batch::BATCH;
-use crate::decision::Grid;
+use super::BATCH;
+use crate::decision::{Grid, LoadBounds, exceeds};
 use crate::detectors::DetectorId;
 use crate::run::DetectorOutcome;
 use crate::scenario::{PlantKind, Scenario};
-use crate::score::{Region, Scorer, not_above};
+use crate::score::{Region, Scorer, keeps_peak, not_above, peak_floor, sound};
 
 /// Per-lane counts of the samples in which a lane's bit was set, kept as runs: a count moves
 /// only where the lane's bit flips, so a sample in which no bit flips costs one comparison
@@ -107,7 +100,7 @@ struct Bank {
     /// Peak ratio so far where alarms are false; NaN before the first such sample (`max`
     /// then takes the first ratio, as `Scorer` does from `None`).
     peak: [f64; BATCH],
-    /// [`floor_factor`] of `peak`.
+    /// [`peak_floor`] of `peak`.
     floor: [f64; BATCH],
     /// Bit `i` of `settled[k]`: lane `i`'s scorer is [`Scorer::settled`] in regions of the
     /// `k`-th kind ([`KINDS`]), in the band `band_lo[i]`, `band_hi[i]`; samples it would
@@ -165,23 +158,6 @@ impl Bank {
     }
 }
 
-/// A factor `c` of the peak ratio `peak` such that `|f_hat| <= fl(c * bound)`, with that
-/// product at least `16 * MIN_POSITIVE`, proves `fl(|f_hat| / bound) <= peak`, so that `max`
-/// keeps the peak and no division is needed; NaN (which proves nothing) where the reasoning
-/// needs care. The proof: for a normal `peak`, `fl(c * bound) <= peak * bound * (1 - 8 eps)
-/// (1 + eps/2)^2 < peak * bound` (two roundings of at most half an ulp each), so the exact
-/// quotient is below `peak` and, rounding being monotone and `peak` a float, so is its
-/// rounding; a bound of zero or below, or NaN, gives no product in range, and an infinite
-/// one a quotient of 0 (or NaN), which `max` ignores. `Scorer::update_peak` reasons the same
-/// way, with the factor in the per-sample work.
-fn floor_factor(peak: f64) -> f64 {
-    if (f64::MIN_POSITIVE..f64::INFINITY).contains(&peak) {
-        peak * (1.0 - 8.0 * f64::EPSILON)
-    } else {
-        f64::NAN
-    }
-}
-
 /// The kind of a fault's phase. A fault's phase only moves forward (pending, then engaged and
 /// released, or missed) and keeps its times within a kind, so a lane whose phase is of the
 /// kind it was at the last sample has the phase it had.
@@ -215,9 +191,8 @@ pub(crate) struct ScoreLanes {
     kind: [usize; BATCH],
     phase_kind: [u8; BATCH],
     /// The phases' epoch at the last sample (`PlantSample::phase_epoch`): while it stays, no
-    /// phase changed and the pass comparing each lane's kind of phase is skipped (it was a
-    /// sixth of the lanes' noise, detectors and scoring on AVX-512: the phases are 24-byte
-    /// enums, read lane by lane).
+    /// phase changed and the pass comparing each lane's kind of phase is skipped (a costly
+    /// pass: the phases are 24-byte enums, read lane by lane).
     epoch: u64,
     /// Bits of the lanes whose region is one where an alarm is false; after a release; the
     /// grace time after one.
@@ -301,11 +276,14 @@ impl ScoreLanes {
         let mut bound = [0.0; BATCH];
         // Lanes with a bound of zero or above: elsewhere (below zero, or NaN) no estimate is
         // within a threshold nor above every one (`within`, `Scorer::tally`).
-        let mut sound = 0u32;
+        let mut sounds = 0u32;
         for i in 0..BATCH {
-            // `LoadBounds::at`.
-            bound[i] = self.k_max[i] * y[i].abs() + self.f_0max[i];
-            sound |= u32::from(bound[i] >= 0.0) << i;
+            let bounds = LoadBounds {
+                k_max: self.k_max[i],
+                f_0max: self.f_0max[i],
+            };
+            bound[i] = bounds.at(y[i]);
+            sounds |= u32::from(sound(bound[i])) << i;
         }
         let mut changed = 0u32;
         if epoch != self.epoch {
@@ -335,16 +313,14 @@ impl ScoreLanes {
             let (mut moves, mut over, mut under) = (0u32, 0u32, 0u32);
             for i in 0..BATCH {
                 let a = f_hat[i].abs();
-                let floor = bank.floor[i] * bound[i];
-                let stays = (floor >= 16.0 * f64::MIN_POSITIVE) & not_above(a, floor);
-                moves |= u32::from(!stays) << i;
-                over |= u32::from(a > bank.gamma[i] * bound[i]) << i;
+                moves |= u32::from(!keeps_peak(a, bank.floor[i], bound[i])) << i;
+                over |= u32::from(exceeds(a, bank.gamma[i], bound[i])) << i;
                 under |= u32::from(not_above(a, bank.gamma_hi[i] * bound[i])) << i;
             }
             let settled = (0..3).fold(0, |m, k| m | bank.settled[k] & kinds[k]);
             // Where the scorer is settled, within its band (a sample `Scorer::tally` would
             // only count: `Settled::holds`); elsewhere, not within the lowest threshold.
-            let over = over & sound | !sound & !settled;
+            let over = over & sounds | !sounds & !settled;
             let counted = live & settled & over & under;
             bank.pending.count(k, counted);
             // The peak moves seldom: divide only in the lanes where it may.
@@ -353,7 +329,7 @@ impl ScoreLanes {
                 let i = moves.trailing_zeros() as usize;
                 moves &= moves - 1;
                 bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
-                bank.floor[i] = floor_factor(bank.peak[i]);
+                bank.floor[i] = peak_floor(bank.peak[i]);
             }
             // A settled scorer does not rest (some alarm is on): there `over | !rests` holds.
             let rests = bank.rests & !released | bank.rests_released & released;
