@@ -1,35 +1,24 @@
-//! `campaign`: run a campaign's runs (or one shard's) in parallel and write their results.
+//! `campaign`: run a campaign's runs (or one shard's) in parallel into its results folder.
 //!
-//! Runs are written in chunks as they finish: `DIR/chunks/runs-A-B.parquet` and
-//! `scores-A-B.parquet` hold runs `A..B`, each a complete file renamed into place, so a kill
-//! at any moment leaves only whole chunks. A chunk counts once both of its files exist.
-//! `--resume` runs only the chunks that are missing. When every chunk is there, the chunks
-//! are laid end to end into `runs.parquet`, `scores.parquet` and `summary.parquet`
-//! (written last: its presence means the folder is complete) and the chunk folder goes.
+//! The folder's protocol (the lock, chunks saved as runs finish, `--resume` and `--force`,
+//! damaged chunks set aside, the assembly with `summary.parquet` last) is eha-results'
+//! [`CampaignFolder`]; this module adds what a terminal needs: the progress bar, the
+//! messages, and the signals.
 //!
 //! SIGINT (Ctrl-C) and SIGTERM (what Slurm and Kubernetes send before they kill) stop the
 //! campaign after the chunk in progress, which is written, and print how to resume; a second
 //! signal ends the process at once, which also leaves only whole files.
 
 use std::fmt;
-use std::ops::Range;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use eha_campaign::{Campaign, Shard, ShardSource, SummaryRow, execute};
+use eha_results::{CampaignFolder, Existing, Opened};
 use indicatif::{ProgressBar, ProgressStyle};
-
-use crate::assemble::{Part, assemble};
-use crate::output;
-
-/// The chunk folder inside a campaign's (or shard's) output folder.
-pub const CHUNKS: &str = "chunks";
-
-/// Result files a finished campaign folder holds.
-const RESULTS: [&str; 3] = ["runs.parquet", "scores.parquet", "summary.parquet"];
 
 /// How the `campaign` command was asked to run (its command-line options).
 #[derive(clap::Args)]
@@ -103,38 +92,39 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     };
     let shard = shard.map(|(s, _)| s);
     let resume_command = resume_command(path, out, opts.runs, shard);
-    let copy = output::campaign_copy(&campaign, shard);
-    let mut meta = output::metadata(&campaign);
-    if let Some(s) = shard {
-        meta.push((output::SHARD_KEY.into(), s.to_string()));
-    }
-
-    let created = !folder.exists();
-    match prepare(&folder, shard.is_none(), &copy, opts)? {
-        Prepared::Complete => {
+    let existing = match (opts.force, opts.resume) {
+        (true, _) => Existing::Replace,
+        (false, true) => Existing::Resume,
+        (false, false) => Existing::Refuse,
+    };
+    let folder = match CampaignFolder::open(&folder, &campaign, shard, ids.clone(), existing)? {
+        Opened::Complete(rows) => {
             eprintln!(
                 "{} already holds this campaign's finished results",
                 folder.display()
             );
-            let rows = crate::results::read_summary(&folder.join("summary.parquet"))?;
             print_summary(&campaign, &rows);
             return Ok(());
         }
-        Prepared::Go => {}
+        Opened::Ready(folder) => folder,
+    };
+    for aside in folder.set_aside() {
+        eprintln!(
+            "damaged chunk {}: {}; set aside in {}, its runs {}..{} are run again",
+            aside.damage.file.display(),
+            aside.damage.reason,
+            aside.moved_to.display(),
+            aside.runs.start,
+            aside.runs.end
+        );
     }
-    let chunks = folder.join(CHUNKS);
-    std::fs::create_dir_all(&chunks)
-        .with_context(|| format!("cannot create {}", chunks.display()))?;
-    remove_temporaries(&folder);
-    remove_temporaries(&chunks);
-
-    let done = completed_chunks(&chunks, &ids)?;
-    let saved_before: u64 = done.iter().map(|r| r.end - r.start).sum();
+    let chunks = folder.chunks().to_path_buf();
+    let saved_before: u64 = folder.done().iter().map(|r| r.end - r.start).sum();
     if saved_before > 0 {
         eprintln!(
             "resuming: {saved_before} of {} runs are already done, in {} chunks",
             ids.end - ids.start,
-            done.len()
+            folder.done().len()
         );
     }
     let stop = stop_on_signals()?;
@@ -142,19 +132,14 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     progress.set_position(saved_before);
     let started = Instant::now();
     let mut ran = 0u64;
-    let det_ids = detectors.ids();
-    let result = missing(&ids, &done).into_iter().try_for_each(|gap| {
+    let result = folder.missing().into_iter().try_for_each(|gap| {
         execute(
             &campaign,
             &detectors,
             gap,
             opts.chunk_runs,
             |chunk| -> Result<()> {
-                let (first, last) = (chunk[0].run_id, chunk[chunk.len() - 1].run_id + 1);
-                // Scores first: the runs file completes the chunk.
-                let (runs_file, scores_file) = chunk_files(&chunks, first..last);
-                eha_store::write_parquet(&scores_file, &output::scores_table(chunk), &meta)?;
-                eha_store::write_parquet(&runs_file, &output::runs_table(chunk, &det_ids), &meta)?;
+                folder.write_chunk(chunk)?;
                 progress.inc(chunk.len() as u64);
                 ran += chunk.len() as u64;
                 if stop.load(Ordering::SeqCst) {
@@ -172,9 +157,9 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     progress.finish_and_clear();
     if let Err(err) = result {
         let saved = saved_before + ran;
-        if saved == 0 && created {
+        if saved == 0 && folder.created() {
             // Nothing of value in a folder we made: leave no trace.
-            let _ = std::fs::remove_dir_all(&folder);
+            folder.discard();
         }
         if err.is::<Interrupted>() || saved == 0 {
             return Err(err);
@@ -186,27 +171,19 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         )));
     }
 
-    let parts: Vec<Part> = completed_chunks(&chunks, &ids)?
-        .into_iter()
-        .map(|r| {
-            let (runs, scores) = chunk_files(&chunks, r);
-            Part { runs, scores }
-        })
-        .collect();
     eprintln!(
         "assembling the results of {} chunks in {}",
-        parts.len(),
-        folder.display()
+        folder.saved_chunks()?.len(),
+        folder.path().display()
     );
-    let rows =
-        assemble(&parts, ids.clone(), &folder, &campaign, &det_ids, &meta).with_context(|| {
-            format!(
-                "every run is saved in {}, but assembling them failed; once the cause is \
-                 fixed, `{resume_command}` assembles them again",
-                chunks.display()
-            )
-        })?;
-    std::fs::remove_dir_all(&chunks).with_context(|| {
+    let rows = folder.assemble(&campaign).with_context(|| {
+        format!(
+            "every run is saved in {}, but assembling them failed; once the cause is \
+             fixed, `{resume_command}` assembles them again",
+            chunks.display()
+        )
+    })?;
+    folder.remove_chunks().with_context(|| {
         format!(
             "results are complete, but {} could not be removed",
             chunks.display()
@@ -223,7 +200,7 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         first.diverged,
         ran as f64 / wall,
         rayon::current_num_threads(),
-        folder.display()
+        folder.path().display()
     );
     Ok(())
 }
@@ -257,206 +234,6 @@ fn resume_command(path: &Path, out: &Path, runs: Option<u64>, shard: Option<Shar
         cmd.push_str(&format!(" --shard {s}"));
     }
     cmd + " --resume"
-}
-
-enum Prepared {
-    /// Run the missing chunks (all of them in a fresh folder).
-    Go,
-    /// `--resume` on a folder that already holds this campaign's finished results.
-    Complete,
-}
-
-/// Check what `folder` holds against what was asked, and make it ready: refuse another
-/// campaign's results or an interrupted campaign unless `--force` or `--resume` says what to
-/// do with them, and write `campaign.toml` when starting afresh.
-fn prepare(folder: &Path, whole: bool, copy: &str, opts: &Options) -> Result<Prepared> {
-    let complete = folder.join("summary.parquet").exists();
-    let chunks = folder.join(CHUNKS);
-    let shards: Vec<PathBuf> = if whole {
-        crate::assemble::shard_folders(folder)?
-            .into_iter()
-            .map(|(_, path)| path)
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let simulation = folder.join("trace.parquet");
-    let taken = RESULTS.iter().any(|f| folder.join(f).exists()) || chunks.exists();
-    if (taken || !shards.is_empty()) && opts.force {
-        clear(folder, &shards)?;
-    } else if opts.resume && simulation.exists() {
-        bail!(
-            "{} holds a simulation ({}), not a campaign to resume; choose another --out",
-            folder.display(),
-            simulation.display()
-        );
-    } else if taken && opts.resume {
-        let theirs = std::fs::read_to_string(folder.join("campaign.toml")).with_context(|| {
-            format!(
-                "{} holds results but no campaign.toml, so they cannot be resumed; choose \
-                 another --out, or pass --force to replace them",
-                folder.display()
-            )
-        })?;
-        if let Some(diff) = first_difference(&theirs, copy) {
-            bail!(
-                "{} holds another campaign (or the same with another --runs, --shard or \
-                 eha-mc version), so it cannot be resumed: {diff}; choose another --out, or \
-                 pass --force to replace it",
-                folder.display()
-            );
-        }
-        if complete {
-            let _ = std::fs::remove_dir_all(&chunks);
-            return Ok(Prepared::Complete);
-        }
-        return Ok(Prepared::Go);
-    } else if taken && !complete {
-        bail!(
-            "{} holds an interrupted campaign (its chunks are in {}); pass --resume to \
-             continue it, or --force to discard it",
-            folder.display(),
-            chunks.display()
-        );
-    } else if taken || !shards.is_empty() {
-        let what = RESULTS
-            .iter()
-            .map(|f| folder.join(f))
-            .find(|f| f.exists())
-            .or_else(|| shards.first().cloned())
-            .unwrap_or_else(|| chunks.clone());
-        bail!(
-            "{} already holds results ({}); choose another --out, or pass --force to replace them",
-            folder.display(),
-            what.display()
-        );
-    }
-    std::fs::create_dir_all(folder)
-        .with_context(|| format!("cannot create output folder {}", folder.display()))?;
-    eha_store::write_file_atomic(&folder.join("campaign.toml"), copy.as_bytes())?;
-    Ok(Prepared::Go)
-}
-
-/// Remove what a campaign writes into `folder`, and nothing else.
-fn clear(folder: &Path, shards: &[PathBuf]) -> Result<()> {
-    let remove = |p: &Path| -> Result<()> {
-        let gone = if p.is_dir() {
-            std::fs::remove_dir_all(p)
-        } else {
-            std::fs::remove_file(p)
-        };
-        match gone {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                Err(e).with_context(|| format!("--force: cannot remove {}", p.display()))
-            }
-            _ => Ok(()),
-        }
-    };
-    for f in RESULTS.iter().chain(&["campaign.toml", CHUNKS]) {
-        remove(&folder.join(f))?;
-    }
-    shards.iter().try_for_each(|s| remove(s))
-}
-
-/// The first line where two texts differ, for a message.
-fn first_difference(a: &str, b: &str) -> Option<String> {
-    let (mut la, mut lb) = (a.lines(), b.lines());
-    for n in 1.. {
-        match (la.next(), lb.next()) {
-            (None, None) => return None,
-            (x, y) if x == y => {}
-            (x, y) => {
-                return Some(format!(
-                    "its campaign.toml has `{}` at line {n} where this one has `{}`",
-                    x.unwrap_or("(end of file)"),
-                    y.unwrap_or("(end of file)")
-                ));
-            }
-        }
-    }
-    None
-}
-
-/// A killed writer's temporaries (`.name.pid-n.tmp`): never results, safe to remove.
-fn remove_temporaries(folder: &Path) {
-    let Ok(entries) = std::fs::read_dir(folder) else {
-        return;
-    };
-    for entry in entries.filter_map(Result::ok) {
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if name.starts_with('.') && name.ends_with(".tmp") {
-            let _ = std::fs::remove_file(entry.path());
-        }
-    }
-}
-
-/// The two files of the chunk of runs `ids`.
-fn chunk_files(chunks: &Path, ids: Range<u64>) -> (PathBuf, PathBuf) {
-    let name =
-        |kind: &str| chunks.join(format!("{kind}-{:012}-{:012}.parquet", ids.start, ids.end));
-    (name("runs"), name("scores"))
-}
-
-/// The chunks in `chunks` with both files, in run-id order; each must lie inside `ids` and
-/// none may overlap another.
-fn completed_chunks(chunks: &Path, ids: &Range<u64>) -> Result<Vec<Range<u64>>> {
-    let mut done = Vec::new();
-    let entries =
-        std::fs::read_dir(chunks).with_context(|| format!("cannot list {}", chunks.display()))?;
-    for entry in entries {
-        let name = entry?.file_name().to_string_lossy().into_owned();
-        let Some(range) = name
-            .strip_prefix("runs-")
-            .and_then(|r| r.strip_suffix(".parquet"))
-            .and_then(|r| r.split_once('-'))
-            .and_then(|(a, b)| Some(a.parse::<u64>().ok()?..b.parse::<u64>().ok()?))
-        else {
-            continue;
-        };
-        if chunk_files(chunks, range.clone()).1.exists() {
-            done.push(range);
-        }
-    }
-    done.sort_by_key(|r| r.start);
-    for r in &done {
-        if r.start >= r.end || r.start < ids.start || r.end > ids.end {
-            bail!(
-                "{}: chunk of runs {}..{} lies outside this campaign's runs {}..{}",
-                chunks.display(),
-                r.start,
-                r.end,
-                ids.start,
-                ids.end
-            );
-        }
-    }
-    if let Some(w) = done.windows(2).find(|w| w[0].end > w[1].start) {
-        bail!(
-            "{}: chunks {}..{} and {}..{} overlap; the folder was changed by hand",
-            chunks.display(),
-            w[0].start,
-            w[0].end,
-            w[1].start,
-            w[1].end
-        );
-    }
-    Ok(done)
-}
-
-/// The runs of `ids` not in `done` (sorted, disjoint), as ranges.
-fn missing(ids: &Range<u64>, done: &[Range<u64>]) -> Vec<Range<u64>> {
-    let mut gaps = Vec::new();
-    let mut at = ids.start;
-    for r in done {
-        if r.start > at {
-            gaps.push(at..r.start);
-        }
-        at = at.max(r.end);
-    }
-    if at < ids.end {
-        gaps.push(at..ids.end);
-    }
-    gaps
 }
 
 /// A flag raised by the first SIGINT or SIGTERM; the second ends the process with status 130.
@@ -525,30 +302,4 @@ pub fn print_summary(campaign: &Campaign, rows: &[SummaryRow]) {
         );
     }
     println!("intervals: {}", eha_campaign::INTERVAL_METHOD);
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    #[allow(clippy::single_range_in_vec_init)] // lists of ranges, some of one
-    fn missing_runs_are_the_gaps_between_done_chunks() {
-        assert_eq!(missing(&(0..10), &[]), vec![0..10]);
-        assert_eq!(missing(&(0..10), &[0..4, 6..8]), vec![4..6, 8..10]);
-        assert_eq!(missing(&(5..10), &[5..10]), Vec::<Range<u64>>::new());
-        assert_eq!(missing(&(5..10), &[7..10]), vec![5..7]);
-    }
-
-    #[test]
-    fn the_first_difference_names_the_line() {
-        assert_eq!(first_difference("a\nb\n", "a\nb\n"), None);
-        let d = first_difference("a\nruns = 4\n", "a\nruns = 5\n").unwrap();
-        assert!(
-            d.contains("`runs = 4` at line 2") && d.contains("`runs = 5`"),
-            "{d}"
-        );
-        let d = first_difference("a\n", "a\nb\n").unwrap();
-        assert!(d.contains("(end of file)"), "{d}");
-    }
 }

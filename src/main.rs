@@ -7,11 +7,8 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 
-mod assemble;
 mod campaign;
-mod output;
 mod report;
-mod results;
 mod simulate;
 mod tune;
 
@@ -151,12 +148,27 @@ fn try_main(cli: Cli) -> Result<()> {
 /// `summary DIR`: the summary table of a campaign's results, merging its shards first.
 fn summary(dir: &Path) -> Result<()> {
     use anyhow::Context;
-    let folder = assemble::results_folder(dir)?;
+    let folder = results_folder(dir)?;
     let campaign = eha_campaign::Campaign::load(&folder.join("campaign.toml"))
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
-    let rows = results::read_summary(&folder.join("summary.parquet"))?;
+    let rows = eha_results::read_summary(&folder.join("summary.parquet"))?;
     campaign::print_summary(&campaign, &rows);
     Ok(())
+}
+
+/// The folder of a campaign's results (see [`eha_results::results_folder`]), saying on stderr
+/// when a folder of shards was merged into it.
+fn results_folder(dir: &Path) -> Result<PathBuf> {
+    let (folder, merged) = eha_results::results_folder(dir)?;
+    if let Some(m) = merged {
+        let again = if m.again {
+            " again: a shard changed since the last merge"
+        } else {
+            ""
+        };
+        eprintln!("merged {} shards into {}{again}", m.shards, dir.display());
+    }
+    Ok(folder)
 }
 
 /// Create `out` if needed, run `write` into it, and if that fails remove the folder again

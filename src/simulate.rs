@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use eha_campaign::{Campaign, RunRecord};
 use eha_sim::{Outcome, Trace, run};
 
-use crate::output;
+use eha_results::tables;
 
 pub fn simulate(path: &Path, out: &Path, run_id: u64) -> Result<()> {
     let campaign = Campaign::load(path)?;
@@ -34,15 +34,15 @@ pub fn simulate(path: &Path, out: &Path, run_id: u64) -> Result<()> {
         };
         eha_store::write_parquet(
             &trace_path,
-            &output::trace_table(&trace),
-            &output::trace_metadata(&campaign, run_id),
+            &tables::trace_table(&trace),
+            &tables::trace_metadata(&campaign, run_id),
         )?;
         eha_store::write_parquet(
             &out.join("scores.parquet"),
-            &output::scores_table(std::slice::from_ref(&record)),
-            &output::trace_metadata(&campaign, run_id),
+            &tables::scores_table(std::slice::from_ref(&record)),
+            &tables::trace_metadata(&campaign, run_id),
         )?;
-        output::write_campaign_copy(out, &campaign, None)?;
+        tables::write_campaign_copy(out, &campaign, None)?;
         Ok(())
     })?;
 

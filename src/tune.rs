@@ -6,13 +6,13 @@ use anyhow::{Context, Result, bail};
 use eha_campaign::{SummaryRow, choose_threshold, runs_to_show_zero, wilson95};
 use eha_sim::DetectorId;
 
-use crate::results::read_summary;
+use eha_results::read_summary;
 
 pub fn tune(dir: &Path, max_false_alarm: f64) -> Result<()> {
     if !(0.0..=1.0).contains(&max_false_alarm) {
         bail!("--max-false-alarm {max_false_alarm}: a probability, allowed 0 to 1");
     }
-    let path = crate::assemble::results_folder(dir)?.join("summary.parquet");
+    let path = crate::results_folder(dir)?.join("summary.parquet");
     let rows = read_summary(&path)
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
     println!("target: upper 95 % bound of P(false alarm) <= {max_false_alarm}");

@@ -44,6 +44,108 @@ fn results_do_not_depend_on_the_thread_count() {
     );
 }
 
+/// Full-plant runs with the paper's load form (`alpha = 1`): the runs that go through the SIMD
+/// lanes (`eha_sim::run_batch`), more of them than one batch of lanes holds.
+const LANES: &str = r#"
+name = "lanes"
+seed = 5
+runs = 80
+duration_s = 3.0
+[simulation]
+plant = "full"
+integrator = "INTEGRATOR"
+[load]
+k_aero = { dist = "uniform", min = 2.0, max = 5.0 }
+alpha = 1.0
+f_0 = { dist = "uniform", min = -60.0, max = 60.0 }
+[command]
+period = 2.0
+[sensor]
+sigma_y = { dist = "log_uniform", min = 1e-5, max = 1e-4 }
+[truth]
+b = { dist = "normal", mean = 1.0e9, sd = 1.5e8, min = 0.6e9, max = 1.4e9 }
+m = { dist = "uniform", min = 90.0, max = 110.0 }
+f_v = { dist = "uniform", min = 100.0, max = 200.0 }
+[fault]
+onset_s = { dist = "uniform", min = 0.5, max = 2.0 }
+duration_s = { dist = "uniform", min = 0.5, max = 1.0 }
+[fault.mix]
+none = 1.0
+jam = 1.0
+friction = 1.0
+force = 1.0
+[fault.jam]
+lock_at_onset = 0.5
+position = { dist = "uniform", min = 0.02, max = 0.15 }
+vibration = { dist = "uniform", min = 0.0, max = 0.015 }
+[decision]
+gammas = [1.0, 2.0]
+confirmations = [1, 10]
+"#;
+
+/// The lanes give the same rows on 1 thread in batches of 32 as on 2 threads in chunks of
+/// 24 runs (so each batch of lanes holds other runs), for both integrators of the lanes, and
+/// the one-run reference path (`simulate --from`) gives the same scores as the lanes.
+#[test]
+fn lane_runs_do_not_depend_on_the_thread_count_or_the_batching() {
+    for integrator in ["lawson", "rk4"] {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("lanes.toml");
+        std::fs::write(&file, LANES.replace("INTEGRATOR", integrator)).unwrap();
+        let (one, two) = (dir.path().join("one"), dir.path().join("two"));
+        let campaign = |out: &Path, chunk: &str, threads| {
+            ok(eha_mc(
+                &[
+                    "campaign",
+                    file.to_str().unwrap(),
+                    "--out",
+                    out.to_str().unwrap(),
+                    "--chunk-runs",
+                    chunk,
+                ],
+                Some(threads),
+            ))
+        };
+        assert!(campaign(&one, "80", 1).contains("on 1 threads"));
+        assert!(campaign(&two, "24", 2).contains("on 2 threads"));
+        common::assert_same_results(&one, &two);
+
+        let runs = read(one.join("runs.parquet"));
+        let text = |name: &str| match &runs.column(name).unwrap().data {
+            ColumnData::Str(v) => v.clone(),
+            _ => panic!("{name} is text"),
+        };
+        assert!(text("plant").iter().all(|p| p == "full"), "{integrator}");
+        let ColumnData::F64(alpha) = &runs.column("alpha").unwrap().data else {
+            panic!()
+        };
+        assert!(alpha.iter().all(|a| *a == 1.0), "the lanes' load form");
+        let kinds = text("fault_kind");
+        let scores = read(one.join("scores.parquet"));
+        for kind in ["jam", "force"] {
+            let run = kinds.iter().position(|k| k == kind).unwrap() as u64;
+            let replay = dir.path().join(format!("replay-{run}"));
+            ok(eha_mc(
+                &[
+                    "simulate",
+                    "--from",
+                    one.to_str().unwrap(),
+                    "--run",
+                    &run.to_string(),
+                    "--out",
+                    replay.to_str().unwrap(),
+                ],
+                None,
+            ));
+            assert_eq!(
+                rows_of(&read(replay.join("scores.parquet")), run),
+                rows_of(&scores, run),
+                "{integrator}: run {run} ({kind}) alone and in the lanes"
+            );
+        }
+    }
+}
+
 #[test]
 fn replay_reproduces_a_runs_scores_and_marks_its_fault_window() {
     let dir = tempfile::tempdir().unwrap();
@@ -234,7 +336,10 @@ fn results_open_in_duckdb() {
             !required,
             "{python} cannot import duckdb, and EHA_MC_REQUIRE_DUCKDB=1"
         );
-        eprintln!("skipped: {python} has no duckdb (bash .ci/run installs it)");
+        common::skipped(
+            "results_open_in_duckdb",
+            &format!("{python} has no duckdb (bash .ci/run installs it)"),
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();

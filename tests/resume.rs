@@ -273,3 +273,98 @@ fn resume_starts_a_fresh_folder_and_refuses_a_foreign_one() {
         &["no campaign.toml", "cannot be resumed"],
     );
 }
+
+/// A chunk cut short (as a filesystem that does not keep renames atomic can leave one), one
+/// holding another chunk's scores, and one with a column missing are named on stderr, set
+/// aside into `damaged/` and run again: the results equal the uninterrupted ones.
+#[test]
+fn resume_sets_damaged_chunks_aside_and_runs_them_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = common::small_campaign(dir.path());
+    let whole = dir.path().join("whole");
+    run_campaign(&file, &whole, Some(2));
+
+    // Save chunks 0..16 of 24, in chunks of 4 runs: a folder where the chunk 16..20 must go
+    // stops the campaign there (resumed from a folder holding only that and campaign.toml).
+    let out = dir.path().join("damaged");
+    let chunk =
+        |kind: &str, a: u64| out.join(format!("chunks/{kind}-{a:012}-{:012}.parquet", a + 4));
+    std::fs::create_dir_all(chunk("scores", 16)).unwrap();
+    std::fs::copy(whole.join("campaign.toml"), out.join("campaign.toml")).unwrap();
+    let campaign = |extra: &[&str]| {
+        let args = [
+            &[
+                "campaign",
+                arg(&file),
+                "--out",
+                arg(&out),
+                "--chunk-runs",
+                "4",
+            ],
+            extra,
+        ];
+        eha_mc(&args.concat(), Some(2))
+    };
+    refused(campaign(&["--resume"]), &["16 of 24 runs are saved"]);
+    std::fs::remove_dir(chunk("scores", 16)).unwrap();
+
+    let truncated = chunk("runs", 0);
+    let bytes = std::fs::read(&truncated).unwrap();
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let foreign = chunk("scores", 4);
+    std::fs::copy(chunk("scores", 8), &foreign).unwrap();
+    let narrowed = chunk("runs", 12);
+    let (mut table, meta) = read_with_metadata(&narrowed);
+    table.columns.retain(|c| c.name != "a_v");
+    eha_store::write_parquet(&narrowed, &table, &meta).unwrap();
+
+    let res = campaign(&["--resume"]);
+    let stderr = String::from_utf8_lossy(&res.stderr).into_owned();
+    ok(res);
+    for (file, reason) in [
+        (&truncated, "PAR1"),
+        (&foreign, "scores of run 8 where run 4 belongs"),
+        (&narrowed, "column `a_v` is missing"),
+    ] {
+        let said = format!("damaged chunk {}: ", file.display());
+        let line = stderr.lines().find(|l| l.starts_with(&said));
+        assert!(
+            line.is_some_and(|l| l.contains(reason) && l.contains("set aside in")),
+            "{said}... {reason}: {stderr}"
+        );
+    }
+    assert!(
+        stderr.contains("resuming: 4 of 24 runs are already done, in 1 chunks"),
+        "{stderr}"
+    );
+    let kept = std::fs::read_dir(out.join("damaged")).unwrap().count();
+    assert_eq!(kept, 6, "both files of the 3 damaged chunks are kept");
+    assert!(!out.join("chunks").exists());
+    assert_same_results(&whole, &out);
+}
+
+/// While a campaign writes a folder, a second one on it is refused; the lock goes with the
+/// process, even when it is killed.
+#[test]
+fn a_second_campaign_on_a_folder_being_written_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = long_campaign(dir.path());
+    let out = dir.path().join("busy");
+    let mut child = start(&file, &out);
+    wait_for_chunks(&out, 1);
+    for extra in [&["--resume"][..], &["--force"], &[]] {
+        let args = [&["campaign", arg(&file), "--out", arg(&out)], extra].concat();
+        refused(
+            eha_mc(&args, None),
+            &[&out.display().to_string(), "another campaign is writing it"],
+        );
+    }
+    assert!(!out.join("summary.parquet").exists());
+    child.kill().unwrap(); // SIGKILL: no chance to unlock
+    child.wait().unwrap();
+    eha_results::FolderLock::exclusive(&out).expect("the killed campaign's lock is gone");
+    assert!(
+        runs_in_chunks(&out) >= 5,
+        "the first campaign's chunks are kept"
+    );
+}

@@ -23,7 +23,10 @@ fn a_slurm_array_gives_the_unsharded_results() {
             std::env::var_os("EHA_MC_REQUIRE_SLURM").is_none(),
             "EHA_MC_REQUIRE_SLURM is set but SLURM_CONF is not: no cluster to submit to"
         );
-        eprintln!("skipped: no Slurm cluster (SLURM_CONF unset)");
+        common::skipped(
+            "a_slurm_array_gives_the_unsharded_results",
+            "no Slurm cluster (SLURM_CONF unset; .ci/run starts one)",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();

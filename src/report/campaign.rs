@@ -1,26 +1,20 @@
-//! The report of a campaign: trade-off figures, headline numbers and what drives false alarms.
+//! The report of a campaign: trade-off figures, headline numbers and what drives false alarms,
+//! drawn from eha-results' [`Analysis`] of its folder.
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use eha_campaign::{Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, SummaryRow, choose_threshold};
+use eha_campaign::{INTERVAL_METHOD, PERCENTILE_METHOD, SummaryRow};
 use eha_report::{Band, Bar, Marker, Plot, Series, bar_plot, histogram, line_plot};
+use eha_results::Analysis;
+use eha_results::schema::runs::SAMPLED;
 use eha_sim::DetectorId;
 
 use super::{Page, fmt};
-use crate::results::{Loaded, read_summary};
 use crate::tune::costs;
-
-/// Sampled quantities whose influence on false alarms the report ranks (runs.parquet names).
-const PARAMETERS: [&str; 18] = [
-    "K_aero", "alpha", "F_0", "sigma_y", "A", "P_c", "R", "K_i", "K_emf", "D", "M", "S", "F_V",
-    "K_dP", "B", "V_0", "J", "K_L",
-];
 
 /// A 95 % interval `(estimate, low, high)`.
 type Interval = (f64, f64, f64);
-/// Per detector, each sampled quantity's rank correlation with the fault-free peak ratio.
-type Drivers = Vec<(DetectorId, Vec<(String, f64)>)>;
 
 fn label(det: DetectorId) -> &'static str {
     match det {
@@ -29,50 +23,55 @@ fn label(det: DetectorId) -> &'static str {
     }
 }
 
+/// Each detector with its threshold of one kind (tuned, or the paper's), if it has one.
+type Picked<'a> = [(DetectorId, Option<&'a SummaryRow>)];
+
 pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> Result<String> {
-    let rows = read_summary(&dir.join("summary.parquet"))?;
-    let summary = Loaded::read(&dir.join("summary.parquet"))?;
-    let campaign = Campaign::load(&dir.join("campaign.toml"))?;
-    let version = summary
-        .meta("eha_mc.version")
-        .unwrap_or("unknown")
-        .to_owned();
-    let confirmations = &campaign.grid.confirmations;
-    let detectors: Vec<DetectorId> = DetectorId::ALL
-        .into_iter()
-        .filter(|d| rows.iter().any(|r| r.detector == *d))
-        .collect();
-    let of = |det: DetectorId, n_c: u32| -> Vec<&SummaryRow> {
-        rows.iter()
-            .filter(|r| r.detector == det && r.n_c == n_c)
-            .collect()
-    };
-    let curves = || {
-        detectors.iter().enumerate().flat_map(move |(d, &det)| {
-            confirmations
-                .iter()
-                .enumerate()
-                .map(move |(c, &n_c)| (d * confirmations.len() + c, det, n_c))
-        })
-    };
-    let first = &rows[0];
-    let tuned: Vec<(DetectorId, Option<&SummaryRow>)> = detectors
-        .iter()
-        .map(|&d| (d, choose_threshold(&rows, d, max_false_alarm)))
-        .collect();
-    let paper: Vec<(DetectorId, Option<&SummaryRow>)> = detectors
-        .iter()
-        .map(|&d| {
-            (
-                d,
-                rows.iter().find(|r| {
-                    r.detector == d && (r.gamma - 1.0).abs() < 1e-12 && r.n_c == confirmations[0]
-                }),
-            )
-        })
-        .collect();
+    let analysis = Analysis::of(dir, max_false_alarm)?;
+    let (tuned, paper) = (
+        pick(&analysis.detectors, &analysis.tuned),
+        pick(&analysis.detectors, &analysis.paper),
+    );
 
     let mut page = Page::default();
+    header(&mut page, &analysis, regenerate);
+    page.line("## Findings\n");
+    findings(&mut page, &analysis, &tuned, &paper);
+    headline(&mut page, &tuned, &paper, max_false_alarm);
+    by_fault_kind(&mut page, &analysis);
+    page.line("## Figures\n");
+    curve_figures(&mut page, out, &analysis, &paper)?;
+    latency_histogram(&mut page, out, &analysis, &tuned)?;
+    drivers_figure(&mut page, out, &analysis)?;
+    page.line("## Settings\n");
+    page.line(format!(
+        "```toml\n{}```\n",
+        analysis.campaign.resolved_toml()
+    ));
+    Ok(page.finish())
+}
+
+/// Each detector with its row of `rows`.
+fn pick<'a>(
+    detectors: &[DetectorId],
+    rows: &'a [Option<SummaryRow>],
+) -> Vec<(DetectorId, Option<&'a SummaryRow>)> {
+    detectors
+        .iter()
+        .copied()
+        .zip(rows.iter().map(Option::as_ref))
+        .collect()
+}
+
+/// Title, what was run, and how the numbers are computed.
+fn header(page: &mut Page, analysis: &Analysis, regenerate: &str) {
+    let Analysis {
+        campaign,
+        version,
+        rows,
+        ..
+    } = analysis;
+    let first = &rows[0];
     page.line(format!("# Campaign `{}`\n", campaign.name));
     page.line(format!(
         "Program {version}; {} runs of {} s on the {} plant (seed {}): {} counted, {} with a fault \
@@ -91,14 +90,13 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
     page.line(format!(
         "Intervals: {INTERVAL_METHOD}. Latency percentiles: {PERCENTILE_METHOD}.\n"
     ));
+}
 
-    let drivers = drivers(dir, &detectors)?;
-    page.line("## Findings\n");
-    findings(&mut page, &tuned, &paper, &drivers, max_false_alarm);
-
+/// The paper's and the tuned threshold of each detector, with what they cost.
+fn headline(page: &mut Page, tuned: &Picked, paper: &Picked, max_false_alarm: f64) {
     page.line("## Headline numbers\n");
     let mut table = Vec::new();
-    for ((det, at_paper), (_, at_tuned)) in paper.iter().zip(&tuned) {
+    for ((det, at_paper), (_, at_tuned)) in paper.iter().zip(tuned) {
         for (which, row) in [
             ("paper's bound", at_paper),
             (&*format!("tuned for P(FA) <= {max_false_alarm}"), at_tuned),
@@ -142,10 +140,25 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
         ],
         &table,
     );
+}
 
-    let tuned_scores = scores_at(dir, &tuned)?;
-    by_fault_kind(&mut page, dir, &tuned, &tuned_scores)?;
-
+/// The false-alarm, missed-detection and latency curves against gamma, and the trade-off.
+fn curve_figures(page: &mut Page, out: &Path, analysis: &Analysis, paper: &Picked) -> Result<()> {
+    let Analysis {
+        campaign,
+        detectors,
+        ..
+    } = analysis;
+    let confirmations = &campaign.grid.confirmations;
+    let of = |det: DetectorId, n_c: u32| analysis.curve(det, n_c);
+    let curves = || {
+        detectors.iter().enumerate().flat_map(move |(d, &det)| {
+            confirmations
+                .iter()
+                .enumerate()
+                .map(move |(c, &n_c)| (d * confirmations.len() + c, det, n_c))
+        })
+    };
     page.line("## Figures\n");
     let gamma_curve = |get: &dyn Fn(&SummaryRow) -> Option<Interval>| {
         let mut series = Vec::new();
@@ -287,10 +300,21 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
         page.figure(file, caption);
     }
 
+    Ok(())
+}
+
+/// Latency histogram at the tuned thresholds.
+fn latency_histogram(
+    page: &mut Page,
+    out: &Path,
+    analysis: &Analysis,
+    tuned: &Picked,
+) -> Result<()> {
+    let max_false_alarm = analysis.target;
     // Latency histogram at the tuned thresholds.
     let groups: Vec<(String, Vec<f64>)> = tuned
         .iter()
-        .zip(&tuned_scores)
+        .zip(&analysis.tuned_scores)
         .filter_map(|((det, row), rows)| row.map(|r| (det, r, rows)))
         .map(|(det, r, rows)| {
             let values = rows
@@ -320,15 +344,21 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
         page.figure("latency_hist.svg", &format!("Distribution of detection latency at the thresholds tuned for P(false alarm) <= {max_false_alarm}"));
     }
 
-    let bars: Vec<Bar> = PARAMETERS
+    Ok(())
+}
+
+/// Each sampled quantity's rank correlation with the fault-free peak ratio, per detector.
+fn drivers_figure(page: &mut Page, out: &Path, analysis: &Analysis) -> Result<()> {
+    let bars: Vec<Bar> = SAMPLED
         .iter()
         .filter_map(|p| {
-            let values: Vec<Option<f64>> = drivers
+            let values: Vec<Option<f64>> = analysis
+                .drivers
                 .iter()
-                .map(|(_, d)| d.iter().find(|(n, _)| n == p).map(|(_, r)| *r))
+                .map(|d| d.iter().find(|(n, _)| n == p.name()).map(|(_, r)| *r))
                 .collect();
             values.iter().any(Option::is_some).then(|| Bar {
-                category: (*p).into(),
+                category: p.name().into(),
                 values,
             })
         })
@@ -338,7 +368,7 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
             "*No sensitivity figure: no sampled quantity varies over the fault-free runs.*\n",
         );
     } else {
-        let names: Vec<&str> = detectors.iter().map(|d| label(*d)).collect();
+        let names: Vec<&str> = analysis.detectors.iter().map(|d| label(*d)).collect();
         bar_plot(
             &out.join("drivers.svg"),
             "What drives false alarms",
@@ -349,105 +379,30 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
         page.figure("drivers.svg", "Spearman rank correlation of each sampled quantity with the fault-free peak ratio |F_hat| / bound (the smallest gamma free of false alarms), over the runs without a fault; quantities that do not vary are left out");
     }
 
-    page.line("## Settings\n");
-    page.line(format!("```toml\n{}```\n", campaign.resolved_toml()));
-    Ok(page.finish())
-}
-
-/// One score of a run at a tuned threshold.
-struct TunedScore {
-    run_id: u64,
-    detected: Option<bool>,
-    latency: Option<f64>,
-}
-
-/// The scores at each detector's tuned threshold (empty where none is tuned), read from
-/// `scores.parquet` piece by piece: the report's memory does not grow with the 16 or more
-/// score rows of every run, only with the one row per run and tuned threshold it keeps.
-fn scores_at(
-    dir: &Path,
-    tuned: &[(DetectorId, Option<&SummaryRow>)],
-) -> Result<Vec<Vec<TunedScore>>> {
-    let path = dir.join("scores.parquet");
-    let mut kept: Vec<Vec<TunedScore>> = tuned.iter().map(|_| Vec::new()).collect();
-    for piece in eha_store::read_parquet_pieces(&path, 64 * 1024)? {
-        let piece = Loaded::from_table(piece?, &path);
-        let (run, det, gamma, n_c) = (
-            piece.u64s("run_id")?,
-            piece.strs("detector")?,
-            piece.f64s_full("gamma")?,
-            piece.u64s("n_c")?,
-        );
-        let (detected, latency) = (piece.bools("detected")?, piece.f64s("latency_s")?);
-        for (t, (d, row)) in tuned.iter().enumerate() {
-            let Some(r) = row else { continue };
-            for i in 0..run.len() {
-                if det[i].as_deref() == Some(d.name())
-                    && gamma[i] == r.gamma
-                    && n_c[i] == u64::from(r.n_c)
-                {
-                    kept[t].push(TunedScore {
-                        run_id: run[i],
-                        detected: detected[i],
-                        latency: latency[i],
-                    });
-                }
-            }
-        }
-    }
-    Ok(kept)
+    Ok(())
 }
 
 /// Missed detections and median latency per fault kind at the tuned thresholds: which faults
 /// a threshold catches late or not at all.
-fn by_fault_kind(
-    page: &mut Page,
-    dir: &Path,
-    tuned: &[(DetectorId, Option<&SummaryRow>)],
-    at_tuned: &[Vec<TunedScore>],
-) -> Result<()> {
-    let runs = Loaded::read(&dir.join("runs.parquet"))?;
-    let (ids, kind, lock) = (
-        runs.u64s("run_id")?,
-        runs.strs("fault_kind")?,
-        runs.strs("jam_lock")?,
-    );
-    let kind_of: std::collections::HashMap<u64, String> = (0..ids.len())
-        .map(|i| {
-            let k = kind[i].clone().unwrap_or_default();
-            (
-                ids[i],
-                lock[i]
-                    .as_ref()
-                    .map_or(k.clone(), |l| format!("{k} at {l}")),
-            )
+fn by_fault_kind(page: &mut Page, analysis: &Analysis) {
+    let table: Vec<Vec<String>> = analysis
+        .by_fault_kind
+        .iter()
+        .map(|k| {
+            vec![
+                format!(
+                    "{} at gamma = {}, n_c = {}",
+                    label(k.detector),
+                    k.threshold.gamma,
+                    k.threshold.n_c
+                ),
+                k.kind.clone(),
+                k.fault_runs.to_string(),
+                format!("{:.1} %", 100.0 * k.missed as f64 / k.fault_runs as f64),
+                fmt(k.median_latency.map(|l| l * 1e3), 0),
+            ]
         })
         .collect();
-    let mut table = Vec::new();
-    for ((d, row), rows) in tuned.iter().zip(at_tuned) {
-        let Some(r) = row else { continue };
-        let mut per_kind: std::collections::BTreeMap<&str, (u64, u64, Vec<f64>)> =
-            Default::default();
-        for score in rows {
-            let Some(hit) = score.detected else { continue };
-            let entry = per_kind.entry(kind_of[&score.run_id].as_str()).or_default();
-            entry.0 += 1;
-            entry.1 += u64::from(!hit);
-            entry.2.extend(score.latency);
-        }
-        for (k, (n, missed, mut lat)) in per_kind {
-            lat.sort_by(f64::total_cmp);
-            // Nearest rank, as the summary's percentiles.
-            let median = (!lat.is_empty()).then(|| lat[(lat.len() - 1) / 2] * 1e3);
-            table.push(vec![
-                format!("{} at gamma = {}, n_c = {}", label(*d), r.gamma, r.n_c),
-                k.to_string(),
-                n.to_string(),
-                format!("{:.1} %", 100.0 * missed as f64 / n as f64),
-                fmt(median, 0),
-            ]);
-        }
-    }
     if !table.is_empty() {
         page.line("### By fault kind, at the tuned thresholds\n");
         page.table(
@@ -461,90 +416,18 @@ fn by_fault_kind(
             &table,
         );
     }
-    Ok(())
-}
-
-/// Per detector, the rank correlation of every varying sampled quantity with the fault-free
-/// peak ratio, over the counted runs in which no fault engaged.
-fn drivers(dir: &Path, detectors: &[DetectorId]) -> Result<Drivers> {
-    let runs = Loaded::read(&dir.join("runs.parquet"))?;
-    let engaged = runs.f64s("engaged_s")?;
-    let diverged = runs.bools("diverged")?;
-    let keep: Vec<usize> = (0..engaged.len())
-        .filter(|&i| engaged[i].is_none() && diverged[i] == Some(false))
-        .collect();
-    detectors
-        .iter()
-        .map(|&det| {
-            let peak = runs.f64s(&format!("peak_ratio_{}", det.name()))?;
-            let mut out = Vec::new();
-            for p in PARAMETERS {
-                let values = runs.f64s_full(p)?;
-                let rows: Vec<(f64, f64)> = keep
-                    .iter()
-                    .filter_map(|&i| Some((values[i], peak[i]?)))
-                    .collect();
-                if let Some(rho) = spearman(&rows) {
-                    out.push((p.to_string(), rho));
-                }
-            }
-            Ok((det, out))
-        })
-        .collect()
-}
-
-/// Spearman's rank correlation (ties get their mean rank); `None` when either side is constant
-/// or there are fewer than 3 pairs.
-fn spearman(pairs: &[(f64, f64)]) -> Option<f64> {
-    if pairs.len() < 3 {
-        return None;
-    }
-    let ranks = |v: Vec<f64>| -> Vec<f64> {
-        let mut idx: Vec<usize> = (0..v.len()).collect();
-        idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
-        let mut r = vec![0.0; v.len()];
-        let mut i = 0;
-        while i < idx.len() {
-            let mut j = i;
-            while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
-                j += 1;
-            }
-            let mean = (i + j) as f64 / 2.0;
-            for &k in &idx[i..=j] {
-                r[k] = mean;
-            }
-            i = j + 1;
-        }
-        r
-    };
-    let (a, b) = (
-        ranks(pairs.iter().map(|p| p.0).collect()),
-        ranks(pairs.iter().map(|p| p.1).collect()),
-    );
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let cov: f64 = a.iter().zip(&b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let (va, vb) = (
-        a.iter().map(|x| (x - ma).powi(2)).sum::<f64>(),
-        b.iter().map(|y| (y - mb).powi(2)).sum::<f64>(),
-    );
-    (va > 0.0 && vb > 0.0).then(|| cov / (va * vb).sqrt())
 }
 
 /// A few sentences a control engineer can act on, from the numbers.
 fn findings(
     page: &mut Page,
+    analysis: &Analysis,
     tuned: &[(DetectorId, Option<&SummaryRow>)],
     paper: &[(DetectorId, Option<&SummaryRow>)],
-    drivers: &Drivers,
-    target: f64,
 ) {
+    let target = analysis.target;
     let md = |r: &SummaryRow| r.md.map_or(0.0, |m| m.0);
-    let best = tuned
-        .iter()
-        .filter_map(|(d, r)| r.map(|r| (*d, r)))
-        .min_by(|a, b| md(a.1).total_cmp(&md(b.1)));
-    match best {
+    match analysis.best() {
         Some((det, r)) => page.line(format!(
             "- **Use the {} at gamma = {}, n_c = {}.** It is the detector that meets P(false alarm) <= {target} \
              (upper 95 % bound) while missing fewest faults: {}.",
@@ -581,7 +464,7 @@ fn findings(
             ));
         }
     }
-    for (det, list) in drivers {
+    for (det, list) in analysis.detectors.iter().zip(&analysis.drivers) {
         let mut ranked = list.clone();
         ranked.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
         let top: Vec<String> = ranked
@@ -594,27 +477,4 @@ fn findings(
         }
     }
     page.line("");
-}
-
-#[cfg(test)]
-mod tests {
-    use super::spearman;
-
-    #[test]
-    fn spearman_is_one_for_monotone_data_and_handles_ties() {
-        let up: Vec<(f64, f64)> = (0..10)
-            .map(|i| (f64::from(i), f64::from(i).exp()))
-            .collect();
-        assert!((spearman(&up).unwrap() - 1.0).abs() < 1e-12);
-        let down: Vec<(f64, f64)> = (0..10).map(|i| (f64::from(i), -f64::from(i))).collect();
-        assert!((spearman(&down).unwrap() + 1.0).abs() < 1e-12);
-        // Reference: scipy.stats.spearmanr([1, 2, 2, 3], [1, 3, 2, 4]) = 0.9486832980505138.
-        let ties = [(1.0, 1.0), (2.0, 3.0), (2.0, 2.0), (3.0, 4.0)];
-        assert!((spearman(&ties).unwrap() - 0.948_683_298_050_513_8).abs() < 1e-12);
-        assert_eq!(
-            spearman(&[(1.0, 1.0), (1.0, 2.0), (1.0, 3.0)]),
-            None,
-            "constant side"
-        );
-    }
 }

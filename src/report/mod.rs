@@ -11,8 +11,8 @@ mod trace;
 pub fn report(dir: &Path, out: Option<&Path>, max_false_alarm: f64) -> Result<()> {
     let out = out.map_or_else(|| dir.join("report"), Path::to_owned);
     let merged;
-    let dir = if crate::assemble::holds_parts(dir) {
-        merged = crate::assemble::results_folder(dir)?;
+    let dir = if eha_results::holds_parts(dir) {
+        merged = crate::results_folder(dir)?;
         &merged
     } else {
         dir

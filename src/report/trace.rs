@@ -6,42 +6,50 @@ use anyhow::{Context, Result};
 use eha_campaign::Campaign;
 use eha_report::{Plot, Series, Shade, decimate, line_plot};
 
+use eha_results::ResultFile;
+use eha_results::schema::ColumnSpec;
+use eha_results::schema::{scores as s, trace as t};
+use eha_results::tables::{ALARM_THRESHOLD_KEY, RUN_ID_KEY, VERSION_KEY};
+
 use super::{Page, fmt};
-use crate::results::Loaded;
 
 /// Points per series in a trace figure (min and max of each bucket: spikes survive).
 const BUCKETS: usize = 1500;
 /// The paper clips its load plots at +-500 N.
 const CLIP: f64 = 500.0;
 
+/// The paper's two detectors, whose estimates the figures compare.
+const PI: &str = "pi";
+const FO: &str = "fo";
+
 pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
-    let trace = Loaded::read(&dir.join("trace.parquet"))?;
-    let scores = Loaded::read(&dir.join("scores.parquet"))?;
+    let trace = ResultFile::read(&dir.join("trace.parquet"))?;
+    let scores = ResultFile::read(&dir.join("scores.parquet"))?;
     let campaign = Campaign::load(&dir.join("campaign.toml"))?;
     let run_id: u64 = trace
-        .meta("eha_mc.run_id")
+        .meta(RUN_ID_KEY)
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
     let threshold = trace
-        .meta("eha_mc.alarm_threshold")
+        .meta(ALARM_THRESHOLD_KEY)
         .unwrap_or("the grid's first")
         .to_owned();
-    let version = trace.meta("eha_mc.version").unwrap_or("unknown").to_owned();
-    let col = |name: &str| trace.f64s_full(name);
-    let (t, x_c, x_r, x) = (col("t")?, col("x_c")?, col("x_r")?, col("x")?);
-    let (y, f_aero, bound) = (col("y")?, col("f_aero")?, col("bound")?);
-    let (f_pi, f_fo) = (col("f_hat_pi")?, col("f_hat_fo")?);
-    let flags = |name: &str| -> Result<Vec<bool>> {
+    let version = trace.meta(VERSION_KEY).unwrap_or("unknown").to_owned();
+    let col = |column: &ColumnSpec| trace.f64s_full(column);
+    let (t, x_c, x_r, x) = (col(&t::T)?, col(&t::X_C)?, col(&t::X_R)?, col(&t::X)?);
+    let (y, f_aero, bound) = (col(&t::Y)?, col(&t::F_AERO)?, col(&t::BOUND)?);
+    let (f_pi, f_fo) = (col(&t::F_HAT.of(PI))?, col(&t::F_HAT.of(FO))?);
+    let flags = |column: &ColumnSpec| -> Result<Vec<bool>> {
         Ok(trace
-            .bools(name)?
+            .bools(column)?
             .into_iter()
             .map(|b| b.unwrap_or(false))
             .collect())
     };
     let (a_pi, a_fo, active) = (
-        flags("alarm_pi")?,
-        flags("alarm_fo")?,
-        flags("fault_active")?,
+        flags(&t::ALARM.of(PI))?,
+        flags(&t::ALARM.of(FO))?,
+        flags(&t::FAULT_ACTIVE)?,
     );
     let windows = windows(&t, &active);
     let shades = |label: &str| {
@@ -139,31 +147,30 @@ pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
         t.len() as f64 * campaign.spec.simulation.t_s,
         campaign.spec.simulation.t_s,
     ));
-    let s = campaign.scenario(run_id);
-    let fault = s.fault.map_or_else(
-        || "none".into(),
-        |f| {
-            format!(
-                "{:?}, onset {} s, duration {} s",
-                f.kind, f.onset, f.duration
-            )
-        },
-    );
+    let scenario = campaign.scenario(run_id);
+    let fault = scenario
+        .fault
+        .map_or_else(|| "none".into(), |f| f.to_string());
     page.line(format!(
         "Scenario: load K_aero = {}, alpha = {}, F_0 = {} N; command A = {} m, P_c = {} s; \
          sensor noise sigma_y = {} m; fault: {fault}.\n",
-        s.load.k_aero, s.load.alpha, s.load.f_0, s.command.amplitude, s.command.period, s.sigma_y
+        scenario.load.k_aero,
+        scenario.load.alpha,
+        scenario.load.f_0,
+        scenario.command.amplitude,
+        scenario.command.period,
+        scenario.sigma_y
     ));
     if campaign.name == "paper" {
         paper_comparison(
             &mut page,
-            &s,
+            &scenario,
             &t,
             &x_c,
             &x_r,
             &f_aero,
             &bound,
-            &[("PI observer", "pi", &f_pi), ("first-order", "fo", &f_fo)],
+            &[("PI observer", PI, &f_pi), ("first-order", FO, &f_fo)],
             &scores,
         )?;
     }
@@ -197,16 +204,19 @@ fn windows(t: &[f64], active: &[bool]) -> Vec<(f64, f64)> {
     out
 }
 
-fn scores_table(page: &mut Page, scores: &Loaded) -> Result<()> {
-    let det = scores.strs("detector")?;
-    let (gamma, n_c) = (scores.f64s_full("gamma")?, scores.u64s("n_c")?);
-    let detected = scores.bools("detected")?;
+fn scores_table(page: &mut Page, scores: &ResultFile) -> Result<()> {
+    let det = scores.strs(&s::DETECTOR)?;
+    let (gamma, n_c) = (scores.f64s_full(&s::GAMMA)?, scores.u64s(&s::N_C)?);
+    let detected = scores.bools(&s::DETECTED)?;
     let (latency, fall, off) = (
-        scores.f64s("latency_s")?,
-        scores.f64s("fall_s")?,
-        scores.f64s("off_after_release_s")?,
+        scores.f64s(&s::LATENCY_S)?,
+        scores.f64s(&s::FALL_S)?,
+        scores.f64s(&s::OFF_AFTER_RELEASE_S)?,
     );
-    let (episodes, fa_time) = (scores.u64s("fa_episodes")?, scores.f64s_full("fa_time_s")?);
+    let (episodes, fa_time) = (
+        scores.u64s(&s::FA_EPISODES)?,
+        scores.f64s_full(&s::FA_TIME_S)?,
+    );
     let rows: Vec<Vec<String>> = (0..gamma.len())
         .map(|i| {
             vec![
@@ -253,10 +263,10 @@ fn paper_comparison(
     f_aero: &[f64],
     bound: &[f64],
     estimates: &[(&str, &str, &Vec<f64>)],
-    scores: &Loaded,
+    scores: &ResultFile,
 ) -> Result<()> {
-    let det = scores.strs("detector")?;
-    let (latency, fall) = (scores.f64s("latency_s")?, scores.f64s("fall_s")?);
+    let det = scores.strs(&s::DETECTOR)?;
+    let (latency, fall) = (scores.f64s(&s::LATENCY_S)?, scores.f64s(&s::FALL_S)?);
     // The grid's first point of each detector is the paper's threshold in campaigns/paper.toml.
     let first = |name: &str| det.iter().position(|d| d.as_deref() == Some(name));
     page.line("## Comparison with the paper\n");
@@ -284,7 +294,7 @@ fn paper_comparison(
             .fold(0.0, f64::max);
         let verdict = |ok: bool| if ok { "matches" } else { "**differs**" };
         held_on |= fall[i].is_none();
-        if name == "fo" {
+        if name == FO {
             fo_peak = peak;
         }
         rows.push(vec![

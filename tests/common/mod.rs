@@ -135,6 +135,13 @@ pub fn assert_same_results(expected: &Path, got: &Path) {
     }
 }
 
+/// Say that a test did not run, where a plain `cargo test` shows it: the test harness
+/// captures `eprintln!`, but not a write to the process's stderr itself.
+pub fn skipped(test: &str, why: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED {test}: {why}");
+}
+
 /// The stderr of a failed command, checked to name every one of `must_name`.
 pub fn refused(out: Output, must_name: &[&str]) -> String {
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();

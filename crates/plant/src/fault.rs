@@ -29,6 +29,53 @@ impl FaultKind {
     }
 }
 
+/// As a user reads it: `jam at onset, vibration 15 mm`, `jam at x = 0.05 m, no vibration`,
+/// `viscous friction x 12.5`, `extra load 500 N`.
+impl std::fmt::Display for FaultKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            FaultKind::Jam {
+                position,
+                vibration,
+            } => {
+                match position {
+                    None => f.write_str("jam at onset")?,
+                    Some(x) => write!(f, "jam at x = {} m", plain(x))?,
+                }
+                if vibration > 0.0 {
+                    write!(f, ", vibration {} mm", plain(vibration * 1e3))
+                } else {
+                    f.write_str(", no vibration")
+                }
+            }
+            FaultKind::Friction { multiplier } => {
+                write!(f, "viscous friction x {}", plain(multiplier))
+            }
+            FaultKind::Force { force } => write!(f, "extra load {} N", plain(force)),
+        }
+    }
+}
+
+/// `jam at onset, vibration 15 mm, from 20 s for 10 s`; a fault never released ends in
+/// `from 20 s, never released`.
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}, from {} s", self.kind, plain(self.onset))?;
+        if self.duration.is_finite() {
+            write!(f, " for {} s", plain(self.duration))
+        } else {
+            f.write_str(", never released")
+        }
+    }
+}
+
+/// `value` to 3 decimals without trailing zeros: `15`, `0.05`, `12.5`.
+fn plain(value: f64) -> String {
+    let text = format!("{value:.3}");
+    let text = text.trim_end_matches('0').trim_end_matches('.');
+    if text == "-0" { "0" } else { text }.to_owned()
+}
+
 /// A fault with its onset and duration; release time is `onset + duration` (the fault may
 /// outlast the run).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -87,4 +134,43 @@ pub enum Phase {
     Released { since: f64, at: f64 },
     /// Released before it ever engaged (the rod never reached the jam position).
     Missed,
+}
+
+#[cfg(test)]
+mod display_tests {
+    use super::*;
+
+    #[test]
+    fn faults_read_as_a_user_writes_them() {
+        let jam = Fault {
+            kind: FaultKind::Jam {
+                position: None,
+                vibration: 0.015,
+            },
+            onset: 20.0,
+            duration: 10.0,
+        };
+        assert_eq!(
+            jam.to_string(),
+            "jam at onset, vibration 15 mm, from 20 s for 10 s"
+        );
+        let at = FaultKind::Jam {
+            position: Some(0.0734),
+            vibration: 0.0,
+        };
+        assert_eq!(at.to_string(), "jam at x = 0.073 m, no vibration");
+        let friction = Fault {
+            kind: FaultKind::Friction { multiplier: 12.5 },
+            onset: 5.25,
+            duration: f64::INFINITY,
+        };
+        assert_eq!(
+            friction.to_string(),
+            "viscous friction x 12.5, from 5.25 s, never released"
+        );
+        assert_eq!(
+            FaultKind::Force { force: -500.0 }.to_string(),
+            "extra load -500 N"
+        );
+    }
 }

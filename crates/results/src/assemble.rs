@@ -1,0 +1,152 @@
+//! Laying result files end to end: a campaign's chunk files into its `runs.parquet`,
+//! `scores.parquet` and `summary.parquet`, and a folder of shards into the results of the
+//! whole campaign.
+//!
+//! Both go through [`assemble`], which streams the parts piece by piece (memory does not grow
+//! with the number of runs) and rebuilds the summary from the rows it copies. So a campaign
+//! run in one go, one resumed after a kill, and one run as shards and merged all end in the
+//! same rows and the same summary, bit for bit: the parts hold the same rows in the same
+//! run-id order, and the summary adds them up in that order.
+
+use std::collections::HashSet;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use eha_campaign::{Campaign, ScoreFacts, Summary, SummaryRow};
+use eha_sim::DetectorId;
+use eha_store::{Metadata, ParquetStream, read_parquet_pieces};
+
+use crate::error::{Result, ResultsError};
+use crate::read::ResultFile;
+use crate::schema::{runs as r, scores as s};
+use crate::tables;
+
+/// Rows read from a part at a time.
+const PIECE_ROWS: usize = 64 * 1024;
+
+/// One part of a campaign's results: a chunk, or a shard.
+#[derive(Clone, Debug)]
+pub struct Part {
+    pub runs: PathBuf,
+    pub scores: PathBuf,
+}
+
+/// Copy `parts` (in run-id order, together covering `ids`) into `out`'s `runs.parquet` and
+/// `scores.parquet`, and write `summary.parquet` last, so that its presence means the folder
+/// is complete. Returns the summary.
+pub fn assemble(
+    parts: &[Part],
+    ids: Range<u64>,
+    out: &Path,
+    campaign: &Campaign,
+    detectors: &[DetectorId],
+    meta: &Metadata,
+) -> Result<Vec<SummaryRow>> {
+    let mut summary = Summary::new(detectors, &campaign.grid);
+    let mut diverged = HashSet::new();
+
+    let mut runs_out = ParquetStream::create(&out.join("runs.parquet"), meta.clone())?;
+    let mut next = ids.start;
+    for part in parts {
+        for piece in read_parquet_pieces(&part.runs, PIECE_ROWS)? {
+            let piece = ResultFile::from_table(piece?, &part.runs);
+            let run_id = piece.u64s(&r::RUN_ID)?;
+            let failed = piece.bools(&r::DIVERGED)?;
+            let engaged = piece.f64s(&r::ENGAGED_S)?;
+            let healthy = piece.f64s_full(&r::HEALTHY_TIME_S)?;
+            for (i, &id) in run_id.iter().enumerate() {
+                if id != next {
+                    return Err(ResultsError::parts(
+                        &part.runs,
+                        format!(
+                            "{}: run {id} where run {next} was expected; a part is missing or \
+                             overlaps another",
+                            part.runs.display()
+                        ),
+                    ));
+                }
+                next += 1;
+                let failed = failed[i] == Some(true);
+                if failed {
+                    diverged.insert(id);
+                }
+                summary.add_run(failed, engaged[i].is_some(), healthy[i]);
+            }
+            runs_out.write(&piece.table)?;
+        }
+    }
+    if next != ids.end {
+        return Err(ResultsError::parts(
+            out,
+            format!(
+                "the parts end at run {next}, but the campaign runs to {}; a part is missing",
+                ids.end
+            ),
+        ));
+    }
+
+    let mut scores_out = ParquetStream::create(&out.join("scores.parquet"), meta.clone())?;
+    for part in parts {
+        for piece in read_parquet_pieces(&part.scores, PIECE_ROWS)? {
+            let piece = ResultFile::from_table(piece?, &part.scores);
+            let run_id = piece.u64s(&s::RUN_ID)?;
+            let detector = piece.strs(&s::DETECTOR)?;
+            let (gamma, n_c) = (piece.f64s_full(&s::GAMMA)?, piece.u64s(&s::N_C)?);
+            let false_alarm = piece.bools(&s::FALSE_ALARM)?;
+            let episodes = piece.u64s(&s::FA_EPISODES)?;
+            let detected = piece.bools(&s::DETECTED)?;
+            let latency = piece.f64s(&s::LATENCY_S)?;
+            for i in 0..run_id.len() {
+                if !ids.contains(&run_id[i]) {
+                    return Err(ResultsError::parts(
+                        &part.scores,
+                        format!(
+                            "{}: scores of run {}, outside the campaign's runs {}..{}",
+                            part.scores.display(),
+                            run_id[i],
+                            ids.start,
+                            ids.end
+                        ),
+                    ));
+                }
+                if diverged.contains(&run_id[i]) {
+                    continue;
+                }
+                let name = detector[i].as_deref().unwrap_or("");
+                let index = DetectorId::from_name(name)
+                    .and_then(|d| summary.index_of(d, gamma[i], u32::try_from(n_c[i]).ok()?))
+                    .ok_or_else(|| {
+                        ResultsError::parts(
+                            &part.scores,
+                            format!(
+                                "{}: detector `{name}` at gamma = {}, n_c = {} is not in the \
+                                 campaign's grid",
+                                part.scores.display(),
+                                gamma[i],
+                                n_c[i]
+                            ),
+                        )
+                    })?;
+                summary.add_score(
+                    index,
+                    &ScoreFacts {
+                        false_alarm: false_alarm[i] == Some(true),
+                        fa_episodes: u32::try_from(episodes[i]).unwrap_or(u32::MAX),
+                        detected: detected[i],
+                        latency: latency[i],
+                    },
+                );
+            }
+            scores_out.write(&piece.table)?;
+        }
+    }
+    runs_out.finish()?;
+    scores_out.finish()?;
+    let rows = summary.rows();
+    eha_store::write_parquet(
+        &out.join("summary.parquet"),
+        &tables::summary_table(&rows),
+        meta,
+    )?;
+    Ok(rows)
+}

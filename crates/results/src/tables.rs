@@ -1,0 +1,337 @@
+//! Turning run records, summaries and traces into the tables of an output folder, with the
+//! footer metadata and the `campaign.toml` copy that go with them.
+
+use std::path::Path;
+
+use eha_campaign::{Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, RunRecord, Shard, SummaryRow};
+use eha_plant::FaultKind;
+use eha_sim::{DetectorId, Score, Trace};
+use eha_store::{Metadata, Table};
+
+use crate::schema::{runs as r, scores as s, summary as m, trace as t};
+
+/// Program name and version, recorded with every result. The workspace shares one version,
+/// so this crate's is the program's.
+pub const VERSION: &str = concat!("eha-mc ", env!("CARGO_PKG_VERSION"));
+
+/// Metadata key of the program version.
+pub const VERSION_KEY: &str = "eha_mc.version";
+/// Metadata key of the resolved campaign file.
+pub const CAMPAIGN_KEY: &str = "eha_mc.campaign_toml";
+/// Metadata key of a shard's `I/N` (absent in the results of a whole campaign).
+pub const SHARD_KEY: &str = "eha_mc.shard";
+/// Metadata key of a trace's run id.
+pub const RUN_ID_KEY: &str = "eha_mc.run_id";
+/// Metadata key of a trace's alarm threshold.
+pub const ALARM_THRESHOLD_KEY: &str = "eha_mc.alarm_threshold";
+
+/// Key-value metadata of every result file: program version, methods, resolved campaign.
+pub fn metadata(campaign: &Campaign) -> Metadata {
+    vec![
+        (VERSION_KEY.into(), VERSION.into()),
+        ("eha_mc.campaign".into(), campaign.name.clone()),
+        ("eha_mc.interval_method".into(), INTERVAL_METHOD.into()),
+        ("eha_mc.percentile_method".into(), PERCENTILE_METHOD.into()),
+        (CAMPAIGN_KEY.into(), campaign.resolved_toml()),
+    ]
+}
+
+/// The metadata of a shard's files (or a whole campaign's, for `None`).
+pub fn shard_metadata(campaign: &Campaign, shard: Option<Shard>) -> Metadata {
+    let mut meta = metadata(campaign);
+    if let Some(s) = shard {
+        meta.push((SHARD_KEY.into(), s.to_string()));
+    }
+    meta
+}
+
+/// The text of `DIR/campaign.toml`: the resolved campaign, headed by the program version and,
+/// for a shard, which share of the runs it holds. A resumed campaign must match it exactly.
+pub fn campaign_copy(campaign: &Campaign, shard: Option<Shard>) -> String {
+    let share = shard.map_or_else(String::new, |s| {
+        let ids = s.runs(campaign.runs);
+        format!(
+            "# Shard {s} of the campaign: runs {} to {} (end excluded); \
+             merge the shards with `eha-mc summary` on the folder above.\n",
+            ids.start, ids.end
+        )
+    });
+    format!(
+        "# Resolved campaign (every default written out), written by {VERSION}.\n{share}\n{}",
+        campaign.resolved_toml()
+    )
+}
+
+/// Write `DIR/campaign.toml` (see [`campaign_copy`]).
+pub fn write_campaign_copy(
+    out: &Path,
+    campaign: &Campaign,
+    shard: Option<Shard>,
+) -> Result<(), eha_store::StoreError> {
+    let text = campaign_copy(campaign, shard);
+    eha_store::write_file_atomic(&out.join("campaign.toml"), text.as_bytes())
+}
+
+/// Metadata of a trace: that of its campaign, the run id and the alarms' threshold.
+pub fn trace_metadata(campaign: &Campaign, run_id: u64) -> Metadata {
+    let (gamma, n_c) = campaign
+        .grid
+        .points()
+        .next()
+        .expect("a validated grid is not empty");
+    let mut meta = metadata(campaign);
+    meta.push((RUN_ID_KEY.into(), run_id.to_string()));
+    meta.push((
+        ALARM_THRESHOLD_KEY.into(),
+        format!("gamma = {gamma}, n_c = {n_c}"),
+    ));
+    meta
+}
+
+/// The trace as `trace.parquet`'s columns.
+pub fn trace_table(trace: &Trace) -> Table {
+    let mut columns = vec![
+        t::T.column(trace.t.clone()),
+        t::X_C.column(trace.x_c.clone()),
+        t::X_R.column(trace.x_r.clone()),
+        t::X.column(trace.x.clone()),
+        t::V.column(trace.v.clone()),
+        t::P.column(trace.p.clone()),
+        t::Y.column(trace.y.clone()),
+        t::F_AERO.column(trace.f_aero.clone()),
+    ];
+    for (i, id) in trace.detectors.iter().enumerate() {
+        columns.push(t::F_HAT.of(id.name()).column(trace.f_hat[i].clone()));
+    }
+    columns.push(t::BOUND.column(trace.bound.clone()));
+    for (i, id) in trace.detectors.iter().enumerate() {
+        columns.push(t::ALARM.of(id.name()).column(trace.alarm[i].clone()));
+    }
+    columns.push(t::JAMMED.column(trace.jammed.clone()));
+    columns.push(t::FAULT_ACTIVE.column(trace.fault_active.clone()));
+    Table { columns }
+}
+
+/// `runs.parquet`: one row per run, every sampled value under the spec's symbol.
+pub fn runs_table(records: &[RunRecord], detectors: &[DetectorId]) -> Table {
+    let f = |get: &dyn Fn(&RunRecord) -> f64| records.iter().map(get).collect::<Vec<_>>();
+    let opt = |get: &dyn Fn(&RunRecord) -> Option<f64>| records.iter().map(get).collect::<Vec<_>>();
+    let kind = |r: &RunRecord| r.scenario.fault.map(|f| f.kind);
+    let jam = |r: &RunRecord| match kind(r) {
+        Some(FaultKind::Jam {
+            position,
+            vibration,
+        }) => Some((position, vibration)),
+        _ => None,
+    };
+    let mut columns = vec![
+        r::RUN_ID.column(records.iter().map(|r| r.run_id).collect::<Vec<_>>()),
+        r::PLANT.column(
+            records
+                .iter()
+                .map(|r| r.scenario.plant.name().to_owned())
+                .collect::<Vec<_>>(),
+        ),
+        r::K_AERO.column(f(&|r| r.scenario.load.k_aero)),
+        r::ALPHA.column(f(&|r| r.scenario.load.alpha)),
+        r::F_0.column(f(&|r| r.scenario.load.f_0)),
+        r::SIGMA_Y.column(f(&|r| r.scenario.sigma_y)),
+        r::A.column(f(&|r| r.scenario.command.amplitude)),
+        r::P_C.column(f(&|r| r.scenario.command.period)),
+        r::R.column(f(&|r| r.scenario.params.r)),
+        r::K_I.column(f(&|r| r.scenario.params.k_i)),
+        r::K_EMF.column(f(&|r| r.scenario.params.k_emf)),
+        r::D.column(f(&|r| r.scenario.params.d)),
+        r::M.column(f(&|r| r.scenario.params.m)),
+        r::S.column(f(&|r| r.scenario.params.s)),
+        r::F_V.column(f(&|r| r.scenario.params.f_v)),
+        r::K_DP.column(f(&|r| r.scenario.params.k_dp)),
+        r::B.column(f(&|r| r.scenario.params.b)),
+        r::V_0.column(f(&|r| r.scenario.params.v_0)),
+        r::J.column(f(&|r| r.scenario.params.j)),
+        r::K_L.column(f(&|r| r.scenario.params.k_l)),
+        r::FAULT_KIND.column(
+            records
+                .iter()
+                .map(|r| kind(r).map_or("none", |k| k.name()).to_owned())
+                .collect::<Vec<_>>(),
+        ),
+        r::ONSET_S.column(opt(&|r| r.scenario.fault.map(|f| f.onset))),
+        r::DURATION_S.column(opt(&|r| r.scenario.fault.map(|f| f.duration))),
+        r::JAM_LOCK.column(
+            records
+                .iter()
+                .map(|r| {
+                    jam(r).map(|(p, _)| if p.is_some() { "position" } else { "onset" }.to_owned())
+                })
+                .collect::<Vec<_>>(),
+        ),
+        r::X_J.column(opt(&|r| jam(r).and_then(|(p, _)| p))),
+        r::A_V.column(opt(&|r| jam(r).map(|(_, v)| v))),
+        r::M_F.column(opt(&|r| match kind(r) {
+            Some(FaultKind::Friction { multiplier }) => Some(multiplier),
+            _ => None,
+        })),
+        r::F_X.column(opt(&|r| match kind(r) {
+            Some(FaultKind::Force { force }) => Some(force),
+            _ => None,
+        })),
+        r::ENGAGED_S.column(opt(&|r| r.outcome.engaged)),
+        r::RELEASED_S.column(opt(&|r| r.outcome.released)),
+        r::DIVERGED.column(
+            records
+                .iter()
+                .map(|r| r.outcome.diverged.is_some())
+                .collect::<Vec<_>>(),
+        ),
+        r::DIVERGED_REASON.column(
+            records
+                .iter()
+                .map(|r| r.outcome.diverged.map(|d| d.reason.to_string()))
+                .collect::<Vec<_>>(),
+        ),
+        r::DIVERGED_AT_S.column(opt(&|r| r.outcome.diverged.map(|d| d.t))),
+        r::SAMPLES.column(
+            records
+                .iter()
+                .map(|r| r.outcome.samples)
+                .collect::<Vec<_>>(),
+        ),
+        r::HEALTHY_TIME_S.column(f(&|r| r.outcome.healthy_time)),
+        r::NOISE_SEED.column(
+            records
+                .iter()
+                .map(|r| r.scenario.noise_seed)
+                .collect::<Vec<_>>(),
+        ),
+    ];
+    for (d, id) in detectors.iter().enumerate() {
+        columns.push(
+            r::PEAK_RATIO
+                .of(id.name())
+                .column(opt(&|r| r.outcome.detectors[d].peak_ratio)),
+        );
+    }
+    Table { columns }
+}
+
+/// `scores.parquet`: one row per (run, detector, gamma, n_c).
+pub fn scores_table(records: &[RunRecord]) -> Table {
+    let rows = records.iter().flat_map(|r| {
+        r.outcome
+            .detectors
+            .iter()
+            .flat_map(move |d| d.scores.iter().map(move |s| (r.run_id, d.id, s)))
+    });
+    let rows: Vec<_> = rows.collect();
+    let col = |get: &dyn Fn(&Score) -> f64| rows.iter().map(|(_, _, s)| get(s)).collect::<Vec<_>>();
+    let opt = |get: &dyn Fn(&Score) -> Option<f64>| {
+        rows.iter().map(|(_, _, s)| get(s)).collect::<Vec<_>>()
+    };
+    Table {
+        columns: vec![
+            s::RUN_ID.column(rows.iter().map(|(id, _, _)| *id).collect::<Vec<_>>()),
+            s::DETECTOR.column(
+                rows.iter()
+                    .map(|(_, d, _)| d.name().to_owned())
+                    .collect::<Vec<_>>(),
+            ),
+            s::GAMMA.column(col(&|s| s.gamma)),
+            s::N_C.column(rows.iter().map(|(_, _, s)| s.n_c).collect::<Vec<_>>()),
+            s::FALSE_ALARM.column(
+                rows.iter()
+                    .map(|(_, _, s)| s.false_alarm)
+                    .collect::<Vec<_>>(),
+            ),
+            s::FA_EPISODES.column(
+                rows.iter()
+                    .map(|(_, _, s)| s.fa_episodes)
+                    .collect::<Vec<_>>(),
+            ),
+            s::FA_TIME_S.column(col(&|s| s.fa_time)),
+            s::DETECTED.column(rows.iter().map(|(_, _, s)| s.detected).collect::<Vec<_>>()),
+            s::LATENCY_S.column(opt(&|s| s.latency)),
+            s::FALL_S.column(opt(&|s| s.fall)),
+            s::OFF_AFTER_RELEASE_S.column(opt(&|s| s.clear_after_release)),
+        ],
+    }
+}
+
+/// `summary.parquet`: one row per (detector, gamma, n_c).
+pub fn summary_table(rows: &[SummaryRow]) -> Table {
+    let f = |get: &dyn Fn(&SummaryRow) -> f64| rows.iter().map(get).collect::<Vec<_>>();
+    let opt = |get: &dyn Fn(&SummaryRow) -> Option<f64>| rows.iter().map(get).collect::<Vec<_>>();
+    let count = |get: &dyn Fn(&SummaryRow) -> u64| rows.iter().map(get).collect::<Vec<_>>();
+    Table {
+        columns: vec![
+            m::DETECTOR.column(
+                rows.iter()
+                    .map(|r| r.detector.name().to_owned())
+                    .collect::<Vec<_>>(),
+            ),
+            m::GAMMA.column(f(&|r| r.gamma)),
+            m::N_C.column(rows.iter().map(|r| r.n_c).collect::<Vec<_>>()),
+            m::RUNS.column(count(&|r| r.runs)),
+            m::FAULT_RUNS.column(count(&|r| r.fault_runs)),
+            m::DIVERGED.column(count(&|r| r.diverged)),
+            m::FA_RUNS.column(count(&|r| r.fa_runs)),
+            m::FA_PROB.column(opt(&|r| r.fa.map(|i| i.0))),
+            m::FA_LO.column(opt(&|r| r.fa.map(|i| i.1))),
+            m::FA_HI.column(opt(&|r| r.fa.map(|i| i.2))),
+            m::MISSED.column(count(&|r| r.missed)),
+            m::MD_PROB.column(opt(&|r| r.md.map(|i| i.0))),
+            m::MD_LO.column(opt(&|r| r.md.map(|i| i.1))),
+            m::MD_HI.column(opt(&|r| r.md.map(|i| i.2))),
+            m::LAT_P50.column(opt(&|r| r.latency.map(|l| l[0]))),
+            m::LAT_P95.column(opt(&|r| r.latency.map(|l| l[1]))),
+            m::LAT_P99.column(opt(&|r| r.latency.map(|l| l[2]))),
+            m::LAT_MAX.column(opt(&|r| r.latency.map(|l| l[3]))),
+            m::FA_EPISODES.column(count(&|r| r.fa_episodes)),
+            m::HEALTHY_HOURS.column(f(&|r| r.healthy_hours)),
+            m::FA_PER_HOUR.column(opt(&|r| r.fa_per_hour())),
+        ],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schema;
+
+    fn names(table: &Table) -> Vec<(&str, &str)> {
+        table
+            .columns
+            .iter()
+            .map(|c| (c.name.as_str(), c.data.type_name()))
+            .collect()
+    }
+
+    fn listed(specs: &[schema::ColumnSpec]) -> Vec<(&str, &str)> {
+        specs.iter().map(|c| (c.name(), c.data_kind())).collect()
+    }
+
+    #[test]
+    fn the_writers_write_the_schemas_columns_in_order() {
+        let detectors = [DetectorId::Pi, DetectorId::Fo];
+        let names_of: Vec<&str> = detectors.iter().map(DetectorId::name).collect();
+        assert_eq!(
+            names(&runs_table(&[], &detectors)),
+            listed(&schema::runs_columns(&names_of))
+        );
+        assert_eq!(names(&scores_table(&[])), listed(&schema::scores_columns()));
+        assert_eq!(
+            names(&summary_table(&[])),
+            listed(&schema::summary_columns())
+        );
+        let trace = Trace {
+            detectors: detectors.to_vec(),
+            f_hat: vec![Vec::new(), Vec::new()],
+            alarm: vec![Vec::new(), Vec::new()],
+            ..Trace::default()
+        };
+        assert_eq!(
+            names(&trace_table(&trace)),
+            listed(&schema::trace_columns(&names_of))
+        );
+    }
+}
