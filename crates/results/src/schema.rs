@@ -223,7 +223,12 @@ pub mod summary {
     pub const LAT_P95: ColumnSpec = col("lat_p95", F64, true, "latency 95th percentile, s");
     pub const LAT_P99: ColumnSpec = col("lat_p99", F64, true, "latency 99th percentile, s");
     pub const LAT_MAX: ColumnSpec = col("lat_max", F64, true, "latency maximum, s");
-    pub use super::scores::FA_EPISODES;
+    pub const FA_EPISODES: ColumnSpec = col(
+        "fa_episodes",
+        U64,
+        false,
+        "false-alarm episodes over all counted runs",
+    );
     pub const HEALTHY_HOURS: ColumnSpec = col("healthy_hours", F64, false, "fault-free time, h");
     pub const FA_PER_HOUR: ColumnSpec = col(
         "fa_per_hour",
