@@ -39,7 +39,6 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
     findings(&mut page, &analysis, &tuned, &paper);
     headline(&mut page, &tuned, &paper, max_false_alarm);
     by_fault_kind(&mut page, &analysis);
-    page.line("## Figures\n");
     curve_figures(&mut page, out, &analysis, &paper)?;
     latency_histogram(&mut page, out, &analysis, &tuned)?;
     drivers_figure(&mut page, out, &analysis)?;
