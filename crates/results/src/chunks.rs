@@ -369,10 +369,11 @@ mod tests {
 
     #[test]
     fn another_campaigns_chunk_is_damaged() {
+        // `_dir` keeps the folder until the end of the test.
         let Fixture {
+            dir: _dir,
             chunks,
             mut expected,
-            ..
         } = fixture(&[0..4]);
         expected
             .metadata

@@ -424,7 +424,12 @@ mod tests {
         .unwrap();
         let why = mismatch(&scores_columns()[..2], &table).unwrap();
         assert!(why.contains("`detector` holds u64, not String"), "{why}");
-        let why = mismatch(&scores_columns()[..3], &table).unwrap();
+        let both = eha_store::Table::from_columns(vec![
+            scores::RUN_ID.column(vec![0u64]),
+            scores::DETECTOR.column(vec!["pi".to_owned()]),
+        ])
+        .unwrap();
+        let why = mismatch(&scores_columns()[..3], &both).unwrap();
         assert_eq!(why, "column `gamma` is missing");
         let why = mismatch(&scores_columns()[..1], &table).unwrap();
         assert!(why.contains("`detector` is not one"), "{why}");
