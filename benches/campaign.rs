@@ -15,7 +15,7 @@ use common::Profile;
 use criterion::{Criterion, SamplingMode, Throughput, criterion_group, criterion_main};
 use eha_campaign::{Campaign, execute};
 
-/// Runs per iteration: eight batches of SIMD lanes (`eha_sim::BATCH` = 16), enough for rayon
+/// Runs per iteration: four batches of SIMD lanes (`eha_sim::BATCH` = 32), enough for rayon
 /// to keep both cores busy to the end.
 const BATCH: u64 = 128;
 

@@ -88,8 +88,8 @@ fn plant(c: &mut Criterion) {
 }
 
 /// One sample of 16 full plants in SIMD lanes (what `eha_sim::run_batch` advances), with RK4
-/// at 16 substeps and with Lawson RK4 at 2 steps, on the plant's ten reference runs (the
-/// paper's and nine of `bench.toml`'s kinds) repeated to fill the lanes. Throughput is in
+/// at 16 substeps and with Lawson RK4 at 2 steps, on the plant's eleven reference runs (the
+/// paper's and ten of `bench.toml`'s kinds) repeated to fill the lanes. Throughput is in
 /// lane-samples: criterion's time per element is the cost of one run's sample, to set
 /// against `full_plant_sample`.
 fn lanes(c: &mut Criterion) {

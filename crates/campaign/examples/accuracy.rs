@@ -1,4 +1,4 @@
-//! The integrator's accuracy over a campaign's own runs, not only the ten reference runs of
+//! The integrator's accuracy over a campaign's own runs, not only the eleven reference runs of
 //! the plant's tests: each run's truth (the campaign's integrator, faults and events
 //! included) against RK4 at 128 substeps, with the tolerances (rod position within
 //! 1e-8 m, pressure within 1e-4 of its peak).

@@ -33,8 +33,8 @@
 //! is freed when the load no longer holds it, both at located instants too: a plain substep
 //! whose `v` crosses zero at a stage or at its end, or whose stuck rod the load no longer
 //! holds, is done again with the event code. That is the Filippov solution of the exact
-//! sign's discontinuous equation (README, "Rest under the load"); without it the sign
-//! chatters in every step and RK4 creeps by an amount linear in its step.
+//! sign's discontinuous equation (`docs/accuracy.md`, "Rest under the load"); without it the
+//! sign chatters in every step and RK4 creeps by an amount linear in its step.
 
 use eha_simd::{Here, Kernel};
 use nalgebra::SVector;
@@ -277,7 +277,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
     }
 
     /// The rod is at rest, held there by the load's direction-dependent part (a sliding mode
-    /// of the exact `sgn(v)`; README, "Rest under the load").
+    /// of the exact `sgn(v)`; `docs/accuracy.md`, "Rest under the load").
     pub fn stuck(&self) -> bool {
         self.stuck
     }

@@ -160,8 +160,8 @@ impl AeroLoad {
     /// The part of the load that flips with the rod's direction, `K_aero |x|^alpha sgn(x)`
     /// (N), taken as opposing the motion: where it is positive (`x > 0`) it brakes the rod
     /// either way like dry friction, and a rod at rest whose other forces it outweighs stays
-    /// at rest (the sliding mode of the exact sign; spec section 3, README "Rest under the
-    /// load"). Zero with a smoothed sign, which has no jump at `v = 0`.
+    /// at rest (the sliding mode of the exact sign; spec section 3, `docs/accuracy.md`, "Rest
+    /// under the load"). Zero with a smoothed sign, which has no jump at `v = 0`.
     #[inline]
     pub fn stiction(&self, x: f64) -> f64 {
         if self.v_s > 0.0 || self.k_aero == 0.0 {
