@@ -5,6 +5,11 @@
 //! SIGKILL or a crash leaves no stale lock behind, as a lock *file* would. A campaign holds
 //! its folder exclusively while it writes; a merge holds its own folder exclusively and each
 //! shard's shared, so it neither races a shard being written nor another merge.
+//!
+//! Some cluster filesystems refuse locks altogether (Lustre mounted without `flock`, some NFS
+//! set-ups: `ENOSYS`, `EOPNOTSUPP`, `ENOLCK`). There a campaign must still run, so the folder
+//! is used unlocked with a warning on stderr rather than refused: the lock guards against a
+//! user's mistake, and its absence loses nothing a campaign already wrote.
 
 use std::fs::{File, TryLockError};
 use std::path::{Path, PathBuf};
@@ -45,6 +50,17 @@ impl FolderLock {
             Err(TryLockError::WouldBlock) => Err(ResultsError::Locked {
                 folder: folder.to_path_buf(),
             }),
+            Err(TryLockError::Error(e)) if locks_unsupported(&e) => {
+                eprintln!(
+                    "warning: {} cannot be locked ({e}); going on without the lock, so make \
+                     sure no other campaign writes this folder at the same time",
+                    folder.display()
+                );
+                Ok(Self {
+                    _handle: handle,
+                    folder: folder.to_path_buf(),
+                })
+            }
             Err(TryLockError::Error(e)) => Err(ResultsError::io("lock", folder)(e)),
         }
     }
@@ -55,9 +71,30 @@ impl FolderLock {
     }
 }
 
+/// The filesystem has no locks at all (as opposed to a lock held by someone else).
+fn locks_unsupported(e: &std::io::Error) -> bool {
+    // ENOLCK 37, ENOSYS 38, EOPNOTSUPP 95 on Linux.
+    e.kind() == std::io::ErrorKind::Unsupported || matches!(e.raw_os_error(), Some(37 | 38 | 95))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_filesystem_without_locks_is_told_from_other_failures() {
+        use std::io::{Error, ErrorKind};
+        assert!(locks_unsupported(&Error::from_raw_os_error(38)));
+        assert!(locks_unsupported(&Error::from_raw_os_error(95)));
+        assert!(locks_unsupported(&Error::from(ErrorKind::Unsupported)));
+        assert!(
+            !locks_unsupported(&Error::from_raw_os_error(13)),
+            "EACCES is an error"
+        );
+        assert!(!locks_unsupported(&Error::from(
+            ErrorKind::PermissionDenied
+        )));
+    }
 
     #[test]
     fn a_second_writer_is_refused_until_the_first_lets_go() {
