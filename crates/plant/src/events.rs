@@ -14,7 +14,7 @@
 
 use crate::command::Prefilter;
 use crate::fault::{Effect, Fault, FaultKind, Phase};
-use crate::rk4::{Rates, Stages, rk4_step, rk4_step_flips};
+use crate::rk4::{Rates, Stages, rk4_step};
 
 /// Events within this fraction of a step of a step boundary are taken at the boundary (a
 /// piece of step shorter than that is not worth integrating).
@@ -203,6 +203,9 @@ pub(crate) fn eventful_substep<const N: usize>(
     let t1 = step.t0 + h;
     // Offset into the substep reached so far.
     let mut off = 0.0f64;
+    // Pieces ended at a turn of the rod so far: a bound against pieces shrinking to nothing
+    // where rounding keeps turning it (then the rest of the substep is taken whole).
+    let mut turns = 0u32;
     while off < h {
         let t = step.t0 + off;
         let end = fault
@@ -214,22 +217,48 @@ pub(crate) fn eventful_substep<const N: usize>(
         if !effect.locked && !*stuck && z[1] == 0.0 && free.rests(*z, *x_r) {
             *stuck = true;
         }
+        let moving = !effect.locked && !*stuck;
         let held = effect.held_if(true);
-        let rates = model.under(if *stuck { &held } else { &effect });
+        let inner = model.under(if *stuck { &held } else { &effect });
+        // The side of zero the rod's `v` is on, or leaves rest to: the load's sign over the
+        // piece, which ends where `v` reaches zero.
+        let dir = match (moving, z[1]) {
+            (false, _) => 0.0,
+            (true, v) if v == 0.0 => departure(&free, *z, *x_r),
+            (true, v) => v.signum(),
+        };
+        let rates = OneSided { rates: &inner, dir };
         let piece = Piece {
             rates: &rates,
             step,
             z: *z,
             x_r: *x_r,
         };
-        let (z1, x_r1, flips) = piece.to(len);
+        let (mut z1, mut x_r1) = piece.to(len);
+        // Where `v` reaches zero inside, the piece ends there.
+        let mut len = len;
+        let mut turn = false;
+        if dir != 0.0 && z1[1] * dir <= 0.0 && turns < MAX_TURNS {
+            let theta = piece.reach(1, 0.0, dir, z1, len);
+            if theta < len {
+                (z1, x_r1) = piece.to(theta);
+            }
+            len = theta;
+            z1[1] = 0.0;
+            turn = true;
+        }
         if let Some(x_j) = fault.and_then(|f| watched(f, *phase, t, h))
             && crosses(z[0], z1[0], x_j)
         {
             // Integrate free up to the crossing, lock there, go on locked.
-            let theta = locate(&rates, step, *z, *x_r, z1, len, x_j);
-            let (zc, x_rc, _) = if theta == len {
-                (z1, x_r1, flips)
+            let g0 = z[0] - x_j;
+            let theta = if g0 == 0.0 {
+                0.0
+            } else {
+                piece.reach(0, x_j, g0, z1, len)
+            };
+            let (zc, x_rc) = if theta == len {
+                (z1, x_r1)
             } else {
                 piece.to(theta)
             };
@@ -245,33 +274,29 @@ pub(crate) fn eventful_substep<const N: usize>(
             off += theta;
             continue;
         }
-        // The piece up to `theta` (of `len`), ending at rest, stuck or freed there.
-        let mut rest_at = None;
-        if *stuck && !free.rests(z1, x_r1) {
-            // Freed inside: held up to the first instant the load no longer holds the rod.
-            rest_at = Some((piece.first(Change::Freed, &free, len), false));
-        } else if !effect.locked && !*stuck && flips {
-            // `v` reaches zero inside (at a stage, or at the end): the rod sticks where it
-            // first does if the load holds it there. Bisection on the piece's length for the
-            // first piece with a stage across zero: the stages span the piece, so the instant
-            // is found to within a piece of where `v` is that small (the rod moves `v` times
-            // that, below a picometre in a sliding mode).
-            let theta = piece.first(Change::Flips, &free, len);
-            let (zc, x_rc, _) = piece.to(theta);
-            if free.rests(zc, x_rc) {
-                rest_at = Some((theta, true));
+        if turn {
+            // At rest for an instant: the next piece sticks there if the load holds the rod,
+            // or leaves rest on the side of the net force.
+            *z = z1;
+            *x_r = x_r1;
+            turns += 1;
+            if off + len < end {
+                off += len;
+                continue;
             }
-        }
-        if let Some((theta, sticks)) = rest_at {
-            let (zc, x_rc, _) = if theta == len {
-                (z1, x_r1, flips)
+        } else if *stuck && !free.rests(z1, x_r1) {
+            // Freed inside: held up to the first instant the load no longer holds the rod,
+            // free from rest from there.
+            let theta = piece.first_freed(&free, len);
+            let (zc, x_rc) = if theta == len {
+                (z1, x_r1)
             } else {
                 piece.to(theta)
             };
             *z = zc;
             *x_r = x_rc;
             z[1] = 0.0;
-            *stuck = sticks;
+            *stuck = false;
             if theta < len {
                 off += theta;
                 continue;
@@ -297,6 +322,67 @@ pub(crate) fn eventful_substep<const N: usize>(
     }
 }
 
+/// Turns of the rod located inside one substep at most; past them a piece is taken whole.
+const MAX_TURNS: u32 = 8;
+
+/// The side of zero a free rod at rest at `z` leaves to: that of the net force at rest
+/// (`sgn(0) = 0` leaves the load's direction-dependent part out of it), or none where that
+/// force is zero.
+#[inline(always)]
+fn departure<const N: usize>(free: &impl Rates<N>, z: [f64; N], x_r: f64) -> f64 {
+    let net = free.at(z, x_r)[1];
+    if net > 0.0 {
+        1.0
+    } else if net < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// A free rod's right-hand side with the load's sign that of the motion's side `dir` (+-1;
+/// 0: the right-hand side as it is): at `v = 0` and past it, the field on that side carried
+/// on smoothly. A piece of substep ends where `v` reaches zero, so its stages, which may
+/// overshoot zero, see the field the rod moves in up to that instant.
+///
+/// Without it RK4 steps through the turn with a load that jumps by `2 K_aero |x|` between
+/// stages, and a rod leaving rest gets `sgn(0) = 0` at its first stage, a slope wrong by
+/// `K_aero |x| / M` (35 m/s^2 for a hinge load of 3e4 N/m at 0.1 m): errors of first order in
+/// the step, which kept a release from rest from converging. The field on a side is the
+/// derivative at `v = +-f64::MIN_POSITIVE`, where every other term is the one at `v = 0` to
+/// rounding (velocity terms below 1e-290); past zero the jump between the sides is added to
+/// the derivative at the state.
+struct OneSided<'a, R> {
+    rates: &'a R,
+    dir: f64,
+}
+
+impl<R: Rates<N>, const N: usize> Rates<N> for OneSided<'_, R> {
+    #[inline(always)]
+    fn at(&self, z: [f64; N], x_r: f64) -> [f64; N] {
+        let mut d = self.rates.at(z, x_r);
+        if z[1] * self.dir > 0.0 || self.dir == 0.0 {
+            return d;
+        }
+        // At or past `v = 0`: the field on the motion's side (no closure: it would not be
+        // compiled for the caller's instruction set).
+        let mut at = z;
+        at[1] = self.dir * f64::MIN_POSITIVE;
+        let on = self.rates.at(at, x_r);
+        if z[1] == 0.0 {
+            return on;
+        }
+        at[1] = -at[1];
+        d[1] += on[1] - self.rates.at(at, x_r)[1];
+        d
+    }
+
+    #[inline(always)]
+    fn rests(&self, z: [f64; N], x_r: f64) -> bool {
+        self.rates.rests(z, x_r)
+    }
+}
+
 /// An RK4 step of any length from the start `(z, x_r)` of a piece of substep: methods, not
 /// closures, so that inlined into a function compiled for an instruction set they are
 /// compiled for it too (a closure's `mul_add` is a library call).
@@ -307,94 +393,78 @@ struct Piece<'a, R, const N: usize> {
     x_r: f64,
 }
 
-/// What [`Piece::first`] looks for.
-#[derive(Clone, Copy)]
-enum Change {
-    /// `v` at a stage or at the end across zero ([`rk4_step_flips`]).
-    Flips,
-    /// The load no longer holding the rod at rest, under the free right-hand side.
-    Freed,
-}
-
 impl<R: Rates<N>, const N: usize> Piece<'_, R, N> {
-    /// The step of length `len`: the state and reference at its end, and whether `v` changed
-    /// sides inside it.
+    /// The step of length `len`: the state and reference at its end.
     #[inline(always)]
-    fn to(&self, len: f64) -> ([f64; N], f64, bool) {
-        rk4_step_flips(self.rates, self.z, self.step.stages(self.x_r, len), len)
+    fn to(&self, len: f64) -> ([f64; N], f64) {
+        rk4_step(self.rates, self.z, self.step.stages(self.x_r, len), len)
     }
 
-    /// The first length in `(0, len]` whose step shows `change` (`free` the right-hand side
-    /// the rod is free under), to `1e-12 len`, for a change absent at 0 and present at `len`:
-    /// bisection, returning the bracket's end where it is present (so that the state there is
-    /// past the change).
+    /// The first length in `(0, len]` at whose end the load no longer holds the rod at rest
+    /// (`free` the right-hand side the rod is free under), to `1e-12 len`, for a rod held at
+    /// 0 and not at `len`: bisection on the hold's test itself, returning the bracket's end
+    /// where the rod is free (so that the state there is past the release).
     #[inline(always)]
-    fn first(&self, change: Change, free: &impl Rates<N>, len: f64) -> f64 {
+    fn first_freed(&self, free: &impl Rates<N>, len: f64) -> f64 {
         let (mut a, mut b) = (0.0f64, len);
         while b - a > 1e-12 * len {
             let mid = 0.5 * (a + b);
-            let (z, x_r, flips) = self.to(mid);
-            let present = match change {
-                Change::Flips => flips,
-                Change::Freed => !free.rests(z, x_r),
-            };
-            if present {
-                b = mid;
-            } else {
+            let (z, x_r) = self.to(mid);
+            if free.rests(z, x_r) {
                 a = mid;
+            } else {
+                b = mid;
             }
         }
         b
     }
-}
 
-/// The time `theta` in `[0, len]` at which one RK4 step from `(z0, x_r)` reaches `x_j`, the
-/// step over `len` ending at `z1` on the other side (or on it). Newton on the step's length
-/// with the step's end velocity as the slope, kept inside the bracket (bisection when it
-/// would leave it), to well below a picosecond.
-fn locate<const N: usize>(
-    rates: &impl Rates<N>,
-    step: &Substep,
-    z0: [f64; N],
-    x_r: f64,
-    z1: [f64; N],
-    len: f64,
-    x_j: f64,
-) -> f64 {
-    let (g0, g1) = (z0[0] - x_j, z1[0] - x_j);
-    if g0 == 0.0 {
-        return 0.0;
-    }
-    if g1 == 0.0 {
-        return len;
-    }
-    // Bracket [a, b] with g(a) of the sign of g0.
-    let (mut a, mut b) = (0.0f64, len);
-    let mut theta = len * (g0 / (g0 - g1));
-    if !(theta > a && theta < b) {
-        theta = 0.5 * len;
-    }
-    for _ in 0..40 {
-        let (z, _) = rk4_step(rates, z0, step.stages(x_r, theta), theta);
-        let g = z[0] - x_j;
-        if g == 0.0 {
-            return theta;
+    /// The length `theta` in `[0, len]` at which the piece's state `z[j]` reaches `target`,
+    /// `g0` (nonzero) the sign of `z[j] - target` at the start and the step over `len` ending
+    /// at `z1` on the other side (or on it): Newton on the step's length with the derivative
+    /// of `z[j]` at the step's end as the slope, kept inside the bracket (bisection when it
+    /// would leave it), to well below a picosecond. `j` is the position (a jam's) or the
+    /// velocity (a turn of the rod).
+    #[inline(always)]
+    fn reach(&self, j: usize, target: f64, g0: f64, z1: [f64; N], len: f64) -> f64 {
+        let g1 = z1[j] - target;
+        if g1 == 0.0 {
+            return len;
         }
-        if (g > 0.0) == (g0 > 0.0) {
-            a = theta;
+        // Bracket [a, b] with g(a) of the sign of g0.
+        let (mut a, mut b) = (0.0f64, len);
+        let start = self.z[j] - target;
+        let mut theta = if start == 0.0 {
+            0.5 * len
         } else {
-            b = theta;
-        }
-        let newton = theta - g / z[1];
-        let next = if newton > a && newton < b {
-            newton
-        } else {
-            0.5 * (a + b)
+            len * (start / (start - g1))
         };
-        if (next - theta).abs() <= 1e-10 * len || b - a <= 1e-10 * len {
-            return next.clamp(0.0, len);
+        if !(theta > a && theta < b) {
+            theta = 0.5 * len;
         }
-        theta = next;
+        for _ in 0..40 {
+            let (z, x_r) = self.to(theta);
+            let g = z[j] - target;
+            if g == 0.0 {
+                return theta;
+            }
+            if (g > 0.0) == (g0 > 0.0) {
+                a = theta;
+            } else {
+                b = theta;
+            }
+            let slope = if j == 0 { z[1] } else { self.rates.at(z, x_r)[j] };
+            let newton = theta - g / slope;
+            let next = if newton > a && newton < b {
+                newton
+            } else {
+                0.5 * (a + b)
+            };
+            if (next - theta).abs() <= 1e-10 * len || b - a <= 1e-10 * len {
+                return next.clamp(0.0, len);
+            }
+            theta = next;
+        }
+        theta
     }
-    theta
 }
