@@ -1,102 +1,248 @@
 //! The integrator's accuracy over a campaign's own runs, not only the eleven reference runs of
-//! the plant's tests: each run's truth (the campaign's integrator, faults and events
-//! included) against RK4 at 128 substeps, with the issue's tolerances (rod position within
-//! 1e-8 m, pressure within 1e-4 of its peak).
+//! the plant's tests: each run's truth (faults and events included) under one or more schemes
+//! against a converged solution, with the issue's tolerances (rod position within 1e-8 m,
+//! pressure within 1e-4 of its peak, at every sample). Full and reduced plant alike.
 //!
-//! `cargo run --release -p eha-campaign --example accuracy -- campaigns/bench.toml [runs [first
-//! [rk4|lawson steps]]]` (default 100 runs from run 0 with the campaign's integrator).
-//! Prints the worst errors, the run they come from, and how many runs use more than half of
-//! a tolerance.
+//! ```sh
+//! cargo run --release -p eha-campaign --example accuracy -- CAMPAIGN.toml \
+//!     [--runs N] [--first F] [--schemes auto,rk4:16,lawson:2] [--reference 256] [--check 512]
+//! ```
+//!
+//! Defaults: 40 runs from run 0, the scheme the campaign resolves to (`auto` names it), the
+//! reference RK4 at 256 substeps, itself checked against RK4 at 512: a reference is only a
+//! reference where it is converged, so the first line says how far the two are apart, as a
+//! fraction of each tolerance (`--check 0` skips it). For each scheme it prints the worst
+//! position and pressure error with their run and time, the margins (tolerance / error),
+//! the runs over half a tolerance and over a tolerance, and the ids of the runs over.
+//! Successive `rk4:N` schemes with doubling `N` also print the observed order
+//! (`log2` of the ratio of their worst errors).
 
 use std::path::Path;
 
 use eha_campaign::Campaign;
-use eha_plant::reference_runs::{Errors, errors, lawson_trajectory, trajectory};
-use eha_plant::{FullPlant, Integrator, LaneRun, Plant};
-use eha_sim::PlantKind;
+use eha_plant::reference_runs::{
+    Errors, POSITION_TOLERANCE, PRESSURE_TOLERANCE, Trajectory, errors, lawson_trajectory,
+    loop_trajectory,
+};
+use eha_plant::{ClosedLoop, FullPlant, Integrator, LaneRun, ReducedPlant};
+use eha_sim::{PlantKind, Scenario};
 use rayon::prelude::*;
 
-const FINE_SUBSTEPS: u32 = 128;
+/// What a scheme on the command line names.
+#[derive(Clone, Copy, Debug)]
+enum Scheme {
+    /// The campaign's own integrator for each run.
+    Auto,
+    Given(Integrator),
+}
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let path = args
-        .first()
-        .ok_or("usage: accuracy CAMPAIGN.toml [runs [first]]")?;
-    let runs: u64 = args.get(1).map_or(Ok(100), |s| s.parse())?;
-    let first: u64 = args.get(2).map_or(Ok(0), |s| s.parse())?;
-    let chosen = match (args.get(3).map(String::as_str), args.get(4)) {
-        (None, _) => None,
-        (Some("rk4"), Some(n)) => Some(Integrator::Rk4 {
-            substeps: n.parse()?,
-        }),
-        (Some("lawson"), Some(n)) => Some(Integrator::Lawson { steps: n.parse()? }),
-        _ => return Err("the integrator is `rk4 N` or `lawson N`".into()),
-    };
-    let campaign = Campaign::load(Path::new(path))?;
-    let results: Vec<(u64, Errors, f64)> = (first..first + runs)
-        .into_par_iter()
-        .filter_map(|id| {
-            let s = campaign.scenario(id);
-            if s.plant != PlantKind::Full {
-                return None;
-            }
+impl Scheme {
+    fn parse(s: &str) -> Result<Self, String> {
+        if s == "auto" {
+            return Ok(Self::Auto);
+        }
+        let (name, n) = s
+            .split_once(':')
+            .ok_or(format!("`{s}`: a scheme is auto, rk4:N or lawson:N"))?;
+        let n: u32 = n.parse().map_err(|_| format!("`{s}`: N is a count"))?;
+        match name {
+            "rk4" => Ok(Self::Given(Integrator::Rk4 { substeps: n })),
+            "lawson" => Ok(Self::Given(Integrator::Lawson { steps: n })),
+            _ => Err(format!("`{s}`: a scheme is auto, rk4:N or lawson:N")),
+        }
+    }
+
+    fn for_run(self, s: &Scenario) -> Integrator {
+        match self {
+            Self::Auto => s.integrator,
+            Self::Given(i) => i,
+        }
+    }
+}
+
+/// Run `s` under `integrator`, or why not (a divergence, or Lawson on a plant it does not take).
+fn simulate(s: &Scenario, integrator: Integrator) -> Result<Trajectory, String> {
+    let samples = s.samples() as usize;
+    let full = FullPlant::new(s.params, s.load);
+    let diverged = |d: eha_plant::Divergence| d.to_string();
+    match (s.plant, integrator) {
+        (PlantKind::Full, Integrator::Rk4 { substeps }) => {
+            let sim = ClosedLoop::new(full, s.command, s.prefilter, s.fault, s.t_s, substeps);
+            loop_trajectory(sim, samples).map_err(diverged)
+        }
+        (PlantKind::Full, Integrator::Lawson { steps }) if full.fits_lanes() => {
             let run = LaneRun {
-                plant: FullPlant::new(s.params, s.load),
+                plant: full,
                 command: s.command,
                 prefilter: s.prefilter,
                 fault: s.fault,
             };
-            let samples = s.samples() as usize;
-            let fine = trajectory(&run, s.t_s, FINE_SUBSTEPS, samples).ok()?;
-            let coarse = match chosen.unwrap_or(s.integrator) {
-                Integrator::Lawson { steps } => lawson_trajectory(&run, s.t_s, steps, samples),
-                Integrator::Rk4 { substeps } => trajectory(&run, s.t_s, substeps, samples),
+            lawson_trajectory(&run, s.t_s, steps, samples).map_err(diverged)
+        }
+        (PlantKind::Reduced, Integrator::Rk4 { substeps }) => {
+            let plant = ReducedPlant::new(s.params, s.load);
+            let sim = ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, substeps);
+            loop_trajectory(sim, samples).map_err(diverged)
+        }
+        _ => Err(format!("{} does not take this run", integrator.name())),
+    }
+}
+
+/// The worst errors of a set of runs.
+struct Worst {
+    dx: (f64, u64, usize),
+    dp: (f64, u64, usize),
+    half: (usize, usize),
+    over: Vec<u64>,
+    skipped: usize,
+}
+
+impl Worst {
+    fn of(results: &[(u64, Result<Errors, String>)]) -> Self {
+        let mut w = Self {
+            dx: (0.0, 0, 0),
+            dp: (0.0, 0, 0),
+            half: (0, 0),
+            over: Vec::new(),
+            skipped: 0,
+        };
+        for (id, e) in results {
+            let Ok(e) = e else {
+                w.skipped += 1;
+                continue;
+            };
+            if e.dx > w.dx.0 {
+                w.dx = (e.dx, *id, e.dx_at);
             }
-            .ok()?;
-            let reach = fine.x.iter().fold(0.0f64, |m, x| m.max(x.abs())) / run.plant.half_stroke();
-            Some((id, errors(&coarse, &fine), reach))
-        })
-        .collect();
-    let worst_dx = results.iter().max_by(|a, b| a.1.dx.total_cmp(&b.1.dx));
-    let worst_dp = results.iter().max_by(|a, b| a.1.dp.total_cmp(&b.1.dp));
-    let (Some(&(id_x, ex, _)), Some(&(id_p, ep, _))) = (worst_dx, worst_dp) else {
-        return Err("no full-plant run that both integrators finish".into());
-    };
-    let over_half = |f: &dyn Fn(&Errors) -> bool| results.iter().filter(|(_, e, _)| f(e)).count();
-    println!(
-        "{} runs of {path} (ids {first}..{}), integrator {:?} against RK4 at {FINE_SUBSTEPS}",
-        results.len(),
-        first + runs,
-        chosen.unwrap_or(campaign.scenario(first).integrator)
-    );
-    println!(
-        "worst max|dx| = {:.3e} m (run {id_x}, sample {}), margin {:.1}",
-        ex.dx,
-        ex.dx_at,
-        1e-8 / ex.dx
-    );
-    println!(
-        "worst max|dp|/peak = {:.3e} (run {id_p}, sample {}), margin {:.1}",
-        ep.dp,
-        ep.dp_at,
-        1e-4 / ep.dp
-    );
-    for (id, e, reach) in &results {
-        if e.dx > 0.5e-8 || e.dp > 0.5e-4 {
-            let s = campaign.scenario(*id);
-            println!(
-                "  run {id}: max|dx| {:.2e} m at sample {}, max|dp|/peak {:.2e} at sample {}; \
-                 rod up to {reach:.3} of the half stroke; fault {:?}, command {:?}",
-                e.dx, e.dx_at, e.dp, e.dp_at, s.fault, s.command
-            );
+            if e.dp > w.dp.0 {
+                w.dp = (e.dp, *id, e.dp_at);
+            }
+            w.half.0 += usize::from(e.dx > 0.5 * POSITION_TOLERANCE);
+            w.half.1 += usize::from(e.dp > 0.5 * PRESSURE_TOLERANCE);
+            if !e.meet_tolerances() {
+                w.over.push(*id);
+            }
+        }
+        w
+    }
+
+    fn print(&self, label: &str, t_s: f64) {
+        let time = |k: usize| (k + 1) as f64 * t_s;
+        let margin = |tol: f64, e: f64| if e > 0.0 { tol / e } else { f64::INFINITY };
+        println!(
+            "{label:14} x {:9.2e} m (run {:5}, t {:7.3} s) margin {:8.1} | p/peak {:9.2e} (run {:5}, \
+             t {:7.3} s) margin {:8.1} | over half: {}, {} | over: {}{}",
+            self.dx.0,
+            self.dx.1,
+            time(self.dx.2),
+            margin(POSITION_TOLERANCE, self.dx.0),
+            self.dp.0,
+            self.dp.1,
+            time(self.dp.2),
+            margin(PRESSURE_TOLERANCE, self.dp.0),
+            self.half.0,
+            self.half.1,
+            self.over.len(),
+            if self.skipped > 0 {
+                format!(" ({} runs not taken)", self.skipped)
+            } else {
+                String::new()
+            }
+        );
+        if !self.over.is_empty() {
+            println!("{:14} runs over a tolerance: {:?}", "", self.over);
         }
     }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let path = args.first().ok_or(
+        "usage: accuracy CAMPAIGN.toml [--runs N] [--first F] [--schemes auto,rk4:16,...] \
+         [--reference N] [--check M]",
+    )?;
+    let flag = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1))
+            .map(String::as_str)
+    };
+    let runs: u64 = flag("--runs").map_or(Ok(40), str::parse)?;
+    let first: u64 = flag("--first").map_or(Ok(0), str::parse)?;
+    let reference: u32 = flag("--reference").map_or(Ok(256), str::parse)?;
+    let check: u32 = flag("--check").map_or(Ok(512), str::parse)?;
+    let schemes: Vec<Scheme> = flag("--schemes")
+        .unwrap_or("auto")
+        .split(',')
+        .map(Scheme::parse)
+        .collect::<Result<_, _>>()?;
+    let campaign = Campaign::load(Path::new(path))?;
+    let ids: Vec<u64> = (first..first + runs).collect();
+    // Per run: the reference's own error (against the check) and each scheme's.
+    type PerRun = (u64, Result<Errors, String>, Vec<Result<Errors, String>>);
+    let per_run: Vec<PerRun> = ids
+        .par_iter()
+        .map(|&id| {
+            let s = campaign.scenario(id);
+            let fine = match simulate(&s, Integrator::Rk4 {
+                substeps: reference,
+            }) {
+                Ok(fine) => fine,
+                Err(why) => {
+                    let why = format!("reference: {why}");
+                    return (id, Err(why.clone()), vec![Err(why); schemes.len()]);
+                }
+            };
+            let own = if check > 0 {
+                simulate(&s, Integrator::Rk4 { substeps: check }).map(|c| errors(&fine, &c))
+            } else {
+                Err("not checked".into())
+            };
+            let each = schemes
+                .iter()
+                .map(|scheme| simulate(&s, scheme.for_run(&s)).map(|t| errors(&t, &fine)))
+                .collect();
+            (id, own, each)
+        })
+        .collect();
+    let s0 = campaign.scenario(first);
     println!(
-        "runs over half a tolerance: position {}, pressure {}; over a tolerance: {}",
-        over_half(&|e| e.dx > 0.5e-8),
-        over_half(&|e| e.dp > 0.5e-4),
-        over_half(&|e| !e.meet_tolerances())
+        "{} runs of {path} (ids {first}..{}), {:?} plant, against RK4 at {reference} substeps",
+        ids.len(),
+        first + runs,
+        s0.plant
     );
+    if check > 0 {
+        let own: Vec<_> = per_run.iter().map(|(id, e, _)| (*id, e.clone())).collect();
+        Worst::of(&own).print(&format!("ref {reference}/{check}"), s0.t_s);
+    }
+    let mut previous: Option<(u32, f64, f64)> = None;
+    for (j, scheme) in schemes.iter().enumerate() {
+        let set: Vec<_> = per_run
+            .iter()
+            .map(|(id, _, each)| (*id, each[j].clone()))
+            .collect();
+        let label = match scheme {
+            Scheme::Auto => format!("auto {}:{}", s0.integrator.name(), s0.integrator.steps()),
+            Scheme::Given(i) => format!("{}:{}", i.name(), i.steps()),
+        };
+        let worst = Worst::of(&set);
+        worst.print(&label, s0.t_s);
+        if let Scheme::Given(Integrator::Rk4 { substeps }) = scheme {
+            if let Some((n, dx, dp)) = previous
+                && *substeps == 2 * n
+            {
+                println!(
+                    "{:14} observed order from rk4:{n}: x {:.2}, p {:.2}",
+                    "",
+                    (dx / worst.dx.0).log2(),
+                    (dp / worst.dp.0).log2()
+                );
+            }
+            previous = Some((*substeps, worst.dx.0, worst.dp.0));
+        } else {
+            previous = None;
+        }
+    }
     Ok(())
 }

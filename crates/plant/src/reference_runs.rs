@@ -253,7 +253,7 @@ pub fn trajectory(
     substeps: u32,
     samples: usize,
 ) -> Result<Trajectory, Divergence> {
-    let mut sim = ClosedLoop::new(
+    let sim = ClosedLoop::new(
         run.plant,
         run.command,
         run.prefilter,
@@ -261,6 +261,15 @@ pub fn trajectory(
         t_s,
         substeps,
     );
+    loop_trajectory(sim, samples)
+}
+
+/// The trajectory of a closed loop of any plant over `samples` samples from its current
+/// state, or its divergence; `p` is empty for a plant without a pressure (the reduced one).
+pub fn loop_trajectory<P: Plant<N>, const N: usize>(
+    mut sim: ClosedLoop<P, N>,
+    samples: usize,
+) -> Result<Trajectory, Divergence> {
     let mut traj = Trajectory {
         x: Vec::with_capacity(samples),
         p: Vec::with_capacity(samples),
@@ -268,8 +277,9 @@ pub fn trajectory(
     for _ in 0..samples {
         sim.advance()?;
         traj.x.push(sim.position());
-        traj.p
-            .push(sim.pressure().expect("the full plant has a pressure"));
+        if let Some(p) = sim.pressure() {
+            traj.p.push(p);
+        }
     }
     Ok(traj)
 }
@@ -337,11 +347,14 @@ pub fn errors(coarse: &Trajectory, fine: &Trajectory) -> Errors {
         if dx > e.dx {
             (e.dx, e.dx_at) = (dx, k);
         }
+    }
+    for k in 0..coarse.p.len().min(fine.p.len()) {
         let dp = (coarse.p[k] - fine.p[k]).abs();
         if dp > dp_max {
             (dp_max, e.dp_at) = (dp, k);
         }
     }
-    e.dp = dp_max / peak;
+    // No pressure (the reduced plant): no pressure error.
+    e.dp = if peak > 0.0 { dp_max / peak } else { 0.0 };
     e
 }
