@@ -479,3 +479,50 @@ fn a_rod_the_load_holds_sticks_and_the_steps_converge() {
     assert!(stuck_samples > 1000, "stuck for {stuck_samples} samples");
     assert!(dx_max < 1e-9, "max |dx| = {dx_max:e} m");
 }
+
+/// The run with a realistic hinge load (`reference_runs::hinge_release`): the rod
+/// rests under the load and is let go at an instant inside a substep (5.074 s), is jammed and
+/// released from rest (9.93-16.27 s), and turns where the load helps it (`x < 0`) at each
+/// rising command edge. Against 512 substeps, over its 40 s, the errors fall with RK4's order
+/// as the substeps double, by at least 8 times per halving (measured 12-14: order 3.6-3.8),
+/// and 16 substeps meet the tolerances with a margin of 4 at least (measured 6.4e-10 m and
+/// 2.3e-7 of the peak pressure). With `sgn(0) = 0` at a departure's first stage and the
+/// turns stepped through, the falls were 2-3 times (orders 1-1.5) and 16 substeps were
+/// 1.1e-6 m and 4.4e-4 off.
+#[test]
+fn the_hinge_load_run_converges_with_the_schemes_order() {
+    use crate::reference_runs::{errors, hinge_release, trajectory};
+    let run = hinge_release();
+    let samples = 40_000;
+    // The run does what the test is about: rest, and a release from rest inside a sample.
+    let mut sim = ClosedLoop::new(run.plant, run.command, run.prefilter, run.fault, T_S, 16);
+    let (mut rested, mut released_at) = (false, None);
+    for k in 0..6_000 {
+        sim.advance().unwrap();
+        rested |= sim.stuck();
+        if rested && !sim.stuck() && released_at.is_none() {
+            released_at = Some(k);
+        }
+    }
+    assert!(rested, "the load holds the rod at rest after the falling edge at 5 s");
+    assert!(
+        released_at.is_some_and(|k| (5_050..5_100).contains(&k)),
+        "and lets it go at 5.07 s: {released_at:?}"
+    );
+    let fine = trajectory(&run, T_S, 512, samples).unwrap();
+    let errs: Vec<_> = [16, 32, 64]
+        .iter()
+        .map(|&n| errors(&trajectory(&run, T_S, n, samples).unwrap(), &fine))
+        .collect();
+    for pair in errs.windows(2) {
+        let (coarse, finer) = (pair[0], pair[1]);
+        assert!(
+            coarse.dx > 8.0 * finer.dx && coarse.dp > 8.0 * finer.dp,
+            "not RK4's order: {coarse:?} then {finer:?}"
+        );
+    }
+    // Large enough that the falls are not rounding (that is near 1e-13 m here).
+    assert!(errs[1].dx > 1e-11, "{:?}", errs[1]);
+    let e = errs[0];
+    assert!(e.dx < 0.25e-8 && e.dp < 0.25e-4, "16 substeps: {e:?}");
+}

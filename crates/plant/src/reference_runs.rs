@@ -232,6 +232,22 @@ pub fn bench_like_runs() -> Vec<NamedRun> {
     ]
 }
 
+/// Run 0 of `campaigns/bench.toml` with a realistic hinge load (issue 14: `k_aero` uniform
+/// 1e4-5e4 N/m, `f_0` uniform +-2000 N): `K_aero` 33 257 N/m, `F_0` 392 N, `A` 0.118 m, a jam
+/// at the rod's position from 9.93 s to 16.27 s. The rod comes to rest under the load at each
+/// falling command edge (5, 25, 35 s) and the load lets it go again 74 ms later; the jam
+/// releases it from rest too. Before the rod's departure from rest and its turns took the
+/// load's sign of the motion's side (`events::eventful_substep`), RK4 at 16 substeps was
+/// 1.1e-6 m off here.
+pub fn hinge_release() -> LaneRun {
+    bench_like(
+        (1.122_844_779_731_228e9, 8.249_360_720_850_294e-7, 1.110_509_879_901_347_6e-9, 95.003_083_689_730_05, 118.032_317_893_100_04),
+        (33_256.547_788_362_63, 391.743_660_168_498_54),
+        (0.118_221_436_948_641_11, 10.0),
+        Some(jam(None, 9.925_269_616_593_582, 6.342_784_878_246_885)),
+    )
+}
+
 /// The issue's accuracy requirement: rod position within this (m) of a converged solution at
 /// every sample of a 40 s run...
 pub const POSITION_TOLERANCE: f64 = 1e-8;
