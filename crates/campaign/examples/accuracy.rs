@@ -21,10 +21,9 @@ use std::path::Path;
 
 use eha_campaign::Campaign;
 use eha_plant::reference_runs::{
-    Errors, POSITION_TOLERANCE, PRESSURE_TOLERANCE, Trajectory, errors, lawson_trajectory,
-    loop_trajectory,
+    Errors, POSITION_TOLERANCE, PRESSURE_TOLERANCE, Trajectory, errors, integrated,
 };
-use eha_plant::{ClosedLoop, FullPlant, Integrator, LaneRun, ReducedPlant};
+use eha_plant::{FullPlant, Integrator, LaneRun};
 use eha_sim::{PlantKind, Scenario};
 use rayon::prelude::*;
 
@@ -62,30 +61,14 @@ impl Scheme {
 
 /// Run `s` under `integrator`, or why not (a divergence, or Lawson on a plant it does not take).
 fn simulate(s: &Scenario, integrator: Integrator) -> Result<Trajectory, String> {
-    let samples = s.samples() as usize;
-    let full = FullPlant::new(s.params, s.load);
-    let diverged = |d: eha_plant::Divergence| d.to_string();
-    match (s.plant, integrator) {
-        (PlantKind::Full, Integrator::Rk4 { substeps }) => {
-            let sim = ClosedLoop::new(full, s.command, s.prefilter, s.fault, s.t_s, substeps);
-            loop_trajectory(sim, samples).map_err(diverged)
-        }
-        (PlantKind::Full, Integrator::Lawson { steps }) if full.fits_lanes() => {
-            let run = LaneRun {
-                plant: full,
-                command: s.command,
-                prefilter: s.prefilter,
-                fault: s.fault,
-            };
-            lawson_trajectory(&run, s.t_s, steps, samples).map_err(diverged)
-        }
-        (PlantKind::Reduced, Integrator::Rk4 { substeps }) => {
-            let plant = ReducedPlant::new(s.params, s.load);
-            let sim = ClosedLoop::new(plant, s.command, s.prefilter, s.fault, s.t_s, substeps);
-            loop_trajectory(sim, samples).map_err(diverged)
-        }
-        _ => Err(format!("{} does not take this run", integrator.name())),
-    }
+    let run = LaneRun {
+        plant: FullPlant::new(s.params, s.load),
+        command: s.command,
+        prefilter: s.prefilter,
+        fault: s.fault,
+    };
+    let reduced = s.plant == PlantKind::Reduced;
+    integrated(&run, reduced, integrator, s.t_s, s.samples() as usize)
 }
 
 /// The worst errors of a set of runs.

@@ -355,7 +355,69 @@ impl Campaign {
     }
 }
 
-/// FNV-1a: a stable 64-bit hash of a quantity's name (std's hasher may change).
+/// What `integrator = "auto"` needs to know of a campaign's box: the plant, whether every
+/// run's load has a form Lawson RK4 takes, and the largest `K_aero` the box reaches.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Reach {
+    pub plant: PlantKind,
+    /// Today the paper's form only: `alpha` fixed at 1 with the exact sign
+    /// (`FullPlant::fits_lanes`).
+    pub lawson_load: bool,
+    /// N/m.
+    pub k_aero: f64,
+}
+
+/// One row of `auto`'s table: a scheme, and the box it was measured to meet the tolerances
+/// on (1e-8 m, 1e-4 of the peak pressure, against a converged solution).
+struct AutoRow {
+    plant: PlantKind,
+    /// Only where the load has a form Lawson takes.
+    lawson_load: bool,
+    /// Up to this `K_aero`, N/m.
+    k_aero_max: f64,
+    scheme: Integrator,
+}
+
+/// What `auto` picks: the first row whose box holds the campaign's, fastest first. Measured
+/// with `cargo run --release -p eha-campaign --example accuracy` (`docs/accuracy.md`, "What
+/// `auto` picks"):
+/// - Lawson (2 RK4 steps while ringing, midpoint otherwise), the fastest: its position error
+///   grows in proportion to `K_aero`, 7.9e-10 m at 500 N/m and 7.7e-9 m at 5 000 N/m, where
+///   the pressure misses (1.2e-4 of the peak); `|F_0|` up to 2 000 N changes little.
+/// - RK4 at 16 substeps: any load form and `K_aero` up to 5e4 N/m (hinge loads) with margins
+///   of 4 or more on both, and the reduced plant (non-stiff).
+const AUTO: [AutoRow; 3] = [
+    AutoRow {
+        plant: PlantKind::Full,
+        lawson_load: true,
+        k_aero_max: 500.0,
+        scheme: Integrator::LAWSON,
+    },
+    AutoRow {
+        plant: PlantKind::Full,
+        lawson_load: false,
+        k_aero_max: f64::INFINITY,
+        scheme: Integrator::RK4,
+    },
+    AutoRow {
+        plant: PlantKind::Reduced,
+        lawson_load: false,
+        k_aero_max: f64::INFINITY,
+        scheme: Integrator::RK4,
+    },
+];
+
+/// The scheme `integrator = "auto"` picks for a campaign that reaches `reach` ([`AUTO`]).
+pub(crate) fn auto(reach: Reach) -> Integrator {
+    AUTO.iter()
+        .find(|row| {
+            row.plant == reach.plant
+                && (reach.lawson_load || !row.lawson_load)
+                && reach.k_aero <= row.k_aero_max
+        })
+        .map_or(Integrator::RK4, |row| row.scheme)
+}
+
 /// The integrator `simulation.integrator` and `simulation.substeps` ask for, or the key and
 /// the reason they cannot be had.
 fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'static str, String)> {
@@ -363,10 +425,18 @@ fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'st
     // Lawson RK4 takes the full plant with the paper's load form, in every run.
     let paper_load = matches!(spec.load.alpha.0, Dist::Fixed { value } if value == 1.0);
     let exact_sign = spec.load.v_s == 0.0;
-    let lawson_applies = plant == PlantKind::Full && paper_load && exact_sign;
-    let lawson = match sim.integrator.as_str() {
-        "auto" => lawson_applies,
-        "lawson" if lawson_applies => true,
+    let reach = Reach {
+        plant,
+        lawson_load: paper_load && exact_sign,
+        k_aero: spec.load.k_aero.0.max_abs(),
+    };
+    let lawson_applies = plant == PlantKind::Full && reach.lawson_load;
+    let (lawson, default) = match sim.integrator.as_str() {
+        "auto" => {
+            let scheme = auto(reach);
+            (matches!(scheme, Integrator::Lawson { .. }), scheme.steps())
+        }
+        "lawson" if lawson_applies => (true, Integrator::LAWSON.steps()),
         "lawson" => {
             let why = if plant != PlantKind::Full {
                 "`simulation.plant = \"reduced\"`".to_string()
@@ -384,7 +454,7 @@ fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'st
                 ),
             ));
         }
-        "rk4" => false,
+        "rk4" => (false, Integrator::RK4.steps()),
         other => {
             return Err((
                 "simulation.integrator",
@@ -392,7 +462,7 @@ fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'st
             ));
         }
     };
-    let (default, max) = if lawson { (2, 64) } else { (16, 1024) };
+    let max = if lawson { 64 } else { 1024 };
     let steps = sim.substeps.unwrap_or(default);
     if !(1..=max).contains(&steps) {
         return Err((
@@ -410,6 +480,7 @@ fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'st
     })
 }
 
+/// FNV-1a: a stable 64-bit hash of a quantity's name (std's hasher may change).
 fn fnv1a(key: &str) -> u64 {
     key.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)

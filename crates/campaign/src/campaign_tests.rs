@@ -280,3 +280,102 @@ fn mutated_files_never_panic() {
         "{accepted} accepted, {refused} refused"
     );
 }
+
+/// `auto`'s table: Lawson where its load form is and `K_aero` stays within what it was
+/// measured accurate for, RK4 at 16 substeps elsewhere (hinge loads, other load forms, the
+/// reduced plant); a campaign file resolves through it.
+#[test]
+fn auto_follows_its_table() {
+    let reach = |plant, lawson_load, k_aero| Reach {
+        plant,
+        lawson_load,
+        k_aero,
+    };
+    let full = PlantKind::Full;
+    assert_eq!(auto(reach(full, true, 5.0)), Integrator::LAWSON);
+    assert_eq!(auto(reach(full, true, 500.0)), Integrator::LAWSON);
+    assert_eq!(auto(reach(full, true, 501.0)), Integrator::RK4);
+    assert_eq!(auto(reach(full, true, 5e4)), Integrator::RK4);
+    assert_eq!(auto(reach(full, false, 5.0)), Integrator::RK4);
+    assert_eq!(auto(reach(PlantKind::Reduced, true, 5.0)), Integrator::RK4);
+    let hinge = hinge_campaign();
+    let integrator = parse(&hinge).unwrap().scenario(0).integrator;
+    assert_eq!(integrator, Integrator::RK4);
+}
+
+/// `campaigns/bench.toml` with a realistic hinge load (issue 14) and `auto`.
+fn hinge_campaign() -> String {
+    let bench = include_str!("../../../campaigns/bench.toml");
+    let hinge = bench
+        .replace(
+            "k_aero = { dist = \"uniform\", min = 2.0, max = 5.0 }",
+            "k_aero = { dist = \"uniform\", min = 1e4, max = 5e4 }",
+        )
+        .replace(
+            "f_0 = { dist = \"uniform\", min = -60.0, max = 60.0 }",
+            "f_0 = { dist = \"uniform\", min = -2000.0, max = 2000.0 }",
+        )
+        .replace("k_max = 5.0", "k_max = 6e4")
+        .replace("f_0max = 100.0", "f_0max = 3000.0");
+    assert_ne!(hinge, bench);
+    with_auto(&hinge)
+}
+
+/// A campaign's text with `integrator = "auto"` and no `substeps`.
+fn with_auto(text: &str) -> String {
+    text.lines()
+        .map(|line| {
+            if line.starts_with("integrator =") {
+                "integrator = \"auto\""
+            } else if line.starts_with("substeps =") {
+                ""
+            } else {
+                line
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The scheme `auto` picks meets the tolerances (1e-8 m, 1e-4 of the peak pressure, every
+/// sample, against RK4 at 256 substeps) on the first runs of each shipped campaign, of the
+/// realistic-hinge-load campaign and of a reduced-plant one.
+#[test]
+fn auto_meets_the_tolerances_on_each_shipped_campaigns_first_runs() {
+    use eha_plant::reference_runs::{errors, integrated};
+    use eha_plant::{FullPlant, LaneRun};
+    let shipped = [
+        ("paper", include_str!("../../../campaigns/paper.toml")),
+        ("bench", include_str!("../../../campaigns/bench.toml")),
+        ("robustness", include_str!("../../../campaigns/robustness.toml")),
+        ("tune", include_str!("../../../campaigns/tune.toml")),
+    ];
+    let mut campaigns: Vec<(&str, String)> =
+        shipped.iter().map(|(n, t)| (*n, with_auto(t))).collect();
+    campaigns.push(("hinge", hinge_campaign()));
+    let reduced = with_auto(shipped[1].1).replace("plant = \"full\"", "plant = \"reduced\"");
+    campaigns.push(("reduced bench", reduced));
+    for (name, text) in &campaigns {
+        let campaign = parse(text).unwrap();
+        for id in 0..2 {
+            let s = campaign.scenario(id);
+            let run = LaneRun {
+                plant: FullPlant::new(s.params, s.load),
+                command: s.command,
+                prefilter: s.prefilter,
+                fault: s.fault,
+            };
+            let reduced = s.plant == PlantKind::Reduced;
+            let samples = s.samples() as usize;
+            let fine = Integrator::Rk4 { substeps: 256 };
+            let fine = integrated(&run, reduced, fine, s.t_s, samples).unwrap();
+            let coarse = integrated(&run, reduced, s.integrator, s.t_s, samples).unwrap();
+            let e = errors(&coarse, &fine);
+            assert!(
+                e.meet_tolerances(),
+                "{name} run {id} under {:?}: {e:?}",
+                s.integrator
+            );
+        }
+    }
+}

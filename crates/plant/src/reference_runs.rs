@@ -328,6 +328,36 @@ pub fn lawson_trajectory(
     Ok(traj)
 }
 
+/// `run` under `integrator` over `samples` samples of `t_s`: its full plant, or with `reduced`
+/// the reduced plant of the same parameters and load; or why not (a divergence, or Lawson RK4
+/// on a plant it does not take).
+pub fn integrated(
+    run: &LaneRun,
+    reduced: bool,
+    integrator: crate::Integrator,
+    t_s: f64,
+    samples: usize,
+) -> Result<Trajectory, String> {
+    use crate::Integrator::{Lawson, Rk4};
+    let diverged = |d: Divergence| d.to_string();
+    let (p, c, f) = (run.prefilter, run.command, run.fault);
+    match (reduced, integrator) {
+        (false, Rk4 { substeps }) => {
+            loop_trajectory(ClosedLoop::new(run.plant, c, p, f, t_s, substeps), samples)
+                .map_err(diverged)
+        }
+        (false, Lawson { steps }) if run.plant.fits_lanes() => {
+            lawson_trajectory(run, t_s, steps, samples).map_err(diverged)
+        }
+        (true, Rk4 { substeps }) => {
+            let plant = crate::ReducedPlant::new(run.plant.params, run.plant.load);
+            loop_trajectory(ClosedLoop::new(plant, c, p, f, t_s, substeps), samples)
+                .map_err(diverged)
+        }
+        _ => Err(format!("{} does not take this run", integrator.name())),
+    }
+}
+
 /// The largest errors of a trajectory against a reference.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Errors {
