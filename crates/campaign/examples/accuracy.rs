@@ -167,9 +167,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .par_iter()
         .map(|&id| {
             let s = campaign.scenario(id);
-            let fine = match simulate(&s, Integrator::Rk4 {
-                substeps: reference,
-            }) {
+            let fine = match simulate(
+                &s,
+                Integrator::Rk4 {
+                    substeps: reference,
+                },
+            ) {
                 Ok(fine) => fine,
                 Err(why) => {
                     let why = format!("reference: {why}");

@@ -347,7 +347,10 @@ fn auto_meets_the_tolerances_on_each_shipped_campaigns_first_runs() {
     let shipped = [
         ("paper", include_str!("../../../campaigns/paper.toml")),
         ("bench", include_str!("../../../campaigns/bench.toml")),
-        ("robustness", include_str!("../../../campaigns/robustness.toml")),
+        (
+            "robustness",
+            include_str!("../../../campaigns/robustness.toml"),
+        ),
         ("tune", include_str!("../../../campaigns/tune.toml")),
     ];
     let mut campaigns: Vec<(&str, String)> =

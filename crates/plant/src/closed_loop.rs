@@ -34,7 +34,9 @@
 //! whose `v` crosses zero at a stage or at its end, or whose stuck rod the load no longer
 //! holds, is done again with the event code. That is the Filippov solution of the exact
 //! sign's discontinuous equation (`docs/accuracy.md`, "Rest under the load"); without it the
-//! sign chatters in every step and RK4 creeps by an amount linear in its step.
+//! sign chatters in every step and RK4 creeps by an amount linear in its step. The event code
+//! also ends a piece where the rod turns, and steps up to it with the load's sign of the
+//! rod's side of zero, so that turns and departures from rest converge with RK4's order.
 
 use eha_simd::{Here, Kernel};
 use nalgebra::SVector;

@@ -504,7 +504,10 @@ fn the_hinge_load_run_converges_with_the_schemes_order() {
             released_at = Some(k);
         }
     }
-    assert!(rested, "the load holds the rod at rest after the falling edge at 5 s");
+    assert!(
+        rested,
+        "the load holds the rod at rest after the falling edge at 5 s"
+    );
     assert!(
         released_at.is_some_and(|k| (5_050..5_100).contains(&k)),
         "and lets it go at 5.07 s: {released_at:?}"

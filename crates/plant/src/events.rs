@@ -7,6 +7,15 @@
 //! plant does after them, do not depend on the substep grid; only events within
 //! [`EVENT_TOL`] of a step boundary are taken at the boundary, still reported at their time.
 //!
+//! The rod's own events are located the same way, so that they converge with the scheme's
+//! order too: a free rod's piece ends where its `v` reaches zero (a turn, or coming to rest
+//! where the load holds it), and a rod the load held is free again at the located instant
+//! it no longer does. Up to a turn the piece's stages see the load's sign of the side the rod
+//! moves on, and a rod leaving rest that of the side it leaves to ([`OneSided`]): the exact
+//! `sgn(v)` jumps by `2 K_aero |x|` there, and a stage on the wrong side of zero, or at zero
+//! with `sgn(0) = 0`, made an error of first order in the step, large under hinge loads
+//! (`docs/accuracy.md`, "Events converge with the scheme's order").
+//!
 //! [`eventful_substep`] is the one definition of such a substep, shared by
 //! [`crate::ClosedLoop`] and the lanes ([`crate::FullLanes`]), which hand it the lanes with an
 //! event in the current substep: their results stay the scalar loop's bit for bit. A substep
@@ -183,11 +192,12 @@ fn next_phase(fault: &Fault, phase: Phase, t: f64, h: f64, x: f64) -> (Phase, bo
 /// Transitions due at the substep's end are left to the caller ([`settle`] there), as for a
 /// plain step. Written once for the scalar loop and the lanes (same arithmetic, same bits).
 ///
-/// A rod not held whose `v` reaches zero inside a piece (or starts it at zero) where the
-/// load holds it at rest sticks there: `v = 0` and `x` fixed, the hydraulics and motor going
-/// on as under a jam. A stuck rod is free again, from rest, at the first instant the load no
-/// longer holds it. Both instants are located by bisection on the RK4 piece's length. A
-/// piece without either is the plain RK4 step, bit for bit.
+/// A free rod's piece takes the load's sign of its side of zero ([`OneSided`]) and ends where
+/// `v` reaches zero, located by Newton on the piece's length; there the rod sticks if the
+/// load holds it at rest (`v = 0` and `x` fixed, the hydraulics and motor going on as under a
+/// jam), and otherwise leaves rest on the side of the net force. A stuck rod is free again,
+/// from rest, at the first instant the load no longer holds it (bisection on the piece's
+/// length). A piece whose stages all keep `v`'s side is the plain RK4 step, bit for bit.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn eventful_substep<const N: usize>(
@@ -453,7 +463,11 @@ impl<R: Rates<N>, const N: usize> Piece<'_, R, N> {
             } else {
                 b = theta;
             }
-            let slope = if j == 0 { z[1] } else { self.rates.at(z, x_r)[j] };
+            let slope = if j == 0 {
+                z[1]
+            } else {
+                self.rates.at(z, x_r)[j]
+            };
             let newton = theta - g / slope;
             let next = if newton > a && newton < b {
                 newton
