@@ -232,10 +232,12 @@ pub(crate) fn eventful_substep<const N: usize>(
         let inner = model.under(if *stuck { &held } else { &effect });
         // The side of zero the rod's `v` is on, or leaves rest to: the load's sign over the
         // piece, which ends where `v` reaches zero.
-        let dir = match (moving, z[1]) {
-            (false, _) => 0.0,
-            (true, v) if v == 0.0 => departure(&free, *z, *x_r),
-            (true, v) => v.signum(),
+        let dir = if !moving {
+            0.0
+        } else if z[1] == 0.0 {
+            departure(&free, *z, *x_r)
+        } else {
+            z[1].signum()
         };
         let rates = OneSided { rates: &inner, dir };
         let piece = Piece {
