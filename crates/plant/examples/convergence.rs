@@ -12,8 +12,14 @@
 //! With `--no-switch` every run's `K_aero` is set to 0 (keeping `F_0`): the load's
 //! `sgn(v)` switch, a discontinuity of `v'` at an instant the step grid does not follow, is
 //! then gone, which shows how much of the position error it makes.
+//!
+//! With `--hinge` the runs include issue 14's run with a realistic hinge load
+//! (`reference_runs::hinge_release`: the rod rests under the load, is let go inside a
+//! substep, and turns where the load helps it), whose errors fall with RK4's order.
 
-use eha_plant::reference_runs::{Errors, bench_like_runs, errors, trajectory};
+use eha_plant::reference_runs::{
+    Errors, NamedRun, bench_like_runs, errors, hinge_release, trajectory,
+};
 use eha_plant::{AeroLoad, FullPlant};
 
 const SAMPLES: usize = 40_000;
@@ -32,6 +38,12 @@ fn main() {
         counts = vec![4, 6, 8, 12, 16];
     }
     let mut runs = bench_like_runs();
+    if args.iter().any(|a| a == "--hinge") {
+        runs.push(NamedRun {
+            name: "hinge load (issue 14)",
+            run: hinge_release(),
+        });
+    }
     if no_switch {
         for r in &mut runs {
             let load = AeroLoad {
