@@ -21,6 +21,9 @@ pub struct DetectorOutcome {
     pub peak_ratio: Option<f64>,
     /// One score per grid point, in grid order.
     pub scores: Vec<Score>,
+    /// Per confirmation count, in grid order: the largest gamma with a false alarm, within
+    /// the grid's range ([`Scorer::fa_gammas`]).
+    pub fa_gammas: Vec<Option<f64>>,
 }
 
 /// The result of one run.
@@ -273,11 +276,8 @@ impl Observer {
         }
         let first_alarms = &mut self.first_alarms;
         for (i, (scorer, &f_hat)) in self.scorers.iter_mut().zip(&self.estimates).enumerate() {
-            scorer.update_with(t, f_hat, bound, region, |point, alarm| {
-                if point == 0 {
-                    first_alarms[i] = alarm;
-                }
-            });
+            scorer.update(t, f_hat, bound, region);
+            first_alarms[i] = scorer.alarm(0);
         }
         bound
     }
@@ -299,6 +299,7 @@ impl Observer {
                 id: *id,
                 peak_ratio: scorer.peak_ratio(),
                 scores: scorer.scores(),
+                fa_gammas: scorer.fa_gammas(),
             })
             .collect();
         let healthy = self.healthy_samples;

@@ -1,10 +1,48 @@
-//! Scoring of one run per detector and threshold (spec section 9), fed one sample at a time.
+//! Scoring of one run per detector and threshold (spec section 9), fed one sample at a time,
+//! at a cost per sample that does not grow with the number of thresholds.
+//!
+//! A sample's estimate exceeds a threshold `gamma` when `|F_hat| > gamma * bound`
+//! ([`exceeds`], in floating point). For a bound above zero that holds for every `gamma` up to
+//! one float and for none above it, since the rounded product grows with `gamma`: the
+//! sample's *critical gamma* `g_k`, found exactly with a few products (`critical`). So a
+//! sample is one number, its *level* `l_k` (how many of the grid's gammas it exceeds: those
+//! up to `g_k`), and the confirmed alarm at `n_c` is on at the gammas up to
+//! `rho_k = min(g_j)` over the last `n_c` samples (a sliding minimum, kept in a monotone
+//! queue), that is at the `L_k` lowest gammas, `L_k` the queue's lowest level. Every score of
+//! a run then follows from a few per-run records of `L_k` per `n_c` (`Confirmed`), read at the
+//! grid's gammas at the end:
+//! - a detection at the `i`-th gamma iff `L_k > i` somewhere in the fault window, its latency
+//!   from the record of the running maximum of `L_k` there (the times it first passes each
+//!   new level);
+//! - the fall from a stack of the window's suffix maxima (the last time `L_k > i`, and the
+//!   next sample's time);
+//! - the clearance after release from the record of the running minimum of `L_k` after it;
+//! - false-alarm time from a histogram of `L_k` where alarms are false, and episodes from a
+//!   difference array of its up-crossings (a rise from `z` to `z'` is an episode at the
+//!   gammas `z..z'`).
+//!
+//! Samples within the grid's lowest threshold are level 0 and change nothing in a resting
+//! scorer; samples in the band of a *settled* scorer (the same level as the last `n_c`
+//! samples, whichever `n_c`) are only counted. The lanes (module `lanes::scores`) test both
+//! for every lane at once.
+//!
+//! The monotonicity holds for every bound of zero or above, NaN, and below zero but for a
+//! zero estimate against a negative bound so small that `gamma * bound` rounds to `-0` at
+//! some gammas only (below half the smallest subnormal over the gamma): campaigns have bounds
+//! of `F_0MAX >= 1e-9` or above (or NaN), where it holds. `the_scorer_is_the_grid_scorer` checks the
+//! scores against today's per-point scorer (`score_grid.rs`, the oracle) on every point.
+//!
+//! Besides the grid, the scorer keeps per `n_c` the largest `rho_k` where an alarm is false
+//! ([`Scorer::fa_gammas`]): the run has a false alarm at exactly the gammas up to it, so
+//! `tune` answers between grid points from it. It is clamped to the grid's range: a run
+//! with none at the lowest gamma has none, one at the highest has the highest.
 
 use std::cmp::Ordering;
+use std::collections::VecDeque;
 
 use eha_plant::Phase;
 
-use crate::decision::{Decision, Grid, exceeds};
+use crate::decision::{Grid, exceeds};
 
 /// Where a sample falls with respect to the fault, which decides what an alarm there means.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -81,63 +119,6 @@ pub struct Score {
     pub clear_after_release: Option<f64>,
 }
 
-/// Running tally of one grid point.
-#[derive(Clone, Copy, Debug)]
-struct Tally {
-    decision: Decision,
-    alarm: bool,
-    false_alarm: bool,
-    detected_at: Option<f64>,
-    fall: Option<f64>,
-    clear_after_release: Option<f64>,
-    fa_samples: u64,
-    fa_episodes: u32,
-}
-
-/// Feed the sample `(t, f_hat, bound)` to every tally, in a region inside the fault window
-/// (`FAULT`) or not, where an alarm is false (`FALSE`) or not, after a release at `release`
-/// (if any). Returns whether every tally is at rest afterwards.
-#[inline(always)]
-fn tally_all<const FAULT: bool, const FALSE: bool>(
-    tallies: &mut [Tally],
-    (t, f_hat, bound): (f64, f64, f64),
-    release: Option<f64>,
-    mut alarm_out: impl FnMut(usize, bool),
-) -> bool {
-    let mut quiet = true;
-    for (i, tally) in tallies.iter_mut().enumerate() {
-        let alarm = tally.decision.update(f_hat, bound);
-        alarm_out(i, alarm);
-        if FAULT {
-            if alarm {
-                if tally.detected_at.is_none() {
-                    tally.detected_at = Some(t);
-                }
-                tally.fall = None;
-            } else if tally.alarm && tally.detected_at.is_some() {
-                tally.fall = Some(t);
-            }
-        }
-        if let Some(t_off) = release
-            && tally.clear_after_release.is_none()
-            && !alarm
-        {
-            tally.clear_after_release = Some((t - t_off).max(0.0));
-        }
-        let false_now = FALSE && alarm;
-        if false_now {
-            tally.fa_samples += 1;
-            if !tally.false_alarm {
-                tally.fa_episodes += 1;
-            }
-        }
-        tally.false_alarm = false_now;
-        tally.alarm = alarm;
-        quiet &= tally.decision.at_rest() && !alarm;
-    }
-    quiet
-}
-
 /// `|f_hat| <= gamma * bound`, NaN within (NaN is above no threshold, as in
 /// `Decision::update`), for a bound of zero or above: then within every larger `gamma`'s too.
 #[inline(always)]
@@ -148,7 +129,7 @@ pub(crate) fn within(f_hat: f64, gamma: f64, bound: f64) -> bool {
 }
 
 /// A bound the thresholds mean something against: zero or above. Below zero (a negative
-/// `F_0MAX`) or NaN, no estimate is within a threshold nor above every one.
+/// `F_0MAX`) or NaN, no estimate is within a threshold nor in a settled band.
 #[inline(always)]
 pub(crate) fn sound(bound: f64) -> bool {
     bound >= 0.0
@@ -189,48 +170,220 @@ pub(crate) fn not_above(a: f64, b: f64) -> bool {
     a.partial_cmp(&b) != Some(Ordering::Greater)
 }
 
-/// Scores one detector's estimates at every point of a grid, sample by sample.
-///
-/// A sample usually changes nothing: every point at rest and the estimate within the lowest
-/// threshold. [`Scorer::update_with`] sees that with one comparison (and the lanes test it for
-/// every lane at once); and when the alarms are settled (`Settled`: those on
-/// below the estimate, those off above it, nothing else to record) it only counts the
-/// sample; otherwise it runs one loop per kind of region. `update_is_the_reference_update`
-/// checks that this decides and scores exactly as the plain loop over every point with every
-/// branch.
+/// The largest float `gamma` in `[lo, hi)` with `|F_hat| = a` above `gamma * bound`, given
+/// that it is above `lo * bound` and not above `hi * bound` (`0 < lo < hi`, finite, and the
+/// bound above zero, where the test holds up to one float and not beyond). Positive floats
+/// are ordered as their bits, so this is a bisection on the bits, started at the quotient
+/// `a / bound`, which is within an ulp or two of the answer wherever the product is normal
+/// (two or three products then); elsewhere the bisection finds it in at most 63 more.
+#[inline]
+fn critical(a: f64, bound: f64, lo: f64, hi: f64) -> f64 {
+    let above = |bits: u64| exceeds(a, f64::from_bits(bits), bound);
+    let (mut lo, mut hi) = (lo.to_bits(), hi.to_bits());
+    let guess = (a / bound).to_bits();
+    if guess > lo && guess < hi {
+        if above(guess) {
+            lo = guess;
+        } else {
+            hi = guess;
+        }
+        // The answer is most often the guess or its neighbour below.
+        if hi - lo > 1 {
+            if above(lo + 1) {
+                lo += 1;
+            } else {
+                hi = lo + 1;
+            }
+        }
+        if hi - lo > 1 {
+            if above(hi - 1) {
+                lo = hi - 1;
+            } else {
+                hi -= 1;
+            }
+        }
+    }
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if above(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    f64::from_bits(lo)
+}
+
+/// A sample in the sliding minimum of one `n_c`: its critical gamma (capped at the grid's
+/// highest) and level, and its number.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    g: f64,
+    level: u32,
+    k: u64,
+}
+
+/// One confirmation count's state: the sliding minimum and the records the scores follow
+/// from. Levels: `L` is the number of the grid's (sorted) gammas at which the confirmed
+/// alarm is on, the `L` lowest.
+#[derive(Clone, Debug)]
+struct Confirmed {
+    n_c: u32,
+    /// The samples since the last one of level 0 that may yet be a window's minimum, in
+    /// increasing `g` (and level), oldest first.
+    queue: VecDeque<Entry>,
+    /// `L` and `rho` of the last sample (0 and -inf at none).
+    level: u32,
+    /// `L` of the last sample where alarms are false (0 if it was not there).
+    false_level: u32,
+    /// False-alarm episodes: `episodes[i]` rises at each rise of `L` from below `i + 1` to
+    /// above `i` where alarms are false, as a difference array (`+1` at the old level, `-1`
+    /// at the new).
+    rises: Vec<i64>,
+    /// Samples where alarms are false per `L` (index 0 unused).
+    false_samples: Vec<u64>,
+    /// Largest `rho` where alarms are false (-inf: none above the lowest gamma).
+    fa_gamma: f64,
+    /// Largest `L` in the fault window, and the (level, time) at which it rose to each new
+    /// level there.
+    fault_max: u32,
+    detections: Vec<(u32, f64)>,
+    /// The fault window's suffix maxima of `L`: (level, time of the next sample in the
+    /// window, NaN until it comes), levels decreasing from the bottom.
+    falls: Vec<(u32, f64)>,
+    /// Lowest `L` after a release (`u32::MAX`: none yet), and the (level, clearance time)
+    /// at which it fell to each new low.
+    clear_min: u32,
+    clears: Vec<(u32, f64)>,
+}
+
+impl Confirmed {
+    fn new(n_c: u32, levels: usize) -> Self {
+        Self {
+            n_c,
+            queue: VecDeque::new(),
+            level: 0,
+            false_level: 0,
+            rises: vec![0; levels + 1],
+            false_samples: vec![0; levels + 1],
+            fa_gamma: f64::NEG_INFINITY,
+            fault_max: 0,
+            detections: Vec::new(),
+            falls: Vec::new(),
+            clear_min: u32::MAX,
+            clears: Vec::new(),
+        }
+    }
+
+    /// Take in the sample numbered `k`, of critical gamma `g` and level `level` (not 0),
+    /// the run of samples above level 0 having started at `run_start`: its confirmed level.
+    #[inline]
+    fn push(&mut self, entry: Entry, run_start: u64) -> (u32, f64) {
+        while self.queue.back().is_some_and(|e| e.g >= entry.g) {
+            self.queue.pop_back();
+        }
+        self.queue.push_back(entry);
+        let n_c = u64::from(self.n_c);
+        while self.queue.front().is_some_and(|e| e.k + n_c <= entry.k) {
+            self.queue.pop_front();
+        }
+        if entry.k + 1 >= run_start + n_c {
+            let front = self.queue[0];
+            (front.level, front.g)
+        } else {
+            (0, f64::NEG_INFINITY)
+        }
+    }
+
+    /// Score the sample at `t` of confirmed level `level` (`rho` its confirmed ratio) in
+    /// `region`.
+    #[inline]
+    fn score(&mut self, t: f64, level: u32, rho: f64, region: Region) {
+        self.level = level;
+        if region.alarm_is_false() {
+            if level > self.false_level {
+                self.rises[self.false_level as usize] += 1;
+                self.rises[level as usize] -= 1;
+            }
+            self.false_samples[level as usize] += 1;
+            self.fa_gamma = self.fa_gamma.max(rho);
+            self.false_level = level;
+        } else {
+            self.false_level = 0;
+        }
+        if let Region::Fault { .. } = region {
+            if level > self.fault_max {
+                self.fault_max = level;
+                self.detections.push((level, t));
+            }
+            if let Some(top) = self.falls.last_mut()
+                && top.1.is_nan()
+            {
+                top.1 = t;
+            }
+            if level > 0 {
+                while self.falls.last().is_some_and(|e| e.0 <= level) {
+                    self.falls.pop();
+                }
+                self.falls.push((level, f64::NAN));
+            }
+        }
+        if let Some(t_off) = region.release()
+            && level < self.clear_min
+        {
+            self.clear_min = level;
+            self.clears.push((level, (t - t_off).max(0.0)));
+        }
+    }
+
+    /// A sample of level 0 (so of confirmed level 0) at `t` in `region`.
+    #[inline]
+    fn zero(&mut self, t: f64, region: Region) {
+        self.queue.clear();
+        self.score(t, 0, f64::NEG_INFINITY, region);
+    }
+}
+
+/// Scores one detector's estimates at every point of a grid, sample by sample, at a cost per
+/// sample that does not depend on the number of gammas (module docs).
 #[derive(Clone, Debug)]
 pub struct Scorer {
-    tallies: Vec<Tally>,
     t_s: f64,
-    engaged: bool,
+    /// The grid's points in order: (gamma's rank among the sorted gammas, index of its
+    /// `n_c` in `confirmed`).
+    points: Vec<(f64, u32, usize, usize)>,
+    /// The gammas, increasing (ties kept: a sample exceeds both or neither).
+    sorted: Vec<f64>,
+    gamma_min: f64,
+    gamma_max: f64,
+    confirmed: Vec<Confirmed>,
+    /// Samples known: taken in or counted. Those passed over at rest are not (the next one
+    /// taken in tells how many there were).
+    next: u64,
+    /// Samples fed to [`Scorer::update`].
+    fed: u64,
+    /// The number of the first sample of the current run of samples above level 0.
+    run_start: u64,
+    /// Level of the last sample.
+    level: u32,
     t_on: Option<f64>,
     peak_ratio: Option<f64>,
     /// [`peak_floor`] of the peak ratio.
     peak_floor: f64,
-    /// The smallest `gamma` of the grid.
-    gamma_min: f64,
-    /// Every tally is at rest: no run of exceedances, no alarm (so no false alarm either).
-    quiet: bool,
-    /// Every tally has its clearance after release: a release has nothing left to record.
+    /// Some sample came after a release, and every `n_c`'s alarm has been off since.
     cleared: bool,
-    /// The tallies are settled in a band ([`Settled`]): a sample of its kind within the band
-    /// then only lengthens the runs of exceedances of the alarms that are on and, where
-    /// alarms are false, their false alarms. Such samples are counted in `pending` and
-    /// applied at the next other sample.
+    /// The scorer is settled in a band ([`Settled`]): samples of its kind within it are
+    /// counted in `pending` and applied at the next other sample.
     settled: Option<Settled>,
     pending: u64,
 }
 
-/// Some tallies' alarms on and settled, the others off and at rest, in a region of the kind
-/// `kind` (`Region::kind`): every alarm on has its `gamma` at most `lo`, its run of
-/// exceedances confirmed and, inside the fault window, its detection; every alarm off has
-/// its `gamma` at least `hi`, no exceedance being counted and, after a release, its
-/// clearance. An estimate `lo * bound < |f_hat| <= hi * bound` (bound at zero or above) then
-/// changes nothing but counts. Every alarm on (`hi` infinite) is the saturated scorer, where
-/// the estimate sits above every threshold through a detection or a false alarm; alarms on
-/// below the estimate and off above it are a partial detection or a sustained false alarm
-/// at the low thresholds, which on `campaigns/bench.toml` are four in five of the samples
-/// that are neither at rest nor saturated.
+/// Every confirmed alarm at the same level `L`, that of the last `n_c` samples whatever the
+/// `n_c`, in a region of the kind `kind` (`Region::kind`): the alarms at the gammas up to
+/// `lo` on, those from `hi` up off. An estimate `lo * bound < |f_hat| <= hi * bound` (bound
+/// at zero or above) is at that level too, and changes nothing but counts (where alarms are
+/// false, false-alarm time at the gammas up to `lo`). `hi` infinite is the saturated scorer,
+/// every alarm on through a detection or a false alarm; otherwise a partial detection.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Settled {
     pub(crate) kind: (bool, bool),
@@ -248,66 +401,74 @@ impl Settled {
 }
 
 impl Scorer {
+    /// # Panics
+    /// With a gamma that is not positive and finite.
     pub fn new(grid: &Grid, t_s: f64) -> Self {
-        let tallies = grid
+        let mut sorted = grid.gammas.clone();
+        assert!(
+            sorted.iter().all(|g| g.is_finite() && *g > 0.0),
+            "gammas must be positive and finite: {sorted:?}"
+        );
+        sorted.sort_by(f64::total_cmp);
+        let points = grid
             .points()
-            .map(|(gamma, n_c)| Tally {
-                decision: Decision::new(gamma, n_c),
-                alarm: false,
-                false_alarm: false,
-                detected_at: None,
-                fall: None,
-                clear_after_release: None,
-                fa_samples: 0,
-                fa_episodes: 0,
+            .map(|(gamma, n_c)| {
+                let rank = sorted.partition_point(|&g| g < gamma);
+                let c = grid.confirmations.iter().position(|&n| n == n_c).unwrap();
+                (gamma, n_c, rank, c)
             })
-            .collect::<Vec<_>>();
+            .collect();
         Self {
-            gamma_min: grid.gammas.iter().copied().fold(f64::INFINITY, f64::min),
-            settled: None,
-            pending: 0,
-            // `all` of no tallies.
-            cleared: tallies.is_empty(),
-            tallies,
             t_s,
-            engaged: false,
+            points,
+            gamma_min: sorted.first().copied().unwrap_or(f64::INFINITY),
+            gamma_max: sorted.last().copied().unwrap_or(f64::INFINITY),
+            confirmed: grid
+                .confirmations
+                .iter()
+                .map(|&n_c| Confirmed::new(n_c, sorted.len()))
+                .collect(),
+            sorted,
+            next: 0,
+            fed: 0,
+            run_start: 0,
+            level: 0,
             t_on: None,
             peak_ratio: None,
             peak_floor: f64::NAN,
-            quiet: true,
+            cleared: grid.confirmations.is_empty(),
+            settled: None,
+            pending: 0,
         }
     }
 
     /// Feed the sample at `t` (s): the estimate (N), the bound (N) and the sample's region.
-    /// Calls `alarm(i, a_k)` for each grid point `i`, for traces.
-    pub fn update(&mut self, t: f64, f_hat: f64, bound: f64, region: Region) {
-        self.update_with(t, f_hat, bound, region, |_, _| {});
-    }
-
-    /// [`Scorer::update`] that also reports each point's decision `a_k`.
     #[inline]
-    pub fn update_with(
-        &mut self,
-        t: f64,
-        f_hat: f64,
-        bound: f64,
-        region: Region,
-        alarm_out: impl FnMut(usize, bool),
-    ) {
+    pub fn update(&mut self, t: f64, f_hat: f64, bound: f64, region: Region) {
         if region.alarm_is_false() {
             self.update_peak(f_hat, bound);
         }
         if let Region::Fault { t_on } = region {
-            self.engaged = true;
             self.t_on = Some(t_on);
         }
-        self.tally(t, f_hat, bound, region, alarm_out);
+        let k = self.fed;
+        self.fed += 1;
+        if let Some(settled) = self.settled
+            && settled.kind == region.kind()
+            && settled.holds(f_hat, bound)
+        {
+            self.count_settled(1);
+            return;
+        }
+        if self.rests(region.release().is_some()) && within(f_hat, self.gamma_min, bound) {
+            return;
+        }
+        self.tally(k, t, f_hat, bound, region);
     }
 
-    /// The grid points' part of [`Scorer::update_with`]: all of it but the peak ratio and the
-    /// engagement, which the lanes (module `lanes::scores`) keep themselves.
-    #[inline]
-    pub(crate) fn tally(
+    /// [`Scorer::update`] that also reports each point's decision `a_k` (for tests and
+    /// traces: it costs a call per grid point).
+    pub fn update_with(
         &mut self,
         t: f64,
         f_hat: f64,
@@ -315,78 +476,108 @@ impl Scorer {
         region: Region,
         mut alarm_out: impl FnMut(usize, bool),
     ) {
-        let kind = region.kind();
-        if let Some(settled) = self.settled
-            && settled.kind == kind
-            && settled.holds(f_hat, bound)
-        {
-            self.pending += 1;
-            for (i, tally) in self.tallies.iter().enumerate() {
-                alarm_out(i, tally.alarm);
-            }
-            return;
+        self.update(t, f_hat, bound, region);
+        for i in 0..self.points.len() {
+            alarm_out(i, self.alarm(i));
         }
+    }
+
+    /// The decision `a_k` at grid point `i` after the last sample (false past the grid).
+    pub fn alarm(&self, i: usize) -> bool {
+        // Samples counted while settled leave every confirmed level as it is.
+        self.points
+            .get(i)
+            .is_some_and(|&(_, _, rank, c)| rank < self.confirmed[c].level as usize)
+    }
+
+    /// Take in the sample numbered `k` at `t`: all of [`Scorer::update`] but the peak ratio
+    /// and the engagement, which the lanes (module `lanes::scores`) keep themselves. Samples
+    /// between the last one known and `k` were at rest ([`Scorer::rests`]) and within the
+    /// lowest threshold; samples counted while settled are handed over first.
+    #[inline]
+    pub(crate) fn tally(&mut self, k: u64, t: f64, f_hat: f64, bound: f64, region: Region) {
         self.apply_pending();
-        let release = region.release();
-        // The common sample: every tally at rest and the estimate within the lowest
-        // threshold, so within every threshold (`gamma * bound` grows with `gamma` for a bound
-        // of either sign of zero or above), and no clearance time left to record: the loop
-        // below would change nothing.
-        if self.quiet && (release.is_none() || self.cleared) && within(f_hat, self.gamma_min, bound)
-        {
-            for i in 0..self.tallies.len() {
-                alarm_out(i, false);
+        if k > self.next {
+            // Passed over at rest: level 0, and the runs start again after them.
+            self.run_start = k;
+            self.level = 0;
+            for c in &mut self.confirmed {
+                c.queue.clear();
+                (c.level, c.false_level) = (0, 0);
             }
-            return;
         }
-        // One loop per kind of region, so that the tally loop has no branch on the region.
-        let tallies = &mut self.tallies;
-        let sample = (t, f_hat, bound);
-        self.quiet = match region {
-            Region::Healthy => tally_all::<false, true>(tallies, sample, None, alarm_out),
-            Region::Fault { .. } => tally_all::<true, false>(tallies, sample, None, alarm_out),
-            Region::Grace { t_off } => {
-                tally_all::<false, false>(tallies, sample, Some(t_off), alarm_out)
-            }
-            Region::Released { t_off } => {
-                tally_all::<false, true>(tallies, sample, Some(t_off), alarm_out)
-            }
+        self.next = k + 1;
+        let a = f_hat.abs();
+        let (g, level) = if !exceeds(a, self.gamma_min, bound) {
+            (f64::NEG_INFINITY, 0)
+        } else if exceeds(a, self.gamma_max, bound) {
+            (self.gamma_max, self.sorted.len() as u32)
+        } else {
+            let g = critical(a, bound, self.gamma_min, self.gamma_max);
+            (g, self.level_of(g))
         };
-        self.cleared = self.tallies.iter().all(|t| t.clear_after_release.is_some());
-        self.settled = self.settle(kind, release.is_some());
-    }
-
-    /// The band the tallies are settled in after a sample in a region of the kind `kind`
-    /// (after a release if `released`), if they are ([`Settled`]) with some alarm on.
-    fn settle(&self, kind: (bool, bool), released: bool) -> Option<Settled> {
-        let (fault, _) = kind;
-        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-        for t in &self.tallies {
-            let gamma = t.decision.gamma;
-            if t.alarm {
-                // On: its run confirmed (the alarm says so), detected inside the window.
-                if fault && t.detected_at.is_none() {
-                    return None;
-                }
-                lo = lo.max(gamma);
-            } else {
-                if !t.decision.at_rest() || (released && t.clear_after_release.is_none()) {
-                    return None;
-                }
-                hi = hi.min(gamma);
+        self.level = level;
+        if level == 0 {
+            self.run_start = k + 1;
+            for c in &mut self.confirmed {
+                c.zero(t, region);
+            }
+        } else {
+            let entry = Entry { g, level, k };
+            let run_start = self.run_start;
+            for c in &mut self.confirmed {
+                let (confirmed, rho) = c.push(entry, run_start);
+                c.score(t, confirmed, rho, region);
             }
         }
-        (lo > f64::NEG_INFINITY && lo < hi).then_some(Settled { kind, lo, hi })
+        self.cleared = self.confirmed.iter().all(|c| c.clear_min == 0);
+        self.settled = self.settle(region);
     }
 
-    /// A sample within the lowest threshold (`within(f_hat, gamma_min, bound)`) would leave
-    /// [`Scorer::tally`] nothing to do, after a release (`release`) or not: the lanes test
-    /// this for every lane at once and call [`Scorer::tally`] only for the others.
+    /// The number of the sorted gammas at or below `g`: those a sample of critical gamma
+    /// `g` exceeds. Starts from the last sample's, where it most often still is.
+    #[inline]
+    fn level_of(&self, g: f64) -> u32 {
+        let s = &self.sorted;
+        let l = (self.level as usize).min(s.len());
+        if (l == 0 || s[l - 1] <= g) && (l == s.len() || s[l] > g) {
+            return l as u32;
+        }
+        s.partition_point(|&x| x <= g) as u32
+    }
+
+    /// The band the scorer is settled in after a sample in `region`, if it is
+    /// ([`Settled`]): every confirmed level is the sample's own, above 0. A partial band
+    /// where alarms are false needs every `n_c`'s false-alarm gamma at the band's top already
+    /// (samples counted in it can then not raise it).
+    fn settle(&self, region: Region) -> Option<Settled> {
+        let level = self.level;
+        if level == 0 || self.confirmed.iter().any(|c| c.level != level) {
+            return None;
+        }
+        let levels = self.sorted.len() as u32;
+        let lo = self.sorted[level as usize - 1];
+        let hi = if level == levels {
+            f64::INFINITY
+        } else {
+            self.sorted[level as usize]
+        };
+        let kind = region.kind();
+        let partial = level < levels;
+        if partial && self.confirmed.iter().any(|c| c.fa_gamma < hi) {
+            // Samples counted in the band would stand in the queues as the band's top
+            // (`apply_pending`), which could raise a false-alarm gamma below it.
+            return None;
+        }
+        Some(Settled { kind, lo, hi })
+    }
+
+    /// Every scorer rests ([`Scorer::tally`] would change nothing for a sample within the
+    /// lowest threshold): the last sample was of level 0, and after a release (`release`)
+    /// every alarm has been off since one.
     #[inline]
     pub(crate) fn rests(&self, release: bool) -> bool {
-        // Not settled: no samples pending, and no shortcut for samples within a band to take
-        // first.
-        self.quiet && self.settled.is_none() && (!release || self.cleared)
+        self.level == 0 && self.settled.is_none() && (!release || self.cleared)
     }
 
     /// The smallest `gamma` of the grid.
@@ -394,8 +585,8 @@ impl Scorer {
         self.gamma_min
     }
 
-    /// The band the tallies are settled in, if any ([`Settled`]): a sample of its kind
-    /// within it is then only counted.
+    /// The band the scorer is settled in, if any ([`Settled`]): a sample of its kind within
+    /// it is then only counted.
     pub(crate) fn settled(&self) -> Option<Settled> {
         self.settled
     }
@@ -406,6 +597,7 @@ impl Scorer {
     pub(crate) fn count_settled(&mut self, n: u64) {
         debug_assert!(n == 0 || self.settled.is_some());
         self.pending += n;
+        self.next += n;
     }
 
     /// `peak = max(peak, |f_hat| / bound)`, dividing only when the sample may be a new peak
@@ -422,22 +614,46 @@ impl Scorer {
         self.peak_floor = peak_floor(peak);
     }
 
-    /// Apply the samples counted while settled: to the alarms that are on.
+    /// Apply the samples counted while settled: each is one more sample at the band's level,
+    /// standing in the queues for the last of them as the band's top (its critical gamma is
+    /// below it, and no window holding it can raise a false-alarm gamma: `settle`), and
+    /// where alarms are false, false-alarm time at that level.
     fn apply_pending(&mut self) {
         if self.pending == 0 {
             return;
         }
         let Some(Settled {
             kind: (_, is_false),
+            hi,
             ..
         }) = self.settled
         else {
             unreachable!("samples are pending only while settled")
         };
-        for tally in self.tallies.iter_mut().filter(|t| t.alarm) {
-            tally.decision.exceed_for(self.pending);
+        let level = self.level;
+        // The largest float below `hi` is of the band's level; at the top, the cap.
+        let g = if hi.is_infinite() {
+            self.gamma_max
+        } else {
+            f64::from_bits(hi.to_bits() - 1)
+        };
+        let entry = Entry {
+            g,
+            level,
+            k: self.next - 1,
+        };
+        for c in &mut self.confirmed {
+            // The queue's entries of the band's level all go; those below expire in time.
+            while c.queue.back().is_some_and(|e| e.g >= entry.g) {
+                c.queue.pop_back();
+            }
+            c.queue.push_back(entry);
+            let n_c = u64::from(c.n_c);
+            while c.queue.front().is_some_and(|e| e.k + n_c <= entry.k) {
+                c.queue.pop_front();
+            }
             if is_false {
-                tally.fa_samples += self.pending;
+                c.false_samples[level as usize] += self.pending;
             }
         }
         self.pending = 0;
@@ -450,6 +666,18 @@ impl Scorer {
         self.peak_ratio
     }
 
+    /// Per confirmation count of the grid, in its order: the largest `gamma` at which the
+    /// run has a false alarm at that `n_c` (it has one at every gamma up to it and at none
+    /// above), within the grid's range: the grid's highest gamma stands for it or above,
+    /// `None` for below the lowest (no false alarm on the grid).
+    pub fn fa_gammas(&self) -> Vec<Option<f64>> {
+        // Samples counted while settled cannot raise it (`settle`).
+        self.confirmed
+            .iter()
+            .map(|c| (c.fa_gamma > f64::NEG_INFINITY).then_some(c.fa_gamma))
+            .collect()
+    }
+
     /// The scores at every grid point, in grid order.
     pub fn scores(&self) -> Vec<Score> {
         self.scores_given(self.t_on)
@@ -458,32 +686,106 @@ impl Scorer {
     /// [`Scorer::scores`] of a run whose fault engaged at `t_on` (`None`: never), for the
     /// lanes, which feed the scorer only [`Scorer::tally`].
     pub(crate) fn scores_given(&self, t_on: Option<f64>) -> Vec<Score> {
-        // `engaged` and `t_on` are set together, on every sample in the fault window.
         let engaged = t_on.is_some();
-        // Samples counted while settled where alarms are false are false-alarm time of the
-        // alarms that are on.
+        let levels = self.sorted.len();
+        // Samples counted while settled where alarms are false are false-alarm time at the
+        // band's level.
         let pending_false = match self.settled {
             Some(Settled {
                 kind: (_, true), ..
             }) => self.pending,
             _ => 0,
         };
-        self.tallies
+        // Per `n_c`, per sorted gamma.
+        struct Column {
+            episodes: Vec<u32>,
+            false_samples: Vec<u64>,
+            detected_at: Vec<Option<f64>>,
+            fall: Vec<Option<f64>>,
+            clear: Vec<Option<f64>>,
+        }
+        let columns: Vec<Column> = self
+            .confirmed
             .iter()
-            .map(|t| Score {
-                gamma: t.decision.gamma,
-                n_c: t.decision.n_c,
-                detected: engaged.then_some(t.detected_at.is_some()),
-                latency: t.detected_at.zip(t_on).map(|(t_det, t_on)| t_det - t_on),
-                false_alarm: t.fa_episodes > 0,
-                fa_episodes: t.fa_episodes,
-                fa_time: (t.fa_samples + if t.alarm { pending_false } else { 0 }) as f64 * self.t_s,
-                fall: t.fall,
-                clear_after_release: t.clear_after_release,
+            .map(|c| {
+                let mut false_samples = c.false_samples.clone();
+                false_samples[self.level as usize] += pending_false;
+                // Samples at level `l` are false alarms at the gammas below `l`.
+                let mut above = 0u64;
+                let mut fa = vec![0u64; levels];
+                for i in (0..levels).rev() {
+                    above += false_samples[i + 1];
+                    fa[i] = above;
+                }
+                let mut episodes = vec![0u32; levels];
+                let mut sum = 0i64;
+                for i in 0..levels {
+                    sum += c.rises[i];
+                    episodes[i] = sum as u32;
+                }
+                let mut detected_at = vec![None; levels];
+                let mut next = 0;
+                for i in 0..levels {
+                    while c.detections.get(next).is_some_and(|d| d.0 as usize <= i) {
+                        next += 1;
+                    }
+                    detected_at[i] = c.detections.get(next).map(|d| d.1);
+                }
+                // The topmost suffix maximum above `i`: the last sample in the window with
+                // the alarm on; the next sample's time is the fall, none if it was the last.
+                let mut fall = vec![None; levels];
+                let mut top = c.falls.len();
+                for i in 0..levels {
+                    while top > 0 && c.falls[top - 1].0 as usize <= i {
+                        top -= 1;
+                    }
+                    fall[i] = top
+                        .checked_sub(1)
+                        .map(|j| c.falls[j].1)
+                        .filter(|t| !t.is_nan());
+                }
+                // The first new low at or below `i`: later ones for lower `i`.
+                let mut clear = vec![None; levels];
+                let mut first = 0;
+                for i in (0..levels).rev() {
+                    while c.clears.get(first).is_some_and(|r| r.0 as usize > i) {
+                        first += 1;
+                    }
+                    clear[i] = c.clears.get(first).map(|r| r.1);
+                }
+                Column {
+                    episodes,
+                    false_samples: fa,
+                    detected_at,
+                    fall,
+                    clear,
+                }
+            })
+            .collect();
+        self.points
+            .iter()
+            .map(|&(gamma, n_c, i, c)| {
+                let col = &columns[c];
+                let detected_at = col.detected_at[i];
+                Score {
+                    gamma,
+                    n_c,
+                    detected: engaged.then_some(detected_at.is_some()),
+                    latency: detected_at.zip(t_on).map(|(t_det, t_on)| t_det - t_on),
+                    false_alarm: col.episodes[i] > 0,
+                    fa_episodes: col.episodes[i],
+                    fa_time: col.false_samples[i] as f64 * self.t_s,
+                    fall: col.fall[i],
+                    clear_after_release: col.clear[i],
+                }
             })
             .collect()
     }
 }
+
+#[cfg(test)]
+#[path = "score_grid.rs"]
+mod grid;
 
 #[cfg(test)]
 #[path = "score_tests.rs"]

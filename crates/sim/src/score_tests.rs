@@ -104,208 +104,6 @@ fn fault_free_run_has_no_detection_and_any_alarm_is_false() {
     assert_eq!(s.clear_after_release, None);
 }
 
-/// The scorer as first written (a struct per grid point, one loop with every branch, no
-/// shortcut), to check the faster one against.
-struct Reference {
-    tallies: Vec<Tally>,
-    engaged: bool,
-    t_on: Option<f64>,
-    peak_ratio: Option<f64>,
-}
-
-#[derive(Clone, Copy)]
-struct Tally {
-    decision: crate::decision::Decision,
-    alarm: bool,
-    false_alarm: bool,
-    detected_at: Option<f64>,
-    fall: Option<f64>,
-    clear_after_release: Option<f64>,
-    fa_samples: u64,
-    fa_episodes: u32,
-}
-
-impl Reference {
-    fn new(grid: &Grid) -> Self {
-        let tallies = grid
-            .points()
-            .map(|(gamma, n_c)| Tally {
-                decision: crate::decision::Decision::new(gamma, n_c),
-                alarm: false,
-                false_alarm: false,
-                detected_at: None,
-                fall: None,
-                clear_after_release: None,
-                fa_samples: 0,
-                fa_episodes: 0,
-            })
-            .collect();
-        Self {
-            tallies,
-            engaged: false,
-            t_on: None,
-            peak_ratio: None,
-        }
-    }
-
-    fn update(
-        &mut self,
-        t: f64,
-        f_hat: f64,
-        bound: f64,
-        region: Region,
-        mut alarm_out: impl FnMut(usize, bool),
-    ) {
-        let is_false = region.alarm_is_false();
-        if is_false {
-            let ratio = f_hat.abs() / bound;
-            self.peak_ratio = Some(self.peak_ratio.map_or(ratio, |p| p.max(ratio)));
-        }
-        if let Region::Fault { t_on } = region {
-            self.engaged = true;
-            self.t_on = Some(t_on);
-        }
-        let release = region.release();
-        for (i, tally) in self.tallies.iter_mut().enumerate() {
-            let alarm = tally.decision.update(f_hat, bound);
-            alarm_out(i, alarm);
-            if let Region::Fault { .. } = region
-                && alarm
-                && tally.detected_at.is_none()
-            {
-                tally.detected_at = Some(t);
-            }
-            if let Region::Fault { .. } = region
-                && tally.detected_at.is_some()
-            {
-                if tally.alarm && !alarm {
-                    tally.fall = Some(t);
-                } else if alarm {
-                    tally.fall = None;
-                }
-            }
-            if let Some(t_off) = release
-                && tally.clear_after_release.is_none()
-                && !alarm
-            {
-                tally.clear_after_release = Some((t - t_off).max(0.0));
-            }
-            let false_now = is_false && alarm;
-            if false_now {
-                tally.fa_samples += 1;
-                if !tally.false_alarm {
-                    tally.fa_episodes += 1;
-                }
-            }
-            tally.false_alarm = false_now;
-            tally.alarm = alarm;
-        }
-    }
-
-    fn scores(&self) -> Vec<Score> {
-        self.tallies
-            .iter()
-            .map(|t| Score {
-                gamma: t.decision.gamma,
-                n_c: t.decision.n_c,
-                detected: self.engaged.then_some(t.detected_at.is_some()),
-                latency: t
-                    .detected_at
-                    .zip(self.t_on)
-                    .map(|(t_det, t_on)| t_det - t_on),
-                false_alarm: t.fa_episodes > 0,
-                fa_episodes: t.fa_episodes,
-                fa_time: t.fa_samples as f64 * T_S,
-                fall: t.fall,
-                clear_after_release: t.clear_after_release,
-            })
-            .collect()
-    }
-}
-
-/// The scorer's update (shortcuts for samples below every threshold and for samples within
-/// the band of settled alarms, one loop per kind of region) decides and scores exactly as
-/// the update first written, on estimates that walk below and above every threshold through
-/// all four regions, with long runs above every threshold in three and between thresholds in
-/// three.
-#[test]
-fn update_is_the_reference_update() {
-    let grid = Grid {
-        gammas: vec![1.0, 1.25, 1.5, 2.0],
-        confirmations: vec![1, 3, 10],
-    };
-    for seed in 1..6u64 {
-        let mut fast = Scorer::new(&grid, T_S);
-        let mut reference = Reference::new(&grid);
-        let mut state = 0x2545_f491_4f6c_dd1du64 ^ seed;
-        let (mut shortcuts, mut counted, mut partial) = (0, 0, 0);
-        for k in 0..4000 {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let u = (state >> 11) as f64 / (1u64 << 53) as f64;
-            // Bursts at random; before the release at 2 s, an alarm on every point that falls
-            // and stays off, then one that outlasts the release.
-            let burst = (k + 31 * seed as usize) % 97 < 12;
-            let long = [500..700, 1200..1400, 1940..1960, 2000..2010, 2600..2800];
-            // Long runs between the thresholds: the alarms below on, those above off.
-            let between = [300..450, 1500..1700, 3000..3300];
-            let size = if long.iter().any(|r| r.contains(&k)) {
-                3.0
-            } else if between.iter().any(|r| r.contains(&k)) {
-                1.3 + 0.1 * u
-            } else if (1960..2000).contains(&k) {
-                0.0
-            } else if burst {
-                2.5 * u + 0.5
-            } else {
-                0.9 * u
-            };
-            let f_hat = if k % 2 == 0 { size } else { -size };
-            let t = k as f64 * 1e-3;
-            let region = region(t);
-            let (mut a, mut b) = (Vec::new(), Vec::new());
-            let was_quiet = fast.quiet;
-            if let Some(band) = fast.settled
-                && band.kind == region.kind()
-                && band.holds(f_hat, 1.0)
-            {
-                // Every alarm on, or those below the estimate.
-                if band.hi.is_infinite() {
-                    counted += 1;
-                } else {
-                    partial += 1;
-                }
-            }
-            fast.update_with(t, f_hat, 1.0, region, |i, alarm| a.push((i, alarm)));
-            reference.update(t, f_hat, 1.0, region, |i, alarm| b.push((i, alarm)));
-            assert_eq!(a, b, "seed {seed}, sample {k}");
-            if k % 50 == 0 {
-                assert_eq!(fast.scores(), reference.scores(), "seed {seed}, sample {k}");
-            }
-            if was_quiet && f_hat.abs() <= 1.0 {
-                shortcuts += 1;
-            }
-        }
-        assert!(shortcuts > 1000, "the shortcut was taken {shortcuts} times");
-        assert!(counted > 400, "{counted} saturated samples counted");
-        assert!(partial > 400, "{partial} samples counted in a partial band");
-        assert_eq!(fast.scores(), reference.scores());
-        assert_eq!(fast.peak_ratio(), reference.peak_ratio);
-        assert!(
-            fast.scores().iter().any(|s| s.fall.is_some()),
-            "{:?}",
-            fast.scores()
-        );
-        assert!(fast.scores().iter().any(|s| s.fa_episodes > 1));
-        assert!(
-            fast.scores()
-                .iter()
-                .any(|s| s.clear_after_release.is_some_and(|c| c > 0.0))
-        );
-    }
-}
-
 /// The peak ratio skips the division for samples that cannot be a new peak, and still equals
 /// the largest `|F_hat| / bound` exactly, also for estimates within an ulp of the peak.
 #[test]
@@ -398,4 +196,262 @@ fn keeps_peak_proves_the_peak_stays() {
     }
     // The shortcut is taken often enough to matter, and not always.
     assert!(kept > tried / 50 && kept < tried, "{kept} of {tried}");
+}
+
+/// The largest float `gamma` in `[lo, hi)` whose product with the bound is below `|F_hat|`:
+/// `critical` finds it exactly, with the product normal, subnormal or next to overflow.
+#[test]
+fn critical_gamma_is_the_last_float_above() {
+    let mut rng = Rng(0x5851_f42d_4c95_7f2d);
+    let (mut tried, mut far) = (0u32, 0u32);
+    for _ in 0..200_000 {
+        let (lo, hi) = (0.5, 200.0);
+        let scale = [1.0, 1e-310, 1e-320, 1e300, 1e-5][rng.below(5)];
+        let bound = (0.1 + 100.0 * rng.unit()) * scale;
+        let a = match rng.below(3) {
+            // Next to a threshold, by a few ulps either way.
+            0 => {
+                let x = (lo + (hi - lo) * rng.unit()) * bound;
+                f64::from_bits((x.to_bits() as i64 + rng.below(9) as i64 - 4) as u64)
+            }
+            _ => (lo + (hi - lo) * rng.unit()) * bound,
+        };
+        if !exceeds(a, lo, bound) || exceeds(a, hi, bound) {
+            continue;
+        }
+        tried += 1;
+        let g = critical(a, bound, lo, hi);
+        let up = f64::from_bits(g.to_bits() + 1);
+        assert!(
+            (lo..hi).contains(&g) && exceeds(a, g, bound) && !exceeds(a, up, bound),
+            "a {a:e}, bound {bound:e}: {g:e}"
+        );
+        far += u32::from(g.to_bits().abs_diff((a / bound).to_bits()) > 2);
+    }
+    // Subnormal products put the answer far from the quotient now and then.
+    assert!(tried > 100_000 && far > 1000, "{tried} {far}");
+}
+
+/// xorshift64: the tests' reproducible randomness.
+struct Rng(u64);
+
+impl Rng {
+    fn bits(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn unit(&mut self) -> f64 {
+        (self.bits() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.bits() % n as u64) as usize
+    }
+}
+
+/// One sample: time, estimate, bound, region.
+type Sample = (f64, f64, f64, Region);
+
+/// A run of a few thousand samples as a campaign's may be, at random: no fault, a fault that
+/// never engages, one that engages and releases with a grace of 0 to 300 samples, or one
+/// still engaged where the run stops (as a diverged run does); estimates that stay in one
+/// mode for a while: noise about the lowest thresholds, plateaus between two gammas, above
+/// every gamma, ramps through the grid, exactly at a gamma's product or an ulp off it (ties),
+/// zero and NaN; bounds of the paper's kind, now and then NaN, below zero in some runs.
+fn mixed_run(rng: &mut Rng, gammas: &[f64]) -> Vec<Sample> {
+    let t_s = 1e-3;
+    let n = 500 + rng.below(3500);
+    let (on, off, grace) = match rng.below(5) {
+        0 | 1 => (usize::MAX, usize::MAX, 0),
+        2 => {
+            // Still engaged at the end of the run.
+            let on = rng.below(n);
+            (on, usize::MAX, 0)
+        }
+        _ => {
+            let on = rng.below(n / 2);
+            let off = on + 1 + rng.below(n - on);
+            (on, off, [0, 1, 7, 50, 300][rng.below(5)])
+        }
+    };
+    let t_on = on as f64 * t_s - 3e-4;
+    let t_off = off as f64 * t_s - 2e-4;
+    let f_0 = match rng.below(12) {
+        0 => -20.0,
+        1 => -0.4,
+        _ => 100.0,
+    };
+    let g_lo = gammas.iter().copied().fold(f64::INFINITY, f64::min);
+    let g_hi = gammas.iter().copied().fold(0.0, f64::max);
+    let pick = |rng: &mut Rng| gammas[rng.below(gammas.len())];
+    let (mut mode, mut left, mut level, mut sigma) = (0, 0, 1.0, 1.0);
+    let mut samples = Vec::with_capacity(n);
+    for k in 0..n {
+        if left == 0 {
+            mode = rng.below(8);
+            let span = [400, 40, 5][rng.below(3)];
+            left = 1 + rng.below(span);
+            level = match rng.below(3) {
+                0 => pick(rng),
+                1 => g_lo + (g_hi - g_lo) * rng.unit(),
+                _ => g_hi * (1.0 + rng.unit()),
+            };
+            sigma = g_lo * (0.3 + 0.9 * rng.unit());
+        }
+        left -= 1;
+        let y = if rng.below(500) == 0 {
+            f64::NAN
+        } else {
+            0.3 * (rng.unit() - 0.5)
+        };
+        let bound = 5.0 * y.abs() + f_0;
+        let ratio = match mode {
+            // Noise about the lowest gammas.
+            0 | 1 => sigma * (rng.unit() + rng.unit() + rng.unit()) / 1.5,
+            // A plateau between two gammas, or above them all, with a little jitter.
+            2 | 3 => level * (1.0 + 1e-3 * (rng.unit() - 0.5)),
+            4 => g_hi * (1.5 + rng.unit()),
+            // A ramp through the grid.
+            5 => g_hi * 1.2 * (left as f64 / 40.0).min(1.0),
+            _ => -1.0,
+        };
+        let f_hat = match mode {
+            // Exactly a gamma's product, or an ulp either way.
+            6 => {
+                let x = pick(rng) * bound;
+                let ulps = rng.below(3) as i64 - 1;
+                f64::from_bits((x.to_bits() as i64 + ulps).max(0) as u64)
+            }
+            7 if rng.below(2) == 0 => 0.0,
+            7 => {
+                if rng.below(4) == 0 {
+                    f64::NAN
+                } else {
+                    sigma * rng.unit() * bound
+                }
+            }
+            _ => ratio * bound,
+        };
+        let f_hat = if rng.below(2) == 0 { f_hat } else { -f_hat };
+        let region = if k < on {
+            Region::Healthy
+        } else if k < off {
+            Region::Fault { t_on }
+        } else if k < off + grace {
+            Region::Grace { t_off }
+        } else {
+            Region::Released { t_off }
+        };
+        samples.push((k as f64 * t_s, f_hat, bound, region));
+    }
+    samples
+}
+
+/// The grids the comparison scores on: the tune campaign's 75 gammas with its `n_c`, the
+/// bench campaign's, a grid out of order with a gamma twice, one point, and 1 000 gammas.
+fn grids() -> Vec<Grid> {
+    let tune: Vec<f64> = (0..51)
+        .map(|i| 0.5 + 0.05 * f64::from(i))
+        .chain((0..14).map(|i| 3.5 + 0.5 * f64::from(i)))
+        .chain([12.0, 15.0, 20.0, 30.0, 50.0, 75.0, 100.0, 125.0, 150.0, 200.0])
+        .collect();
+    vec![
+        Grid {
+            gammas: tune,
+            confirmations: vec![1, 5, 20],
+        },
+        Grid {
+            gammas: vec![1.0, 1.25, 1.5, 2.0],
+            confirmations: vec![1, 10],
+        },
+        Grid {
+            gammas: vec![2.0, 1.0, 1.5, 1.0, 3.0],
+            confirmations: vec![3, 1, 2],
+        },
+        Grid::default(),
+        Grid {
+            gammas: (0..1000).map(|i| 0.5 * 1.006f64.powi(i)).collect(),
+            confirmations: vec![1, 10],
+        },
+    ]
+}
+
+/// The grid-free scorer scores as today's per-point scorer (`score_grid.rs`) at every
+/// (run, gamma, n_c) of 400 mixed runs on five grids, also part-way through each run, and
+/// decides as it does at every point of every sample. Its false-alarm gammas are exact: a
+/// false alarm at every grid gamma up to one, none above, and (today's scorer at the gamma
+/// itself and the next float) exactly at the gammas up to it between grid points too.
+#[test]
+fn the_scorer_is_the_grid_scorer() {
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    let (mut saturated, mut partial, mut runs_between) = (0u64, 0u64, 0u32);
+    let (mut detected, mut fallen, mut cleared, mut episodes) = (0u32, 0u32, 0u32, 0u32);
+    for (g, grid) in grids().iter().enumerate() {
+        let runs = if grid.gammas.len() > 100 { 40 } else { 120 };
+        for run in 0..runs {
+            let samples = mixed_run(&mut rng, &grid.gammas);
+            let mut scorer = Scorer::new(grid, 1e-3);
+            let mut oracle = super::grid::GridScorer::new(grid, 1e-3);
+            let check_alarms = grid.len() <= 300;
+            let mut want = Vec::new();
+            for (k, &(t, f_hat, bound, region)) in samples.iter().enumerate() {
+                match scorer.settled() {
+                    Some(b) if b.kind == region.kind() && b.holds(f_hat, bound) => {
+                        saturated += u64::from(b.hi.is_infinite());
+                        partial += u64::from(b.hi.is_finite());
+                    }
+                    _ => {}
+                }
+                scorer.update(t, f_hat, bound, region);
+                want.clear();
+                oracle.update_with(t, f_hat, bound, region, |_, a| want.push(a));
+                if check_alarms {
+                    for (i, &a) in want.iter().enumerate() {
+                        assert_eq!(scorer.alarm(i), a, "grid {g}, run {run}, sample {k}, point {i}");
+                    }
+                }
+                if k % 997 == 0 {
+                    assert_eq!(scorer.scores(), oracle.scores(), "grid {g}, run {run}, sample {k}");
+                }
+            }
+            let scores = scorer.scores();
+            assert_eq!(scores, oracle.scores(), "grid {g}, run {run}");
+            assert_eq!(
+                scorer.peak_ratio().map(f64::to_bits),
+                oracle.peak_ratio().map(f64::to_bits)
+            );
+            detected += u32::from(scores.iter().any(|s| s.detected == Some(true)));
+            fallen += u32::from(scores.iter().any(|s| s.fall.is_some()));
+            cleared += u32::from(scores.iter().any(|s| s.clear_after_release > Some(0.0)));
+            episodes += u32::from(scores.iter().any(|s| s.fa_episodes > 1));
+            // The false-alarm gammas, on the grid and between its points.
+            let gamma_max = grid.gammas.iter().copied().fold(0.0, f64::max);
+            for (&n_c, fa) in grid.confirmations.iter().zip(scorer.fa_gammas()) {
+                for s in scores.iter().filter(|s| s.n_c == n_c) {
+                    assert_eq!(s.false_alarm, fa.is_some_and(|f| s.gamma <= f), "{s:?} {fa:?}");
+                }
+                let Some(fa) = fa.filter(|&f| f < gamma_max) else {
+                    continue;
+                };
+                let up = f64::from_bits(fa.to_bits() + 1);
+                let around = Grid {
+                    gammas: vec![fa, up],
+                    confirmations: vec![n_c],
+                };
+                let mut at = super::grid::GridScorer::new(&around, 1e-3);
+                for &(t, f_hat, bound, region) in &samples {
+                    at.update(t, f_hat, bound, region);
+                }
+                let fas: Vec<bool> = at.scores().iter().map(|s| s.false_alarm).collect();
+                assert_eq!(fas, [true, false], "grid {g}, run {run}, n_c {n_c}, {fa:e}");
+                runs_between += u32::from(!grid.gammas.contains(&fa));
+            }
+        }
+    }
+    assert!(saturated > 10_000 && partial > 1_000, "{saturated} {partial}");
+    assert!(
+        detected > 100 && fallen > 50 && cleared > 20 && episodes > 50 && runs_between > 20,
+        "{detected} {fallen} {cleared} {episodes} {runs_between}"
+    );
 }

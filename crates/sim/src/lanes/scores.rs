@@ -339,7 +339,7 @@ impl ScoreLanes {
                 busy &= busy - 1;
                 bank.hand_over(i, k + 1);
                 let region = self.region[i];
-                bank.scorers[i].tally(t, f_hat[i], bound[i], region, |_, _| {});
+                bank.scorers[i].tally(k, t, f_hat[i], bound[i], region);
                 bank.read(i, self.kind[i], gamma_min);
             }
         }
@@ -414,6 +414,7 @@ impl ScoreLanes {
                 // Some sample counted towards the peak exactly when one counted as healthy.
                 peak_ratio: (healthy > 0).then_some(bank.peak[i]),
                 scores: bank.scorers[i].scores_given(t_on),
+                fa_gammas: bank.scorers[i].fa_gammas(),
             });
         }
         outcomes
@@ -544,6 +545,7 @@ mod tests {
                     id,
                     peak_ratio: scorer.peak_ratio(),
                     scores: scorer.scores(),
+                    fa_gammas: scorer.fa_gammas(),
                 })
                 .collect();
             let got = lanes.outcomes(i);
