@@ -281,6 +281,7 @@ mod tests {
                     id: DetectorId::Pi,
                     peak_ratio: None,
                     scores: vec![score],
+                    fa_gammas: vec![None],
                 }],
             },
         }

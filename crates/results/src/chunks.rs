@@ -108,6 +108,7 @@ pub fn missing(ids: &Range<u64>, done: &[Range<u64>]) -> Vec<Range<u64>> {
 pub struct Expected {
     pub metadata: Metadata,
     pub detectors: Vec<String>,
+    pub confirmations: Vec<u32>,
     pub scores_per_run: usize,
 }
 
@@ -117,6 +118,7 @@ impl Expected {
         Self {
             metadata: crate::tables::shard_metadata(campaign, shard),
             detectors: detectors.iter().map(|d| d.name().to_owned()).collect(),
+            confirmations: campaign.grid.confirmations.clone(),
             scores_per_run: detectors.len() * campaign.grid.points().count(),
         }
     }
@@ -159,7 +161,7 @@ pub fn check(chunks: &Path, ids: &Range<u64>, expected: &Expected) -> Option<Dam
         }
         Ok(file)
     };
-    let file = match read(&runs, &schema::runs_columns(&names)) {
+    let file = match read(&runs, &schema::runs_columns(&names, &expected.confirmations)) {
         Ok(file) => file,
         Err(why) => return damage(&runs, why),
     };

@@ -60,6 +60,7 @@ pub struct CampaignFolder {
     ids: Range<u64>,
     meta: Metadata,
     detectors: Vec<DetectorId>,
+    confirmations: Vec<u32>,
     created: bool,
     done: Vec<Range<u64>>,
     set_aside: Vec<SetAside>,
@@ -115,6 +116,7 @@ impl CampaignFolder {
             ids,
             meta: expected.metadata,
             detectors,
+            confirmations: campaign.grid.confirmations.clone(),
             created,
             done,
             set_aside,
@@ -161,7 +163,7 @@ impl CampaignFolder {
         eha_store::write_parquet(&scores_file, &tables::scores_table(records), &self.meta)?;
         eha_store::write_parquet(
             &runs_file,
-            &tables::runs_table(records, &self.detectors),
+            &tables::runs_table(records, &self.detectors, &self.confirmations),
             &self.meta,
         )?;
         Ok(())

@@ -5,7 +5,8 @@
 //! place and a file that lacks a column is caught by the same list that wrote it.
 //!
 //! Per-detector columns (`peak_ratio_<name>`, `f_hat_<name>`, `alarm_<name>`) take the
-//! detector's name as a plain `&str`: nothing here depends on which detectors exist.
+//! detector's name as a plain `&str`: nothing here depends on which detectors exist; those
+//! per detector and confirmation count (`fa_gamma_n<n_c>_<name>`) its name and the count.
 
 use std::borrow::Cow;
 
@@ -101,9 +102,31 @@ impl PerDetector {
     }
 }
 
+/// A column of which each detector has one per confirmation count, named
+/// `<prefix><n_c>_<detector>`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PerDetectorAndCount {
+    pub prefix: &'static str,
+    pub kind: Kind,
+    pub nullable: bool,
+    pub doc: &'static str,
+}
+
+impl PerDetectorAndCount {
+    /// The column of `detector` (its name as the results write it) at `n_c`.
+    pub fn of(&self, detector: &str, n_c: u32) -> ColumnSpec {
+        ColumnSpec {
+            name: Cow::Owned(format!("{}{n_c}_{detector}", self.prefix)),
+            kind: self.kind,
+            nullable: self.nullable,
+            doc: self.doc,
+        }
+    }
+}
+
 /// `runs.parquet`: one row per run, every sampled value under the spec's symbol.
 pub mod runs {
-    use super::{ColumnSpec, Kind::*, PerDetector, col};
+    use super::{ColumnSpec, Kind::*, PerDetector, PerDetectorAndCount, col};
 
     pub const RUN_ID: ColumnSpec = col("run_id", U64, false, "run id, 0 to runs - 1");
     pub const PLANT: ColumnSpec = col("plant", Str, false, "truth plant: `full` or `reduced`");
@@ -167,6 +190,13 @@ pub mod runs {
         kind: F64,
         nullable: true,
         doc: "fault-free peak |F_hat| / bound: the smallest gamma free of false alarms at n_c = 1",
+    };
+    pub const FA_GAMMA: PerDetectorAndCount = PerDetectorAndCount {
+        prefix: "fa_gamma_n",
+        kind: F64,
+        nullable: true,
+        doc: "largest gamma with a false alarm at this n_c (one at every gamma up to it, none \
+              above), within the grid: its highest gamma for that or above, null below its lowest",
     };
 
     /// The sampled quantities, in file order (the report ranks their influence).
@@ -272,8 +302,9 @@ pub mod trace {
     pub const FAULT_ACTIVE: ColumnSpec = col("fault_active", Bool, false, "a fault is engaged");
 }
 
-/// The columns of `runs.parquet`, in file order, for runs scored by `detectors`.
-pub fn runs_columns(detectors: &[&str]) -> Vec<ColumnSpec> {
+/// The columns of `runs.parquet`, in file order, for runs scored by `detectors` at the
+/// confirmation counts `confirmations` (the grid's, in its order).
+pub fn runs_columns(detectors: &[&str], confirmations: &[u32]) -> Vec<ColumnSpec> {
     use runs::*;
     let mut columns = vec![RUN_ID, PLANT];
     columns.extend(SAMPLED);
@@ -296,6 +327,9 @@ pub fn runs_columns(detectors: &[&str]) -> Vec<ColumnSpec> {
         NOISE_SEED,
     ]);
     columns.extend(detectors.iter().map(|d| PEAK_RATIO.of(d)));
+    for d in detectors {
+        columns.extend(confirmations.iter().map(|&n_c| FA_GAMMA.of(d, n_c)));
+    }
     columns
 }
 
@@ -386,7 +420,7 @@ mod tests {
     #[test]
     fn names_are_unique_in_each_file() {
         for list in [
-            runs_columns(&["pi", "fo"]),
+            runs_columns(&["pi", "fo"], &[1, 5, 20]),
             scores_columns(),
             summary_columns(),
             trace_columns(&["pi", "fo"]),
@@ -406,6 +440,7 @@ mod tests {
             "peak_ratio_kalman_2"
         );
         assert_eq!(trace::ALARM.of("pi").name(), "alarm_pi");
+        assert_eq!(runs::FA_GAMMA.of("fo", 20).name(), "fa_gamma_n20_fo");
         assert_eq!(trace::F_HAT.of("fo").data_kind(), "f64");
     }
 

@@ -113,7 +113,7 @@ pub fn trace_table(trace: &Trace) -> Table {
 }
 
 /// `runs.parquet`: one row per run, every sampled value under the spec's symbol.
-pub fn runs_table(records: &[RunRecord], detectors: &[DetectorId]) -> Table {
+pub fn runs_table(records: &[RunRecord], detectors: &[DetectorId], confirmations: &[u32]) -> Table {
     let f = |get: &dyn Fn(&RunRecord) -> f64| records.iter().map(get).collect::<Vec<_>>();
     let opt = |get: &dyn Fn(&RunRecord) -> Option<f64>| records.iter().map(get).collect::<Vec<_>>();
     let kind = |r: &RunRecord| r.scenario.fault.map(|f| f.kind);
@@ -211,6 +211,15 @@ pub fn runs_table(records: &[RunRecord], detectors: &[DetectorId]) -> Table {
                 .of(id.name())
                 .column(opt(&|r| r.outcome.detectors[d].peak_ratio)),
         );
+    }
+    for (d, id) in detectors.iter().enumerate() {
+        for (c, &n_c) in confirmations.iter().enumerate() {
+            columns.push(
+                r::FA_GAMMA
+                    .of(id.name(), n_c)
+                    .column(opt(&|r| r.outcome.detectors[d].fa_gammas[c])),
+            );
+        }
     }
     Table { columns }
 }
@@ -315,8 +324,8 @@ mod tests {
         let detectors = [DetectorId::Pi, DetectorId::Fo];
         let names_of: Vec<&str> = detectors.iter().map(DetectorId::name).collect();
         assert_eq!(
-            names(&runs_table(&[], &detectors)),
-            listed(&schema::runs_columns(&names_of))
+            names(&runs_table(&[], &detectors, &[1, 10])),
+            listed(&schema::runs_columns(&names_of, &[1, 10]))
         );
         assert_eq!(names(&scores_table(&[])), listed(&schema::scores_columns()));
         assert_eq!(
