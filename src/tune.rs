@@ -1,4 +1,14 @@
-//! `tune`: the smallest threshold per detector that meets a false-alarm target.
+//! `tune`: the smallest threshold per detector that meets a false-alarm target: the grid's
+//! best point, and per confirmation count the smallest gamma between grid points, exactly.
+//!
+//! Each run records per detector and `n_c` its false-alarm gamma (`fa_gamma_n<n_c>_<det>` in
+//! `runs.parquet`): it has a false alarm at every gamma up to it and at none above. So the
+//! number of runs with a false alarm at `gamma` is the number whose value is `gamma` or
+//! more, a step function that drops just above each value; the bound of the false-alarm
+//! probability grows with that number, so the smallest gamma that meets the target is the
+//! float just above the `(k + 1)`-th largest value, `k` the most false-alarm runs whose
+//! bound meets it. That answer is exact for the runs at hand (the next float below it fails),
+//! within the grid's range, where the values are known.
 
 use std::path::Path;
 
@@ -6,14 +16,18 @@ use anyhow::{Context, Result, bail};
 use eha_campaign::{SummaryRow, choose_threshold, runs_to_show_zero, wilson95};
 use eha_sim::DetectorId;
 
-use eha_results::read_summary;
+use eha_results::schema::runs as r;
+use eha_results::{ResultFile, read_summary};
 
 pub fn tune(dir: &Path, max_false_alarm: f64) -> Result<()> {
     if !(0.0..=1.0).contains(&max_false_alarm) {
         bail!("--max-false-alarm {max_false_alarm}: a probability, allowed 0 to 1");
     }
-    let path = crate::results_folder(dir)?.join("summary.parquet");
+    let folder = crate::results_folder(dir)?;
+    let path = folder.join("summary.parquet");
     let rows = read_summary(&path)
+        .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
+    let runs = ResultFile::read(&folder.join("runs.parquet"))
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
     println!("target: upper 95 % bound of P(false alarm) <= {max_false_alarm}");
     for det in DetectorId::ALL {
@@ -22,11 +36,110 @@ pub fn tune(dir: &Path, max_false_alarm: f64) -> Result<()> {
             continue;
         }
         match choose_threshold(&rows, det, max_false_alarm) {
-            Some(best) => println!("{}: {}", det.name(), describe(best)),
+            Some(best) => println!("{}: {} on the grid", det.name(), describe(best)),
             None => no_threshold(det, &of_det, max_false_alarm),
+        }
+        let mut counts: Vec<u32> = of_det.iter().map(|r| r.n_c).collect();
+        counts.sort_unstable();
+        counts.dedup();
+        for n_c in counts {
+            let on_grid: Vec<&SummaryRow> =
+                of_det.iter().copied().filter(|r| r.n_c == n_c).collect();
+            let line = between_points(&runs, det, n_c, &on_grid, max_false_alarm)?;
+            println!("{}, n_c = {n_c}: {line}", det.name());
         }
     }
     Ok(())
+}
+
+/// The smallest gamma at `n_c` that meets the target, from the runs' false-alarm gammas,
+/// checked against the grid's counts (`on_grid`, that detector's rows at `n_c`).
+fn between_points(
+    runs: &ResultFile,
+    det: DetectorId,
+    n_c: u32,
+    on_grid: &[&SummaryRow],
+    max_false_alarm: f64,
+) -> Result<String> {
+    let column = r::FA_GAMMA.of(det.name(), n_c);
+    let Ok(values) = runs.f64s(&column) else {
+        return Ok(format!(
+            "no `{}` column (results written before it existed): the grid's points only",
+            column.name()
+        ));
+    };
+    let diverged = runs.bools(&r::DIVERGED)?;
+    // Counted runs (not diverged) with a false alarm at the grid's lowest gamma or above.
+    let mut fa: Vec<f64> = values
+        .iter()
+        .zip(&diverged)
+        .filter(|(_, d)| **d == Some(false))
+        .filter_map(|(v, _)| *v)
+        .collect();
+    fa.sort_by(|a, b| b.total_cmp(a));
+    let n = diverged.iter().filter(|d| **d == Some(false)).count() as u64;
+    let runs_with = |gamma: f64| fa.iter().take_while(|&&v| v >= gamma).count() as u64;
+    for row in on_grid {
+        if runs_with(row.gamma) != row.fa_runs {
+            bail!(
+                "`{}` says {} runs alarm falsely at gamma = {}, n_c = {n_c}; summary.parquet \
+                 says {}: the folder's files disagree",
+                column.name(),
+                runs_with(row.gamma),
+                row.gamma,
+                row.fa_runs
+            );
+        }
+    }
+    let (lowest, highest) = on_grid
+        .iter()
+        .map(|r| r.gamma)
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), g| {
+            (lo.min(g), hi.max(g))
+        });
+    let meets = |k: u64| wilson95(k, n).is_some_and(|w| w.2 <= max_false_alarm);
+    if !meets(0) {
+        return Ok("no gamma meets the target with these runs (see above)".into());
+    }
+    // The most runs with a false alarm whose bound meets the target.
+    let allowed = (0..n).take_while(|&k| meets(k + 1)).count();
+    let Some(&next) = fa.get(allowed) else {
+        return Ok(format!(
+            "every gamma from the grid's lowest, {lowest}, up meets it ({} of {n} runs alarm \
+             falsely there, {allowed} allowed); below it the runs were not resolved",
+            fa.len()
+        ));
+    };
+    if next >= highest {
+        return Ok(format!(
+            "no gamma up to the grid's highest, {highest}, meets it ({} runs alarm falsely \
+             there, {allowed} allowed)",
+            runs_with(highest)
+        ));
+    }
+    let gamma = f64::from_bits(next.to_bits() + 1);
+    let bound = |g: f64| wilson95(runs_with(g), n).map_or(f64::NAN, |w| w.2);
+    Ok(format!(
+        "smallest gamma {gamma}, exact for these {n} runs ({} alarm falsely at it and above, \
+         P(false alarm) <= {:.4}; at the float below it {} do, <= {:.4}); {} rounded up to 4 \
+         digits (at most 0.1 % above)",
+        runs_with(gamma),
+        bound(gamma),
+        runs_with(next),
+        bound(next),
+        round_up(gamma)
+    ))
+}
+
+/// `x > 0` rounded up to 4 significant digits, as text: at least `x`, less than 0.1 % above.
+fn round_up(x: f64) -> String {
+    let digits = 3 - x.log10().floor() as i32;
+    let scale = 10f64.powi(digits);
+    let mut up = (x * scale).ceil();
+    while up / scale < x {
+        up += 1.0;
+    }
+    format!("{:.*}", digits.max(0) as usize, up / scale)
 }
 
 /// One line about a threshold: where it is, what it costs.

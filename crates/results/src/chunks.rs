@@ -161,7 +161,10 @@ pub fn check(chunks: &Path, ids: &Range<u64>, expected: &Expected) -> Option<Dam
         }
         Ok(file)
     };
-    let file = match read(&runs, &schema::runs_columns(&names, &expected.confirmations)) {
+    let file = match read(
+        &runs,
+        &schema::runs_columns(&names, &expected.confirmations),
+    ) {
         Ok(file) => file,
         Err(why) => return damage(&runs, why),
     };

@@ -182,24 +182,30 @@ fn critical(a: f64, bound: f64, lo: f64, hi: f64) -> f64 {
     let (mut lo, mut hi) = (lo.to_bits(), hi.to_bits());
     let guess = (a / bound).to_bits();
     if guess > lo && guess < hi {
+        // The answer is most often the guess or a neighbour: walk a step or two from it.
         if above(guess) {
             lo = guess;
+            for _ in 0..2 {
+                if hi - lo == 1 {
+                    break;
+                }
+                if above(lo + 1) {
+                    lo += 1;
+                } else {
+                    hi = lo + 1;
+                }
+            }
         } else {
             hi = guess;
-        }
-        // The answer is most often the guess or its neighbour below.
-        if hi - lo > 1 {
-            if above(lo + 1) {
-                lo += 1;
-            } else {
-                hi = lo + 1;
-            }
-        }
-        if hi - lo > 1 {
-            if above(hi - 1) {
-                lo = hi - 1;
-            } else {
-                hi -= 1;
+            for _ in 0..2 {
+                if hi - lo == 1 {
+                    break;
+                }
+                if above(hi - 1) {
+                    lo = hi - 1;
+                } else {
+                    hi -= 1;
+                }
             }
         }
     }

@@ -218,4 +218,3 @@ fn update_is_the_reference_update() {
         );
     }
 }
-

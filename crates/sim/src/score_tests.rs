@@ -354,7 +354,9 @@ fn grids() -> Vec<Grid> {
     let tune: Vec<f64> = (0..51)
         .map(|i| 0.5 + 0.05 * f64::from(i))
         .chain((0..14).map(|i| 3.5 + 0.5 * f64::from(i)))
-        .chain([12.0, 15.0, 20.0, 30.0, 50.0, 75.0, 100.0, 125.0, 150.0, 200.0])
+        .chain([
+            12.0, 15.0, 20.0, 30.0, 50.0, 75.0, 100.0, 125.0, 150.0, 200.0,
+        ])
         .collect();
     vec![
         Grid {
@@ -408,11 +410,19 @@ fn the_scorer_is_the_grid_scorer() {
                 oracle.update_with(t, f_hat, bound, region, |_, a| want.push(a));
                 if check_alarms {
                     for (i, &a) in want.iter().enumerate() {
-                        assert_eq!(scorer.alarm(i), a, "grid {g}, run {run}, sample {k}, point {i}");
+                        assert_eq!(
+                            scorer.alarm(i),
+                            a,
+                            "grid {g}, run {run}, sample {k}, point {i}"
+                        );
                     }
                 }
                 if k % 997 == 0 {
-                    assert_eq!(scorer.scores(), oracle.scores(), "grid {g}, run {run}, sample {k}");
+                    assert_eq!(
+                        scorer.scores(),
+                        oracle.scores(),
+                        "grid {g}, run {run}, sample {k}"
+                    );
                 }
             }
             let scores = scorer.scores();
@@ -429,7 +439,11 @@ fn the_scorer_is_the_grid_scorer() {
             let gamma_max = grid.gammas.iter().copied().fold(0.0, f64::max);
             for (&n_c, fa) in grid.confirmations.iter().zip(scorer.fa_gammas()) {
                 for s in scores.iter().filter(|s| s.n_c == n_c) {
-                    assert_eq!(s.false_alarm, fa.is_some_and(|f| s.gamma <= f), "{s:?} {fa:?}");
+                    assert_eq!(
+                        s.false_alarm,
+                        fa.is_some_and(|f| s.gamma <= f),
+                        "{s:?} {fa:?}"
+                    );
                 }
                 let Some(fa) = fa.filter(|&f| f < gamma_max) else {
                     continue;
@@ -449,7 +463,10 @@ fn the_scorer_is_the_grid_scorer() {
             }
         }
     }
-    assert!(saturated > 10_000 && partial > 1_000, "{saturated} {partial}");
+    assert!(
+        saturated > 10_000 && partial > 1_000,
+        "{saturated} {partial}"
+    );
     assert!(
         detected > 100 && fallen > 50 && cleared > 20 && episodes > 50 && runs_between > 20,
         "{detected} {fallen} {cleared} {episodes} {runs_between}"
