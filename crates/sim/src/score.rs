@@ -283,7 +283,7 @@ impl Confirmed {
 
     /// Take in the sample numbered `k`, of critical gamma `g` and level `level` (not 0),
     /// the run of samples above level 0 having started at `run_start`: its confirmed level.
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, entry: Entry, run_start: u64) -> (u32, f64) {
         while self.queue.back().is_some_and(|e| e.g >= entry.g) {
             self.queue.pop_back();
@@ -303,7 +303,7 @@ impl Confirmed {
 
     /// Score the sample at `t` of confirmed level `level` (`rho` its confirmed ratio) in
     /// `region`.
-    #[inline]
+    #[inline(always)]
     fn score(&mut self, t: f64, level: u32, rho: f64, region: Region) {
         self.level = level;
         if region.alarm_is_false() {
@@ -343,7 +343,7 @@ impl Confirmed {
     }
 
     /// A sample of level 0 (so of confirmed level 0) at `t` in `region`.
-    #[inline]
+    #[inline(always)]
     fn zero(&mut self, t: f64, region: Region) {
         self.queue.clear();
         self.score(t, 0, f64::NEG_INFINITY, region);
@@ -382,6 +382,10 @@ pub struct Scorer {
     /// counted in `pending` and applied at the next other sample.
     settled: Option<Settled>,
     pending: u64,
+    /// The grace time after a release is longer than every `n_c`'s window
+    /// ([`Scorer::with_grace`]): no window where alarms are false reaches back into the fault
+    /// window.
+    isolated: bool,
 }
 
 /// Every confirmed alarm at the same level `L`, that of the last `n_c` samples whatever the
@@ -445,7 +449,19 @@ impl Scorer {
             cleared: grid.confirmations.is_empty(),
             settled: None,
             pending: 0,
+            isolated: false,
         }
+    }
+
+    /// This scorer for runs whose grace time after a release is `t_grace` (s): when it
+    /// outlasts every confirmation window, samples in a partial band inside the fault window
+    /// can be counted (`settle`).
+    pub fn with_grace(mut self, t_grace: f64) -> Self {
+        let longest = self.confirmed.iter().map(|c| c.n_c).max().unwrap_or(0);
+        // Samples before the first past the grace time, after the last in the window, with
+        // a sample of margin for the times' rounding.
+        self.isolated = t_grace > (f64::from(longest) + 2.0) * self.t_s;
+        self
     }
 
     /// Feed the sample at `t` (s): the estimate (N), the bound (N) and the sample's region.
@@ -502,7 +518,9 @@ impl Scorer {
     /// lowest threshold; samples counted while settled are handed over first.
     #[inline]
     pub(crate) fn tally(&mut self, k: u64, t: f64, f_hat: f64, bound: f64, region: Region) {
-        self.apply_pending();
+        if self.pending > 0 {
+            self.apply_pending();
+        }
         if k > self.next {
             // Passed over at rest: level 0, and the runs start again after them.
             self.run_start = k;
@@ -554,8 +572,9 @@ impl Scorer {
 
     /// The band the scorer is settled in after a sample in `region`, if it is
     /// ([`Settled`]): every confirmed level is the sample's own, above 0. A partial band
-    /// where alarms are false needs every `n_c`'s false-alarm gamma at the band's top already
-    /// (samples counted in it can then not raise it).
+    /// needs every `n_c`'s false-alarm gamma at the band's top already (samples counted in it
+    /// can then not raise it), but inside the fault window of a scorer whose grace time
+    /// outlasts the windows (no window where alarms are false holds a sample of it).
     fn settle(&self, region: Region) -> Option<Settled> {
         let level = self.level;
         if level == 0 || self.confirmed.iter().any(|c| c.level != level) {
@@ -570,7 +589,8 @@ impl Scorer {
         };
         let kind = region.kind();
         let partial = level < levels;
-        if partial && self.confirmed.iter().any(|c| c.fa_gamma < hi) {
+        let fault = kind.0;
+        if partial && !(fault && self.isolated) && self.confirmed.iter().any(|c| c.fa_gamma < hi) {
             // Samples counted in the band would stand in the queues as the band's top
             // (`apply_pending`), which could raise a false-alarm gamma below it.
             return None;
@@ -624,10 +644,8 @@ impl Scorer {
     /// standing in the queues for the last of them as the band's top (its critical gamma is
     /// below it, and no window holding it can raise a false-alarm gamma: `settle`), and
     /// where alarms are false, false-alarm time at that level.
+    #[inline(never)]
     fn apply_pending(&mut self) {
-        if self.pending == 0 {
-            return;
-        }
         let Some(Settled {
             kind: (_, is_false),
             hi,

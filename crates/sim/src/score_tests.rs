@@ -258,8 +258,9 @@ type Sample = (f64, f64, f64, Region);
 /// still engaged where the run stops (as a diverged run does); estimates that stay in one
 /// mode for a while: noise about the lowest thresholds, plateaus between two gammas, above
 /// every gamma, ramps through the grid, exactly at a gamma's product or an ulp off it (ties),
-/// zero and NaN; bounds of the paper's kind, now and then NaN, below zero in some runs.
-fn mixed_run(rng: &mut Rng, gammas: &[f64]) -> Vec<Sample> {
+/// zero and NaN; bounds of the paper's kind, now and then NaN, below zero in some runs. With
+/// the run's grace time, s.
+fn mixed_run(rng: &mut Rng, gammas: &[f64]) -> (Vec<Sample>, f64) {
     let t_s = 1e-3;
     let n = 500 + rng.below(3500);
     let (on, off, grace) = match rng.below(5) {
@@ -345,7 +346,7 @@ fn mixed_run(rng: &mut Rng, gammas: &[f64]) -> Vec<Sample> {
         };
         samples.push((k as f64 * t_s, f_hat, bound, region));
     }
-    samples
+    (samples, grace as f64 * t_s)
 }
 
 /// The grids the comparison scores on: the tune campaign's 75 gammas with its `n_c`, the
@@ -380,7 +381,8 @@ fn grids() -> Vec<Grid> {
 }
 
 /// The grid-free scorer scores as today's per-point scorer (`score_grid.rs`) at every
-/// (run, gamma, n_c) of 400 mixed runs on five grids, also part-way through each run, and
+/// (run, gamma, n_c) of 400 mixed runs on five grids (with their grace times, so that
+/// partial bands in the fault window are counted where the grace outlasts the windows), also part-way through each run, and
 /// decides as it does at every point of every sample. Its false-alarm gammas are exact: a
 /// false alarm at every grid gamma up to one, none above, and (today's scorer at the gamma
 /// itself and the next float) exactly at the gammas up to it between grid points too.
@@ -392,8 +394,8 @@ fn the_scorer_is_the_grid_scorer() {
     for (g, grid) in grids().iter().enumerate() {
         let runs = if grid.gammas.len() > 100 { 40 } else { 120 };
         for run in 0..runs {
-            let samples = mixed_run(&mut rng, &grid.gammas);
-            let mut scorer = Scorer::new(grid, 1e-3);
+            let (samples, t_grace) = mixed_run(&mut rng, &grid.gammas);
+            let mut scorer = Scorer::new(grid, 1e-3).with_grace(t_grace);
             let mut oracle = super::grid::GridScorer::new(grid, 1e-3);
             let check_alarms = grid.len() <= 300;
             let mut want = Vec::new();

@@ -223,7 +223,9 @@ impl ScoreLanes {
                 .iter()
                 .map(|&id| Bank {
                     id,
-                    scorers: vec![scorer.clone(); BATCH],
+                    scorers: (0..BATCH)
+                        .map(|i| scorer.clone().with_grace(lane(i).t_grace))
+                        .collect(),
                     rests: if scorer.rests(false) { !0 } else { 0 },
                     rests_released: if scorer.rests(true) { !0 } else { 0 },
                     peak: [f64::NAN; BATCH],
