@@ -474,3 +474,62 @@ fn the_scorer_is_the_grid_scorer() {
         "{detected} {fallen} {cleared} {episodes} {runs_between}"
     );
 }
+
+/// A partial detection held through the fault window, then a release with no grace time and
+/// a short false alarm above it: the first false windows reach back into the fault window,
+/// whose samples' ratios set the false-alarm gamma. The scorer, told the grace is 0, does not
+/// count those samples (it would not know their ratios) and finds the gamma exactly; with a
+/// grace that outlasts the windows it counts them.
+#[test]
+fn a_short_grace_keeps_the_fault_windows_exact() {
+    let grid = Grid {
+        gammas: vec![1.0, 2.0, 3.0],
+        confirmations: vec![5],
+    };
+    let t_s = 1e-3;
+    let mut rng = Rng(7);
+    let samples: Vec<Sample> = (0..400)
+        .map(|k| {
+            let t = k as f64 * t_s;
+            let (ratio, region) = match k {
+                0..100 => (0.5, Region::Healthy),
+                100..300 => (2.5 + 1e-3 * rng.unit(), Region::Fault { t_on: 0.1 }),
+                300..303 => (2.9, Region::Released { t_off: 0.3 }),
+                _ => (0.5, Region::Released { t_off: 0.3 }),
+            };
+            (t, ratio * 100.0, 100.0, region)
+        })
+        .collect();
+    let mut oracle = super::grid::GridScorer::new(&grid, t_s);
+    let mut counted = Vec::new();
+    for t_grace in [0.0, 1.0] {
+        let mut scorer = Scorer::new(&grid, t_s).with_grace(t_grace);
+        let mut n = 0;
+        for &(t, f_hat, bound, region) in &samples {
+            n += u32::from(scorer.settled().is_some_and(|b| b.holds(f_hat, bound)));
+            scorer.update(t, f_hat, bound, region);
+            if t_grace == 0.0 {
+                oracle.update(t, f_hat, bound, region);
+            }
+        }
+        assert_eq!(scorer.scores(), oracle.scores());
+        counted.push(n);
+        if t_grace == 0.0 {
+            // The window of the last of the three samples at 2.9 holds two of the fault
+            // window's last samples, near 2.5.
+            let fa = scorer.fa_gammas()[0].unwrap();
+            assert!((2.5..2.502).contains(&fa), "{fa}");
+            let around = Grid {
+                gammas: vec![fa, f64::from_bits(fa.to_bits() + 1)],
+                confirmations: vec![5],
+            };
+            let mut at = super::grid::GridScorer::new(&around, t_s);
+            for &(t, f_hat, bound, region) in &samples {
+                at.update(t, f_hat, bound, region);
+            }
+            let fas: Vec<bool> = at.scores().iter().map(|s| s.false_alarm).collect();
+            assert_eq!(fas, [true, false]);
+        }
+    }
+    assert!(counted[0] == 0 && counted[1] > 150, "{counted:?}");
+}
