@@ -1,0 +1,127 @@
+//! The scorer's cost per sample against the size of the threshold grid: 8 points (the bench
+//! campaign's 4 gammas at `n_c` 1 and 10), 225 (the tune campaign's 75 gammas at 1, 5 and
+//! 20) and 1 000 (500 gammas from 0.5 to 200 at 1 and 10).
+//!
+//! The feed is the paper's run through the PI observer with a measurement noise of 50 um rms
+//! (the bench campaign's middle), so that the estimate crosses the low thresholds now and
+//! then while healthy, as a campaign's does, besides the detection of the jam. Each
+//! iteration scores one sample; at the end of the run the scores of every point are taken
+//! (so their cost is in the figure) and the run starts again.
+
+mod common;
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use eha_detect::Detector;
+use eha_plant::{ClosedLoop, FullPlant, Integrator};
+use eha_sim::{DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region, Scenario, Scorer};
+
+/// `(t, F_hat, bound, region)` per sample of the paper's run, with noisy measurements.
+fn feed(s: &Scenario) -> Vec<(f64, f64, f64, Region)> {
+    let detectors = Detectors::design(&s.params, &DetectorSettings::default(), s.t_s)
+        .expect("the paper's detectors");
+    let (_, mut pi) = detectors
+        .list
+        .iter()
+        .find(|(id, _)| *id == DetectorId::Pi)
+        .cloned()
+        .expect("designed");
+    let plant = FullPlant::new(s.params, s.load);
+    let mut sim = ClosedLoop::new(
+        plant,
+        s.command,
+        s.prefilter,
+        s.fault,
+        s.t_s,
+        Integrator::RK4.steps(),
+    );
+    // A fixed stream of roughly normal noise (a sum of uniforms), 50 um rms.
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let n = s.samples() as usize;
+    let mut scored = Vec::with_capacity(n);
+    for k in 0..n {
+        let noise = 5e-5 * (0..12).map(|_| uniform()).sum::<f64>();
+        let (t, y, u) = (sim.time(), sim.position() + noise, sim.reference());
+        scored.push((
+            t,
+            pi.update(y, u),
+            s.bounds.at(y),
+            Region::of(sim.phase(), t, s.t_grace),
+        ));
+        if k + 1 < n {
+            sim.advance().expect("the paper's run does not diverge");
+        }
+    }
+    scored
+}
+
+fn grids() -> Vec<(&'static str, Grid)> {
+    let tune: Vec<f64> = (0..51)
+        .map(|i| 0.5 + 0.05 * f64::from(i))
+        .chain((0..14).map(|i| 3.5 + 0.5 * f64::from(i)))
+        .chain([12.0, 15.0, 20.0, 30.0, 50.0, 75.0, 100.0, 125.0, 150.0, 200.0])
+        .collect();
+    vec![
+        (
+            "scorer_grid8",
+            Grid {
+                gammas: vec![1.0, 1.25, 1.5, 2.0],
+                confirmations: vec![1, 10],
+            },
+        ),
+        (
+            "scorer_grid225",
+            Grid {
+                gammas: tune,
+                confirmations: vec![1, 5, 20],
+            },
+        ),
+        (
+            "scorer_grid1000",
+            Grid {
+                gammas: (0..500)
+                    .map(|i| 0.5 * 400f64.powf(f64::from(i) / 499.0))
+                    .collect(),
+                confirmations: vec![1, 10],
+            },
+        ),
+    ]
+}
+
+fn scoring(c: &mut Criterion) {
+    let s = black_box(Scenario::paper(PlantKind::Full));
+    let scored = feed(&s);
+    let mut group = c.benchmark_group("scoring");
+    group.throughput(Throughput::Elements(1));
+    for (name, grid) in grids() {
+        let grid = black_box(grid);
+        let mut scorer = Scorer::new(&grid, s.t_s);
+        let mut k = 0;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                if k == scored.len() {
+                    black_box(scorer.scores());
+                    (scorer, k) = (Scorer::new(&grid, s.t_s), 0);
+                }
+                let (t, f_hat, bound, region) = scored[k];
+                k += 1;
+                scorer.update(t, f_hat, bound, region);
+            });
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = common::config();
+    targets = scoring
+}
+criterion_main!(benches);
