@@ -38,7 +38,6 @@
 //! with none at the lowest gamma has none, one at the highest has the highest.
 
 use std::cmp::Ordering;
-use std::collections::VecDeque;
 
 use eha_plant::Phase;
 
@@ -229,6 +228,57 @@ struct Entry {
     k: u64,
 }
 
+/// A double-ended queue of entries as a vector and the index of its front: entries leave at
+/// the front by moving that index, and the vector is compacted once the dead part is the
+/// larger. Cheaper than a ring buffer for the few entries a window holds.
+#[derive(Clone, Debug, Default)]
+struct Window {
+    entries: Vec<Entry>,
+    front: usize,
+}
+
+impl Window {
+    #[inline(always)]
+    fn front(&self) -> Option<&Entry> {
+        self.entries.get(self.front)
+    }
+
+    #[inline(always)]
+    fn back(&self) -> Option<&Entry> {
+        self.entries.last().filter(|_| self.entries.len() > self.front)
+    }
+
+    #[inline(always)]
+    fn pop_back(&mut self) {
+        self.entries.pop();
+        if self.entries.len() <= self.front {
+            self.clear();
+        }
+    }
+
+    #[inline(always)]
+    fn pop_front(&mut self) {
+        self.front += 1;
+        if self.front == self.entries.len() {
+            self.clear();
+        } else if self.front >= 32 && 2 * self.front >= self.entries.len() {
+            self.entries.drain(..self.front);
+            self.front = 0;
+        }
+    }
+
+    #[inline(always)]
+    fn push_back(&mut self, entry: Entry) {
+        self.entries.push(entry);
+    }
+
+    #[inline(always)]
+    fn clear(&mut self) {
+        self.entries.clear();
+        self.front = 0;
+    }
+}
+
 /// One confirmation count's state: the sliding minimum and the records the scores follow
 /// from. Levels: `L` is the number of the grid's (sorted) gammas at which the confirmed
 /// alarm is on, the `L` lowest.
@@ -237,7 +287,7 @@ struct Confirmed {
     n_c: u32,
     /// The samples since the last one of level 0 that may yet be a window's minimum, in
     /// increasing `g` (and level), oldest first.
-    queue: VecDeque<Entry>,
+    queue: Window,
     /// `L` and `rho` of the last sample (0 and -inf at none).
     level: u32,
     /// `L` of the last sample where alarms are false (0 if it was not there).
@@ -267,7 +317,7 @@ impl Confirmed {
     fn new(n_c: u32, levels: usize) -> Self {
         Self {
             n_c,
-            queue: VecDeque::new(),
+            queue: Window::default(),
             level: 0,
             false_level: 0,
             rises: vec![0; levels + 1],
@@ -294,7 +344,7 @@ impl Confirmed {
             self.queue.pop_front();
         }
         if entry.k + 1 >= run_start + n_c {
-            let front = self.queue[0];
+            let front = self.queue.front().expect("the sample itself is in the window");
             (front.level, front.g)
         } else {
             (0, f64::NEG_INFINITY)
