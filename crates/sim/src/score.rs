@@ -245,7 +245,9 @@ impl Window {
 
     #[inline(always)]
     fn back(&self) -> Option<&Entry> {
-        self.entries.last().filter(|_| self.entries.len() > self.front)
+        self.entries
+            .last()
+            .filter(|_| self.entries.len() > self.front)
     }
 
     #[inline(always)]
@@ -344,7 +346,10 @@ impl Confirmed {
             self.queue.pop_front();
         }
         if entry.k + 1 >= run_start + n_c {
-            let front = self.queue.front().expect("the sample itself is in the window");
+            let front = self
+                .queue
+                .front()
+                .expect("the sample itself is in the window");
             (front.level, front.g)
         } else {
             (0, f64::NEG_INFINITY)
@@ -791,33 +796,35 @@ impl Scorer {
                     above += false_samples[i + 1];
                     fa[i] = above;
                 }
-                let mut episodes = vec![0u32; levels];
-                let mut sum = 0i64;
-                for i in 0..levels {
-                    sum += c.rises[i];
-                    episodes[i] = sum as u32;
-                }
-                let mut detected_at = vec![None; levels];
+                let episodes: Vec<u32> = c.rises[..levels]
+                    .iter()
+                    .scan(0i64, |sum, r| {
+                        *sum += r;
+                        Some(*sum as u32)
+                    })
+                    .collect();
                 let mut next = 0;
-                for i in 0..levels {
-                    while c.detections.get(next).is_some_and(|d| d.0 as usize <= i) {
-                        next += 1;
-                    }
-                    detected_at[i] = c.detections.get(next).map(|d| d.1);
-                }
+                let detected_at: Vec<Option<f64>> = (0..levels)
+                    .map(|i| {
+                        while c.detections.get(next).is_some_and(|d| d.0 as usize <= i) {
+                            next += 1;
+                        }
+                        c.detections.get(next).map(|d| d.1)
+                    })
+                    .collect();
                 // The topmost suffix maximum above `i`: the last sample in the window with
                 // the alarm on; the next sample's time is the fall, none if it was the last.
-                let mut fall = vec![None; levels];
                 let mut top = c.falls.len();
-                for i in 0..levels {
-                    while top > 0 && c.falls[top - 1].0 as usize <= i {
-                        top -= 1;
-                    }
-                    fall[i] = top
-                        .checked_sub(1)
-                        .map(|j| c.falls[j].1)
-                        .filter(|t| !t.is_nan());
-                }
+                let fall: Vec<Option<f64>> = (0..levels)
+                    .map(|i| {
+                        while top > 0 && c.falls[top - 1].0 as usize <= i {
+                            top -= 1;
+                        }
+                        top.checked_sub(1)
+                            .map(|j| c.falls[j].1)
+                            .filter(|t| !t.is_nan())
+                    })
+                    .collect();
                 // The first new low at or below `i`: later ones for lower `i`.
                 let mut clear = vec![None; levels];
                 let mut first = 0;

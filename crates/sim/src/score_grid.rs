@@ -252,35 +252,6 @@ impl GridScorer {
         (lo > f64::NEG_INFINITY && lo < hi).then_some(Settled { kind, lo, hi })
     }
 
-    /// A sample within the lowest threshold (`within(f_hat, gamma_min, bound)`) would leave
-    /// [`GridScorer::tally`] nothing to do, after a release (`release`) or not: the lanes test
-    /// this for every lane at once and call [`GridScorer::tally`] only for the others.
-    #[inline]
-    pub(crate) fn rests(&self, release: bool) -> bool {
-        // Not settled: no samples pending, and no shortcut for samples within a band to take
-        // first.
-        self.quiet && self.settled.is_none() && (!release || self.cleared)
-    }
-
-    /// The smallest `gamma` of the grid.
-    pub(crate) fn gamma_min(&self) -> f64 {
-        self.gamma_min
-    }
-
-    /// The band the tallies are settled in, if any ([`Settled`]): a sample of its kind
-    /// within it is then only counted.
-    pub(crate) fn settled(&self) -> Option<Settled> {
-        self.settled
-    }
-
-    /// Count `n` samples that [`GridScorer::tally`] would only have counted, [`GridScorer::settled`]
-    /// as it is: the lanes count them for every lane at once, and hand them over before the
-    /// lane's next call of [`GridScorer::tally`] or [`GridScorer::scores_given`].
-    pub(crate) fn count_settled(&mut self, n: u64) {
-        debug_assert!(n == 0 || self.settled.is_some());
-        self.pending += n;
-    }
-
     /// `peak = max(peak, |f_hat| / bound)`, dividing only when the sample may be a new peak
     /// ([`keeps_peak`]).
     #[inline]
