@@ -195,3 +195,100 @@ fn no_threshold(det: DetectorId, rows: &[&SummaryRow], max_false_alarm: f64) {
         );
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eha_store::Table;
+
+    /// Ten counted runs (and a diverged one) with their false-alarm gammas at `n_c = 1`, and
+    /// the grid's rows at gammas 1, 1.5 and 2 with the counts those values give.
+    fn fixture(fa_runs_at_1_5: u64) -> (ResultFile, Vec<SummaryRow>) {
+        let values = [
+            None,
+            None,
+            None,
+            None,
+            None,
+            Some(1.2),
+            Some(1.3),
+            Some(1.5),
+            Some(2.0),
+            Some(1.25),
+            Some(1.9),
+        ];
+        let table = Table {
+            columns: vec![
+                r::DIVERGED.column((0..11).map(|i| i == 10).collect::<Vec<_>>()),
+                r::FA_GAMMA.of("pi", 1).column(values.to_vec()),
+            ],
+        };
+        let runs = ResultFile::from_table(table, Path::new("runs.parquet"));
+        let row = |gamma: f64, fa_runs: u64| SummaryRow {
+            detector: DetectorId::Pi,
+            gamma,
+            n_c: 1,
+            runs: 10,
+            fault_runs: 0,
+            diverged: 1,
+            fa_runs,
+            fa: wilson95(fa_runs, 10),
+            missed: 0,
+            md: None,
+            latency: None,
+            fa_episodes: fa_runs,
+            healthy_hours: 1.0,
+        };
+        (
+            runs,
+            vec![row(1.0, 5), row(1.5, fa_runs_at_1_5), row(2.0, 1)],
+        )
+    }
+
+    #[test]
+    fn the_smallest_gamma_is_just_above_the_first_value_too_many() {
+        let (runs, rows) = fixture(2);
+        let rows: Vec<&SummaryRow> = rows.iter().collect();
+        // Wilson's upper bound for 10 runs: 0.28 at none, 0.40 at one, 0.51 at two.
+        let line = between_points(&runs, DetectorId::Pi, 1, &rows, 0.45).unwrap();
+        assert!(
+            line.starts_with("smallest gamma 1.5000000000000002, exact for these 10 runs (1 alarm"),
+            "{line}"
+        );
+        assert!(line.contains("1.501 rounded up"), "{line}");
+        // No false alarm allowed: the run at the grid's highest gamma (or above) fails it.
+        let line = between_points(&runs, DetectorId::Pi, 1, &rows, 0.3).unwrap();
+        assert!(
+            line.starts_with("no gamma up to the grid's highest, 2,"),
+            "{line}"
+        );
+        let line = between_points(&runs, DetectorId::Pi, 1, &rows, 0.9).unwrap();
+        assert!(
+            line.starts_with("every gamma from the grid's lowest"),
+            "{line}"
+        );
+        assert!(
+            between_points(&runs, DetectorId::Pi, 5, &rows, 0.45)
+                .unwrap()
+                .starts_with("no `fa_gamma_n5_pi` column")
+        );
+    }
+
+    #[test]
+    fn files_that_disagree_are_refused() {
+        let (runs, rows) = fixture(3);
+        let rows: Vec<&SummaryRow> = rows.iter().collect();
+        let err = between_points(&runs, DetectorId::Pi, 1, &rows, 0.45).unwrap_err();
+        assert!(err.to_string().contains("disagree"), "{err}");
+    }
+
+    #[test]
+    fn rounding_up_stays_within_a_thousandth() {
+        for x in [1.5000000000000002, 97.42141921793912, 0.5004, 123456.7, 1.0] {
+            let up: f64 = round_up(x).parse().unwrap();
+            assert!(up >= x && up <= x * 1.001, "{x} {up}");
+        }
+        assert_eq!(round_up(1.0), "1.000");
+        assert_eq!(round_up(1.5000000000000002), "1.501");
+    }
+}
