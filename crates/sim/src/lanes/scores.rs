@@ -223,7 +223,9 @@ impl ScoreLanes {
                 .iter()
                 .map(|&id| Bank {
                     id,
-                    scorers: vec![scorer.clone(); BATCH],
+                    scorers: (0..BATCH)
+                        .map(|i| scorer.clone().with_grace(lane(i).t_grace))
+                        .collect(),
                     rests: if scorer.rests(false) { !0 } else { 0 },
                     rests_released: if scorer.rests(true) { !0 } else { 0 },
                     peak: [f64::NAN; BATCH],
@@ -339,7 +341,7 @@ impl ScoreLanes {
                 busy &= busy - 1;
                 bank.hand_over(i, k + 1);
                 let region = self.region[i];
-                bank.scorers[i].tally(t, f_hat[i], bound[i], region, |_, _| {});
+                bank.scorers[i].tally(k, t, f_hat[i], bound[i], region);
                 bank.read(i, self.kind[i], gamma_min);
             }
         }
@@ -414,6 +416,7 @@ impl ScoreLanes {
                 // Some sample counted towards the peak exactly when one counted as healthy.
                 peak_ratio: (healthy > 0).then_some(bank.peak[i]),
                 scores: bank.scorers[i].scores_given(t_on),
+                fa_gammas: bank.scorers[i].fa_gammas(),
             });
         }
         outcomes
@@ -544,6 +547,7 @@ mod tests {
                     id,
                     peak_ratio: scorer.peak_ratio(),
                     scores: scorer.scores(),
+                    fa_gammas: scorer.fa_gammas(),
                 })
                 .collect();
             let got = lanes.outcomes(i);
