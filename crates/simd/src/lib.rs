@@ -43,6 +43,8 @@
 //! assert!(sums.iter().all(|&s| s == sums[0]), "every instruction set, the same bits");
 //! ```
 
+pub mod math;
+
 /// An instruction set the lanes are compiled for. All give the same results; `Portable` is
 /// the plain build, whose `f64::mul_add` may be a library call (slow, and as exact).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
