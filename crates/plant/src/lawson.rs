@@ -333,19 +333,6 @@ pub(crate) fn capacity_reciprocal(co: &FullCoefficients, x: f64) -> f64 {
     1.0 / (-sx).mul_add(sx, co.a_sq)
 }
 
-/// The aero load's term of `v'` over `-1`, `K_aero x sgn(v) / M`.
-#[inline(always)]
-pub(crate) fn aero(k_aero_over_m: f64, x: f64, v: f64) -> f64 {
-    let kx = k_aero_over_m * x;
-    if v > 0.0 {
-        kx
-    } else if v < 0.0 {
-        -kx
-    } else {
-        0.0
-    }
-}
-
 /// What a step starts from: the point's `c_k`, the aero load at the start `load0` (frozen
 /// into the forcing), the start `y0 = z - z_p(0)` and the particular solution `z_p` at half
 /// the step and at its end.
@@ -359,7 +346,7 @@ struct Start {
 
 /// [`Start`] of a step from `z`, for [`step`] and [`midpoint`] alike.
 #[inline(always)]
-fn start(
+fn start<const GENERAL: bool>(
     t: &impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
@@ -368,7 +355,7 @@ fn start(
     (decay_half, decay_full): (f64, f64),
     constant: f64,
 ) -> Start {
-    let load0 = aero(co.k_aero_over_m, z[0], z[1]);
+    let load0 = co.aero::<GENERAL>(z[0], z[1]);
     let cst = constant - load0;
     let dd = x_r0 - x_c;
     let (ddh, ddf) = (dd * decay_half, dd * decay_full);
@@ -403,7 +390,7 @@ struct HalfStage {
 
 /// [`HalfStage`] of a step from `z`.
 #[inline(always)]
-fn half_stage(
+fn half_stage<const GENERAL: bool>(
     eh: impl Fn(usize, usize) -> f64,
     co: &FullCoefficients,
     (c_k, r0, load0): (f64, f64, f64),
@@ -412,14 +399,14 @@ fn half_stage(
     zph: [f64; 4],
     half: f64,
 ) -> HalfStage {
-    let k1 = remainder(co, c_k, r0, z, load0, z[1]);
+    let k1 = remainder::<GENERAL>(co, c_k, r0, z, load0, z[1]);
     let a = mv(&eh, y0);
     let b1 = ap2(&eh, k1);
     let mut y2 = [0.0; 4];
     for r in 0..4 {
         y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
     }
-    let k2 = remainder(co, c_k, r0, y2, load0, z[1]);
+    let k2 = remainder::<GENERAL>(co, c_k, r0, y2, load0, z[1]);
     HalfStage { k1, a, y2, k2 }
 }
 
@@ -436,7 +423,7 @@ fn half_stage(
 /// rounding, on every machine), so that it gives the same bits in any lane and build.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) fn step(
+pub(crate) fn step<const GENERAL: bool>(
     t: impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
@@ -453,24 +440,25 @@ pub(crate) fn step(
         y0,
         zph,
         zp1,
-    } = start(&t, co, z, x_r0, x_c, decays, constant);
+    } = start::<GENERAL>(&t, co, z, x_r0, x_c, decays, constant);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
-    let HalfStage { k1, a, y2, k2 } = half_stage(eh, co, (c_k, r0, load0), z, y0, zph, half);
+    let HalfStage { k1, a, y2, k2 } =
+        half_stage::<GENERAL>(eh, co, (c_k, r0, load0), z, y0, zph, half);
     let y3 = [
         a[0] + zph[0],
         k2.0.mul_add(half, a[1]) + zph[1],
         k2.1.mul_add(half, a[2]) + zph[2],
         a[3] + zph[3],
     ];
-    let k3 = remainder(co, c_k, r0, y3, load0, z[1]);
+    let k3 = remainder::<GENERAL>(co, c_k, r0, y3, load0, z[1]);
     let ey = mv(e, y0);
     let b3 = ap2(eh, k3);
     let mut y4 = [0.0; 4];
     for r in 0..4 {
         y4[r] = b3[r].mul_add(h, ey[r]) + zp1[r];
     }
-    let k4 = remainder(co, c_k, r0, y4, load0, z[1]);
+    let k4 = remainder::<GENERAL>(co, c_k, r0, y4, load0, z[1]);
     let s1 = ap2(e, k1);
     let s23 = ap2(eh, (k2.0 + k3.0, k2.1 + k3.1));
     let k4 = [0.0, k4.0, k4.1, 0.0];
@@ -484,8 +472,7 @@ pub(crate) fn step(
         | crosses_zero(v0, y3[1])
         | crosses_zero(v0, y4[1])
         | crosses_zero(v0, z1[1]);
-    z1[1] = keep_side(v0, z1[1]);
-    (z1, flip)
+    sign_only::<GENERAL>(co, v0, z1, flip)
 }
 
 /// One Lawson midpoint step (the exponential midpoint rule, order 2) of length `h`, with
@@ -495,7 +482,7 @@ pub(crate) fn step(
 /// where the remainder is small and smooth (module docs). The sign test as in [`step`].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) fn midpoint(
+pub(crate) fn midpoint<const GENERAL: bool>(
     t: impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
@@ -512,10 +499,11 @@ pub(crate) fn midpoint(
         y0,
         zph,
         zp1,
-    } = start(&t, co, z, x_r0, x_c, decays, constant);
+    } = start::<GENERAL>(&t, co, z, x_r0, x_c, decays, constant);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
-    let HalfStage { y2, k2, .. } = half_stage(eh, co, (c_k, r0, load0), z, y0, zph, half);
+    let HalfStage { y2, k2, .. } =
+        half_stage::<GENERAL>(eh, co, (c_k, r0, load0), z, y0, zph, half);
     let ey = mv(e, y0);
     let b2 = ap2(eh, k2);
     let mut z1 = [0.0; 4];
@@ -524,8 +512,23 @@ pub(crate) fn midpoint(
     }
     let v0 = z[1];
     let flip = crosses_zero(v0, y2[1]) | crosses_zero(v0, z1[1]);
-    z1[1] = keep_side(v0, z1[1]);
-    (z1, flip)
+    sign_only::<GENERAL>(co, v0, z1, flip)
+}
+
+/// A step's end `z1` and whether it is to be redone for a sign change of `v` (`flip`), for
+/// a load with the exact sign's jump; a load without one (the restoring form, a smoothed
+/// sign) is smooth in `v`: the step needs no redo and `v` no band ([`V_REST`]).
+#[inline(always)]
+fn sign_only<const GENERAL: bool>(
+    co: &FullCoefficients,
+    v0: f64,
+    mut z1: [f64; 4],
+    flip: bool,
+) -> ([f64; 4], bool) {
+    let jumps = !GENERAL || co.exact_sign();
+    let kept = keep_side(v0, z1[1]);
+    z1[1] = if jumps { kept } else { z1[1] };
+    (z1, flip & jumps)
 }
 
 /// `v` and `u` on different sides of zero, or one at zero and the other not: `sgn(v)`, and
@@ -540,7 +543,7 @@ pub(crate) fn sign_differs(v: f64, u: f64) -> bool {
 /// closure in [`step`]: a closure is compiled without the instruction set of the function it
 /// is written in, so its `mul_add` would be a library call (closures here only index).
 #[inline(always)]
-fn remainder(
+fn remainder<const GENERAL: bool>(
     co: &FullCoefficients,
     c_k: f64,
     r0: f64,
@@ -550,9 +553,10 @@ fn remainder(
 ) -> (f64, f64) {
     let dc = co.two_a_b.mul_add(reciprocal_near(co, r0, z[0]), -c_k);
     let flow = co.d.mul_add(z[3], (-co.s).mul_add(z[1], -(co.k_l * z[2])));
-    // Within `V_REST` of zero the load keeps the start's sign.
+    // Within `V_REST` of zero the load keeps the start's sign (a smoothed sign's load there
+    // is below `K_aero |x|^alpha V_REST / (M v_s)`: nothing).
     let v = if z[1].abs() <= V_REST { v0 } else { z[1] };
-    (load0 - aero(co.k_aero_over_m, z[0], v), dc * flow)
+    (load0 - co.aero::<GENERAL>(z[0], v), dc * flow)
 }
 
 /// Speeds, m/s, within which of zero the Lawson steps keep the load's sign of the step's
@@ -625,7 +629,7 @@ mod tests {
         let (_, constant) = co.effect_terms(&Effect::NONE);
         let zp: [f64; 4] = std::array::from_fn(|r| pt[F_QC + r] * constant + pt[F_Q0 + r] * x_c);
         // At rest the rod sits where the pressure balances F_0, near the command.
-        let dz = co.rates(
+        let dz = co.rates::<false>(
             (zp[0], zp[1], zp[2], zp[3]),
             x_c,
             false,
@@ -683,7 +687,7 @@ mod tests {
         }
         let r0 = capacity_reciprocal(&co, z0[0]);
         let t = |i| pt[i];
-        let (rk4, _) = step(
+        let (rk4, _) = step::<false>(
             t,
             &co,
             z0,
@@ -694,7 +698,7 @@ mod tests {
             constant,
             (h, 0.5 * h, h / 6.0),
         );
-        let (mid, _) = midpoint(t, &co, z0, r0, x_r0, x_c, decays, constant, (h, 0.5 * h));
+        let (mid, _) = midpoint::<false>(t, &co, z0, r0, x_r0, x_c, decays, constant, (h, 0.5 * h));
         for (name, got) in [("Lawson RK4", rk4), ("Lawson midpoint", mid)] {
             for r in 0..4 {
                 assert!(

@@ -37,4 +37,4 @@ pub use fault::{Effect, Fault, FaultKind, Phase};
 pub use lanes::{FullLanes, LaneRun};
 pub use lawson::{Integrator, TABLE_POINTS};
 pub use model::{FullCoefficients, FullPlant, FullState, Plant, ReducedPlant, ReducedState};
-pub use params::{AeroLoad, Params, Reduced, holds_at_rest, sgn};
+pub use params::{AeroLoad, LoadForm, Params, Reduced, holds_at_rest, sgn};

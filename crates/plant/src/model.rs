@@ -7,7 +7,7 @@
 use nalgebra::SVector;
 
 use crate::fault::Effect;
-use crate::params::{AeroLoad, Params, holds_at_rest};
+use crate::params::{AeroLoad, LoadForm, Params, holds_at_rest};
 
 /// State of the full plant `(x, v, p, w)`.
 pub type FullState = SVector<f64, 4>;
@@ -63,13 +63,41 @@ impl FullPlant {
         &self.coef
     }
 
-    /// The load has the paper's form, `alpha = 1` with the exact sign, which the derivative
-    /// folds into its coefficients (and which [`crate::FullLanes`] takes).
+    /// [`crate::FullLanes`] with RK4 takes this plant: every load (both forms, any `alpha`,
+    /// exact or smoothed sign), each lane giving [`crate::ClosedLoop`]'s results bit for bit.
+    /// The lanes need a load whose numbers are finite and an exponent above zero (a
+    /// campaign's ranges ensure both).
     pub fn fits_lanes(&self) -> bool {
-        // The exact sign is `force`'s branch for any `v_s` not above zero, NaN included.
-        self.load.alpha == 1.0 && (self.load.v_s <= 0.0 || self.load.v_s.is_nan())
+        let l = &self.load;
+        l.k_aero.is_finite() && l.f_0.is_finite() && l.alpha.is_finite() && l.alpha > 0.0
+    }
+
+    /// Lawson RK4 ([`crate::Integrator::Lawson`], sample period `t_s`) integrates this plant
+    /// to the accuracy requirement: the plant [fits the lanes](Self::fits_lanes) and its load
+    /// is eq. 19 with the exact sign (sign changes and sticking go to the fallback), the
+    /// restoring form, or eq. 19 with a smoothing velocity `v_s` that is not stiff at `t_s`:
+    /// `K_aero (L/2)^alpha T_s / (M v_s)`, the load's damping rate near `v = 0` at the stroke's
+    /// end times the step, at most [`LAWSON_SMOOTH_STIFFNESS`]. The Lawson step treats the
+    /// load explicitly: a smaller `v_s` makes it a stiff damping the step does not resolve
+    /// (`docs/engine.md`, "Loads in the lanes"); use RK4 there.
+    pub fn fits_lawson(&self, t_s: f64) -> bool {
+        let l = &self.load;
+        let smooth = l.form == LoadForm::Eq19 && l.v_s > 0.0;
+        let stiffness = l.k_aero.abs() * self.load.magnitude(self.half_stroke()) * t_s
+            / (self.params.m * l.v_s);
+        self.fits_lanes() && (!smooth || stiffness <= LAWSON_SMOOTH_STIFFNESS)
+    }
+
+    /// The load is the paper's, `alpha = 1` with the exact sign in eq. 19, which the lanes
+    /// integrate with the derivative's shortest form (`FullCoefficients::rates::<false>`).
+    pub fn paper_load(&self) -> bool {
+        self.coef.paper()
     }
 }
+
+/// The most [`FullPlant::fits_lawson`] takes of a smoothed sign's stiffness
+/// `K_aero (L/2)^alpha T_s / (M v_s)`.
+pub const LAWSON_SMOOTH_STIFFNESS: f64 = 0.05;
 
 /// The full plant's derivative as linear combinations with folded coefficients, written
 /// with fused multiply-adds: one division per evaluation (in `1/C_H`) instead of five, and
@@ -77,8 +105,9 @@ impl FullPlant {
 /// this is most of a run's arithmetic.
 ///
 /// With the PD law inserted, `J w' = (K_i/R)(K_P (x_r - x) - K_D v - K_emf w) - K_dP S p`
-/// is `w' = c_r (x_r - x) + c_v v + c_w w + c_p p`; with the load of the paper's form
-/// (`alpha = 1`), `M v' = S p - m_F F_V v - K_aero x sgn(v) - F_0 - F_x`; and
+/// is `w' = c_r (x_r - x) + c_v v + c_w w + c_p p`; `M v' = S p - m_F F_V v - F_aero - F_x`
+/// with the load's `F_0` folded into the constant term and its other part from
+/// [`FullCoefficients::aero`] (with the paper's load, `K_aero x sgn(v)`); and
 /// `1/C_H = B/(a + S x) + B/(a - S x) = 2 a B / (a^2 - (S x)^2)` with `a = V_0 + L S / 2`.
 /// `f64::mul_add` is one correctly rounded operation on every machine (a fused
 /// instruction where there is one, the C library's `fma` elsewhere), so the results do not
@@ -97,8 +126,15 @@ pub struct FullCoefficients {
     pub s_over_m: f64,
     /// `1 / M`, 1/kg.
     pub inv_m: f64,
-    /// `K_aero / M`, 1/s^2 (paper's load form only).
+    /// `K_aero / M`, 1/(s^2 m^(alpha - 1)).
     pub k_aero_over_m: f64,
+    /// The load's exponent `alpha`.
+    pub alpha: f64,
+    /// `1 / v_s`, s/m, for eq. 19 with a smoothed sign; zero with the exact sign and for the
+    /// restoring form.
+    pub inv_v_s: f64,
+    /// The load is of the restoring form (no `sgn(v)`).
+    pub restoring: bool,
     /// `F_0`, N.
     pub f_0: f64,
     /// `F_V`, N s/m.
@@ -127,6 +163,13 @@ impl FullCoefficients {
             s_over_m: p.s * inv_m,
             inv_m,
             k_aero_over_m: load.k_aero * inv_m,
+            alpha: load.alpha,
+            inv_v_s: if load.form == LoadForm::Eq19 && load.v_s > 0.0 {
+                1.0 / load.v_s
+            } else {
+                0.0
+            },
+            restoring: load.form == LoadForm::Restoring,
             f_0: load.f_0,
             f_v: p.f_v,
             s: p.s,
@@ -164,23 +207,87 @@ impl FullCoefficients {
         [v, drive, flow * inv_c, w_dot]
     }
 
-    /// A rod at rest at `x` with pressure `p` stays at rest under the constant term
-    /// `constant` of `v'` ([`FullCoefficients::effect_terms`]): the load's `K_aero x / M`
-    /// outweighs `S p / M + constant`, the derivative's `v'` at `v = 0` (in magnitude the
-    /// same number [`FullCoefficients::rates`] gives there; [`holds_at_rest`]).
+    /// The load is the paper's: eq. 19, `alpha = 1`, the exact sign.
     #[inline(always)]
-    pub fn holds_at_rest(&self, x: f64, p: f64, constant: f64) -> bool {
-        holds_at_rest(self.s_over_m.mul_add(p, constant), self.k_aero_over_m * x)
+    pub fn paper(&self) -> bool {
+        self.alpha == 1.0 && self.exact_sign()
+    }
+
+    /// The load jumps with the sign of `v` (eq. 19 with the exact sign): the rod can stick.
+    #[inline(always)]
+    pub fn exact_sign(&self) -> bool {
+        !self.restoring & (self.inv_v_s == 0.0)
+    }
+
+    /// The load's part beside `F_0` as a term of `v'` over `-1`,
+    /// `K_aero |x|^alpha sgn(x) d(v) / M` with `d(v)` = `sgn(v)`, `tanh(v / v_s)` or 1 (the
+    /// restoring form): the one function the scalar derivative, the lanes, the Lawson
+    /// remainder and the rest test all call, so that they agree bit for bit. `GENERAL =
+    /// false` is the paper's load only ([`FullCoefficients::paper`]), `K_aero x sgn(v) / M`
+    /// with no exponent or `tanh` computed; `GENERAL = true` takes every load and gives the
+    /// same bits for the paper's (`copysign(|x|, x)` is `x`). Selects, no branches: a loop
+    /// over lanes vectorises it, `pow` and `tanh` included ([`eha_simd::math`]).
+    #[inline(always)]
+    pub fn aero<const GENERAL: bool>(&self, x: f64, v: f64) -> f64 {
+        let signed = if GENERAL {
+            let power = eha_simd::math::pow(x.abs(), self.alpha);
+            let magnitude = if self.alpha == 1.0 { x.abs() } else { power };
+            self.k_aero_over_m * magnitude.copysign(x)
+        } else {
+            self.k_aero_over_m * x
+        };
+        let exact = if v > 0.0 {
+            signed
+        } else if v < 0.0 {
+            -signed
+        } else {
+            0.0
+        };
+        if !GENERAL {
+            return exact;
+        }
+        let smooth = signed * eha_simd::math::tanh(v * self.inv_v_s);
+        let direction_dependent = if self.inv_v_s > 0.0 { smooth } else { exact };
+        if self.restoring {
+            signed
+        } else {
+            direction_dependent
+        }
+    }
+
+    /// The stick bound as an acceleration, `K_aero |x|^alpha sgn(x) / M` with the exact sign
+    /// ([`AeroLoad::stiction`]), zero for loads without a jump.
+    #[inline(always)]
+    pub fn bound<const GENERAL: bool>(&self, x: f64) -> f64 {
+        if !GENERAL {
+            return self.k_aero_over_m * x;
+        }
+        let power = eha_simd::math::pow(x.abs(), self.alpha);
+        let magnitude = if self.alpha == 1.0 { x.abs() } else { power };
+        let signed = self.k_aero_over_m * magnitude.copysign(x);
+        if self.exact_sign() { signed } else { 0.0 }
+    }
+
+    /// A rod at rest at `x` with pressure `p` stays at rest under the constant term
+    /// `constant` of `v'` ([`FullCoefficients::effect_terms`]): the stick bound
+    /// ([`FullCoefficients::bound`]) outweighs `S p / M + constant`, the derivative's `v'` at
+    /// `v = 0` (in magnitude the same number [`FullCoefficients::rates`] gives there, the
+    /// exact sign's load being zero at `v = 0`; [`holds_at_rest`]). Never for a load without
+    /// a jump.
+    #[inline(always)]
+    pub fn holds_at_rest<const GENERAL: bool>(&self, x: f64, p: f64, constant: f64) -> bool {
+        holds_at_rest(self.s_over_m.mul_add(p, constant), self.bound::<GENERAL>(x))
     }
 
     /// The full plant's derivative `(x', v', p', w')` at state `(x, v, p, w)` and reference
-    /// `x_r` with the load of the paper's form, the fault entering as `locked` and its
-    /// [`FullCoefficients::effect_terms`]. A locked rod must come with `v = +0`: `x' = v`
-    /// is then zero and the flow has no term from the rod's motion, with no select. Written
-    /// without branches beyond selects so that the lane-batched loop ([`crate::FullLanes`])
-    /// vectorises the very same arithmetic: its results are the scalar loop's, bit for bit.
+    /// `x_r`, the load from [`FullCoefficients::aero`] (`GENERAL` as there), the fault entering
+    /// as `locked` and its [`FullCoefficients::effect_terms`]. A locked rod must come with
+    /// `v = +0`: `x' = v` is then zero and the flow has no term from the rod's motion, with no
+    /// select. Written without branches beyond selects so that the lane-batched loop
+    /// ([`crate::FullLanes`]) vectorises the very same arithmetic: its results are the scalar
+    /// loop's, bit for bit.
     #[inline(always)]
-    pub fn rates(
+    pub fn rates<const GENERAL: bool>(
         &self,
         z: (f64, f64, f64, f64),
         x_r: f64,
@@ -188,15 +295,7 @@ impl FullCoefficients {
         terms: (f64, f64),
     ) -> [f64; 4] {
         let [x_dot, drive, p_dot, w_dot] = self.common(z, x_r, terms);
-        // `K_aero x sgn(v) / M` (`(K_aero |x|) sgn(x)` is `K_aero x`).
-        let kx = self.k_aero_over_m * z.0;
-        let load = if z.1 > 0.0 {
-            kx
-        } else if z.1 < 0.0 {
-            -kx
-        } else {
-            0.0
-        };
+        let load = self.aero::<GENERAL>(z.0, z.1);
         let v_dot = if locked { 0.0 } else { drive - load };
         [x_dot, v_dot, p_dot, w_dot]
     }
@@ -212,22 +311,13 @@ impl Plant<4> for FullPlant {
         let (x, v) = (z[0], if effect.locked { 0.0 } else { z[1] });
         let c = &self.coef;
         let state = (x, v, z[2], z[3]);
-        if self.fits_lanes() {
-            let terms = c.effect_terms(effect);
-            return FullState::from(c.rates(state, x_r, effect.locked, terms));
-        }
-        // A load of another form: `F_0` is inside `force`.
-        let terms = (
-            -(effect.friction * c.f_v * c.inv_m),
-            -(effect.load * c.inv_m),
-        );
-        let [x_dot, drive, p_dot, w_dot] = c.common(state, x_r, terms);
-        let v_dot = if effect.locked {
-            0.0
+        let terms = c.effect_terms(effect);
+        let dz = if c.paper() {
+            c.rates::<false>(state, x_r, effect.locked, terms)
         } else {
-            drive - self.load.force(x, v) * c.inv_m
+            c.rates::<true>(state, x_r, effect.locked, terms)
         };
-        FullState::new(x_dot, v_dot, p_dot, w_dot)
+        FullState::from(dz)
     }
 
     fn pressure(&self, z: &FullState) -> Option<f64> {
@@ -240,12 +330,8 @@ impl Plant<4> for FullPlant {
 
     #[inline(always)]
     fn stiction(&self, z: &FullState) -> f64 {
-        if self.fits_lanes() {
-            // As the lanes compute it: `K_aero x / M`.
-            self.coef.k_aero_over_m * z[0]
-        } else {
-            self.load.stiction(z[0]) * self.coef.inv_m
-        }
+        // As the lanes compute it.
+        self.coef.bound::<true>(z[0])
     }
 }
 

@@ -103,8 +103,40 @@ impl Params {
     }
 }
 
-/// Aerodynamic hinge load on the rod (paper eq. 19):
-/// `F_aero = K_aero |x|^alpha sgn(x) sgn(v) + F_0`, braking motion away from neutral.
+/// Which formula of the aerodynamic load a campaign simulates (spec section 3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum LoadForm {
+    /// The paper's eq. 19 as printed, `K_aero |x|^alpha sgn(x) sgn(v) + F_0`: brakes the rod
+    /// both ways where `x > 0` (it can stick there) and helps it both ways where `x < 0`.
+    #[default]
+    Eq19,
+    /// The paper's prose, a load that pulls the surface back to neutral,
+    /// `K_aero |x|^alpha sgn(x) + F_0`: no dependence on `v`, so no sticking.
+    Restoring,
+}
+
+impl LoadForm {
+    /// The name campaign files use: `eq19` or `restoring`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Eq19 => "eq19",
+            Self::Restoring => "restoring",
+        }
+    }
+
+    /// The form a campaign file names, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "eq19" => Some(Self::Eq19),
+            "restoring" => Some(Self::Restoring),
+            _ => None,
+        }
+    }
+}
+
+/// Aerodynamic hinge load on the rod (spec section 3), of the form `form`:
+/// `F_aero = K_aero |x|^alpha sgn(x) sgn(v) + F_0` (paper eq. 19, braking motion away from
+/// neutral where `x > 0`) or `K_aero |x|^alpha sgn(x) + F_0` (restoring).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AeroLoad {
     /// Load gradient `K_aero`, N/m^alpha. Default 4 (paper simulation value).
@@ -114,8 +146,10 @@ pub struct AeroLoad {
     /// Constant load `F_0`, N. Default 25 (paper simulation value).
     pub f_0: f64,
     /// Sign smoothing velocity `v_s`, m/s: when positive, `sgn(v)` becomes `tanh(v / v_s)`.
-    /// Default 0, the exact sign (spec section 3).
+    /// Default 0, the exact sign (spec section 3). The restoring form has no `sgn(v)`.
     pub v_s: f64,
+    /// The load's formula. Default [`LoadForm::Eq19`] (the paper's run).
+    pub form: LoadForm,
 }
 
 impl Default for AeroLoad {
@@ -125,6 +159,7 @@ impl Default for AeroLoad {
             alpha: 1.0,
             f_0: 25.0,
             v_s: 0.0,
+            form: LoadForm::Eq19,
         }
     }
 }
@@ -136,7 +171,26 @@ impl AeroLoad {
         alpha: 1.0,
         f_0: 0.0,
         v_s: 0.0,
+        form: LoadForm::Eq19,
     };
+
+    /// The load jumps with the sign of `v`: eq. 19 with the exact sign (`v_s` not above
+    /// zero, NaN included), the only load under which a rod can stick.
+    #[inline]
+    pub fn exact_sign(&self) -> bool {
+        self.form == LoadForm::Eq19 && !(self.v_s > 0.0)
+    }
+
+    /// `|x|^alpha`: exactly `|x|` for `alpha = 1`, else [`eha_simd::math::pow`] (within 2 ulp
+    /// of `powf`, and vectorisable: the lanes compute it with the same function).
+    #[inline(always)]
+    pub fn magnitude(&self, x: f64) -> f64 {
+        if self.alpha == 1.0 {
+            x.abs()
+        } else {
+            eha_simd::math::pow(x.abs(), self.alpha)
+        }
+    }
 
     /// The load force in N at rod position `x` (m) and velocity `v` (m/s).
     #[inline]
@@ -144,35 +198,26 @@ impl AeroLoad {
         if self.k_aero == 0.0 {
             return self.f_0;
         }
-        let direction = if self.v_s > 0.0 {
-            (v / self.v_s).tanh()
-        } else {
-            sgn(v)
+        let direction = match self.form {
+            LoadForm::Restoring => 1.0,
+            LoadForm::Eq19 if self.v_s > 0.0 => eha_simd::math::tanh(v / self.v_s),
+            LoadForm::Eq19 => sgn(v),
         };
-        let magnitude = if self.alpha == 1.0 {
-            x.abs()
-        } else {
-            x.abs().powf(self.alpha)
-        };
-        self.k_aero * magnitude * sgn(x) * direction + self.f_0
+        self.k_aero * self.magnitude(x) * sgn(x) * direction + self.f_0
     }
 
     /// The part of the load that flips with the rod's direction, `K_aero |x|^alpha sgn(x)`
     /// (N), taken as opposing the motion: where it is positive (`x > 0`) it brakes the rod
     /// either way like dry friction, and a rod at rest whose other forces it outweighs stays
     /// at rest (the sliding mode of the exact sign; spec section 3, `docs/accuracy.md`, "Rest
-    /// under the load"). Zero with a smoothed sign, which has no jump at `v = 0`.
+    /// under the load"). Zero with a smoothed sign, which has no jump at `v = 0`, and for the
+    /// restoring form, which does not depend on `v`.
     #[inline]
     pub fn stiction(&self, x: f64) -> f64 {
-        if self.v_s > 0.0 || self.k_aero == 0.0 {
+        if !self.exact_sign() || self.k_aero == 0.0 {
             return 0.0;
         }
-        let magnitude = if self.alpha == 1.0 {
-            x.abs()
-        } else {
-            x.abs().powf(self.alpha)
-        };
-        self.k_aero * magnitude * sgn(x)
+        self.k_aero * self.magnitude(x) * sgn(x)
     }
 }
 
@@ -226,6 +271,34 @@ mod tests {
         assert_eq!(load.force(0.1, 0.0), 0.0, "sgn(0) = 0");
         let smooth = AeroLoad { v_s: 0.01, ..load };
         assert!((smooth.force(0.1, 0.01) - 0.4 * 1.0f64.tanh()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn restoring_load_pulls_back_to_neutral_whatever_the_motion() {
+        let load = AeroLoad {
+            f_0: 10.0,
+            alpha: 1.1,
+            form: LoadForm::Restoring,
+            ..AeroLoad::default()
+        };
+        let push = 4.0 * 0.1f64.powf(1.1);
+        for v in [-0.5, 0.0, 0.5] {
+            assert!((load.force(0.1, v) - (push + 10.0)).abs() < 1e-13, "v = {v}");
+            assert!((load.force(-0.1, v) - (10.0 - push)).abs() < 1e-13, "v = {v}");
+        }
+        assert_eq!(load.stiction(0.1), 0.0, "nothing to stick on");
+        assert!(!load.exact_sign());
+        // eq. 19 at the same point flips with v.
+        let eq19 = AeroLoad {
+            form: LoadForm::Eq19,
+            ..load
+        };
+        assert!((eq19.force(0.1, -0.5) - (10.0 - push)).abs() < 1e-13);
+        assert!((eq19.stiction(0.1) - push).abs() < 1e-13);
+        for form in [LoadForm::Eq19, LoadForm::Restoring] {
+            assert_eq!(LoadForm::from_name(form.name()), Some(form));
+        }
+        assert_eq!(LoadForm::from_name("prose"), None);
     }
 
     #[test]

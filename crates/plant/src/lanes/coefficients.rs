@@ -6,23 +6,24 @@ use crate::fault::Effect;
 use crate::model::{FullCoefficients, FullPlant, Plant};
 use crate::rk4::Rates;
 
-/// One lane's derivative under its fault effect.
-pub(super) struct LaneRates {
+/// One lane's derivative under its fault effect, with the load's general form or the paper's
+/// (`GENERAL`, as in [`FullCoefficients::rates`]).
+pub(super) struct LaneRates<const GENERAL: bool> {
     pub(super) coef: FullCoefficients,
     pub(super) locked: bool,
     pub(super) terms: (f64, f64),
 }
 
-impl Rates<4> for LaneRates {
+impl<const GENERAL: bool> Rates<4> for LaneRates<GENERAL> {
     #[inline(always)]
     fn at(&self, z: [f64; 4], x_r: f64) -> [f64; 4] {
         self.coef
-            .rates((z[0], z[1], z[2], z[3]), x_r, self.locked, self.terms)
+            .rates::<GENERAL>((z[0], z[1], z[2], z[3]), x_r, self.locked, self.terms)
     }
 
     #[inline(always)]
     fn rests(&self, z: [f64; 4], _x_r: f64) -> bool {
-        self.coef.holds_at_rest(z[0], z[2], self.terms.1)
+        self.coef.holds_at_rest::<GENERAL>(z[0], z[2], self.terms.1)
     }
 }
 
@@ -32,7 +33,8 @@ pub(super) struct LaneModel(pub(super) FullCoefficients);
 impl Dynamics<4> for LaneModel {
     #[inline(always)]
     fn under<'a>(&'a self, effect: &'a Effect) -> impl Rates<4> + 'a {
-        LaneRates {
+        // The general form: out of the hot loops, and the same bits for the paper's load.
+        LaneRates::<true> {
             coef: self.0,
             locked: effect.locked,
             terms: self.0.effect_terms(effect),
@@ -50,6 +52,9 @@ pub(super) struct Coefficients<const L: usize> {
     pub(super) s_over_m: [f64; L],
     pub(super) inv_m: [f64; L],
     pub(super) k_aero_over_m: [f64; L],
+    pub(super) alpha: [f64; L],
+    pub(super) inv_v_s: [f64; L],
+    pub(super) restoring: [bool; L],
     pub(super) f_0: [f64; L],
     pub(super) f_v: [f64; L],
     pub(super) s: [f64; L],
@@ -71,6 +76,9 @@ impl<const L: usize> Coefficients<L> {
             s_over_m: [c.s_over_m; L],
             inv_m: [c.inv_m; L],
             k_aero_over_m: [c.k_aero_over_m; L],
+            alpha: [c.alpha; L],
+            inv_v_s: [c.inv_v_s; L],
+            restoring: [c.restoring; L],
             f_0: [c.f_0; L],
             f_v: [c.f_v; L],
             s: [c.s; L],
@@ -91,6 +99,9 @@ impl<const L: usize> Coefficients<L> {
         self.s_over_m[i] = c.s_over_m;
         self.inv_m[i] = c.inv_m;
         self.k_aero_over_m[i] = c.k_aero_over_m;
+        self.alpha[i] = c.alpha;
+        self.inv_v_s[i] = c.inv_v_s;
+        self.restoring[i] = c.restoring;
         self.f_0[i] = c.f_0;
         self.f_v[i] = c.f_v;
         self.s[i] = c.s;
@@ -111,6 +122,9 @@ impl<const L: usize> Coefficients<L> {
             s_over_m: self.s_over_m[i],
             inv_m: self.inv_m[i],
             k_aero_over_m: self.k_aero_over_m[i],
+            alpha: self.alpha[i],
+            inv_v_s: self.inv_v_s[i],
+            restoring: self.restoring[i],
             f_0: self.f_0[i],
             f_v: self.f_v[i],
             s: self.s[i],

@@ -218,7 +218,11 @@ impl<const L: usize> FullLanes<L> {
             }
             let due = n_end >= self.next_transition;
             let r0 = self.lawson_points(false);
-            let mut redo = self.lawson_pass::<true>(x_c, &r0);
+            let mut redo = if self.general {
+                self.lawson_pass::<true, true>(x_c, &r0)
+            } else {
+                self.lawson_pass::<true, false>(x_c, &r0)
+            };
             if any_ring {
                 redo = self.lawson_restore(true);
             }
@@ -237,7 +241,11 @@ impl<const L: usize> FullLanes<L> {
                 }
                 let due = n_end >= self.next_transition;
                 let r0 = self.lawson_points(true);
-                let mut redo = self.lawson_pass::<false>(x_c, &r0);
+                let mut redo = if self.general {
+                    self.lawson_pass::<false, true>(x_c, &r0)
+                } else {
+                    self.lawson_pass::<false, false>(x_c, &r0)
+                };
                 if !all_ring {
                     redo = self.lawson_restore(false);
                 }
@@ -361,7 +369,11 @@ impl<const L: usize> FullLanes<L> {
     /// [`Self::lawson_restore`]. One loop for all lanes and one scheme per pass: a choice of
     /// step length or scheme per lane inside the loop kept it from vectorising.
     #[inline(always)]
-    fn lawson_pass<const QUIET: bool>(&mut self, x_cs: &[f64; L], r0: &[f64; L]) -> bool {
+    fn lawson_pass<const QUIET: bool, const GENERAL: bool>(
+        &mut self,
+        x_cs: &[f64; L],
+        r0: &[f64; L],
+    ) -> bool {
         let law = self.lawson.as_mut().expect("Lawson lanes");
         let (decay_half, decay_full, h) = if QUIET {
             (law.big_half, law.big_full, self.t_s)
@@ -393,9 +405,9 @@ impl<const L: usize> FullLanes<L> {
             let t = |f: usize| cur[f][i];
             let (x_r, constant) = (self.x_r[i], self.constant[i]);
             let (z1, flip) = if QUIET {
-                lawson::midpoint(t, &co, z, r0[i], x_r, x_c, decays, constant, (h, half))
+                lawson::midpoint::<GENERAL>(t, &co, z, r0[i], x_r, x_c, decays, constant, (h, half))
             } else {
-                lawson::step(
+                lawson::step::<GENERAL>(
                     t,
                     &co,
                     z,
@@ -409,7 +421,7 @@ impl<const L: usize> FullLanes<L> {
             };
             // A locked lane's `L` keeps `v` at zero; the sign test needs no exception. A rod
             // the load held at rest and no longer holds is freed inside the step.
-            let freed = stuck[i] & !co.holds_at_rest(z1[0], z1[2], constant);
+            let freed = stuck[i] & !co.holds_at_rest::<GENERAL>(z1[0], z1[2], constant);
             redo[i] = flip | fine_only[i] | freed;
             any |= redo[i];
             [self.x[i], self.v[i], self.p[i], self.w[i]] = z1;

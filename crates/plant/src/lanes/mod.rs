@@ -24,8 +24,15 @@
 //! stage or at its end) or whose rod, stuck at rest, the load no longer holds: the scalar loop
 //! locates the rod's rest and release there (`ClosedLoop::stuck`).
 //!
-//! Only the load of the paper's form runs in lanes: `alpha = 1` and the exact sign
-//! ([`FullPlant::fits_lanes`]); other loads use [`ClosedLoop`].
+//! **Every load.** The load enters through one function, `FullCoefficients::aero` (the
+//! derivative, the rest test, the Lawson remainder), in two versions: the paper's load alone
+//! (`alpha = 1`, exact sign, eq. 19) and every form, `|x|^alpha` and `tanh` included, with
+//! [`eha_simd::math`]'s branch-free kernels, which vectorise where `powf` and `tanh` are
+//! library calls. The general version gives the paper's load the same bits, so the lanes
+//! take the short one only when all their runs have the paper's load (`general`): a batch of
+//! paper runs costs what it did, and each lane's results are the scalar loop's on any mix.
+//! Sticking and the fallback at a sign change of `v` concern eq. 19 with the exact sign
+//! only; the restoring form and a smoothed sign have no jump to locate.
 //!
 //! **Lawson RK4.** With [`Integrator::Lawson`] the lanes take the integrator built for the
 //! stiff pair instead (submodule `lawson`): one step per sample, 2 while the fast pair rings,
@@ -114,6 +121,8 @@ pub struct FullLanes<const L: usize> {
     watch: [f64; L],
     /// Some lane watches for its jam position.
     watching: bool,
+    /// Some lane's load is not the paper's: the hot loops take the load's general form.
+    general: bool,
     /// Bumped wherever some lane's phase may have changed ([`FullLanes::phase_epoch`]).
     epoch: u64,
     /// The state at the start of the current substep, when a lane may need it.
@@ -149,8 +158,8 @@ impl<const L: usize> FullLanes<L> {
     ///
     /// # Panics
     /// With more than `L` runs, a run whose plant does not [fit the
-    /// lanes](FullPlant::fits_lanes), or a sample period or step count that is not
-    /// positive.
+    /// lanes](FullPlant::fits_lanes) (with Lawson RK4: [`FullPlant::fits_lawson`]), or a
+    /// sample period or step count that is not positive.
     pub fn new(runs: &[LaneRun], t_s: f64, integrator: Integrator) -> Self {
         Self::with_isa(runs, t_s, integrator, Isa::detect())
     }
@@ -171,6 +180,12 @@ impl<const L: usize> FullLanes<L> {
             runs.iter().all(|r| r.plant.fits_lanes()),
             "a plant's load does not fit the lanes"
         );
+        if matches!(integrator, Integrator::Lawson { .. }) {
+            assert!(
+                runs.iter().all(|r| r.plant.fits_lawson(t_s)),
+                "a plant's load is too stiff for Lawson RK4 (FullPlant::fits_lawson)"
+            );
+        }
         let idle = FullPlant::new(Params::default(), AeroLoad::default());
         let h = t_s / f64::from(substeps);
         let idle_filter = Prefilter::default();
@@ -194,6 +209,7 @@ impl<const L: usize> FullLanes<L> {
             constant: [0.0; L],
             watch: [f64::NAN; L],
             watching: false,
+            general: !runs.iter().all(|r| r.plant.paper_load()),
             epoch: 0,
             start: Start {
                 x: [0.0; L],
@@ -288,8 +304,14 @@ impl<const L: usize> FullLanes<L> {
                 self.start_watching(n_end);
             }
             let due = n_end >= self.next_transition;
-            self.rk4(&x_c);
-            if due || self.reached() || self.turned() {
+            let turned = if self.general {
+                self.rk4::<true>(&x_c);
+                self.turned::<true>()
+            } else {
+                self.rk4::<false>(&x_c);
+                self.turned::<false>()
+            };
+            if due || self.reached() || turned {
                 self.events(&x_c, n_end);
             }
             if self.any_bad() {
@@ -324,21 +346,21 @@ impl<const L: usize> FullLanes<L> {
     /// `ClosedLoop::advance` tests it: a free rod's `v` reached zero (or started at zero), a
     /// stuck one is no longer held by the load.
     #[inline(always)]
-    fn turned(&self) -> bool {
+    fn turned<const GENERAL: bool>(&self) -> bool {
         let mut any = false;
         for i in 0..L {
-            any |= self.live[i] & self.turned_lane(i);
+            any |= self.live[i] & self.turned_lane::<GENERAL>(i);
         }
         any
     }
 
     /// [`FullLanes::turned`] of lane `i`.
     #[inline(always)]
-    fn turned_lane(&self, i: usize) -> bool {
+    fn turned_lane<const GENERAL: bool>(&self, i: usize) -> bool {
         let rests = self
             .coef
             .get(i)
-            .holds_at_rest(self.x[i], self.p[i], self.constant[i]);
+            .holds_at_rest::<GENERAL>(self.x[i], self.p[i], self.constant[i]);
         let (locked, stuck) = (self.locked[i], self.stuck[i]);
         turned(locked, stuck, || rests, self.flipped[i], self.start.v[i])
     }
@@ -360,14 +382,14 @@ impl<const L: usize> FullLanes<L> {
     /// One RK4 step of every lane: the arithmetic of `ClosedLoop::rk4` with
     /// [`FullPlant`]'s derivative, in the same order.
     #[inline(always)]
-    fn rk4(&mut self, commands: &[f64; L]) {
+    fn rk4<const GENERAL: bool>(&mut self, commands: &[f64; L]) {
         let h = self.h;
         for i in 0..L {
             let c = self.coef.get(i);
             let locked = self.locked[i];
             // A locked lane's velocity is +0 at every stage (set so at the lock and after every
             // locked step, and `v' = 0`), as `rates` requires.
-            let f = LaneRates {
+            let f = LaneRates::<GENERAL> {
                 coef: c,
                 locked,
                 terms: (self.damping[i], self.constant[i]),
@@ -438,7 +460,7 @@ impl<const L: usize> FullLanes<L> {
         let t1 = n_end as f64 * h;
         for i in 0..L {
             let crossed = crosses(start.x[i], self.x[i], self.watch[i]);
-            let turned = self.live[i] && self.turned_lane(i);
+            let turned = self.live[i] && self.turned_lane::<true>(i);
             if !crossed && !turned && n_end < self.transition_at[i] {
                 continue;
             }

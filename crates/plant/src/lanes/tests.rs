@@ -1,5 +1,6 @@
 use super::*;
 use crate::ClosedLoop;
+use crate::params::LoadForm;
 use crate::reference_runs::bench_like_runs;
 
 const T_S: f64 = 1e-3;
@@ -82,6 +83,41 @@ fn mixed_runs() -> Vec<LaneRun> {
     runs
 }
 
+/// [`mixed_runs`] under loads of every kind, the paper's among them: each run's load by its
+/// index, in turn the paper's, `alpha` 0.9, a smoothed sign (`v_s` = 5 mm/s) with `alpha`
+/// 1.1, the restoring form with a stiff hinge (`K_aero` 5e4 N/m^1.2, `alpha` 1.2), the
+/// restoring form with `alpha` 1 and `F_0` -500 N, and the paper's with a smoothed sign.
+/// Every fault kind of [`mixed_runs`] meets several of them.
+fn mixed_load_runs() -> Vec<LaneRun> {
+    let mut runs = mixed_runs();
+    for (i, run) in runs.iter_mut().enumerate() {
+        let base = run.plant.load;
+        let load = match i % 6 {
+            0 => base,
+            1 => AeroLoad { alpha: 0.9, ..base },
+            2 => AeroLoad {
+                alpha: 1.1,
+                v_s: 5e-3,
+                ..base
+            },
+            3 => AeroLoad {
+                k_aero: 5e4,
+                alpha: 1.2,
+                form: LoadForm::Restoring,
+                ..base
+            },
+            4 => AeroLoad {
+                f_0: -500.0,
+                form: LoadForm::Restoring,
+                ..base
+            },
+            _ => AeroLoad { v_s: 2e-3, ..base },
+        };
+        run.plant = FullPlant::new(run.plant.params, load);
+    }
+    runs
+}
+
 /// Every lane's state, reference, command, phase and effect equals the scalar loop's at every
 /// sample (`==` on purpose: the claim is bit-identity), and divergence comes at the same time.
 fn assert_lanes_match<const L: usize>(runs: &[LaneRun], isa: Isa, substeps: u32, samples: u64) {
@@ -139,6 +175,21 @@ fn lanes_match_the_scalar_loop_bit_for_bit() {
     }
 }
 
+/// Every load form, exponent and sign in the RK4 lanes, on every instruction set: the lanes
+/// take the load's general form (`aero::<true>`), the scalar loop the general form for all
+/// but the paper's lanes, which it integrates with the short one: the same bits either way.
+#[test]
+fn lanes_with_every_load_match_the_scalar_loop_bit_for_bit() {
+    let runs = mixed_load_runs();
+    assert!(runs.iter().any(|r| !r.plant.paper_load()));
+    assert!(runs.iter().any(|r| r.plant.paper_load()));
+    for isa in Isa::all_here() {
+        assert_lanes_match::<32>(&runs, isa, 4, 40_000);
+    }
+    // Another width and step: paper lanes beside the others, in the general form.
+    assert_lanes_match::<8>(&runs[8..12], Isa::detect(), 5, 12_000);
+}
+
 #[test]
 fn lanes_match_with_other_widths_and_substeps() {
     let runs = mixed_runs();
@@ -153,7 +204,20 @@ fn lanes_match_with_other_widths_and_substeps() {
 /// lanes) nor on the build.
 #[test]
 fn lawson_lanes_match_one_lane_bit_for_bit() {
-    let runs = mixed_runs();
+    lawson_lanes_match_one_lane(&mixed_runs());
+}
+
+/// [`lawson_lanes_match_one_lane_bit_for_bit`] with loads of every kind ([`mixed_load_runs`]):
+/// the smoothed-sign and restoring lanes take no fallback at a sign change of `v`, the exact
+/// sign's do, and each lane gives its one-lane results on every instruction set.
+#[test]
+fn lawson_lanes_with_every_load_match_one_lane_bit_for_bit() {
+    let runs = mixed_load_runs();
+    assert!(runs.iter().all(|r| r.plant.fits_lawson(T_S)));
+    lawson_lanes_match_one_lane(&runs);
+}
+
+fn lawson_lanes_match_one_lane(runs: &[LaneRun]) {
     let lawson = Integrator::LAWSON;
     let samples = 40_000;
     let one: Vec<Vec<[u64; 6]>> = runs
@@ -181,7 +245,7 @@ fn lawson_lanes_match_one_lane_bit_for_bit() {
         }
     };
     for isa in Isa::all_here() {
-        let mut lanes = FullLanes::<32>::with_isa(&runs, T_S, lawson, isa);
+        let mut lanes = FullLanes::<32>::with_isa(runs, T_S, lawson, isa);
         check(
             &mut || {
                 lanes.advance();
@@ -261,20 +325,117 @@ fn lawson_meets_the_tolerances() {
 }
 
 #[test]
-fn loads_of_other_forms_do_not_fit_the_lanes() {
+fn every_load_fits_the_lanes_and_lawson_refuses_a_stiff_smoothed_sign() {
     let plant = |load| FullPlant::new(Params::default(), load);
-    assert!(plant(AeroLoad::default()).fits_lanes());
-    assert!(plant(AeroLoad::NONE).fits_lanes());
-    let smooth = AeroLoad {
-        v_s: 0.01,
+    let smooth = |v_s, k_aero| AeroLoad {
+        v_s,
+        k_aero,
         ..AeroLoad::default()
     };
-    assert!(!plant(smooth).fits_lanes());
-    let power = AeroLoad {
+    let restoring = AeroLoad {
+        k_aero: 6e4,
         alpha: 1.5,
+        form: LoadForm::Restoring,
         ..AeroLoad::default()
     };
-    assert!(!plant(power).fits_lanes());
+    for load in [AeroLoad::default(), AeroLoad::NONE, smooth(1e-3, 4.0), restoring] {
+        assert!(plant(load).fits_lanes(), "{load:?}");
+        assert!(plant(load).fits_lawson(T_S), "{load:?}");
+    }
+    assert!(plant(AeroLoad::default()).paper_load());
+    assert!(!plant(restoring).paper_load());
+    assert!(!plant(smooth(1e-3, 4.0)).paper_load());
+    // K_aero (L/2) T_s / (M v_s) = 4 * 0.25 * 1e-3 / (100 * 1e-3) = 0.01 above; 5e4 N/m at
+    // v_s = 1 cm/s is 12.5, at 1 m/s 0.125, at 5 m/s 0.025.
+    assert!(!plant(smooth(1e-2, 5e4)).fits_lawson(T_S));
+    assert!(!plant(smooth(1.0, 5e4)).fits_lawson(T_S));
+    assert!(plant(smooth(5.0, 5e4)).fits_lawson(T_S));
+    assert!(plant(smooth(1.0, 5e4)).fits_lanes());
+    let bad = AeroLoad {
+        alpha: f64::NAN,
+        ..AeroLoad::default()
+    };
+    assert!(!plant(bad).fits_lanes());
+}
+
+/// The settled position under a constant command `A` of the reduced plant's statics,
+/// `k (A - x) = F_aero(x)`, by bisection (the left side falls and the restoring load rises
+/// with `x`).
+fn static_position(k: f64, a: f64, load: &AeroLoad) -> f64 {
+    let residual = |x: f64| k * (a - x) - load.force(x, 0.0);
+    let (mut lo, mut hi) = (-0.25, 0.25);
+    assert!(residual(lo) > 0.0 && residual(hi) < 0.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if residual(mid) > 0.0 { lo = mid } else { hi = mid }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The restoring form under a constant command `A` settles where the hinge load balances the
+/// loop's stiffness, `k (A - x) = K_aero |x|^alpha sgn(x) + F_0` (`k` the reduced plant's
+/// stiffness, which is also the full plant's static one): the reduced plant to rounding, the
+/// full plant with RK4 and with Lawson RK4 to the position tolerance. eq. 19 has no restoring
+/// term: moving out at `x < 0` its load helps the rod, which settles elsewhere.
+#[test]
+fn restoring_load_settles_where_it_balances_the_loop() {
+    use crate::{ClosedLoop, ReducedPlant};
+    let params = Params::default();
+    let k = params.reduced().k;
+    let command = |amplitude| SquareWave {
+        amplitude,
+        period: 1e6,
+    };
+    let samples = 20_000;
+    for (a, alpha, f_0) in [(0.15, 1.0, 1500.0), (-0.1, 1.2, -2000.0), (0.05, 0.9, 0.0)] {
+        let load = AeroLoad {
+            k_aero: 5e4,
+            alpha,
+            f_0,
+            v_s: 0.0,
+            form: LoadForm::Restoring,
+        };
+        let want = static_position(k, a, &load);
+        assert!((want - a).abs() > 1e-2, "the load moves the rest clearly");
+        let reduced = ReducedPlant::new(params, load);
+        let mut sim = ClosedLoop::new(reduced, command(a), Prefilter::default(), None, T_S, 4);
+        (0..samples).for_each(|_| sim.advance().expect("stable"));
+        assert!(
+            (sim.position() - want).abs() < 1e-12,
+            "reduced: {} against {want}",
+            sim.position()
+        );
+        let run = LaneRun {
+            plant: FullPlant::new(params, load),
+            command: command(a),
+            prefilter: Prefilter::default(),
+            fault: None,
+        };
+        let mut rk4 = scalar(&run, 16);
+        (0..samples).for_each(|_| rk4.advance().expect("stable"));
+        let mut lawson = FullLanes::<1>::new(&[run], T_S, Integrator::LAWSON);
+        (0..samples).for_each(|_| lawson.advance());
+        for (name, x) in [("RK4", rk4.position()), ("Lawson", lawson.position(0))] {
+            assert!((x - want).abs() < 1e-8, "full, {name}: {x} against {want}");
+        }
+        // eq. 19 with the same numbers: the rod moving out at x < 0 is helped, not held back.
+        if a < 0.0 {
+            let eq19 = FullPlant::new(
+                params,
+                AeroLoad {
+                    form: LoadForm::Eq19,
+                    ..load
+                },
+            );
+            let mut sim = scalar(&LaneRun { plant: eq19, ..run }, 16);
+            (0..samples).for_each(|_| sim.advance().expect("stable"));
+            assert!(
+                (sim.position() - want).abs() > 1e-2,
+                "eq. 19 settles at {} as the restoring form at {want}",
+                sim.position()
+            );
+        }
+    }
 }
 
 #[test]
