@@ -3,7 +3,10 @@
 use std::path::{Path, PathBuf};
 
 use eha_detect::{FirstOrderSettings, KalmanWeights};
-use eha_plant::{AeroLoad, Fault, FaultKind, Integrator, Params, Prefilter, SquareWave};
+use eha_plant::{
+    AeroLoad, Fault, FaultKind, Integrator, LAWSON_SMOOTH_STIFFNESS, LoadForm, Params, Prefilter,
+    SquareWave,
+};
 use eha_sim::{DetectorSettings, Detectors, Grid, LoadBounds, PlantKind, Scenario};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -131,6 +134,12 @@ impl Campaign {
         check("load.alpha", &load.alpha.0, 0.1, 4.0)?;
         check("load.f_0", &load.f_0.0, -1e5, 1e5)?;
         in_range("load.v_s", load.v_s, 0.0, 10.0)?;
+        if LoadForm::from_name(&load.form).is_none() {
+            return Err(invalid(
+                "load.form",
+                format!("`{}`: allowed `eq19` or `restoring`", load.form),
+            ));
+        }
 
         let integrator = integrator(&spec, plant).map_err(|(key, m)| invalid(key, m))?;
 
@@ -295,6 +304,7 @@ impl Campaign {
             alpha: draw("load.alpha", &s.load.alpha.0),
             f_0: draw("load.f_0", &s.load.f_0.0),
             v_s: s.load.v_s,
+            form: LoadForm::from_name(&s.load.form).expect("validated by `resolve`"),
         };
         let command = SquareWave {
             amplitude: draw("command.amplitude", &s.command.amplitude.0),
@@ -361,26 +371,21 @@ impl Campaign {
 fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'static str, String)> {
     let sim = &spec.simulation;
     // Lawson RK4 takes the full plant with the paper's load form, in every run.
-    let paper_load = matches!(spec.load.alpha.0, Dist::Fixed { value } if value == 1.0);
-    let exact_sign = spec.load.v_s == 0.0;
-    let lawson_applies = plant == PlantKind::Full && paper_load && exact_sign;
+    let lawson_applies = plant == PlantKind::Full && lawson_takes_the_load(spec).is_ok();
     let lawson = match sim.integrator.as_str() {
         "auto" => lawson_applies,
         "lawson" if lawson_applies => true,
         "lawson" => {
-            let why = if plant != PlantKind::Full {
-                "`simulation.plant = \"reduced\"`".to_string()
-            } else if !paper_load {
-                "`load.alpha` other than the fixed value 1".to_string()
-            } else {
-                format!("`load.v_s = {}` (a smoothed sign)", spec.load.v_s)
+            let why = match lawson_takes_the_load(spec) {
+                _ if plant != PlantKind::Full => "`simulation.plant = \"reduced\"`".to_string(),
+                Err(why) => why,
+                Ok(()) => unreachable!("lawson applies"),
             };
             return Err((
                 "simulation.integrator",
                 format!(
-                    "`lawson` takes the full plant with the paper's load form only \
-                     (`load.alpha = 1`, `load.v_s = 0`); this campaign has {why}: \
-                     use `integrator = \"rk4\"` (or `auto`)"
+                    "`lawson` takes the full plant with any load but a sharply smoothed sign; \
+                     this campaign has {why}: use `integrator = \"rk4\"` (or `auto`)"
                 ),
             ));
         }
@@ -408,6 +413,39 @@ fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'st
     } else {
         Integrator::Rk4 { substeps: steps }
     })
+}
+
+/// Lawson RK4 takes every run's load ([`eha_plant::FullPlant::fits_lawson`]) over the
+/// campaign's whole box, or the reason it may not: only a smoothed sign can be too sharp, and
+/// its stiffness `K_aero (L/2)^alpha T_s / (M v_s)` is bounded with the box's largest
+/// `K_aero`, the exponent that makes `(L/2)^alpha` largest and the smallest mass.
+fn lawson_takes_the_load(spec: &CampaignSpec) -> Result<(), String> {
+    let load = &spec.load;
+    if load.form != "eq19" || load.v_s <= 0.0 {
+        return Ok(());
+    }
+    let mut params = Params::default();
+    for (name, value) in param_overrides(spec) {
+        *param_mut(&mut params, name) = value;
+    }
+    let (m_min, l_max) = (
+        spec.truth.m.as_ref().map_or(params.m, |d| d.0.support().0),
+        params.l,
+    );
+    let half = 0.5 * l_max;
+    let (a_lo, a_hi) = load.alpha.0.support();
+    let reach = half.powf(a_lo).max(half.powf(a_hi));
+    let stiffness = load.k_aero.0.max_abs() * reach * spec.simulation.t_s / (m_min * load.v_s);
+    if stiffness <= LAWSON_SMOOTH_STIFFNESS {
+        Ok(())
+    } else {
+        Err(format!(
+            "`load.v_s = {}` (a smoothed sign): K_aero (L/2)^alpha T_s / (M v_s) reaches \
+             {stiffness:.3} in this campaign's box, above the {LAWSON_SMOOTH_STIFFNESS} \
+             Lawson RK4 resolves",
+            load.v_s
+        ))
+    }
 }
 
 fn fnv1a(key: &str) -> u64 {

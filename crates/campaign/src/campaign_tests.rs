@@ -116,6 +116,7 @@ fn bad_files_name_the_file_and_the_key() {
             "load.f_0",
         ),
         ("sigma_y = 0.0", "sigma_y = -1e-3", "sensor.sigma_y"),
+        ("v_s = 0.0", "v_s = 0.0\nform = \"prose\"", "load.form"),
         ("q_d = 1e-7", "q_d = 0.0", "detectors.q_d"),
     ];
     for (old, new, key) in cases {
@@ -155,13 +156,19 @@ fn integrator_is_chosen_or_refused_with_a_reason() {
     let varied = "alpha = { dist = \"uniform\", min = 0.9, max = 1.1 }";
     let auto_varied = paper_with("alpha = 1.0", varied).replace(line, "integrator = \"auto\"");
     let auto_varied = auto_varied.replace("substeps = 2 ", "# ");
-    assert_eq!(integrator(&auto_varied), Integrator::Rk4 { substeps: 16 });
-    let resolved = parse(&auto_varied).unwrap().resolved_toml();
+    // Every load form and exponent in Lawson RK4; a smoothed sign too sharp for its step not.
+    assert_eq!(integrator(&auto_varied), Integrator::Lawson { steps: 2 });
+    let sharp = auto_varied.replace("v_s = 0.0", "v_s = 1e-5");
+    assert_eq!(integrator(&sharp), Integrator::Rk4 { substeps: 16 });
+    let resolved = parse(&sharp).unwrap().resolved_toml();
     assert!(resolved.contains("integrator = \"rk4\"") && resolved.contains("substeps = 16"));
+    let smooth = paper_with("v_s = 0.0", "v_s = 0.01");
+    assert_eq!(integrator(&smooth), Integrator::Lawson { steps: 2 });
+    let restoring = paper_with("v_s = 0.0", "v_s = 1e-5\nform = \"restoring\"");
+    assert_eq!(integrator(&restoring), Integrator::Lawson { steps: 2 });
 
     let refused = [
-        (paper_with("alpha = 1.0", varied), "load.alpha"),
-        (paper_with("v_s = 0.0", "v_s = 0.01"), "load.v_s = 0.01"),
+        (paper_with("v_s = 0.0", "v_s = 1e-5"), "load.v_s = 0.00001"),
         (
             paper_with("plant = \"full\"", "plant = \"reduced\""),
             "reduced",
@@ -182,6 +189,21 @@ fn integrator_is_chosen_or_refused_with_a_reason() {
             "{why}: {msg}"
         );
     }
+}
+
+/// `load.form` reaches every run's load and the resolved copy, `eq19` by default.
+#[test]
+fn load_form_reaches_the_runs_and_the_resolved_copy() {
+    let eq19 = parse(PAPER).unwrap();
+    assert_eq!(eq19.scenario(0).load.form, LoadForm::Eq19);
+    assert!(eq19.resolved_toml().contains("form = \"eq19\""));
+    let text = paper_with("v_s = 0.0", "v_s = 0.0\nform = \"restoring\"");
+    let restoring = parse(&text).unwrap();
+    assert_eq!(restoring.scenario(3).load.form, LoadForm::Restoring);
+    let resolved = restoring.resolved_toml();
+    assert!(resolved.contains("form = \"restoring\""), "{resolved}");
+    let again = parse(&resolved).unwrap();
+    assert_eq!(again.scenario(3).load, restoring.scenario(3).load);
 }
 
 #[test]

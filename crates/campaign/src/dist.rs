@@ -155,6 +155,25 @@ impl Dist {
         Ok(())
     }
 
+    /// The smallest and largest values the distribution can produce (infinite for a normal
+    /// without bounds), for a distribution that passed [`Dist::check`].
+    pub fn support(&self) -> (f64, f64) {
+        let fold = |vs: &[f64]| {
+            let lo = vs.iter().copied().fold(f64::INFINITY, f64::min);
+            (lo, vs.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+        };
+        match self {
+            Dist::Fixed { value } => (*value, *value),
+            Dist::Uniform { min, max } | Dist::LogUniform { min, max } => (*min, *max),
+            Dist::Normal { mean, sd, .. } if *sd == 0.0 => (*mean, *mean),
+            Dist::Normal { min, max, .. } => (
+                min.unwrap_or(f64::NEG_INFINITY),
+                max.unwrap_or(f64::INFINITY),
+            ),
+            Dist::Choice { values, .. } => fold(values),
+        }
+    }
+
     /// Largest absolute value the distribution can produce.
     pub fn max_abs(&self) -> f64 {
         match self {

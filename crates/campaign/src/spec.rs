@@ -43,8 +43,8 @@ pub struct SimulationSpec {
     /// Sample period `T_s`, s.
     pub t_s: f64,
     /// `auto` (default), `lawson` or `rk4`. `lawson`: Lawson RK4, built for the full plant's
-    /// stiff pair, for the full plant with the paper's load form only (`load.alpha = 1`,
-    /// `load.v_s = 0`). `rk4`: classical RK4, any plant and load. `auto`: `lawson` where it
+    /// stiff pair, for the full plant with any load but a smoothed sign too sharp for its
+    /// step (`eha_plant::FullPlant::fits_lawson`). `rk4`: classical RK4, any plant and load. `auto`: `lawson` where it
     /// applies, `rk4` elsewhere. The resolved campaign records the choice.
     pub integrator: String,
     /// Steps per sample (with `lawson`: while the fast pair rings, one otherwise). Default 2
@@ -108,10 +108,17 @@ pub struct TruthSpec {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LoadSpec {
+    /// `K_aero`, N/m^alpha.
     pub k_aero: Param,
+    /// The exponent `alpha`.
     pub alpha: Param,
+    /// `F_0`, N.
     pub f_0: Param,
+    /// Sign smoothing velocity `v_s`, m/s (eq. 19 only): 0 is the exact sign.
     pub v_s: f64,
+    /// `eq19` (default): the paper's eq. 19 as printed, `K_aero |x|^alpha sgn(x) sgn(v) + F_0`;
+    /// `restoring`: the paper's prose, `K_aero |x|^alpha sgn(x) + F_0` (spec section 3).
+    pub form: String,
 }
 
 impl Default for LoadSpec {
@@ -122,6 +129,7 @@ impl Default for LoadSpec {
             alpha: l.alpha.into(),
             f_0: l.f_0.into(),
             v_s: l.v_s,
+            form: l.form.name().into(),
         }
     }
 }

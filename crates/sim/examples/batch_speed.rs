@@ -53,7 +53,7 @@ fn bench_scenario(rng: &mut ChaCha8Rng, integrator: Integrator) -> Scenario {
         k_aero: rng.random_range(2.0..5.0),
         alpha: 1.0,
         f_0: rng.random_range(-60.0..60.0),
-        v_s: 0.0,
+        ..AeroLoad::default()
     };
     let command = SquareWave {
         amplitude: rng.random_range(0.05..0.2),
