@@ -16,7 +16,8 @@ use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterio
 use eha_detect::Detector;
 use eha_plant::reference_runs::bench_like_runs;
 use eha_plant::{
-    ClosedLoop, Effect, FullLanes, FullPlant, Integrator, LaneRun, Plant, ReducedPlant,
+    AeroLoad, ClosedLoop, Effect, FullLanes, FullPlant, Integrator, LaneRun, LoadForm, Plant,
+    ReducedPlant,
 };
 use eha_sim::{AnyDetector, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region};
 use eha_sim::{Scenario, Scorer};
@@ -87,11 +88,24 @@ fn plant(c: &mut Criterion) {
     group.finish();
 }
 
+/// The runs with their load changed by `load` (the rest of each run as it is).
+fn with_load(runs: &[LaneRun], load: impl Fn(AeroLoad) -> AeroLoad) -> Vec<LaneRun> {
+    runs.iter()
+        .map(|r| LaneRun {
+            plant: FullPlant::new(r.plant.params, load(r.plant.load)),
+            ..*r
+        })
+        .collect()
+}
+
 /// One sample of 16 full plants in SIMD lanes (what `eha_sim::run_batch` advances), with RK4
 /// at 16 substeps and with Lawson RK4 at 2 steps, on the plant's eleven reference runs (the
-/// paper's and ten of `bench.toml`'s kinds) repeated to fill the lanes. Throughput is in
-/// lane-samples: criterion's time per element is the cost of one run's sample, to set
-/// against `full_plant_sample`.
+/// paper's and ten of `bench.toml`'s kinds) repeated to fill the lanes; and with Lawson RK4
+/// the same runs under the loads of other forms (`_alpha`: `alpha` 1.1; `_smooth`: `alpha` 1.1
+/// and `v_s` 5 mm/s; `_restoring`: the restoring form, `K_aero` 3e4 N/m^1.2, `alpha` 1.2), the
+/// lanes' general load path, and RK4 with `alpha` 1.1. Throughput is in lane-samples:
+/// criterion's time per element is the cost of one run's sample, to set against
+/// `full_plant_sample`.
 fn lanes(c: &mut Criterion) {
     const LANES: usize = 16;
     let runs: Vec<LaneRun> = bench_like_runs()
@@ -100,14 +114,44 @@ fn lanes(c: &mut Criterion) {
         .take(LANES)
         .map(|r| r.run)
         .collect();
+    let alpha = |l| AeroLoad { alpha: 1.1, ..l };
+    let smooth = |l| AeroLoad {
+        alpha: 1.1,
+        v_s: 5e-3,
+        ..l
+    };
+    let restoring = |l| AeroLoad {
+        k_aero: 3e4,
+        alpha: 1.2,
+        form: LoadForm::Restoring,
+        ..l
+    };
     let s = paper(PlantKind::Full);
     let mut group = c.benchmark_group("step");
     group.throughput(Throughput::Elements(LANES as u64));
-    for (name, integrator) in [
-        (format!("full_lanes_sample_x{LANES}"), Integrator::RK4),
+    let lawson = Integrator::LAWSON;
+    for (name, integrator, runs) in [
+        (format!("full_lanes_sample_x{LANES}"), Integrator::RK4, runs.clone()),
+        (format!("full_lanes_lawson_sample_x{LANES}"), lawson, runs.clone()),
         (
-            format!("full_lanes_lawson_sample_x{LANES}"),
-            Integrator::LAWSON,
+            format!("full_lanes_alpha_sample_x{LANES}"),
+            Integrator::RK4,
+            with_load(&runs, alpha),
+        ),
+        (
+            format!("full_lanes_lawson_alpha_sample_x{LANES}"),
+            lawson,
+            with_load(&runs, alpha),
+        ),
+        (
+            format!("full_lanes_lawson_smooth_sample_x{LANES}"),
+            lawson,
+            with_load(&runs, smooth),
+        ),
+        (
+            format!("full_lanes_lawson_restoring_sample_x{LANES}"),
+            lawson,
+            with_load(&runs, restoring),
         ),
     ] {
         let start = FullLanes::<LANES>::new(black_box(&runs), s.t_s, integrator);

@@ -13,7 +13,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use eha_plant::reference_runs::{Eq16Plant, bench_like_runs};
-use eha_plant::{ClosedLoop, FullLanes, Integrator, LaneRun, Plant};
+use eha_plant::{AeroLoad, ClosedLoop, FullLanes, FullPlant, Integrator, LaneRun, LoadForm, Plant};
 use eha_simd::Isa;
 
 const RUNS: usize = 32;
@@ -96,6 +96,50 @@ fn main() {
         cases.push((name(8), Box::new(move || lanes::<8>(runs, lawson, isa))));
         cases.push((name(16), Box::new(move || lanes::<16>(runs, lawson, isa))));
         cases.push((name(32), Box::new(move || lanes::<32>(runs, lawson, isa))));
+    }
+    // The general load path: every lane with `alpha` 1.1, with a smoothed sign too, and the
+    // restoring form (K_aero 3e4 N/m^1.2, alpha 1.2), at the detected instruction set.
+    let isa = Isa::detect();
+    let loaded = |load: fn(AeroLoad) -> AeroLoad| -> Vec<LaneRun> {
+        runs.iter()
+            .map(|r| LaneRun {
+                plant: FullPlant::new(r.plant.params, load(r.plant.load)),
+                ..*r
+            })
+            .collect()
+    };
+    let loads: [(&str, fn(AeroLoad) -> AeroLoad); 3] = [
+        ("alpha 1.1", |l| AeroLoad { alpha: 1.1, ..l }),
+        ("alpha 1.1, v_s 5 mm/s", |l| AeroLoad {
+            alpha: 1.1,
+            v_s: 5e-3,
+            ..l
+        }),
+        ("restoring, alpha 1.2", |l| AeroLoad {
+            k_aero: 3e4,
+            alpha: 1.2,
+            form: LoadForm::Restoring,
+            ..l
+        }),
+    ];
+    let general: &'static [(&str, Vec<LaneRun>)] = Box::leak(
+        loads
+            .iter()
+            .map(|&(name, load)| (name, loaded(load)))
+            .collect::<Vec<_>>()
+            .into_boxed_slice(),
+    );
+    for (what, rs) in general {
+        cases.push((
+            format!("Lawson 2/sample, lanes 32, {what}"),
+            Box::new(move || lanes::<32>(rs, lawson, isa)),
+        ));
+        for &n in &counts {
+            cases.push((
+                format!("{n:2} substeps, lanes 32, {what}"),
+                Box::new(move || lanes::<32>(rs, Integrator::Rk4 { substeps: n }, isa)),
+            ));
+        }
     }
     // How often the Lawson lanes fall back to fine RK4 (a step with an event or a sign
     // change of `v`).

@@ -1,14 +1,16 @@
 //! The integrator built for the full plant's stiff pair: Lawson (integrating-factor) RK4,
 //! and the choice between it and classical RK4 ([`Integrator`]).
 //!
-//! The full plant with the paper's load is `z' = A(c(x), effect) z + b(t) + n(z)`, where
-//! `c = 1/C_H(x)` is the only state-dependent coefficient of the linear part `A`, `b` the
-//! reference and constant forces, and `n` the aero load `-K_aero x sgn(v) / M`. RK4 must
+//! The full plant is `z' = A(c(x), effect) z + b(t) + n(z)`, where `c = 1/C_H(x)` is the
+//! only state-dependent coefficient of the linear part `A`, `b` the reference and constant
+//! forces, and `n` the aero load beside `F_0`, `-K_aero |x|^alpha sgn(x) d(v) / M`
+//! (`FullCoefficients::aero`: `d(v)` is `sgn(v)`, `tanh(v / v_s)` or 1 for the restoring form;
+//! with the paper's load `-K_aero x sgn(v) / M`). RK4 must
 //! resolve the hydraulic-motor pair (5.9e3 rad/s at 0.2 m): 12 substeps per millisecond at
 //! least, 16 with margin. Lawson RK4 instead integrates `y = z - z_p` exactly through the
 //! linear part, `y' = L y + g(z)`, with `L = A(c_k, effect)` at the point `c_k` of a per-run
 //! table over `c` nearest the step's start, and RK4 only for the small, smooth remainder
-//! `g = (0, (load_0 - K_aero x sgn(v)) / M, (c(x) - c_k) flow, 0)`:
+//! `g = (0, load_0 - n_v(x, v), (c(x) - c_k) flow, 0)` (`n_v` the load's term of `v'`):
 //! - `z_p(t)` solves `z' = L z + b(t)` in closed form: the command is held over a sample and
 //!   the prefilter is exact, so `x_r(t) = x_c + (x_r0 - x_c) e^{-t/tau_r}` and
 //!   `z_p = q_c (constant - load_0) + q_0 x_c + q_1 (x_r0 - x_c) e^{-t/tau_r}` with
@@ -36,6 +38,17 @@
 //! a jam position, and `sgn(v)` changing over it or at any of its stages (the load's jump
 //! inside the step is otherwise a velocity error of ~1e-6 m/s that the hydraulic stiffness
 //! turns into a pressure error near 1e-4 of the peak). That is one step in a few hundred.
+//!
+//! **Loads without a jump.** The restoring form and a smoothed sign are smooth in `v`: no
+//! fallback at a sign change of `v`, no band about zero, no sticking. The remainder carries
+//! the load explicitly, which is accurate while the load is not stiff over a step: the
+//! restoring form's stiffness is not large next to the step (`K_aero / M` = 600 1/s^2 for a
+//! 6e4 N/m hinge), but the quadrature of a large remainder through the ringing `e^{L h}` is
+//! not accurate enough for hinge loads, so the linear part carries the restoring load's
+//! tangent at the table point (`load_stiffness`; exact for `alpha = 1`) and the remainder only
+//! its departure from it. A smoothed sign acts near `v = 0` as a damping
+//! `K_aero |x|^alpha / (M v_s)`, which a small `v_s` makes stiff:
+//! [`crate::FullPlant::fits_lawson`] bounds it (`docs/engine.md`, "Loads in the lanes").
 //!
 //! **Where the rod comes to rest under the load's sign.** A force or friction fault can
 //! hold the rod with `v` decaying to zero under one sign of the load. Two things need care
@@ -78,8 +91,8 @@ pub enum Integrator {
     Rk4 { substeps: u32 },
     /// Lawson RK4 (module docs): `steps` equal steps per sample while the fast pair rings
     /// (for 50 samples after a command edge or a change of the fault's phase), one step of
-    /// `T_s` otherwise. The full plant with the paper's load only
-    /// ([`crate::FullPlant::fits_lanes`]), in [`crate::FullLanes`].
+    /// `T_s` otherwise. The full plant with any load [`crate::FullPlant::fits_lawson`] takes,
+    /// in [`crate::FullLanes`].
     Lawson { steps: u32 },
 }
 
@@ -132,6 +145,8 @@ pub(crate) const F_E: usize = 17;
 pub(crate) const F_QC: usize = 33;
 pub(crate) const F_Q0: usize = 37;
 pub(crate) const F_Q1: usize = 41;
+/// The restoring load's linear coefficient at the point, `k_x` ([`load_stiffness`]).
+pub(crate) const F_KX: usize = 45;
 pub(crate) const F_BH: usize = 48;
 pub(crate) const F_B: usize = 64;
 /// Numbers per stored point.
@@ -147,11 +162,14 @@ pub(crate) fn inv_capacity(co: &FullCoefficients, x: f64) -> f64 {
     co.two_a_b / (-sx).mul_add(sx, co.a_sq)
 }
 
-/// The linear part `A(c, effect)`: free with the damping `-m_F F_V / M`, or locked (`x`,
-/// `v` constant).
-fn linear(co: &FullCoefficients, c: f64, damping: f64, locked: bool) -> M4 {
+/// The linear part `A(c, effect)`: free with the damping `-m_F F_V / M` and the load's
+/// stiffness `k_x` ([`load_stiffness`]), or locked (`x`, `v` constant).
+fn linear(co: &FullCoefficients, c: f64, damping: f64, locked: bool, k_x: f64) -> M4 {
     let mut a = M4::zeros();
     if !locked {
+        if k_x != 0.0 {
+            a[(1, 0)] = -k_x;
+        }
         a[(0, 1)] = 1.0;
         a[(1, 1)] = damping;
         a[(1, 2)] = co.s_over_m;
@@ -164,6 +182,24 @@ fn linear(co: &FullCoefficients, c: f64, damping: f64, locked: bool) -> M4 {
     a[(3, 2)] = co.w_p;
     a[(3, 3)] = co.w_w;
     a
+}
+
+/// The restoring load's slope in `v'` at the rod position of the point `c`,
+/// `k_x = K_aero alpha |x_c|^(alpha - 1) / M` (1/s^2; `|x_c|` at least 1 mm, where
+/// `alpha < 1` makes the slope infinite at 0), which the linear part carries so that the
+/// remainder holds only the load's departure from its tangent: with `alpha = 1` none at all.
+/// A hinge load of 5e4 N/m left whole in the remainder costs the quadrature 10 times the
+/// position tolerance (`docs/engine.md`, "Loads in the lanes"). Zero for eq. 19, whose slope
+/// flips with `v` (and whose paper load must keep its tables bit for bit).
+pub(crate) fn load_stiffness(co: &FullCoefficients, c: f64) -> f64 {
+    if !co.restoring || co.k_aero_over_m == 0.0 {
+        return 0.0;
+    }
+    if co.alpha == 1.0 {
+        return co.k_aero_over_m;
+    }
+    let x_sq = (co.a_sq - co.two_a_b / c).max(0.0) / (co.s * co.s);
+    co.k_aero_over_m * co.alpha * x_sq.sqrt().max(1e-3).powf(co.alpha - 1.0)
 }
 
 /// The table point at `c` for `effect`, prefilter time constant `tau`, step `h` and sample
@@ -179,7 +215,12 @@ pub(crate) fn point(
     t_s: f64,
 ) -> Option<Point> {
     let (damping, _) = co.effect_terms(effect);
-    let l = linear(co, c, damping, effect.locked);
+    let k_x = if effect.locked {
+        0.0
+    } else {
+        load_stiffness(co, c)
+    };
+    let l = linear(co, c, damping, effect.locked, k_x);
     let (q_c, q_0, q_1) = if effect.locked {
         // The (p, w) block; `x` and `v` are constants, whose terms `L` itself carries.
         let b = Matrix2::new(l[(2, 2)], l[(2, 3)], l[(3, 2)], l[(3, 3)]);
@@ -221,6 +262,7 @@ pub(crate) fn point(
     };
     let mut out = [0.0; POINT];
     out[F_C] = c;
+    out[F_KX] = k_x;
     for col in 0..4 {
         for row in 0..4 {
             out[F_EH + 4 * col + row] = half[(row, col)];
@@ -355,7 +397,7 @@ fn start<const GENERAL: bool>(
     (decay_half, decay_full): (f64, f64),
     constant: f64,
 ) -> Start {
-    let load0 = co.aero::<GENERAL>(z[0], z[1]);
+    let load0 = residual::<GENERAL>(co, t(F_KX), z[0], z[1]);
     let cst = constant - load0;
     let dd = x_r0 - x_c;
     let (ddh, ddf) = (dd * decay_half, dd * decay_full);
@@ -393,20 +435,20 @@ struct HalfStage {
 fn half_stage<const GENERAL: bool>(
     eh: impl Fn(usize, usize) -> f64,
     co: &FullCoefficients,
-    (c_k, r0, load0): (f64, f64, f64),
+    (c_k, k_x, r0, load0): (f64, f64, f64, f64),
     z: [f64; 4],
     y0: [f64; 4],
     zph: [f64; 4],
     half: f64,
 ) -> HalfStage {
-    let k1 = remainder::<GENERAL>(co, c_k, r0, z, load0, z[1]);
+    let k1 = remainder::<GENERAL>(co, (c_k, k_x), r0, z, load0, z[1]);
     let a = mv(&eh, y0);
     let b1 = ap2(&eh, k1);
     let mut y2 = [0.0; 4];
     for r in 0..4 {
         y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
     }
-    let k2 = remainder::<GENERAL>(co, c_k, r0, y2, load0, z[1]);
+    let k2 = remainder::<GENERAL>(co, (c_k, k_x), r0, y2, load0, z[1]);
     HalfStage { k1, a, y2, k2 }
 }
 
@@ -441,24 +483,25 @@ pub(crate) fn step<const GENERAL: bool>(
         zph,
         zp1,
     } = start::<GENERAL>(&t, co, z, x_r0, x_c, decays, constant);
+    let k_x = t(F_KX);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
     let HalfStage { k1, a, y2, k2 } =
-        half_stage::<GENERAL>(eh, co, (c_k, r0, load0), z, y0, zph, half);
+        half_stage::<GENERAL>(eh, co, (c_k, k_x, r0, load0), z, y0, zph, half);
     let y3 = [
         a[0] + zph[0],
         k2.0.mul_add(half, a[1]) + zph[1],
         k2.1.mul_add(half, a[2]) + zph[2],
         a[3] + zph[3],
     ];
-    let k3 = remainder::<GENERAL>(co, c_k, r0, y3, load0, z[1]);
+    let k3 = remainder::<GENERAL>(co, (c_k, k_x), r0, y3, load0, z[1]);
     let ey = mv(e, y0);
     let b3 = ap2(eh, k3);
     let mut y4 = [0.0; 4];
     for r in 0..4 {
         y4[r] = b3[r].mul_add(h, ey[r]) + zp1[r];
     }
-    let k4 = remainder::<GENERAL>(co, c_k, r0, y4, load0, z[1]);
+    let k4 = remainder::<GENERAL>(co, (c_k, k_x), r0, y4, load0, z[1]);
     let s1 = ap2(e, k1);
     let s23 = ap2(eh, (k2.0 + k3.0, k2.1 + k3.1));
     let k4 = [0.0, k4.0, k4.1, 0.0];
@@ -503,7 +546,7 @@ pub(crate) fn midpoint<const GENERAL: bool>(
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
     let HalfStage { y2, k2, .. } =
-        half_stage::<GENERAL>(eh, co, (c_k, r0, load0), z, y0, zph, half);
+        half_stage::<GENERAL>(eh, co, (c_k, t(F_KX), r0, load0), z, y0, zph, half);
     let ey = mv(e, y0);
     let b2 = ap2(eh, k2);
     let mut z1 = [0.0; 4];
@@ -545,7 +588,7 @@ pub(crate) fn sign_differs(v: f64, u: f64) -> bool {
 #[inline(always)]
 fn remainder<const GENERAL: bool>(
     co: &FullCoefficients,
-    c_k: f64,
+    (c_k, k_x): (f64, f64),
     r0: f64,
     z: [f64; 4],
     load0: f64,
@@ -556,7 +599,20 @@ fn remainder<const GENERAL: bool>(
     // Within `V_REST` of zero the load keeps the start's sign (a smoothed sign's load there
     // is below `K_aero |x|^alpha V_REST / (M v_s)`: nothing).
     let v = if z[1].abs() <= V_REST { v0 } else { z[1] };
-    (load0 - co.aero::<GENERAL>(z[0], v), dc * flow)
+    (load0 - residual::<GENERAL>(co, k_x, z[0], v), dc * flow)
+}
+
+/// The load's term of `v'` over `-1` beyond the part the linear part carries, `k_x x`
+/// ([`load_stiffness`]): the load's part of the remainder. A select, so that with `k_x = 0`
+/// (eq. 19) it is the load's own bits.
+#[inline(always)]
+fn residual<const GENERAL: bool>(co: &FullCoefficients, k_x: f64, x: f64, v: f64) -> f64 {
+    let load = co.aero::<GENERAL>(x, v);
+    if !GENERAL {
+        return load;
+    }
+    let beyond = (-k_x).mul_add(x, load);
+    if k_x == 0.0 { load } else { beyond }
 }
 
 /// Speeds, m/s, within which of zero the Lawson steps keep the load's sign of the step's
@@ -663,7 +719,7 @@ mod tests {
         let c = inv_capacity(&co, 0.0);
         let pt = point(&co, &Effect::NONE, tau, c, h, 2.0 * h).expect("regular");
         let (damping, constant) = co.effect_terms(&Effect::NONE);
-        let l = linear(&co, c, damping, false);
+        let l = linear(&co, c, damping, false, 0.0);
         let (x_r0, x_c) = (0.05, 0.2);
         let decays = ((-0.5 * h / tau).exp(), (-h / tau).exp());
         let z0 = [0.01, 0.02, 1e5, 30.0];
