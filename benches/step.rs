@@ -131,8 +131,16 @@ fn lanes(c: &mut Criterion) {
     group.throughput(Throughput::Elements(LANES as u64));
     let lawson = Integrator::LAWSON;
     for (name, integrator, runs) in [
-        (format!("full_lanes_sample_x{LANES}"), Integrator::RK4, runs.clone()),
-        (format!("full_lanes_lawson_sample_x{LANES}"), lawson, runs.clone()),
+        (
+            format!("full_lanes_sample_x{LANES}"),
+            Integrator::RK4,
+            runs.clone(),
+        ),
+        (
+            format!("full_lanes_lawson_sample_x{LANES}"),
+            lawson,
+            runs.clone(),
+        ),
         (
             format!("full_lanes_alpha_sample_x{LANES}"),
             Integrator::RK4,

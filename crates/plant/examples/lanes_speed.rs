@@ -100,7 +100,8 @@ fn main() {
     // The general load path: every lane with `alpha` 1.1, with a smoothed sign too, and the
     // restoring form (K_aero 3e4 N/m^1.2, alpha 1.2), at the detected instruction set.
     let isa = Isa::detect();
-    let loaded = |load: fn(AeroLoad) -> AeroLoad| -> Vec<LaneRun> {
+    type Load = fn(AeroLoad) -> AeroLoad;
+    let loaded = |load: Load| -> Vec<LaneRun> {
         runs.iter()
             .map(|r| LaneRun {
                 plant: FullPlant::new(r.plant.params, load(r.plant.load)),
@@ -108,7 +109,7 @@ fn main() {
             })
             .collect()
     };
-    let loads: [(&str, fn(AeroLoad) -> AeroLoad); 3] = [
+    let loads: [(&str, Load); 3] = [
         ("alpha 1.1", |l| AeroLoad { alpha: 1.1, ..l }),
         ("alpha 1.1, v_s 5 mm/s", |l| AeroLoad {
             alpha: 1.1,

@@ -178,7 +178,7 @@ impl AeroLoad {
     /// zero, NaN included), the only load under which a rod can stick.
     #[inline]
     pub fn exact_sign(&self) -> bool {
-        self.form == LoadForm::Eq19 && !(self.v_s > 0.0)
+        self.form == LoadForm::Eq19 && (self.v_s <= 0.0 || self.v_s.is_nan())
     }
 
     /// `|x|^alpha`: exactly `|x|` for `alpha = 1`, else [`eha_simd::math::pow`] (within 2 ulp
@@ -283,8 +283,14 @@ mod tests {
         };
         let push = 4.0 * 0.1f64.powf(1.1);
         for v in [-0.5, 0.0, 0.5] {
-            assert!((load.force(0.1, v) - (push + 10.0)).abs() < 1e-13, "v = {v}");
-            assert!((load.force(-0.1, v) - (10.0 - push)).abs() < 1e-13, "v = {v}");
+            assert!(
+                (load.force(0.1, v) - (push + 10.0)).abs() < 1e-13,
+                "v = {v}"
+            );
+            assert!(
+                (load.force(-0.1, v) - (10.0 - push)).abs() < 1e-13,
+                "v = {v}"
+            );
         }
         assert_eq!(load.stiction(0.1), 0.0, "nothing to stick on");
         assert!(!load.exact_sign());

@@ -24,15 +24,19 @@
 //! the same bits on every instruction set (only correctly rounded operations, in a fixed
 //! order) and are tested against the standard library.
 
+// The coefficients as fdlibm prints them (17+ digits), so that they read against its source;
+// each rounds to the double fdlibm uses.
+#![allow(clippy::excessive_precision)]
+
 /// `1.5 * 2^52`: `(y + ROUND) - ROUND` is `y` rounded to the nearest integer (ties to
 /// even) for `|y| < 2^51`, and the low bits of `y + ROUND` hold that integer.
 const ROUND: f64 = 6_755_399_441_055_744.0;
 /// `2^52`: `from_bits(TWO52.to_bits() | n) - TWO52` is the integer `n < 2^52` as a float.
 const TWO52: f64 = 4_503_599_627_370_496.0;
 
-const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01; // 0x3fe62e42_fee00000
-const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10; // 0x3dea39ef_35793c76
-const INV_LN2: f64 = 1.442_695_040_888_963_387_00e+00;
+const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+const INV_LN2: f64 = std::f64::consts::LOG2_E;
 
 // fdlibm `e_exp.c`.
 const P1: f64 = 1.666_666_666_666_660_190_37e-01;
@@ -89,7 +93,10 @@ fn exp_parts(hi: f64, lo: f64) -> f64 {
     let r_lo = k.mul_add(LN2_LO, -lo);
     let r = r_hi - r_lo;
     let tt = r * r;
-    let c = (-tt).mul_add(tt.mul_add(tt.mul_add(tt.mul_add(tt.mul_add(P5, P4), P3), P2), P1), r);
+    let c = (-tt).mul_add(
+        tt.mul_add(tt.mul_add(tt.mul_add(tt.mul_add(P5, P4), P3), P2), P1),
+        r,
+    );
     let y = 1.0 - ((r_lo - (r * c) / (2.0 - c)) - r_hi);
     // 2^k from the integer in `t`'s low bits.
     let n = t.to_bits().wrapping_sub(ROUND.to_bits());
@@ -107,10 +114,10 @@ pub fn pow(x: f64, a: f64) -> f64 {
     let (hi, lo) = (h + l, (h - (h + l)) + l);
     let y_hi = a * hi;
     let y_lo = a.mul_add(hi, -y_hi) + a * lo;
-    let e = exp_parts(y_hi.max(-708.0).min(709.0), y_lo);
+    let e = exp_parts(y_hi.clamp(-708.0, 709.0), y_lo);
     let e = select(y_hi > 709.0, f64::INFINITY, e);
-    // `x - x` is NaN for a NaN or infinite `x`, zero otherwise.
-    select(ok & (y_hi >= -708.0), e, 0.0) + (x - x)
+    // `x * 0` is NaN for a NaN or infinite `x`, zero otherwise.
+    select(ok & (y_hi >= -708.0), e, 0.0) + x * 0.0
 }
 
 /// `e^y - 1` for `y` in `[-40, 0]`, with the relative accuracy of `exp` near zero.
@@ -122,7 +129,10 @@ fn expm1_neg(y: f64) -> f64 {
     let r_lo = k * LN2_LO;
     let r = r_hi - r_lo;
     let tt = r * r;
-    let c = (-tt).mul_add(tt.mul_add(tt.mul_add(tt.mul_add(tt.mul_add(P5, P4), P3), P2), P1), r);
+    let c = (-tt).mul_add(
+        tt.mul_add(tt.mul_add(tt.mul_add(tt.mul_add(P5, P4), P3), P2), P1),
+        r,
+    );
     // e^r - 1, then 2^k (1 + (e^r - 1)) - 1 with 2^k - 1 exact.
     let em1 = ((r * c) / (2.0 - c) - r_lo) + r_hi;
     let n = t.to_bits().wrapping_sub(ROUND.to_bits());
@@ -149,7 +159,11 @@ mod tests {
         if a == b {
             return 0;
         }
-        assert_eq!(a.is_sign_negative(), b.is_sign_negative(), "{a} against {b}");
+        assert_eq!(
+            a.is_sign_negative(),
+            b.is_sign_negative(),
+            "{a} against {b}"
+        );
         a.to_bits().abs_diff(b.to_bits())
     }
 
@@ -180,8 +194,17 @@ mod tests {
                 assert!(ulps(got, want) <= 2, "{x}^{a}: {got:e} against {want:e}");
             }
         }
-        assert!(worst >= 1, "a test that sees no rounding difference sees nothing");
-        for (x, a) in [(1.0, 1.1), (0.25, 1.0), (0.5, 2.0), (2.0, 3.0), (1e-300, 0.5)] {
+        assert!(
+            worst >= 1,
+            "a test that sees no rounding difference sees nothing"
+        );
+        for (x, a) in [
+            (1.0, 1.1),
+            (0.25, 1.0),
+            (0.5, 2.0),
+            (2.0, 3.0),
+            (1e-300, 0.5),
+        ] {
             assert!(ulps(pow(x, a), x.powf(a)) <= 1, "{x}^{a}");
         }
     }
@@ -209,7 +232,10 @@ mod tests {
                 assert!(ulps(got, want) <= 3, "tanh {x}: {got:e} against {want:e}");
             }
         }
-        assert!(worst >= 1, "a test that sees no rounding difference sees nothing");
+        assert!(
+            worst >= 1,
+            "a test that sees no rounding difference sees nothing"
+        );
         assert_eq!(tanh(0.0).to_bits(), 0.0f64.to_bits());
         assert_eq!(tanh(-0.0).to_bits(), (-0.0f64).to_bits());
         assert_eq!(tanh(50.0), 1.0);

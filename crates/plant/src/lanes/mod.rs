@@ -357,10 +357,10 @@ impl<const L: usize> FullLanes<L> {
     /// [`FullLanes::turned`] of lane `i`.
     #[inline(always)]
     fn turned_lane<const GENERAL: bool>(&self, i: usize) -> bool {
-        let rests = self
-            .coef
-            .get(i)
-            .holds_at_rest::<GENERAL>(self.x[i], self.p[i], self.constant[i]);
+        let rests =
+            self.coef
+                .get(i)
+                .holds_at_rest::<GENERAL>(self.x[i], self.p[i], self.constant[i]);
         let (locked, stuck) = (self.locked[i], self.stuck[i]);
         turned(locked, stuck, || rests, self.flipped[i], self.start.v[i])
     }

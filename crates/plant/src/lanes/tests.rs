@@ -338,7 +338,12 @@ fn every_load_fits_the_lanes_and_lawson_refuses_a_stiff_smoothed_sign() {
         form: LoadForm::Restoring,
         ..AeroLoad::default()
     };
-    for load in [AeroLoad::default(), AeroLoad::NONE, smooth(1e-3, 4.0), restoring] {
+    for load in [
+        AeroLoad::default(),
+        AeroLoad::NONE,
+        smooth(1e-3, 4.0),
+        restoring,
+    ] {
         assert!(plant(load).fits_lanes(), "{load:?}");
         assert!(plant(load).fits_lawson(T_S), "{load:?}");
     }
@@ -367,7 +372,11 @@ fn static_position(k: f64, a: f64, load: &AeroLoad) -> f64 {
     assert!(residual(lo) > 0.0 && residual(hi) < 0.0);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if residual(mid) > 0.0 { lo = mid } else { hi = mid }
+        if residual(mid) > 0.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
     }
     0.5 * (lo + hi)
 }
