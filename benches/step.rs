@@ -102,7 +102,7 @@ fn with_load(runs: &[LaneRun], load: impl Fn(AeroLoad) -> AeroLoad) -> Vec<LaneR
 /// at 16 substeps and with Lawson RK4 at 2 steps, on the plant's eleven reference runs (the
 /// paper's and ten of `bench.toml`'s kinds) repeated to fill the lanes; and with Lawson RK4
 /// the same runs under the loads of other forms (`_alpha`: `alpha` 1.1; `_smooth`: `alpha` 1.1
-/// and `v_s` 5 mm/s; `_restoring`: the restoring form, `K_aero` 3e4 N/m^1.2, `alpha` 1.2), the
+/// and `v_s` 5 mm/s; `_restoring`: the restoring form, `K_aero` 3e4 N/m, a hinge), the
 /// lanes' general load path, and RK4 with `alpha` 1.1. Throughput is in lane-samples:
 /// criterion's time per element is the cost of one run's sample, to set against
 /// `full_plant_sample`.
@@ -122,7 +122,6 @@ fn lanes(c: &mut Criterion) {
     };
     let restoring = |l| AeroLoad {
         k_aero: 3e4,
-        alpha: 1.2,
         form: LoadForm::Restoring,
         ..l
     };

@@ -4,8 +4,8 @@ use std::path::{Path, PathBuf};
 
 use eha_detect::{FirstOrderSettings, KalmanWeights};
 use eha_plant::{
-    AeroLoad, Fault, FaultKind, Integrator, LAWSON_SMOOTH_STIFFNESS, LoadForm, Params, Prefilter,
-    SquareWave,
+    AeroLoad, Fault, FaultKind, Integrator, LAWSON_RESTORING_CURVED_FORCE, LAWSON_SMOOTH_STIFFNESS,
+    LoadForm, Params, Prefilter, SquareWave,
 };
 use eha_sim::{DetectorSettings, Detectors, Grid, LoadBounds, PlantKind, Scenario};
 use rand::{Rng, RngExt, SeedableRng};
@@ -421,7 +421,22 @@ fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'st
 /// `K_aero`, the exponent that makes `(L/2)^alpha` largest and the smallest mass.
 fn lawson_takes_the_load(spec: &CampaignSpec) -> Result<(), String> {
     let load = &spec.load;
-    if load.form != "eq19" || load.v_s <= 0.0 {
+    let (a_lo, a_hi) = load.alpha.0.support();
+    let k_max = load.k_aero.0.max_abs();
+    if load.form == "restoring" {
+        let curved = (a_lo, a_hi) != (1.0, 1.0);
+        let half = 0.5 * spec.nominal.l.unwrap_or(Params::default().l);
+        let reach = k_max * half.powf(a_lo).max(half.powf(a_hi));
+        if curved && reach > LAWSON_RESTORING_CURVED_FORCE {
+            return Err(format!(
+                "the restoring form with `load.alpha` other than 1 and a load of up to \
+                 {reach:.0} N at the stroke's end (K_aero (L/2)^alpha), above the \
+                 {LAWSON_RESTORING_CURVED_FORCE} N Lawson RK4 resolves"
+            ));
+        }
+        return Ok(());
+    }
+    if load.v_s <= 0.0 {
         return Ok(());
     }
     let mut params = Params::default();
@@ -433,9 +448,8 @@ fn lawson_takes_the_load(spec: &CampaignSpec) -> Result<(), String> {
         params.l,
     );
     let half = 0.5 * l_max;
-    let (a_lo, a_hi) = load.alpha.0.support();
     let reach = half.powf(a_lo).max(half.powf(a_hi));
-    let stiffness = load.k_aero.0.max_abs() * reach * spec.simulation.t_s / (m_min * load.v_s);
+    let stiffness = k_max * reach * spec.simulation.t_s / (m_min * load.v_s);
     if stiffness <= LAWSON_SMOOTH_STIFFNESS {
         Ok(())
     } else {

@@ -98,7 +98,7 @@ fn main() {
         cases.push((name(32), Box::new(move || lanes::<32>(runs, lawson, isa))));
     }
     // The general load path: every lane with `alpha` 1.1, with a smoothed sign too, and the
-    // restoring form (K_aero 3e4 N/m^1.2, alpha 1.2), at the detected instruction set.
+    // restoring form (a hinge, K_aero 3e4 N/m), at the detected instruction set.
     let isa = Isa::detect();
     type Load = fn(AeroLoad) -> AeroLoad;
     let loaded = |load: Load| -> Vec<LaneRun> {
@@ -116,9 +116,8 @@ fn main() {
             v_s: 5e-3,
             ..l
         }),
-        ("restoring, alpha 1.2", |l| AeroLoad {
+        ("restoring, 3e4 N/m", |l| AeroLoad {
             k_aero: 3e4,
-            alpha: 1.2,
             form: LoadForm::Restoring,
             ..l
         }),

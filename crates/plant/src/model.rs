@@ -79,13 +79,20 @@ impl FullPlant {
     /// `K_aero (L/2)^alpha T_s / (M v_s)`, the load's damping rate near `v = 0` at the stroke's
     /// end times the step, at most [`LAWSON_SMOOTH_STIFFNESS`]. The Lawson step treats the
     /// load explicitly: a smaller `v_s` makes it a stiff damping the step does not resolve
-    /// (`docs/engine.md`, "Loads in the lanes"); use RK4 there.
+    /// (`docs/engine.md`, "Loads in the lanes"); use RK4 there. The restoring form with
+    /// `alpha != 1` only while its load at the stroke's end, `K_aero (L/2)^alpha`, is at most
+    /// [`LAWSON_RESTORING_CURVED_FORCE`]: the linear part carries the load's tangent at the
+    /// table point (exact for `alpha = 1`), and a hinge-sized curved load departs from it by
+    /// more than the quadrature of the remainder resolves near `x = 0`.
     pub fn fits_lawson(&self, t_s: f64) -> bool {
         let l = &self.load;
+        let reach = l.k_aero.abs() * self.load.magnitude(self.half_stroke());
         let smooth = l.form == LoadForm::Eq19 && l.v_s > 0.0;
-        let stiffness = l.k_aero.abs() * self.load.magnitude(self.half_stroke()) * t_s
-            / (self.params.m * l.v_s);
-        self.fits_lanes() && (!smooth || stiffness <= LAWSON_SMOOTH_STIFFNESS)
+        let stiffness = reach * t_s / (self.params.m * l.v_s);
+        let curved = l.form == LoadForm::Restoring && l.alpha != 1.0;
+        self.fits_lanes()
+            && (!smooth || stiffness <= LAWSON_SMOOTH_STIFFNESS)
+            && (!curved || reach <= LAWSON_RESTORING_CURVED_FORCE)
     }
 
     /// The load is the paper's, `alpha = 1` with the exact sign in eq. 19, which the lanes
@@ -98,6 +105,10 @@ impl FullPlant {
 /// The most [`FullPlant::fits_lawson`] takes of a smoothed sign's stiffness
 /// `K_aero (L/2)^alpha T_s / (M v_s)`.
 pub const LAWSON_SMOOTH_STIFFNESS: f64 = 0.05;
+
+/// The largest load at the stroke's end, `K_aero (L/2)^alpha` in N, of the restoring form
+/// with `alpha != 1` that [`FullPlant::fits_lawson`] takes: the paper's load bound `F_0MAX`.
+pub const LAWSON_RESTORING_CURVED_FORCE: f64 = 100.0;
 
 /// The full plant's derivative as linear combinations with folded coefficients, written
 /// with fused multiply-adds: one division per evaluation (in `1/C_H`) instead of five, and

@@ -85,8 +85,8 @@ fn mixed_runs() -> Vec<LaneRun> {
 
 /// [`mixed_runs`] under loads of every kind, the paper's among them: each run's load by its
 /// index, in turn the paper's, `alpha` 0.9, a smoothed sign (`v_s` = 5 mm/s) with `alpha`
-/// 1.1, the restoring form with a stiff hinge (`K_aero` 5e4 N/m^1.2, `alpha` 1.2), the
-/// restoring form with `alpha` 1 and `F_0` -500 N, and the paper's with a smoothed sign.
+/// 1.1, the restoring form curved (`K_aero` 300 N/m^1.2, `alpha` 1.2), the restoring form
+/// with a stiff hinge (`K_aero` 5e4 N/m, `F_0` -500 N), and the paper's with a smoothed sign.
 /// Every fault kind of [`mixed_runs`] meets several of them.
 fn mixed_load_runs() -> Vec<LaneRun> {
     let mut runs = mixed_runs();
@@ -101,12 +101,13 @@ fn mixed_load_runs() -> Vec<LaneRun> {
                 ..base
             },
             3 => AeroLoad {
-                k_aero: 5e4,
+                k_aero: 300.0,
                 alpha: 1.2,
                 form: LoadForm::Restoring,
                 ..base
             },
             4 => AeroLoad {
+                k_aero: 5e4,
                 f_0: -500.0,
                 form: LoadForm::Restoring,
                 ..base
@@ -334,7 +335,6 @@ fn every_load_fits_the_lanes_and_lawson_refuses_a_stiff_smoothed_sign() {
     };
     let restoring = AeroLoad {
         k_aero: 6e4,
-        alpha: 1.5,
         form: LoadForm::Restoring,
         ..AeroLoad::default()
     };
@@ -356,6 +356,20 @@ fn every_load_fits_the_lanes_and_lawson_refuses_a_stiff_smoothed_sign() {
     assert!(!plant(smooth(1.0, 5e4)).fits_lawson(T_S));
     assert!(plant(smooth(5.0, 5e4)).fits_lawson(T_S));
     assert!(plant(smooth(1.0, 5e4)).fits_lanes());
+    // The restoring form: any stiffness with alpha = 1; curved, up to 100 N at the end.
+    let curved = |k_aero, alpha| AeroLoad {
+        k_aero,
+        alpha,
+        form: LoadForm::Restoring,
+        ..AeroLoad::default()
+    };
+    assert!(plant(curved(6e4, 1.0)).fits_lawson(T_S));
+    assert!(
+        plant(curved(300.0, 0.9)).fits_lawson(T_S),
+        "86 N at the end"
+    );
+    assert!(!plant(curved(400.0, 0.9)).fits_lawson(T_S), "115 N");
+    assert!(plant(curved(400.0, 0.9)).fits_lanes());
     let bad = AeroLoad {
         alpha: f64::NAN,
         ..AeroLoad::default()
@@ -384,7 +398,8 @@ fn static_position(k: f64, a: f64, load: &AeroLoad) -> f64 {
 /// The restoring form under a constant command `A` settles where the hinge load balances the
 /// loop's stiffness, `k (A - x) = K_aero |x|^alpha sgn(x) + F_0` (`k` the reduced plant's
 /// stiffness, which is also the full plant's static one): the reduced plant to rounding, the
-/// full plant with RK4 and with Lawson RK4 to the position tolerance. eq. 19 has no restoring
+/// full plant with RK4 and, where it takes the load (`alpha = 1`), with Lawson RK4 to the
+/// position tolerance. eq. 19 has no restoring
 /// term: moving out at `x < 0` its load helps the rod, which settles elsewhere.
 #[test]
 fn restoring_load_settles_where_it_balances_the_loop() {
@@ -422,9 +437,14 @@ fn restoring_load_settles_where_it_balances_the_loop() {
         };
         let mut rk4 = scalar(&run, 16);
         (0..samples).for_each(|_| rk4.advance().expect("stable"));
-        let mut lawson = FullLanes::<1>::new(&[run], T_S, Integrator::LAWSON);
-        (0..samples).for_each(|_| lawson.advance());
-        for (name, x) in [("RK4", rk4.position()), ("Lawson", lawson.position(0))] {
+        let mut settled = vec![("RK4", rk4.position())];
+        if run.plant.fits_lawson(T_S) {
+            let mut lawson = FullLanes::<1>::new(&[run], T_S, Integrator::LAWSON);
+            (0..samples).for_each(|_| lawson.advance());
+            settled.push(("Lawson", lawson.position(0)));
+        }
+        assert_eq!(settled.len(), if alpha == 1.0 { 2 } else { 1 });
+        for (name, x) in settled {
             assert!((x - want).abs() < 1e-8, "full, {name}: {x} against {want}");
         }
         // eq. 19 with the same numbers: the rod moving out at x < 0 is helped, not held back.
