@@ -388,7 +388,7 @@ struct Start {
 
 /// [`Start`] of a step from `z`, for [`step`] and [`midpoint`] alike.
 #[inline(always)]
-fn start<const GENERAL: bool>(
+fn start<const LOAD: u8>(
     t: &impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
@@ -397,7 +397,7 @@ fn start<const GENERAL: bool>(
     (decay_half, decay_full): (f64, f64),
     constant: f64,
 ) -> Start {
-    let load0 = residual::<GENERAL>(co, t(F_KX), z[0], z[1]);
+    let load0 = residual::<LOAD>(co, t(F_KX), z[0], z[1]);
     let cst = constant - load0;
     let dd = x_r0 - x_c;
     let (ddh, ddf) = (dd * decay_half, dd * decay_full);
@@ -432,7 +432,7 @@ struct HalfStage {
 
 /// [`HalfStage`] of a step from `z`.
 #[inline(always)]
-fn half_stage<const GENERAL: bool>(
+fn half_stage<const LOAD: u8>(
     eh: impl Fn(usize, usize) -> f64,
     co: &FullCoefficients,
     (c_k, k_x, r0, load0): (f64, f64, f64, f64),
@@ -441,14 +441,14 @@ fn half_stage<const GENERAL: bool>(
     zph: [f64; 4],
     half: f64,
 ) -> HalfStage {
-    let k1 = remainder::<GENERAL>(co, (c_k, k_x), r0, z, load0, z[1]);
+    let k1 = remainder::<LOAD>(co, (c_k, k_x), r0, z, load0, z[1]);
     let a = mv(&eh, y0);
     let b1 = ap2(&eh, k1);
     let mut y2 = [0.0; 4];
     for r in 0..4 {
         y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
     }
-    let k2 = remainder::<GENERAL>(co, (c_k, k_x), r0, y2, load0, z[1]);
+    let k2 = remainder::<LOAD>(co, (c_k, k_x), r0, y2, load0, z[1]);
     HalfStage { k1, a, y2, k2 }
 }
 
@@ -465,7 +465,7 @@ fn half_stage<const GENERAL: bool>(
 /// rounding, on every machine), so that it gives the same bits in any lane and build.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) fn step<const GENERAL: bool>(
+pub(crate) fn step<const LOAD: u8>(
     t: impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
@@ -482,26 +482,26 @@ pub(crate) fn step<const GENERAL: bool>(
         y0,
         zph,
         zp1,
-    } = start::<GENERAL>(&t, co, z, x_r0, x_c, decays, constant);
+    } = start::<LOAD>(&t, co, z, x_r0, x_c, decays, constant);
     let k_x = t(F_KX);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
     let HalfStage { k1, a, y2, k2 } =
-        half_stage::<GENERAL>(eh, co, (c_k, k_x, r0, load0), z, y0, zph, half);
+        half_stage::<LOAD>(eh, co, (c_k, k_x, r0, load0), z, y0, zph, half);
     let y3 = [
         a[0] + zph[0],
         k2.0.mul_add(half, a[1]) + zph[1],
         k2.1.mul_add(half, a[2]) + zph[2],
         a[3] + zph[3],
     ];
-    let k3 = remainder::<GENERAL>(co, (c_k, k_x), r0, y3, load0, z[1]);
+    let k3 = remainder::<LOAD>(co, (c_k, k_x), r0, y3, load0, z[1]);
     let ey = mv(e, y0);
     let b3 = ap2(eh, k3);
     let mut y4 = [0.0; 4];
     for r in 0..4 {
         y4[r] = b3[r].mul_add(h, ey[r]) + zp1[r];
     }
-    let k4 = remainder::<GENERAL>(co, (c_k, k_x), r0, y4, load0, z[1]);
+    let k4 = remainder::<LOAD>(co, (c_k, k_x), r0, y4, load0, z[1]);
     let s1 = ap2(e, k1);
     let s23 = ap2(eh, (k2.0 + k3.0, k2.1 + k3.1));
     let k4 = [0.0, k4.0, k4.1, 0.0];
@@ -515,7 +515,7 @@ pub(crate) fn step<const GENERAL: bool>(
         | crosses_zero(v0, y3[1])
         | crosses_zero(v0, y4[1])
         | crosses_zero(v0, z1[1]);
-    sign_only::<GENERAL>(co, v0, z1, flip)
+    sign_only::<LOAD>(co, v0, z1, flip)
 }
 
 /// One Lawson midpoint step (the exponential midpoint rule, order 2) of length `h`, with
@@ -525,7 +525,7 @@ pub(crate) fn step<const GENERAL: bool>(
 /// where the remainder is small and smooth (module docs). The sign test as in [`step`].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) fn midpoint<const GENERAL: bool>(
+pub(crate) fn midpoint<const LOAD: u8>(
     t: impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
@@ -542,11 +542,11 @@ pub(crate) fn midpoint<const GENERAL: bool>(
         y0,
         zph,
         zp1,
-    } = start::<GENERAL>(&t, co, z, x_r0, x_c, decays, constant);
+    } = start::<LOAD>(&t, co, z, x_r0, x_c, decays, constant);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
     let HalfStage { y2, k2, .. } =
-        half_stage::<GENERAL>(eh, co, (c_k, t(F_KX), r0, load0), z, y0, zph, half);
+        half_stage::<LOAD>(eh, co, (c_k, t(F_KX), r0, load0), z, y0, zph, half);
     let ey = mv(e, y0);
     let b2 = ap2(eh, k2);
     let mut z1 = [0.0; 4];
@@ -555,20 +555,20 @@ pub(crate) fn midpoint<const GENERAL: bool>(
     }
     let v0 = z[1];
     let flip = crosses_zero(v0, y2[1]) | crosses_zero(v0, z1[1]);
-    sign_only::<GENERAL>(co, v0, z1, flip)
+    sign_only::<LOAD>(co, v0, z1, flip)
 }
 
 /// A step's end `z1` and whether it is to be redone for a sign change of `v` (`flip`), for
 /// a load with the exact sign's jump; a load without one (the restoring form, a smoothed
 /// sign) is smooth in `v`: the step needs no redo and `v` no band ([`V_REST`]).
 #[inline(always)]
-fn sign_only<const GENERAL: bool>(
+fn sign_only<const LOAD: u8>(
     co: &FullCoefficients,
     v0: f64,
     mut z1: [f64; 4],
     flip: bool,
 ) -> ([f64; 4], bool) {
-    let jumps = !GENERAL || co.exact_sign();
+    let jumps = LOAD == 0 || co.exact_sign();
     let kept = keep_side(v0, z1[1]);
     z1[1] = if jumps { kept } else { z1[1] };
     (z1, flip & jumps)
@@ -586,7 +586,7 @@ pub(crate) fn sign_differs(v: f64, u: f64) -> bool {
 /// closure in [`step`]: a closure is compiled without the instruction set of the function it
 /// is written in, so its `mul_add` would be a library call (closures here only index).
 #[inline(always)]
-fn remainder<const GENERAL: bool>(
+fn remainder<const LOAD: u8>(
     co: &FullCoefficients,
     (c_k, k_x): (f64, f64),
     r0: f64,
@@ -599,16 +599,16 @@ fn remainder<const GENERAL: bool>(
     // Within `V_REST` of zero the load keeps the start's sign (a smoothed sign's load there
     // is below `K_aero |x|^alpha V_REST / (M v_s)`: nothing).
     let v = if z[1].abs() <= V_REST { v0 } else { z[1] };
-    (load0 - residual::<GENERAL>(co, k_x, z[0], v), dc * flow)
+    (load0 - residual::<LOAD>(co, k_x, z[0], v), dc * flow)
 }
 
 /// The load's term of `v'` over `-1` beyond the part the linear part carries, `k_x x`
 /// ([`load_stiffness`]): the load's part of the remainder. A select, so that with `k_x = 0`
 /// (eq. 19) it is the load's own bits.
 #[inline(always)]
-fn residual<const GENERAL: bool>(co: &FullCoefficients, k_x: f64, x: f64, v: f64) -> f64 {
-    let load = co.aero::<GENERAL>(x, v);
-    if !GENERAL {
+fn residual<const LOAD: u8>(co: &FullCoefficients, k_x: f64, x: f64, v: f64) -> f64 {
+    let load = co.aero::<LOAD>(x, v);
+    if LOAD == 0 {
         return load;
     }
     let beyond = (-k_x).mul_add(x, load);
@@ -685,7 +685,7 @@ mod tests {
         let (_, constant) = co.effect_terms(&Effect::NONE);
         let zp: [f64; 4] = std::array::from_fn(|r| pt[F_QC + r] * constant + pt[F_Q0 + r] * x_c);
         // At rest the rod sits where the pressure balances F_0, near the command.
-        let dz = co.rates::<false>(
+        let dz = co.rates::<0>(
             (zp[0], zp[1], zp[2], zp[3]),
             x_c,
             false,
@@ -743,7 +743,7 @@ mod tests {
         }
         let r0 = capacity_reciprocal(&co, z0[0]);
         let t = |i| pt[i];
-        let (rk4, _) = step::<false>(
+        let (rk4, _) = step::<0>(
             t,
             &co,
             z0,
@@ -754,7 +754,7 @@ mod tests {
             constant,
             (h, 0.5 * h, h / 6.0),
         );
-        let (mid, _) = midpoint::<false>(t, &co, z0, r0, x_r0, x_c, decays, constant, (h, 0.5 * h));
+        let (mid, _) = midpoint::<0>(t, &co, z0, r0, x_r0, x_c, decays, constant, (h, 0.5 * h));
         for (name, got) in [("Lawson RK4", rk4), ("Lawson midpoint", mid)] {
             for r in 0..4 {
                 assert!(

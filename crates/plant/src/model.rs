@@ -96,7 +96,7 @@ impl FullPlant {
     }
 
     /// The load is the paper's, `alpha = 1` with the exact sign in eq. 19, which the lanes
-    /// integrate with the derivative's shortest form (`FullCoefficients::rates::<false>`).
+    /// integrate with the derivative's shortest form (`FullCoefficients::rates::<0>`).
     pub fn paper_load(&self) -> bool {
         self.coef.paper()
     }
@@ -109,6 +109,19 @@ pub const LAWSON_SMOOTH_STIFFNESS: f64 = 0.05;
 /// The largest load at the stroke's end, `K_aero (L/2)^alpha` in N, of the restoring form
 /// with `alpha != 1` that [`FullPlant::fits_lawson`] takes: the paper's load bound `F_0MAX`.
 pub const LAWSON_RESTORING_CURVED_FORCE: f64 = 100.0;
+
+/// Which loads a version of [`FullCoefficients::aero`] (and of the code over it) takes: the
+/// flags of its `LOAD` parameter. `0` is the paper's load alone.
+pub mod load {
+    /// A load other than the paper's: `alpha = 1` with the restoring form or a smoothed sign.
+    pub const GENERAL: u8 = 1;
+    /// ... and `alpha != 1`.
+    pub const POW: u8 = 2;
+    /// ... and a smoothed sign.
+    pub const TANH: u8 = 4;
+    /// Every load.
+    pub const ALL: u8 = GENERAL | POW | TANH;
+}
 
 /// The full plant's derivative as linear combinations with folded coefficients, written
 /// with fused multiply-adds: one division per evaluation (in `1/C_H`) instead of five, and
@@ -233,16 +246,18 @@ impl FullCoefficients {
     /// The load's part beside `F_0` as a term of `v'` over `-1`,
     /// `K_aero |x|^alpha sgn(x) d(v) / M` with `d(v)` = `sgn(v)`, `tanh(v / v_s)` or 1 (the
     /// restoring form): the one function the scalar derivative, the lanes, the Lawson
-    /// remainder and the rest test all call, so that they agree bit for bit. `GENERAL =
-    /// false` is the paper's load only ([`FullCoefficients::paper`]), `K_aero x sgn(v) / M`
-    /// with no exponent or `tanh` computed; `GENERAL = true` takes every load and gives the
-    /// same bits for the paper's (`copysign(|x|, x)` is `x`). Selects, no branches: a loop
-    /// over lanes vectorises it, `pow` and `tanh` included ([`eha_simd::math`]).
+    /// remainder and the rest test all call, so that they agree bit for bit. `LOAD` (the
+    /// flags of [`load`]) says which loads it must take: `0` the paper's only
+    /// ([`FullCoefficients::paper`]), `K_aero x sgn(v) / M` with no exponent or `tanh`
+    /// computed; with [`load::GENERAL`] the other forms, with [`load::POW`] `alpha != 1`, with
+    /// [`load::TANH`] a smoothed sign. Each version gives the same bits on every load it
+    /// takes (`copysign(|x|, x)` is `x`), so a batch of lanes takes the version its loads
+    /// need. Selects, no branches: a loop over lanes vectorises it, `pow` and `tanh` included
+    /// ([`eha_simd::math`]).
     #[inline(always)]
-    pub fn aero<const GENERAL: bool>(&self, x: f64, v: f64) -> f64 {
-        let signed = if GENERAL {
-            let power = eha_simd::math::pow(x.abs(), self.alpha);
-            let magnitude = if self.alpha == 1.0 { x.abs() } else { power };
+    pub fn aero<const LOAD: u8>(&self, x: f64, v: f64) -> f64 {
+        let signed = if LOAD != 0 {
+            let magnitude = self.magnitude::<LOAD>(x);
             self.k_aero_over_m * magnitude.copysign(x)
         } else {
             self.k_aero_over_m * x
@@ -254,11 +269,15 @@ impl FullCoefficients {
         } else {
             0.0
         };
-        if !GENERAL {
+        if LOAD == 0 {
             return exact;
         }
-        let smooth = signed * eha_simd::math::tanh(v * self.inv_v_s);
-        let direction_dependent = if self.inv_v_s > 0.0 { smooth } else { exact };
+        let direction_dependent = if LOAD & load::TANH != 0 {
+            let smooth = signed * eha_simd::math::tanh(v * self.inv_v_s);
+            if self.inv_v_s > 0.0 { smooth } else { exact }
+        } else {
+            exact
+        };
         if self.restoring {
             signed
         } else {
@@ -269,14 +288,32 @@ impl FullCoefficients {
     /// The stick bound as an acceleration, `K_aero |x|^alpha sgn(x) / M` with the exact sign
     /// ([`AeroLoad::stiction`]), zero for loads without a jump.
     #[inline(always)]
-    pub fn bound<const GENERAL: bool>(&self, x: f64) -> f64 {
-        if !GENERAL {
+    pub fn bound<const LOAD: u8>(&self, x: f64) -> f64 {
+        if LOAD == 0 {
             return self.k_aero_over_m * x;
         }
-        let power = eha_simd::math::pow(x.abs(), self.alpha);
-        let magnitude = if self.alpha == 1.0 { x.abs() } else { power };
-        let signed = self.k_aero_over_m * magnitude.copysign(x);
+        let signed = self.k_aero_over_m * self.magnitude::<LOAD>(x).copysign(x);
         if self.exact_sign() { signed } else { 0.0 }
+    }
+
+    /// `|x|^alpha`, computed only in the versions that take `alpha != 1` ([`load::POW`]).
+    #[inline(always)]
+    fn magnitude<const LOAD: u8>(&self, x: f64) -> f64 {
+        if LOAD & load::POW == 0 {
+            return x.abs();
+        }
+        let power = eha_simd::math::pow(x.abs(), self.alpha);
+        if self.alpha == 1.0 { x.abs() } else { power }
+    }
+
+    /// The flags of [`load`] this plant's load needs.
+    pub fn load_flags(&self) -> u8 {
+        if self.paper() {
+            return 0;
+        }
+        let pow = if self.alpha == 1.0 { 0 } else { load::POW };
+        let tanh = if self.inv_v_s > 0.0 { load::TANH } else { 0 };
+        load::GENERAL | pow | tanh
     }
 
     /// A rod at rest at `x` with pressure `p` stays at rest under the constant term
@@ -286,19 +323,19 @@ impl FullCoefficients {
     /// exact sign's load being zero at `v = 0`; [`holds_at_rest`]). Never for a load without
     /// a jump.
     #[inline(always)]
-    pub fn holds_at_rest<const GENERAL: bool>(&self, x: f64, p: f64, constant: f64) -> bool {
-        holds_at_rest(self.s_over_m.mul_add(p, constant), self.bound::<GENERAL>(x))
+    pub fn holds_at_rest<const LOAD: u8>(&self, x: f64, p: f64, constant: f64) -> bool {
+        holds_at_rest(self.s_over_m.mul_add(p, constant), self.bound::<LOAD>(x))
     }
 
     /// The full plant's derivative `(x', v', p', w')` at state `(x, v, p, w)` and reference
-    /// `x_r`, the load from [`FullCoefficients::aero`] (`GENERAL` as there), the fault entering
+    /// `x_r`, the load from [`FullCoefficients::aero`] (`LOAD` as there), the fault entering
     /// as `locked` and its [`FullCoefficients::effect_terms`]. A locked rod must come with
     /// `v = +0`: `x' = v` is then zero and the flow has no term from the rod's motion, with no
     /// select. Written without branches beyond selects so that the lane-batched loop
     /// ([`crate::FullLanes`]) vectorises the very same arithmetic: its results are the scalar
     /// loop's, bit for bit.
     #[inline(always)]
-    pub fn rates<const GENERAL: bool>(
+    pub fn rates<const LOAD: u8>(
         &self,
         z: (f64, f64, f64, f64),
         x_r: f64,
@@ -306,7 +343,7 @@ impl FullCoefficients {
         terms: (f64, f64),
     ) -> [f64; 4] {
         let [x_dot, drive, p_dot, w_dot] = self.common(z, x_r, terms);
-        let load = self.aero::<GENERAL>(z.0, z.1);
+        let load = self.aero::<LOAD>(z.0, z.1);
         let v_dot = if locked { 0.0 } else { drive - load };
         [x_dot, v_dot, p_dot, w_dot]
     }
@@ -323,10 +360,9 @@ impl Plant<4> for FullPlant {
         let c = &self.coef;
         let state = (x, v, z[2], z[3]);
         let terms = c.effect_terms(effect);
-        let dz = if c.paper() {
-            c.rates::<false>(state, x_r, effect.locked, terms)
-        } else {
-            c.rates::<true>(state, x_r, effect.locked, terms)
+        let dz = match c.load_flags() {
+            0 => c.rates::<0>(state, x_r, effect.locked, terms),
+            _ => c.rates::<{ load::ALL }>(state, x_r, effect.locked, terms),
         };
         FullState::from(dz)
     }
@@ -342,7 +378,7 @@ impl Plant<4> for FullPlant {
     #[inline(always)]
     fn stiction(&self, z: &FullState) -> f64 {
         // As the lanes compute it.
-        self.coef.bound::<true>(z[0])
+        self.coef.bound::<{ load::ALL }>(z[0])
     }
 }
 

@@ -3,27 +3,27 @@
 
 use crate::events::Dynamics;
 use crate::fault::Effect;
-use crate::model::{FullCoefficients, FullPlant, Plant};
+use crate::model::{FullCoefficients, FullPlant, Plant, load};
 use crate::rk4::Rates;
 
-/// One lane's derivative under its fault effect, with the load's general form or the paper's
-/// (`GENERAL`, as in [`FullCoefficients::rates`]).
-pub(super) struct LaneRates<const GENERAL: bool> {
+/// One lane's derivative under its fault effect, with the load's version `LOAD` (as in
+/// [`FullCoefficients::aero`]).
+pub(super) struct LaneRates<const LOAD: u8> {
     pub(super) coef: FullCoefficients,
     pub(super) locked: bool,
     pub(super) terms: (f64, f64),
 }
 
-impl<const GENERAL: bool> Rates<4> for LaneRates<GENERAL> {
+impl<const LOAD: u8> Rates<4> for LaneRates<LOAD> {
     #[inline(always)]
     fn at(&self, z: [f64; 4], x_r: f64) -> [f64; 4] {
         self.coef
-            .rates::<GENERAL>((z[0], z[1], z[2], z[3]), x_r, self.locked, self.terms)
+            .rates::<LOAD>((z[0], z[1], z[2], z[3]), x_r, self.locked, self.terms)
     }
 
     #[inline(always)]
     fn rests(&self, z: [f64; 4], _x_r: f64) -> bool {
-        self.coef.holds_at_rest::<GENERAL>(z[0], z[2], self.terms.1)
+        self.coef.holds_at_rest::<LOAD>(z[0], z[2], self.terms.1)
     }
 }
 
@@ -34,7 +34,7 @@ impl Dynamics<4> for LaneModel {
     #[inline(always)]
     fn under<'a>(&'a self, effect: &'a Effect) -> impl Rates<4> + 'a {
         // The general form: out of the hot loops, and the same bits for the paper's load.
-        LaneRates::<true> {
+        LaneRates::<{ load::ALL }> {
             coef: self.0,
             locked: effect.locked,
             terms: self.0.effect_terms(effect),

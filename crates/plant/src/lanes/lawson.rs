@@ -35,13 +35,14 @@
 
 use eha_simd::{Here, Kernel};
 
-use super::{FullLanes, NEVER};
+use super::{F_POW, F_TANH, FullLanes, NEVER};
 use crate::events::{Substep, crosses, next_event, settle};
 use crate::fault::Effect;
 use crate::lawson::{
     self, F_B, F_BH, F_E, F_EH, FINE_STEPS, STRIDE, TABLE_POINTS, Table, capacity_reciprocal,
     inv_capacity, nearest,
 };
+use crate::model::load;
 
 /// Samples after a command edge or a change of its fault's phase during which a lane takes
 /// its `steps` Lawson steps per sample; otherwise it takes one step of `T_s`. The fast pair,
@@ -218,10 +219,12 @@ impl<const L: usize> FullLanes<L> {
             }
             let due = n_end >= self.next_transition;
             let r0 = self.lawson_points(false);
-            let mut redo = if self.general {
-                self.lawson_pass::<true, true>(x_c, &r0)
-            } else {
-                self.lawson_pass::<true, false>(x_c, &r0)
+            let mut redo = match self.load {
+                0 => self.lawson_pass::<true, 0>(x_c, &r0),
+                load::GENERAL => self.lawson_pass::<true, { load::GENERAL }>(x_c, &r0),
+                F_POW => self.lawson_pass::<true, F_POW>(x_c, &r0),
+                F_TANH => self.lawson_pass::<true, F_TANH>(x_c, &r0),
+                _ => self.lawson_pass::<true, { load::ALL }>(x_c, &r0),
             };
             if any_ring {
                 redo = self.lawson_restore(true);
@@ -241,10 +244,12 @@ impl<const L: usize> FullLanes<L> {
                 }
                 let due = n_end >= self.next_transition;
                 let r0 = self.lawson_points(true);
-                let mut redo = if self.general {
-                    self.lawson_pass::<false, true>(x_c, &r0)
-                } else {
-                    self.lawson_pass::<false, false>(x_c, &r0)
+                let mut redo = match self.load {
+                    0 => self.lawson_pass::<false, 0>(x_c, &r0),
+                    load::GENERAL => self.lawson_pass::<false, { load::GENERAL }>(x_c, &r0),
+                    F_POW => self.lawson_pass::<false, F_POW>(x_c, &r0),
+                    F_TANH => self.lawson_pass::<false, F_TANH>(x_c, &r0),
+                    _ => self.lawson_pass::<false, { load::ALL }>(x_c, &r0),
                 };
                 if !all_ring {
                     redo = self.lawson_restore(false);
@@ -369,7 +374,7 @@ impl<const L: usize> FullLanes<L> {
     /// [`Self::lawson_restore`]. One loop for all lanes and one scheme per pass: a choice of
     /// step length or scheme per lane inside the loop kept it from vectorising.
     #[inline(always)]
-    fn lawson_pass<const QUIET: bool, const GENERAL: bool>(
+    fn lawson_pass<const QUIET: bool, const LOAD: u8>(
         &mut self,
         x_cs: &[f64; L],
         r0: &[f64; L],
@@ -405,9 +410,9 @@ impl<const L: usize> FullLanes<L> {
             let t = |f: usize| cur[f][i];
             let (x_r, constant) = (self.x_r[i], self.constant[i]);
             let (z1, flip) = if QUIET {
-                lawson::midpoint::<GENERAL>(t, &co, z, r0[i], x_r, x_c, decays, constant, (h, half))
+                lawson::midpoint::<LOAD>(t, &co, z, r0[i], x_r, x_c, decays, constant, (h, half))
             } else {
-                lawson::step::<GENERAL>(
+                lawson::step::<LOAD>(
                     t,
                     &co,
                     z,
@@ -419,13 +424,23 @@ impl<const L: usize> FullLanes<L> {
                     (h, half, sixth),
                 )
             };
-            // A locked lane's `L` keeps `v` at zero; the sign test needs no exception. A rod
-            // the load held at rest and no longer holds is freed inside the step.
-            let freed = stuck[i] & !co.holds_at_rest::<GENERAL>(z1[0], z1[2], constant);
-            redo[i] = flip | fine_only[i] | freed;
+            // A locked lane's `L` keeps `v` at zero; the sign test needs no exception.
+            redo[i] = flip | fine_only[i];
             any |= redo[i];
             [self.x[i], self.v[i], self.p[i], self.w[i]] = z1;
             self.x_r[i] = (self.x_r[i] - x_c).mul_add(decays.1, x_c);
+        }
+        // A rod the load held at rest and no longer holds is freed inside the step: tested
+        // after the loop, and only when some lane is stuck (the stick bound of a general load
+        // is a `pow` per lane).
+        if stuck.iter().any(|&s| s) {
+            for i in 0..L {
+                let co = self.coef.get(i);
+                let freed =
+                    stuck[i] & !co.holds_at_rest::<LOAD>(self.x[i], self.p[i], self.constant[i]);
+                redo[i] |= freed;
+                any |= freed;
+            }
         }
         law.redo = redo;
         any

@@ -59,7 +59,7 @@ use crate::events::{
 };
 use crate::fault::{Effect, Fault, FaultKind, Phase};
 use crate::lawson::Integrator;
-use crate::model::FullPlant;
+use crate::model::{FullPlant, load};
 use crate::params::{AeroLoad, Params};
 use crate::rk4::{Stages, rk4_step_flips};
 
@@ -88,6 +88,10 @@ struct Start<const L: usize> {
     w: [f64; L],
     x_r: [f64; L],
 }
+
+/// The load versions the hot loops are compiled in besides `0` and `load::ALL`.
+const F_POW: u8 = load::GENERAL | load::POW;
+const F_TANH: u8 = load::GENERAL | load::TANH;
 
 /// A substep index that never comes.
 const NEVER: u64 = u64::MAX;
@@ -121,8 +125,9 @@ pub struct FullLanes<const L: usize> {
     watch: [f64; L],
     /// Some lane watches for its jam position.
     watching: bool,
-    /// Some lane's load is not the paper's: the hot loops take the load's general form.
-    general: bool,
+    /// The loads of the lanes (`FullCoefficients::load_flags`, or-ed): the hot loops take the
+    /// version of the load that all of them need (`crate::model::load`).
+    load: u8,
     /// Bumped wherever some lane's phase may have changed ([`FullLanes::phase_epoch`]).
     epoch: u64,
     /// The state at the start of the current substep, when a lane may need it.
@@ -209,7 +214,9 @@ impl<const L: usize> FullLanes<L> {
             constant: [0.0; L],
             watch: [f64::NAN; L],
             watching: false,
-            general: !runs.iter().all(|r| r.plant.paper_load()),
+            load: runs
+                .iter()
+                .fold(0, |f, r| f | r.plant.coefficients().load_flags()),
             epoch: 0,
             start: Start {
                 x: [0.0; L],
@@ -304,12 +311,12 @@ impl<const L: usize> FullLanes<L> {
                 self.start_watching(n_end);
             }
             let due = n_end >= self.next_transition;
-            let turned = if self.general {
-                self.rk4::<true>(&x_c);
-                self.turned::<true>()
-            } else {
-                self.rk4::<false>(&x_c);
-                self.turned::<false>()
+            let turned = match self.load {
+                0 => self.rk4_turned::<0>(&x_c),
+                load::GENERAL => self.rk4_turned::<{ load::GENERAL }>(&x_c),
+                F_POW => self.rk4_turned::<F_POW>(&x_c),
+                F_TANH => self.rk4_turned::<F_TANH>(&x_c),
+                _ => self.rk4_turned::<{ load::ALL }>(&x_c),
             };
             if due || self.reached() || turned {
                 self.events(&x_c, n_end);
@@ -319,6 +326,13 @@ impl<const L: usize> FullLanes<L> {
             }
         }
         self.sample += 1;
+    }
+
+    /// One RK4 step of every lane and whether some lane turned ([`FullLanes::turned`]).
+    #[inline(always)]
+    fn rk4_turned<const LOAD: u8>(&mut self, x_c: &[f64; L]) -> bool {
+        self.rk4::<LOAD>(x_c);
+        self.turned::<LOAD>()
     }
 
     /// Keep lane `i`'s state as the start of the current step.
@@ -346,21 +360,21 @@ impl<const L: usize> FullLanes<L> {
     /// `ClosedLoop::advance` tests it: a free rod's `v` reached zero (or started at zero), a
     /// stuck one is no longer held by the load.
     #[inline(always)]
-    fn turned<const GENERAL: bool>(&self) -> bool {
+    fn turned<const LOAD: u8>(&self) -> bool {
         let mut any = false;
         for i in 0..L {
-            any |= self.live[i] & self.turned_lane::<GENERAL>(i);
+            any |= self.live[i] & self.turned_lane::<LOAD>(i);
         }
         any
     }
 
     /// [`FullLanes::turned`] of lane `i`.
     #[inline(always)]
-    fn turned_lane<const GENERAL: bool>(&self, i: usize) -> bool {
-        let rests =
-            self.coef
-                .get(i)
-                .holds_at_rest::<GENERAL>(self.x[i], self.p[i], self.constant[i]);
+    fn turned_lane<const LOAD: u8>(&self, i: usize) -> bool {
+        let rests = self
+            .coef
+            .get(i)
+            .holds_at_rest::<LOAD>(self.x[i], self.p[i], self.constant[i]);
         let (locked, stuck) = (self.locked[i], self.stuck[i]);
         turned(locked, stuck, || rests, self.flipped[i], self.start.v[i])
     }
@@ -382,14 +396,14 @@ impl<const L: usize> FullLanes<L> {
     /// One RK4 step of every lane: the arithmetic of `ClosedLoop::rk4` with
     /// [`FullPlant`]'s derivative, in the same order.
     #[inline(always)]
-    fn rk4<const GENERAL: bool>(&mut self, commands: &[f64; L]) {
+    fn rk4<const LOAD: u8>(&mut self, commands: &[f64; L]) {
         let h = self.h;
         for i in 0..L {
             let c = self.coef.get(i);
             let locked = self.locked[i];
             // A locked lane's velocity is +0 at every stage (set so at the lock and after every
             // locked step, and `v' = 0`), as `rates` requires.
-            let f = LaneRates::<GENERAL> {
+            let f = LaneRates::<LOAD> {
                 coef: c,
                 locked,
                 terms: (self.damping[i], self.constant[i]),
@@ -460,7 +474,7 @@ impl<const L: usize> FullLanes<L> {
         let t1 = n_end as f64 * h;
         for i in 0..L {
             let crossed = crosses(start.x[i], self.x[i], self.watch[i]);
-            let turned = self.live[i] && self.turned_lane::<true>(i);
+            let turned = self.live[i] && self.turned_lane::<{ load::ALL }>(i);
             if !crossed && !turned && n_end < self.transition_at[i] {
                 continue;
             }

@@ -177,7 +177,7 @@ fn lanes_match_the_scalar_loop_bit_for_bit() {
 }
 
 /// Every load form, exponent and sign in the RK4 lanes, on every instruction set: the lanes
-/// take the load's general form (`aero::<true>`), the scalar loop the general form for all
+/// take the version of the load their mix needs (`aero::<LOAD>`), the scalar loop the general one for all
 /// but the paper's lanes, which it integrates with the short one: the same bits either way.
 #[test]
 fn lanes_with_every_load_match_the_scalar_loop_bit_for_bit() {
