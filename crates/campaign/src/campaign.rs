@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use eha_detect::{FirstOrderSettings, KalmanWeights};
 use eha_plant::{
-    AeroLoad, Fault, FaultKind, Integrator, LAWSON_RESTORING_CURVED_FORCE, LAWSON_SMOOTH_STIFFNESS,
+    AeroLoad, Fault, FaultKind, Integrator, LAWSON_REMAINDER_FORCE, LAWSON_SMOOTH_STIFFNESS,
     LoadForm, Params, Prefilter, SquareWave,
 };
 use eha_sim::{DetectorSettings, Detectors, Grid, LoadBounds, PlantKind, Scenario};
@@ -423,20 +423,17 @@ fn lawson_takes_the_load(spec: &CampaignSpec) -> Result<(), String> {
     let load = &spec.load;
     let (a_lo, a_hi) = load.alpha.0.support();
     let k_max = load.k_aero.0.max_abs();
-    if load.form == "restoring" {
-        let curved = (a_lo, a_hi) != (1.0, 1.0);
-        let half = 0.5 * spec.nominal.l.unwrap_or(Params::default().l);
-        let reach = k_max * half.powf(a_lo).max(half.powf(a_hi));
-        if curved && reach > LAWSON_RESTORING_CURVED_FORCE {
-            return Err(format!(
-                "the restoring form with `load.alpha` other than 1 and a load of up to \
-                 {reach:.0} N at the stroke's end (K_aero (L/2)^alpha), above the \
-                 {LAWSON_RESTORING_CURVED_FORCE} N Lawson RK4 resolves"
-            ));
-        }
-        return Ok(());
+    let linear = load.form == "restoring" && (a_lo, a_hi) == (1.0, 1.0);
+    let half = 0.5 * spec.nominal.l.unwrap_or(Params::default().l);
+    let reach = k_max * half.powf(a_lo).max(half.powf(a_hi));
+    if !linear && reach > LAWSON_REMAINDER_FORCE {
+        return Err(format!(
+            "a load of up to {reach:.0} N at the stroke's end (K_aero (L/2)^alpha) in Lawson \
+             RK4's remainder, above the {LAWSON_REMAINDER_FORCE} N it resolves (the \
+             restoring form with `load.alpha = 1` has none there)"
+        ));
     }
-    if load.v_s <= 0.0 {
+    if load.form == "restoring" || load.v_s <= 0.0 {
         return Ok(());
     }
     let mut params = Params::default();

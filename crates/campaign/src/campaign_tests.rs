@@ -166,9 +166,17 @@ fn integrator_is_chosen_or_refused_with_a_reason() {
     assert_eq!(integrator(&smooth), Integrator::Lawson { steps: 2 });
     let restoring = paper_with("v_s = 0.0", "v_s = 1e-5\nform = \"restoring\"");
     assert_eq!(integrator(&restoring), Integrator::Lawson { steps: 2 });
+    // A hinge load: the restoring form with alpha = 1 is in the linear part, eq. 19 is not.
+    let hinge = paper_with("k_aero = 4.0", "k_aero = 3e4\nform = \"restoring\"");
+    assert_eq!(integrator(&hinge), Integrator::Lawson { steps: 2 });
+    let hinge_auto =
+        paper_with("k_aero = 4.0", "k_aero = 3e4").replace(line, "integrator = \"auto\"");
+    let hinge_auto = hinge_auto.replace("substeps = 2 ", "# ");
+    assert_eq!(integrator(&hinge_auto), Integrator::Rk4 { substeps: 16 });
 
     let refused = [
         (paper_with("v_s = 0.0", "v_s = 1e-5"), "load.v_s = 0.00001"),
+        (paper_with("k_aero = 4.0", "k_aero = 3e4"), "remainder"),
         (
             paper_with("plant = \"full\"", "plant = \"reduced\""),
             "reduced",

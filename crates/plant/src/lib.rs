@@ -37,7 +37,7 @@ pub use fault::{Effect, Fault, FaultKind, Phase};
 pub use lanes::{FullLanes, LaneRun};
 pub use lawson::{Integrator, TABLE_POINTS};
 pub use model::{
-    FullCoefficients, FullPlant, FullState, LAWSON_RESTORING_CURVED_FORCE, LAWSON_SMOOTH_STIFFNESS,
-    Plant, ReducedPlant, ReducedState,
+    FullCoefficients, FullPlant, FullState, LAWSON_REMAINDER_FORCE, LAWSON_SMOOTH_STIFFNESS, Plant,
+    ReducedPlant, ReducedState,
 };
 pub use params::{AeroLoad, LoadForm, Params, Reduced, holds_at_rest, sgn};

@@ -79,20 +79,21 @@ impl FullPlant {
     /// `K_aero (L/2)^alpha T_s / (M v_s)`, the load's damping rate near `v = 0` at the stroke's
     /// end times the step, at most [`LAWSON_SMOOTH_STIFFNESS`]. The Lawson step treats the
     /// load explicitly: a smaller `v_s` makes it a stiff damping the step does not resolve
-    /// (`docs/engine.md`, "Loads in the lanes"); use RK4 there. The restoring form with
-    /// `alpha != 1` only while its load at the stroke's end, `K_aero (L/2)^alpha`, is at most
-    /// [`LAWSON_RESTORING_CURVED_FORCE`]: the linear part carries the load's tangent at the
-    /// table point (exact for `alpha = 1`), and a hinge-sized curved load departs from it by
-    /// more than the quadrature of the remainder resolves near `x = 0`.
+    /// (`docs/engine.md`, "Loads in the lanes"); use RK4 there. And the load the remainder
+    /// carries, `K_aero (L/2)^alpha` at the stroke's end, at most [`LAWSON_REMAINDER_FORCE`],
+    /// except for the restoring form with `alpha = 1`, which the linear part carries whole: a
+    /// hinge-sized load in the remainder (eq. 19, or the restoring form's departure from its
+    /// tangent with `alpha != 1`) is more than its quadrature through the fast pair's ringing
+    /// resolves (measured: margins 0.2-0.8 on 40 s runs with 1e4-5e4 N/m).
     pub fn fits_lawson(&self, t_s: f64) -> bool {
         let l = &self.load;
         let reach = l.k_aero.abs() * self.load.magnitude(self.half_stroke());
         let smooth = l.form == LoadForm::Eq19 && l.v_s > 0.0;
         let stiffness = reach * t_s / (self.params.m * l.v_s);
-        let curved = l.form == LoadForm::Restoring && l.alpha != 1.0;
+        let linear = l.form == LoadForm::Restoring && l.alpha == 1.0;
         self.fits_lanes()
             && (!smooth || stiffness <= LAWSON_SMOOTH_STIFFNESS)
-            && (!curved || reach <= LAWSON_RESTORING_CURVED_FORCE)
+            && (linear || reach <= LAWSON_REMAINDER_FORCE)
     }
 
     /// The load is the paper's, `alpha = 1` with the exact sign in eq. 19, which the lanes
@@ -106,9 +107,12 @@ impl FullPlant {
 /// `K_aero (L/2)^alpha T_s / (M v_s)`.
 pub const LAWSON_SMOOTH_STIFFNESS: f64 = 0.05;
 
-/// The largest load at the stroke's end, `K_aero (L/2)^alpha` in N, of the restoring form
-/// with `alpha != 1` that [`FullPlant::fits_lawson`] takes: the paper's load bound `F_0MAX`.
-pub const LAWSON_RESTORING_CURVED_FORCE: f64 = 100.0;
+/// The largest load at the stroke's end, `K_aero (L/2)^alpha` in N, that
+/// [`FullPlant::fits_lawson`] takes in the Lawson remainder (all loads but the restoring
+/// form with `alpha = 1`): the paper's load bound `F_0MAX`, 80 times the paper's campaigns'
+/// largest (5 N/m at 0.25 m); hinge loads of 1e4-5e4 N/m miss the tolerances, and sizes in
+/// between were not measured.
+pub const LAWSON_REMAINDER_FORCE: f64 = 100.0;
 
 /// Which loads a version of [`FullCoefficients::aero`] (and of the code over it) takes: the
 /// flags of its `LOAD` parameter. `0` is the paper's load alone.

@@ -350,11 +350,13 @@ fn every_load_fits_the_lanes_and_lawson_refuses_a_stiff_smoothed_sign() {
     assert!(plant(AeroLoad::default()).paper_load());
     assert!(!plant(restoring).paper_load());
     assert!(!plant(smooth(1e-3, 4.0)).paper_load());
-    // K_aero (L/2) T_s / (M v_s) = 4 * 0.25 * 1e-3 / (100 * 1e-3) = 0.01 above; 5e4 N/m at
-    // v_s = 1 cm/s is 12.5, at 1 m/s 0.125, at 5 m/s 0.025.
-    assert!(!plant(smooth(1e-2, 5e4)).fits_lawson(T_S));
-    assert!(!plant(smooth(1.0, 5e4)).fits_lawson(T_S));
-    assert!(plant(smooth(5.0, 5e4)).fits_lawson(T_S));
+    // K_aero (L/2) T_s / (M v_s) = 4 * 0.25 * 1e-3 / (100 * 1e-3) = 0.01 above; 300 N/m
+    // (75 N at the end) at v_s = 1 cm/s is 0.075, at 2 cm/s 0.0375.
+    assert!(!plant(smooth(1e-2, 300.0)).fits_lawson(T_S));
+    assert!(plant(smooth(2e-2, 300.0)).fits_lawson(T_S));
+    // Hinge loads in eq. 19: 1.25e4 N at the end, not in the remainder, whatever the sign.
+    assert!(!plant(smooth(5.0, 5e4)).fits_lawson(T_S));
+    assert!(!plant(smooth(0.0, 5e4)).fits_lawson(T_S));
     assert!(plant(smooth(1.0, 5e4)).fits_lanes());
     // The restoring form: any stiffness with alpha = 1; curved, up to 100 N at the end.
     let curved = |k_aero, alpha| AeroLoad {
