@@ -34,7 +34,9 @@ mod rk4;
 pub use closed_loop::{ClosedLoop, Divergence, DivergenceReason};
 pub use command::{Prefilter, SquareWave};
 pub use fault::{Effect, Fault, FaultKind, Phase};
-pub use lanes::{FullLanes, LaneRun};
+pub use lanes::{FullLanes, LaneRun, ReducedLanes, ReducedRun};
 pub use lawson::{Integrator, TABLE_POINTS};
-pub use model::{FullCoefficients, FullPlant, FullState, Plant, ReducedPlant, ReducedState};
+pub use model::{
+    FullCoefficients, FullPlant, FullState, Plant, ReducedCoefficients, ReducedPlant, ReducedState,
+};
 pub use params::{AeroLoad, Params, Reduced, holds_at_rest, sgn};

@@ -271,6 +271,73 @@ impl ReducedPlant {
             k: red.k,
         }
     }
+
+    /// The derivative's coefficients, from the plant's fields as they are now.
+    #[inline(always)]
+    pub fn coefficients(&self) -> ReducedCoefficients {
+        ReducedCoefficients {
+            k: self.k,
+            c: self.c,
+            f_v: self.params.f_v,
+            m: self.params.m,
+        }
+    }
+}
+
+/// The reduced loop's derivative, one kernel for the scalar plant ([`ReducedPlant`]) and its
+/// lanes ([`crate::ReducedLanes`]):
+/// `v' = (k (x_r - x) - c' v - F_aero(x, v) - F_x) / M`, with the fault's damping
+/// `c' = c + (m_F - 1) F_V` and extra load `F_x` ([`ReducedCoefficients::effect_terms`]), and
+/// the load from [`AeroLoad::force`] (its one definition). Branches only as selects (and the
+/// load's own), so that a loop over lanes vectorises the very same arithmetic: a lane's
+/// results are the scalar loop's, bit for bit. The arithmetic is the order the scalar
+/// derivative always had (one division by `M`, no fused operations), so folding it into this
+/// kernel changed no result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReducedCoefficients {
+    /// Closed-loop stiffness `k`, N/m.
+    pub k: f64,
+    /// Closed-loop damping `c`, N s/m.
+    pub c: f64,
+    /// Viscous friction `F_V`, N s/m (what a friction fault multiplies).
+    pub f_v: f64,
+    /// Moving mass `M`, kg.
+    pub m: f64,
+}
+
+impl ReducedCoefficients {
+    /// The fault's terms of the derivative: the damping `c' = c + (m_F - 1) F_V` (N s/m) and
+    /// the extra load `F_x` (N).
+    #[inline(always)]
+    pub fn effect_terms(&self, effect: &Effect) -> (f64, f64) {
+        (self.c + (effect.friction - 1.0) * self.f_v, effect.load)
+    }
+
+    /// `(x', v')` at `(x, v)` and reference `x_r` under `load`, the fault entering as `locked`
+    /// (then both are zero) and its [`ReducedCoefficients::effect_terms`].
+    #[inline(always)]
+    pub fn rates(
+        &self,
+        load: &AeroLoad,
+        (x, v): (f64, f64),
+        x_r: f64,
+        locked: bool,
+        (c, f_x): (f64, f64),
+    ) -> [f64; 2] {
+        let force = self.k * (x_r - x) - c * v - load.force(x, v) - f_x;
+        let v_dot = force / self.m;
+        if locked { [0.0, 0.0] } else { [v, v_dot] }
+    }
+
+    /// A rod at rest at `x` with reference `x_r` stays at rest under `load` and the (not
+    /// locked) fault's `terms`: the load's direction-dependent part over the mass
+    /// ([`AeroLoad::stiction`]) outweighs the derivative's `v'` at `v = 0`
+    /// ([`holds_at_rest`]).
+    #[inline(always)]
+    pub fn holds_at_rest(&self, load: &AeroLoad, x: f64, x_r: f64, terms: (f64, f64)) -> bool {
+        let [_, net] = self.rates(load, (x, 0.0), x_r, false, terms);
+        holds_at_rest(net, load.stiction(x) / self.m)
+    }
 }
 
 impl Plant<2> for ReducedPlant {
@@ -278,20 +345,16 @@ impl Plant<2> for ReducedPlant {
     // run (benches/README.md).
     #[inline(always)]
     fn derivative(&self, z: &ReducedState, x_r: f64, effect: &Effect) -> ReducedState {
-        if effect.locked {
-            return ReducedState::zeros();
-        }
-        let (x, v) = (z[0], z[1]);
-        // A friction fault adds (m_F - 1) F_V to the closed-loop damping.
-        let c = self.c + (effect.friction - 1.0) * self.params.f_v;
-        let force = self.k * (x_r - x) - c * v - self.load.force(x, v) - effect.load;
-        ReducedState::new(v, force / self.params.m)
+        let c = self.coefficients();
+        let terms = c.effect_terms(effect);
+        ReducedState::from(c.rates(&self.load, (z[0], z[1]), x_r, effect.locked, terms))
     }
 
     fn half_stroke(&self) -> f64 {
         0.5 * self.params.l
     }
 
+    #[inline(always)]
     fn stiction(&self, z: &ReducedState) -> f64 {
         self.load.stiction(z[0]) / self.params.m
     }

@@ -59,9 +59,11 @@ use crate::rk4::{Stages, rk4_step_flips};
 mod access;
 mod coefficients;
 mod lawson;
+mod reduced;
 
 use coefficients::{Coefficients, LaneModel, LaneRates};
 use lawson::LawsonLanes;
+pub use reduced::{ReducedLanes, ReducedRun};
 
 /// One run for a lane: what [`crate::ClosedLoop::new`] takes besides the sampling.
 #[derive(Clone, Copy, Debug, PartialEq)]
