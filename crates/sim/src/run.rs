@@ -4,6 +4,7 @@
 use eha_detect::Detector;
 use eha_plant::{
     ClosedLoop, Divergence, FullLanes, FullPlant, Integrator, LaneRun, Phase, Plant, ReducedPlant,
+    ReducedRun,
 };
 
 use crate::decision::Grid;
@@ -79,6 +80,16 @@ pub fn run(
 pub(crate) fn lane_run(s: &Scenario) -> LaneRun {
     LaneRun {
         plant: FullPlant::new(s.params, s.load),
+        command: s.command,
+        prefilter: s.prefilter,
+        fault: s.fault,
+    }
+}
+
+/// A reduced-plant scenario as a lane of [`eha_plant::ReducedLanes`].
+pub(crate) fn reduced_lane_run(s: &Scenario) -> ReducedRun {
+    ReducedRun {
+        plant: ReducedPlant::new(s.params, s.load),
         command: s.command,
         prefilter: s.prefilter,
         fault: s.fault,

@@ -36,8 +36,8 @@ use eha_simd::{Here, Isa, Kernel};
 use super::{NEVER, due_index};
 use crate::closed_loop::{Divergence, divergence, turned};
 use crate::command::{Prefilter, SquareWave};
-use crate::events::{Dynamics, Substep, crosses, effect_of, eventful_substep, next_event, settle};
 use crate::events::upcoming;
+use crate::events::{Dynamics, Substep, crosses, effect_of, eventful_substep, next_event, settle};
 use crate::fault::{Effect, Fault, FaultKind, Phase};
 use crate::lawson::Integrator;
 use crate::model::{Plant, ReducedCoefficients, ReducedPlant};
@@ -508,7 +508,15 @@ impl<const L: usize> ReducedLanes<L> {
                     load: self.loads[i],
                 };
                 let (phase, stuck) = (&mut self.phase[i], &mut self.stuck[i]);
-                eventful_substep(&model, fault.as_ref(), &step, &mut z, &mut x_r, phase, stuck);
+                eventful_substep(
+                    &model,
+                    fault.as_ref(),
+                    &step,
+                    &mut z,
+                    &mut x_r,
+                    phase,
+                    stuck,
+                );
                 [self.x[i], self.v[i]] = z;
                 self.x_r[i] = x_r;
             }

@@ -130,13 +130,7 @@ fn mixed_runs() -> Vec<ReducedRun> {
         v_s: 0.0,
     };
     runs.push(with_load(&runs[11], power));
-    runs.push(with_load(
-        &runs[2],
-        AeroLoad {
-            v_s: 1e-3,
-            ..power
-        },
-    ));
+    runs.push(with_load(&runs[2], AeroLoad { v_s: 1e-3, ..power }));
     runs.push(with_load(
         &runs[6],
         AeroLoad {
@@ -233,7 +227,10 @@ fn reduced_lanes_match_the_scalar_loop_bit_for_bit() {
         assert!(lanes.paper_form(), "the lanes take the paper form's path");
         // 32 lanes, 13 of them idle; 40 s covers every fault.
         let seen = assert_lanes_match::<32>(&runs, isa, 2, 40_000);
-        assert!(seen.stuck && seen.freed, "a rod sticks at rest and is freed");
+        assert!(
+            seen.stuck && seen.freed,
+            "a rod sticks at rest and is freed"
+        );
         assert!(seen.diverged && seen.jam_reached);
     }
 }
@@ -270,7 +267,10 @@ fn only_the_paper_form_is_read_as_such() {
         ..AeroLoad::default()
     };
     assert!(paper_form(&hinge));
-    assert!(!paper_form(&AeroLoad { alpha: 1.1, ..hinge }));
+    assert!(!paper_form(&AeroLoad {
+        alpha: 1.1,
+        ..hinge
+    }));
     assert!(!paper_form(&AeroLoad { v_s: 1e-3, ..hinge }));
     assert!(!paper_form(&AeroLoad {
         v_s: f64::NAN,

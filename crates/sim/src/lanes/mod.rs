@@ -1,13 +1,15 @@
-//! Many runs at once: the full plants of up to [`BATCH`] runs advance together in SIMD lanes
-//! ([`eha_plant::FullLanes`]), and so do the rest of their samples ([`ObserverLanes`]): the
-//! measurement noise, drawn in blocks from each run's own streams, the detectors, and the
-//! scoring, tested for every lane at once with each run's own scorers called only where a
-//! sample changes something.
+//! Many runs at once: the plants of up to [`BATCH`] runs advance together in SIMD lanes
+//! ([`eha_plant::FullLanes`] for the full plant, [`eha_plant::ReducedLanes`] for the reduced
+//! one), and so do the rest of their samples ([`ObserverLanes`]): the measurement noise, drawn
+//! in blocks from each run's own streams, the detectors, and the scoring, tested for every
+//! lane at once with each run's own scorers called only where a sample changes something.
 //!
 //! [`run_batch`] returns, for every scenario, exactly the [`Outcome`] that [`run`] returns
 //! for it (`batch_is_run_bit_for_bit` checks it on mixed scenarios): the lanes draw, estimate
 //! and score as the scalar code does, bit for bit (each has its own test). Scenarios the lanes
-//! do not take (the reduced plant, a load of another form) are run one by one with [`run`].
+//! do not take (a full plant with a load of another form) are run one by one with [`run`].
+//! One driver (`run_lanes`) serves both plants' lanes through what it reads off them
+//! (`PlantLanes`).
 //!
 //! This module is a layer over the one-run reference path (`run`, `noise`, `score`,
 //! `detectors`): it calls their kernels and takes their thresholds, and none of them imports
@@ -16,11 +18,11 @@
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
-use eha_plant::{FullLanes, FullPlant, Integrator, Phase};
+use eha_plant::{Divergence, FullLanes, FullPlant, Integrator, Phase, ReducedLanes};
 
 use crate::decision::Grid;
 use crate::detectors::Detectors;
-use crate::run::{Outcome, lane_run, run};
+use crate::run::{Outcome, lane_run, reduced_lane_run, run};
 use crate::scenario::{PlantKind, Scenario};
 
 mod detectors;
@@ -36,29 +38,57 @@ use observer::{ObserverLanes, PlantSample};
 /// faster end to end). The lane masks are `u32`s, so 32 is also the most they hold.
 pub const BATCH: usize = 32;
 
-/// [`run`] of every scenario, in order, with the full plants of up to [`BATCH`] runs at a time
-/// in SIMD lanes.
+/// Which lanes a scenario runs in, if any.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Lanes {
+    Full,
+    Reduced,
+}
+
+/// [`run`] of every scenario, in order, with the plants of up to [`BATCH`] runs at a time in
+/// SIMD lanes.
 pub fn run_batch(scenarios: &[Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Outcome> {
     let mut outcomes: Vec<Option<Outcome>> = vec![None; scenarios.len()];
-    let fits =
-        |s: &Scenario| s.plant == PlantKind::Full && FullPlant::new(s.params, s.load).fits_lanes();
-    // Lanes share the sampling: group the runs that fit by (T_s, integrator), in order.
-    let mut groups: Vec<((u64, Integrator), Vec<usize>)> = Vec::new();
+    let lanes_of = |s: &Scenario| match s.plant {
+        PlantKind::Full => FullPlant::new(s.params, s.load)
+            .fits_lanes()
+            .then_some(Lanes::Full),
+        // Every load form; RK4 only (`run` refuses Lawson RK4 for the reduced plant).
+        PlantKind::Reduced => {
+            matches!(s.integrator, Integrator::Rk4 { .. }).then_some(Lanes::Reduced)
+        }
+    };
+    // Lanes share the sampling: group the runs that fit by (plant, T_s, integrator), in order.
+    type Key = (Lanes, u64, Integrator);
+    let mut groups: Vec<(Key, Vec<usize>)> = Vec::new();
     for (i, s) in scenarios.iter().enumerate() {
-        if !fits(s) {
+        let Some(lanes) = lanes_of(s) else {
             outcomes[i] = Some(run(s, detectors, grid, None));
             continue;
-        }
-        let key = (s.t_s.to_bits(), s.integrator);
+        };
+        let key = (lanes, s.t_s.to_bits(), s.integrator);
         match groups.iter_mut().find(|(k, _)| *k == key) {
             Some((_, members)) => members.push(i),
             None => groups.push((key, vec![i])),
         }
     }
-    for (_, members) in groups {
+    for ((lanes, _, integrator), members) in groups {
         for chunk in members.chunks(BATCH) {
             let batch: Vec<&Scenario> = chunk.iter().map(|&i| &scenarios[i]).collect();
-            for (&i, outcome) in chunk.iter().zip(run_lanes(&batch, detectors, grid)) {
+            let t_s = batch[0].t_s;
+            let done = match lanes {
+                Lanes::Full => {
+                    let runs: Vec<_> = batch.iter().map(|s| lane_run(s)).collect();
+                    let plants = FullLanes::<BATCH>::new(&runs, t_s, integrator);
+                    run_lanes(plants, &batch, detectors, grid)
+                }
+                Lanes::Reduced => {
+                    let runs: Vec<_> = batch.iter().map(|s| reduced_lane_run(s)).collect();
+                    let plants = ReducedLanes::<BATCH>::new(&runs, t_s, integrator);
+                    run_lanes(plants, &batch, detectors, grid)
+                }
+            };
+            for (&i, outcome) in chunk.iter().zip(done) {
                 outcomes[i] = Some(outcome);
             }
         }
@@ -69,10 +99,77 @@ pub fn run_batch(scenarios: &[Scenario], detectors: &Detectors, grid: &Grid) -> 
         .collect()
 }
 
-/// Up to [`BATCH`] full-plant runs with the same `T_s` and integrator, in lanes.
-fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Outcome> {
-    let runs: Vec<_> = batch.iter().map(|s| lane_run(s)).collect();
-    let mut lanes = FullLanes::<BATCH>::new(&runs, batch[0].t_s, batch[0].integrator);
+/// What [`run_lanes`] reads off a plant's lanes of [`BATCH`] runs, and how it advances them:
+/// the accessors of [`FullLanes`] and [`ReducedLanes`], which read every lane in place.
+trait PlantLanes {
+    fn advance(&mut self);
+    /// Time of the current sample, s.
+    fn time(&self) -> f64;
+    fn positions(&self) -> &[f64; BATCH];
+    fn references(&self) -> &[f64; BATCH];
+    fn jams(&self) -> &[bool; BATCH];
+    fn phases(&self) -> &[Phase; BATCH];
+    fn phase_epoch(&self) -> u64;
+    /// Lanes holding a run that has not diverged.
+    fn running(&self) -> &[bool; BATCH];
+    fn diverged(&self, i: usize) -> Option<Divergence>;
+}
+
+/// One impl per plant's lanes, each the lanes' own accessors.
+macro_rules! plant_lanes {
+    ($lanes:ty) => {
+        impl PlantLanes for $lanes {
+            #[inline(always)]
+            fn advance(&mut self) {
+                <$lanes>::advance(self)
+            }
+            #[inline(always)]
+            fn time(&self) -> f64 {
+                <$lanes>::time(self)
+            }
+            #[inline(always)]
+            fn positions(&self) -> &[f64; BATCH] {
+                <$lanes>::positions(self)
+            }
+            #[inline(always)]
+            fn references(&self) -> &[f64; BATCH] {
+                <$lanes>::references(self)
+            }
+            #[inline(always)]
+            fn jams(&self) -> &[bool; BATCH] {
+                <$lanes>::jams(self)
+            }
+            #[inline(always)]
+            fn phases(&self) -> &[Phase; BATCH] {
+                <$lanes>::phases(self)
+            }
+            #[inline(always)]
+            fn phase_epoch(&self) -> u64 {
+                <$lanes>::phase_epoch(self)
+            }
+            #[inline(always)]
+            fn running(&self) -> &[bool; BATCH] {
+                <$lanes>::running(self)
+            }
+            #[inline(always)]
+            fn diverged(&self, i: usize) -> Option<Divergence> {
+                <$lanes>::diverged(self, i)
+            }
+        }
+    };
+}
+
+plant_lanes!(FullLanes<BATCH>);
+plant_lanes!(ReducedLanes<BATCH>);
+
+/// Up to [`BATCH`] runs with the same plant, `T_s` and integrator, whose plants are `lanes`
+/// (lane `i` the run of `batch[i]`).
+fn run_lanes(
+    mut lanes: impl PlantLanes,
+    batch: &[&Scenario],
+    detectors: &Detectors,
+    grid: &Grid,
+) -> Vec<Outcome> {
     let mut observers = ObserverLanes::new(batch, detectors, grid);
     // Per lane: samples to simulate, still going, samples simulated when it stopped, and the
     // fault's phase then. Lanes past the runs never go.
@@ -127,7 +224,7 @@ fn run_lanes(batch: &[&Scenario], detectors: &Detectors, grid: &Grid) -> Vec<Out
             for i in 0..BATCH {
                 if live[i] && !running[i] {
                     debug_assert!(lanes.diverged(i).is_some());
-                    (live[i], simulated[i], end_phase[i]) = (false, k, lanes.phase(i));
+                    (live[i], simulated[i], end_phase[i]) = (false, k, lanes.phases()[i]);
                     going -= 1;
                 }
             }
@@ -203,6 +300,7 @@ mod tests {
             integrator: Integrator::RK4,
             ..all[6]
         };
+        let mut reduced_lanes = reduced_scenarios(&all);
         let smooth = Scenario {
             load: AeroLoad {
                 v_s: 1e-3,
@@ -258,7 +356,72 @@ mod tests {
         all.append(&mut rk4);
         all.insert(12, finer);
         all.insert(2, empty);
+        all.append(&mut reduced_lanes);
         all
+    }
+
+    /// Reduced-plant runs for their lanes, from `all`'s first runs: every fault kind, noise,
+    /// a realistic hinge load under which the rod sticks at rest and is freed, a jam at a
+    /// position reached off the substep grid, a force that pushes the rod out of the stroke,
+    /// in a batch of RK4 at 2 substeps with the paper's load form; and at 16 substeps a batch
+    /// with loads of other forms too (`alpha = 1.1` with a smoothed sign).
+    fn reduced_scenarios(all: &[Scenario]) -> Vec<Scenario> {
+        let reduced = |s: &Scenario| Scenario {
+            plant: PlantKind::Reduced,
+            integrator: Integrator::Rk4 { substeps: 2 },
+            ..*s
+        };
+        let hinge = AeroLoad {
+            k_aero: 31_831.0,
+            f_0: -681.0,
+            ..AeroLoad::default()
+        };
+        let mut out: Vec<Scenario> = all[..10].iter().map(reduced).collect();
+        let sticking = Scenario {
+            load: hinge,
+            fault: None,
+            command: eha_plant::SquareWave {
+                amplitude: 0.143,
+                period: 10.0,
+            },
+            ..out[1]
+        };
+        out.push(sticking);
+        out.push(Scenario {
+            fault: Some(Fault {
+                kind: FaultKind::Jam {
+                    position: Some(0.1),
+                    vibration: 0.004,
+                },
+                onset: 12.00037,
+                duration: 3.5,
+            }),
+            noise_seed: 4242,
+            ..sticking
+        });
+        out.push(Scenario {
+            fault: Some(Fault {
+                kind: FaultKind::Force { force: 2e5 },
+                onset: 3.0,
+                duration: 5.0,
+            }),
+            ..out[5]
+        });
+        let other_form = AeroLoad {
+            alpha: 1.1,
+            v_s: 1e-3,
+            ..hinge
+        };
+        out.extend([1, 2, 4].map(|i| Scenario {
+            integrator: Integrator::RK4,
+            ..out[i]
+        }));
+        out.push(Scenario {
+            load: other_form,
+            integrator: Integrator::RK4,
+            ..sticking
+        });
+        out
     }
 
     #[test]
@@ -279,6 +442,11 @@ mod tests {
             assert_eq!(got, &run(s, &detectors, &grid, None), "scenario {i}");
         }
         assert!(batched.iter().any(|o| o.diverged.is_some()));
+        let reduced_diverged = scenarios
+            .iter()
+            .zip(&batched)
+            .any(|(s, o)| s.plant == PlantKind::Reduced && o.diverged.is_some());
+        assert!(reduced_diverged, "a reduced plant diverges in its lanes");
         assert!(batched.iter().any(|o| o.released.is_some()));
         assert!(batched.iter().any(|o| o.engaged.is_none()));
     }

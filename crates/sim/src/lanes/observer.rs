@@ -19,9 +19,9 @@ use crate::detectors::Detectors;
 use crate::run::DetectorOutcome;
 use crate::scenario::Scenario;
 
-/// What a sample of the lanes reads off their plants, borrowed from [`eha_plant::FullLanes`]
-/// rather than copied out lane by lane (the copy cost more per run-sample than scoring the
-/// common sample does).
+/// What a sample of the lanes reads off their plants, borrowed from the plants' lanes
+/// ([`eha_plant::FullLanes`], [`eha_plant::ReducedLanes`]) rather than copied out lane by lane
+/// (the copy cost more per run-sample than scoring the common sample does).
 pub(crate) struct PlantSample<'a> {
     /// Time of the sample, s.
     pub t: f64,
@@ -30,8 +30,8 @@ pub(crate) struct PlantSample<'a> {
     pub u: &'a [f64; BATCH],
     pub jammed: &'a [bool; BATCH],
     pub phases: &'a [Phase; BATCH],
-    /// [`eha_plant::FullLanes::phase_epoch`]: the phases are the last sample's while it
-    /// stays.
+    /// [`eha_plant::FullLanes::phase_epoch`] (or the reduced lanes'): the phases are the
+    /// last sample's while it stays.
     pub phase_epoch: u64,
 }
 
