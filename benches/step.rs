@@ -16,7 +16,8 @@ use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterio
 use eha_detect::Detector;
 use eha_plant::reference_runs::bench_like_runs;
 use eha_plant::{
-    ClosedLoop, Effect, FullLanes, FullPlant, Integrator, LaneRun, Plant, ReducedPlant,
+    ClosedLoop, Effect, FullLanes, FullPlant, Integrator, LaneRun, Plant, ReducedLanes,
+    ReducedPlant, ReducedRun,
 };
 use eha_sim::{AnyDetector, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region};
 use eha_sim::{Scenario, Scorer};
@@ -111,6 +112,63 @@ fn lanes(c: &mut Criterion) {
         ),
     ] {
         let start = FullLanes::<LANES>::new(black_box(&runs), s.t_s, integrator);
+        let mut lanes = start.clone();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                if lanes.sample() + 1 >= s.samples() {
+                    lanes = start.clone();
+                }
+                lanes.advance();
+                lanes.position(0)
+            })
+        });
+    }
+    group.finish();
+}
+
+/// One sample of 32 reduced plants in SIMD lanes (what `eha_sim::run_batch` advances for a
+/// reduced-plant campaign), RK4 at 2 and at 4 substeps, on the plant's eleven reference runs
+/// as reduced plants repeated to fill the lanes: the paper's load form (the lanes' vectorised
+/// path), and the same with a realistic hinge load (`K_aero` 3.2e4 N/m, `F_0` -681 N) under
+/// which rods stick at rest. Throughput is in lane-samples, to set against
+/// `reduced_plant_sample` (the scalar loop at 16 substeps).
+fn reduced_lanes(c: &mut Criterion) {
+    const LANES: usize = 32;
+    let runs: Vec<ReducedRun> = bench_like_runs()
+        .iter()
+        .cycle()
+        .take(LANES)
+        .map(|r| ReducedRun {
+            plant: ReducedPlant::new(r.run.plant.params, r.run.plant.load),
+            command: r.run.command,
+            prefilter: r.run.prefilter,
+            fault: r.run.fault,
+        })
+        .collect();
+    let hinge: Vec<ReducedRun> = runs
+        .iter()
+        .map(|r| ReducedRun {
+            plant: ReducedPlant::new(
+                r.plant.params,
+                eha_plant::AeroLoad {
+                    k_aero: 31_831.0,
+                    f_0: -681.0,
+                    ..r.plant.load
+                },
+            ),
+            ..*r
+        })
+        .collect();
+    let s = paper(PlantKind::Reduced);
+    let mut group = c.benchmark_group("step");
+    group.throughput(Throughput::Elements(LANES as u64));
+    for (name, runs, substeps) in [
+        ("reduced_lanes_rk4_2_x32", &runs, 2),
+        ("reduced_lanes_rk4_4_x32", &runs, 4),
+        ("reduced_lanes_hinge_rk4_2_x32", &hinge, 2),
+    ] {
+        let integrator = Integrator::Rk4 { substeps };
+        let start = ReducedLanes::<LANES>::new(black_box(runs), s.t_s, integrator);
         let mut lanes = start.clone();
         group.bench_function(name, |b| {
             b.iter(|| {
@@ -222,6 +280,6 @@ fn detectors_and_scoring(c: &mut Criterion) {
 criterion_group! {
     name = steps;
     config = common::config();
-    targets = plant, lanes, detectors_and_scoring
+    targets = plant, lanes, reduced_lanes, detectors_and_scoring
 }
 criterion_main!(steps);

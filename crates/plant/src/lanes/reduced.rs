@@ -410,12 +410,25 @@ impl<const L: usize> ReducedLanes<L> {
     }
 
     /// Some live lane's rod came to rest or was freed over the last step, as
-    /// `ClosedLoop::advance` tests it.
+    /// `ClosedLoop::advance` tests it. While no live lane is stuck, a held lane cannot have
+    /// been freed (`closed_loop::turned` is false for it), so the rest test, a derivative per
+    /// lane, is left out.
     #[inline(always)]
     fn turned<const PAPER: bool>(&self) -> bool {
-        let mut any = false;
+        let mut stuck = false;
         for i in 0..L {
-            any |= self.live[i] & self.turned_lane::<PAPER>(i);
+            stuck |= self.live[i] & self.stuck[i];
+        }
+        let mut any = false;
+        if stuck {
+            for i in 0..L {
+                any |= self.live[i] & self.turned_lane::<PAPER>(i);
+            }
+        } else {
+            for i in 0..L {
+                let free_turned = self.flipped[i] | (self.start.v[i] == 0.0);
+                any |= self.live[i] & !self.locked[i] & free_turned;
+            }
         }
         any
     }
