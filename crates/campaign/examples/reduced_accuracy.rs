@@ -33,6 +33,14 @@ fn positions(s: &Scenario, substeps: u32) -> Option<Vec<f64>> {
     Some(x)
 }
 
+/// One run's largest errors and their samples: the reference's own (against `2 FINE`), and
+/// each substep count's.
+struct RunErrors {
+    id: u64,
+    reference: (f64, usize),
+    errors: Vec<(f64, usize)>,
+}
+
 /// Largest `|a - b|` and its sample.
 fn worst(a: &[f64], b: &[f64]) -> (f64, usize) {
     a.iter()
@@ -62,8 +70,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if campaign.scenario(first).plant != PlantKind::Reduced {
         return Err("the campaign's plant is not the reduced one".into());
     }
-    // Per run: the reference's own error (against 2 FINE), then each count's (error, sample).
-    let results: Vec<(u64, (f64, usize), Vec<(f64, usize)>)> = (first..first + runs)
+    let results: Vec<RunErrors> = (first..first + runs)
         .into_par_iter()
         .filter_map(|id| {
             let s = campaign.scenario(id);
@@ -73,7 +80,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .iter()
                 .map(|&n| positions(&s, n).map_or((f64::INFINITY, 0), |x| worst(&x, &reference)))
                 .collect();
-            Some((id, worst(&reference, &finer), errors))
+            Some(RunErrors {
+                id,
+                reference: worst(&reference, &finer),
+                errors,
+            })
         })
         .collect();
     println!(
@@ -82,21 +93,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         results.len(),
         first + runs
     );
-    let (id, (e, k), _) = results
+    let RunErrors {
+        id,
+        reference: (e, k),
+        ..
+    } = results
         .iter()
-        .max_by(|a, b| a.1.0.total_cmp(&b.1.0))
+        .max_by(|a, b| a.reference.0.total_cmp(&b.reference.0))
         .ok_or("no run")?;
     println!(
         "reference: RK4 at {fine} against {}: worst {e:.3e} m (run {id}, sample {k})",
         2 * fine
     );
     for (j, n) in counts.iter().enumerate() {
-        let (id, _, errs) = results
+        let run = results
             .iter()
-            .max_by(|a, b| a.2[j].0.total_cmp(&b.2[j].0))
+            .max_by(|a, b| a.errors[j].0.total_cmp(&b.errors[j].0))
             .ok_or("no run")?;
-        let (e, k) = errs[j];
-        let over = |tol: f64| results.iter().filter(|r| r.2[j].0 > tol).count();
+        let (id, (e, k)) = (run.id, run.errors[j]);
+        let over = |tol: f64| results.iter().filter(|r| r.errors[j].0 > tol).count();
         println!(
             "substeps {n:>3}: worst max|dx| = {e:.3e} m (run {id}, sample {k}), margin {:.2}; \
              runs over the tolerance {}, over half of it {}",
