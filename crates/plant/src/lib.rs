@@ -5,8 +5,8 @@
 //! near 3.8e3 rad/s) and the reduced closed loop of eq. 18 ([`ReducedPlant`]), both behind
 //! the one-method [`Plant`] trait. [`ClosedLoop`] adds the square-wave command, its prefilter,
 //! a fault and the fixed-step integrator, and advances one sample period at a time;
-//! [`FullLanes`] advances many full-plant loops at once in SIMD lanes, with the same results
-//! bit for bit. [`reference_runs`] holds the runs the tests and examples check them on.
+//! [`FullLanes`] and [`ReducedLanes`] advance many loops of either plant at once in SIMD
+//! lanes, with the same results bit for bit. [`reference_runs`] holds the runs the tests and examples check them on.
 //!
 //! ```
 //! use eha_plant::{AeroLoad, ClosedLoop, FullPlant, Params, Prefilter, SquareWave};
