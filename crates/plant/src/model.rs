@@ -279,7 +279,7 @@ impl ReducedPlant {
             k: self.k,
             c: self.c,
             f_v: self.params.f_v,
-            m: self.params.m,
+            inv_m: 1.0 / self.params.m,
         }
     }
 }
@@ -290,9 +290,9 @@ impl ReducedPlant {
 /// `c' = c + (m_F - 1) F_V` and extra load `F_x` ([`ReducedCoefficients::effect_terms`]), and
 /// the load from [`AeroLoad::force`] (its one definition). Branches only as selects (and the
 /// load's own), so that a loop over lanes vectorises the very same arithmetic: a lane's
-/// results are the scalar loop's, bit for bit. The arithmetic is the order the scalar
-/// derivative always had (one division by `M`, no fused operations), so folding it into this
-/// kernel changed no result.
+/// results are the scalar loop's, bit for bit. The force is multiplied by `1/M` rather than
+/// divided by `M`: a division's latency on every RK4 stage bounded the lanes' loop, and the
+/// product differs from the quotient by at most an ulp of `v'`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReducedCoefficients {
     /// Closed-loop stiffness `k`, N/m.
@@ -301,8 +301,8 @@ pub struct ReducedCoefficients {
     pub c: f64,
     /// Viscous friction `F_V`, N s/m (what a friction fault multiplies).
     pub f_v: f64,
-    /// Moving mass `M`, kg.
-    pub m: f64,
+    /// `1 / M`, 1/kg.
+    pub inv_m: f64,
 }
 
 impl ReducedCoefficients {
@@ -325,7 +325,7 @@ impl ReducedCoefficients {
         (c, f_x): (f64, f64),
     ) -> [f64; 2] {
         let force = self.k * (x_r - x) - c * v - load.force(x, v) - f_x;
-        let v_dot = force / self.m;
+        let v_dot = force * self.inv_m;
         if locked { [0.0, 0.0] } else { [v, v_dot] }
     }
 
@@ -336,7 +336,7 @@ impl ReducedCoefficients {
     #[inline(always)]
     pub fn holds_at_rest(&self, load: &AeroLoad, x: f64, x_r: f64, terms: (f64, f64)) -> bool {
         let [_, net] = self.rates(load, (x, 0.0), x_r, false, terms);
-        holds_at_rest(net, load.stiction(x) / self.m)
+        holds_at_rest(net, load.stiction(x) * self.inv_m)
     }
 }
 
@@ -356,7 +356,7 @@ impl Plant<2> for ReducedPlant {
 
     #[inline(always)]
     fn stiction(&self, z: &ReducedState) -> f64 {
-        self.load.stiction(z[0]) / self.params.m
+        self.load.stiction(z[0]) * self.coefficients().inv_m
     }
 }
 

@@ -131,7 +131,7 @@ pub struct ReducedLanes<const L: usize> {
     k: [f64; L],
     c: [f64; L],
     f_v: [f64; L],
-    m: [f64; L],
+    inv_m: [f64; L],
     half_stroke: [f64; L],
     /// Every lane's load as given.
     loads: [AeroLoad; L],
@@ -218,7 +218,7 @@ impl<const L: usize> ReducedLanes<L> {
             k: [ic.k; L],
             c: [ic.c; L],
             f_v: [ic.f_v; L],
-            m: [ic.m; L],
+            inv_m: [ic.inv_m; L],
             half_stroke: [idle.half_stroke(); L],
             loads: [idle.load; L],
             paper_form: runs.iter().all(|r| paper_form(&r.plant.load)),
@@ -263,7 +263,7 @@ impl<const L: usize> ReducedLanes<L> {
         };
         for (i, run) in runs.iter().enumerate() {
             let c = run.plant.coefficients();
-            (lanes.k[i], lanes.c[i], lanes.f_v[i], lanes.m[i]) = (c.k, c.c, c.f_v, c.m);
+            (lanes.k[i], lanes.c[i], lanes.f_v[i], lanes.inv_m[i]) = (c.k, c.c, c.f_v, c.inv_m);
             lanes.half_stroke[i] = run.plant.half_stroke();
             lanes.loads[i] = run.plant.load;
             lanes.k_aero[i] = run.plant.load.k_aero;
@@ -361,7 +361,7 @@ impl<const L: usize> ReducedLanes<L> {
             k: self.k[i],
             c: self.c[i],
             f_v: self.f_v[i],
-            m: self.m[i],
+            inv_m: self.inv_m[i],
         }
     }
 
