@@ -40,7 +40,9 @@ impl Plant<2> for Divided {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let path = args.first().ok_or("usage: reduced_rounding CAMPAIGN.toml [runs [substeps]]")?;
+    let path = args
+        .first()
+        .ok_or("usage: reduced_rounding CAMPAIGN.toml [runs [substeps]]")?;
     let runs: u64 = args.get(1).map_or(Ok(100), |s| s.parse())?;
     let campaign = Campaign::load(Path::new(path))?;
     let substeps = match args.get(2) {
@@ -69,7 +71,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (id, dx, dv)
         })
         .collect();
-    let (id, dx, _) = worst.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1)).ok_or("no run")?;
+    let (id, dx, _) = worst
+        .iter()
+        .copied()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .ok_or("no run")?;
     let dv = worst.iter().map(|w| w.2).fold(0.0, f64::max);
     let moved = worst.iter().filter(|w| w.1 > 0.0).count();
     println!(
