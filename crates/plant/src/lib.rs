@@ -5,8 +5,8 @@
 //! near 3.8e3 rad/s) and the reduced closed loop of eq. 18 ([`ReducedPlant`]), both behind
 //! the one-method [`Plant`] trait. [`ClosedLoop`] adds the square-wave command, its prefilter,
 //! a fault and the fixed-step integrator, and advances one sample period at a time;
-//! [`FullLanes`] advances many full-plant loops at once in SIMD lanes, with the same results
-//! bit for bit. [`reference_runs`] holds the runs the tests and examples check them on.
+//! [`FullLanes`] and [`ReducedLanes`] advance many loops of either plant at once in SIMD
+//! lanes, with the same results bit for bit. [`reference_runs`] holds the runs the tests and examples check them on.
 //!
 //! ```
 //! use eha_plant::{AeroLoad, ClosedLoop, FullPlant, Params, Prefilter, SquareWave};
@@ -34,10 +34,10 @@ mod rk4;
 pub use closed_loop::{ClosedLoop, Divergence, DivergenceReason};
 pub use command::{Prefilter, SquareWave};
 pub use fault::{Effect, Fault, FaultKind, Phase};
-pub use lanes::{FullLanes, LaneRun};
+pub use lanes::{FullLanes, LaneRun, ReducedLanes, ReducedRun};
 pub use lawson::{Integrator, TABLE_POINTS};
 pub use model::{
     FullCoefficients, FullPlant, FullState, LAWSON_REMAINDER_FORCE, LAWSON_SMOOTH_STIFFNESS, Plant,
-    ReducedPlant, ReducedState,
+    ReducedCoefficients, ReducedPlant, ReducedState,
 };
 pub use params::{AeroLoad, LoadForm, Params, Reduced, holds_at_rest, sgn};
