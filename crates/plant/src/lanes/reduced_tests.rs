@@ -1,5 +1,5 @@
 use super::*;
-use crate::ClosedLoop;
+use crate::{ClosedLoop, LoadForm};
 use crate::reference_runs::bench_like_runs;
 
 const T_S: f64 = 1e-3;
@@ -120,7 +120,8 @@ fn paper_form_runs() -> Vec<ReducedRun> {
     runs
 }
 
-/// [`paper_form_runs`] and loads of other forms: `alpha != 1`, a smoothed sign, both.
+/// [`paper_form_runs`] and loads of other forms: `alpha != 1`, a smoothed sign, both, the
+/// restoring form.
 fn mixed_runs() -> Vec<ReducedRun> {
     let mut runs = paper_form_runs();
     let power = AeroLoad {
@@ -128,8 +129,16 @@ fn mixed_runs() -> Vec<ReducedRun> {
         alpha: 1.1,
         f_0: 300.0,
         v_s: 0.0,
+        form: LoadForm::Eq19,
     };
     runs.push(with_load(&runs[11], power));
+    runs.push(with_load(
+        &runs[4],
+        AeroLoad {
+            form: LoadForm::Restoring,
+            ..power
+        },
+    ));
     runs.push(with_load(&runs[2], AeroLoad { v_s: 1e-3, ..power }));
     runs.push(with_load(
         &runs[6],
