@@ -365,66 +365,61 @@ impl Campaign {
     }
 }
 
-/// What `integrator = "auto"` needs to know of a campaign's box: the plant, whether every
-/// run's load has a form Lawson RK4 takes, and the largest `K_aero` the box reaches.
+/// What `integrator = "auto"` needs to know of a campaign's box: the plant, and whether
+/// Lawson RK4 takes every run's load over the whole box ([`lawson_takes_the_load`]: any
+/// `alpha`, either form, a smoothed sign that is not too sharp, and a load in its remainder
+/// of at most [`LAWSON_REMAINDER_FORCE`] at the stroke's end, the restoring form with
+/// `alpha = 1` at any size).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Reach {
     pub plant: PlantKind,
-    /// Today the paper's form only: `alpha` fixed at 1 with the exact sign
-    /// (`FullPlant::fits_lanes`).
     pub lawson_load: bool,
-    /// N/m.
-    pub k_aero: f64,
 }
 
 /// One row of `auto`'s table: a scheme, and the box it was measured to meet the tolerances
-/// on (1e-8 m, 1e-4 of the peak pressure, against a converged solution).
+/// on (1e-8 m, 1e-4 of the peak pressure, every sample, against a converged solution).
 struct AutoRow {
     plant: PlantKind,
-    /// Only where the load has a form Lawson takes.
+    /// Only where Lawson RK4 takes the load.
     lawson_load: bool,
-    /// Up to this `K_aero`, N/m.
-    k_aero_max: f64,
     scheme: Integrator,
 }
 
 /// What `auto` picks: the first row whose box holds the campaign's, fastest first. Measured
 /// with `cargo run --release -p eha-campaign --example accuracy` (`docs/accuracy.md`, "What
 /// `auto` picks"):
-/// - Lawson (2 RK4 steps while ringing, midpoint otherwise), the fastest: its position error
-///   grows in proportion to `K_aero`, 7.9e-10 m at 500 N/m and 7.7e-9 m at 5 000 N/m, where
-///   the pressure misses (1.2e-4 of the peak); `|F_0|` up to 2 000 N changes little.
-/// - RK4 at 16 substeps: any load form and `K_aero` up to 5e4 N/m (hinge loads) with margins
-///   of 4 or more on both, and the reduced plant (non-stiff).
+/// - Lawson (2 RK4 steps while ringing, midpoint otherwise), the fastest, where it takes the
+///   load. The bound on the load in its remainder is what makes it accurate: its position
+///   error grows in proportion to `K_aero`, 7.9e-10 m at 500 N/m and 7.7e-9 m at 5 000 N/m
+///   with the paper's form, where the pressure misses (1.2e-4 of the peak), so eq. 19 hinge
+///   loads go to RK4; the restoring form's tangent is in Lawson's linear part, so restoring
+///   hinge loads with `alpha = 1` meet the tolerances under Lawson (margin 2.7 on pressure).
+/// - RK4 at 16 substeps: the full plant with any load form and `K_aero` up to 5e4 N/m (hinge
+///   loads), margins of 4 or more on both.
+/// - RK4 at 3 substeps for the reduced plant (non-stiff): position margin 7.2 over 100 runs of
+///   the bench box, where 2 substeps leave 1.4; 66 at 4 substeps on hinge loads.
 const AUTO: [AutoRow; 3] = [
     AutoRow {
         plant: PlantKind::Full,
         lawson_load: true,
-        k_aero_max: 500.0,
         scheme: Integrator::LAWSON,
     },
     AutoRow {
         plant: PlantKind::Full,
         lawson_load: false,
-        k_aero_max: f64::INFINITY,
         scheme: Integrator::RK4,
     },
     AutoRow {
         plant: PlantKind::Reduced,
         lawson_load: false,
-        k_aero_max: f64::INFINITY,
-        scheme: Integrator::RK4,
+        scheme: Integrator::Rk4 { substeps: 3 },
     },
 ];
 
 /// The scheme `integrator = "auto"` picks for a campaign that reaches `reach` ([`AUTO`]).
 pub(crate) fn auto(reach: Reach) -> Integrator {
     AUTO.iter()
-        .find(|row| {
-            row.plant == reach.plant
-                && (reach.lawson_load || !row.lawson_load)
-                && reach.k_aero <= row.k_aero_max
-        })
+        .find(|row| row.plant == reach.plant && (reach.lawson_load || !row.lawson_load))
         .map_or(Integrator::RK4, |row| row.scheme)
 }
 
@@ -436,7 +431,6 @@ fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'st
     let reach = Reach {
         plant,
         lawson_load: lawson_takes_the_load(spec).is_ok(),
-        k_aero: spec.load.k_aero.0.max_abs(),
     };
     let lawson_applies = plant == PlantKind::Full && reach.lawson_load;
     let (lawson, default) = match sim.integrator.as_str() {

@@ -316,18 +316,32 @@ fn mutated_files_never_panic() {
 /// reduced plant); a campaign file resolves through it.
 #[test]
 fn auto_follows_its_table() {
-    let reach = |plant, lawson_load, k_aero| Reach {
-        plant,
-        lawson_load,
-        k_aero,
-    };
+    let reach = |plant, lawson_load| Reach { plant, lawson_load };
     let full = PlantKind::Full;
-    assert_eq!(auto(reach(full, true, 5.0)), Integrator::LAWSON);
-    assert_eq!(auto(reach(full, true, 500.0)), Integrator::LAWSON);
-    assert_eq!(auto(reach(full, true, 501.0)), Integrator::RK4);
-    assert_eq!(auto(reach(full, true, 5e4)), Integrator::RK4);
-    assert_eq!(auto(reach(full, false, 5.0)), Integrator::RK4);
-    assert_eq!(auto(reach(PlantKind::Reduced, true, 5.0)), Integrator::RK4);
+    assert_eq!(auto(reach(full, true)), Integrator::LAWSON);
+    assert_eq!(auto(reach(full, false)), Integrator::RK4);
+    let reduced = Integrator::Rk4 { substeps: 3 };
+    assert_eq!(auto(reach(PlantKind::Reduced, true)), reduced);
+    assert_eq!(auto(reach(PlantKind::Reduced, false)), reduced);
+    // The load's size decides through `lawson_takes_the_load`: 100 N at the stroke's end is
+    // 400 N/m with the paper's form (alpha = 1, L/2 = 0.25 m).
+    let bench = with_auto(include_str!("../../../campaigns/bench.toml"));
+    let k_aero = "k_aero = { dist = \"uniform\", min = 2.0, max = 5.0 }";
+    let at = |k: &str| {
+        let text = bench.replace(k_aero, &format!("k_aero = {k}"));
+        assert_ne!(text, bench);
+        parse(&text).unwrap().scenario(0).integrator
+    };
+    assert_eq!(at("400.0"), Integrator::LAWSON);
+    assert_eq!(at("401.0"), Integrator::RK4);
+    let restoring = |text: &str| text.replacen("[load]", "[load]\nform = \"restoring\"", 1);
+    assert_eq!(
+        parse(&restoring(&bench.replace(k_aero, "k_aero = 5e4")))
+            .unwrap()
+            .scenario(0)
+            .integrator,
+        Integrator::LAWSON
+    );
     let hinge = hinge_campaign();
     let integrator = parse(&hinge).unwrap().scenario(0).integrator;
     assert_eq!(integrator, Integrator::RK4);
@@ -386,6 +400,8 @@ fn auto_meets_the_tolerances_on_each_shipped_campaigns_first_runs() {
     let mut campaigns: Vec<(&str, String)> =
         shipped.iter().map(|(n, t)| (*n, with_auto(t))).collect();
     campaigns.push(("hinge", hinge_campaign()));
+    let restoring = hinge_campaign().replacen("[load]", "[load]\nform = \"restoring\"", 1);
+    campaigns.push(("restoring hinge", restoring));
     let reduced = with_auto(shipped[1].1).replace("plant = \"full\"", "plant = \"reduced\"");
     campaigns.push(("reduced bench", reduced));
     for (name, text) in &campaigns {
