@@ -176,7 +176,7 @@ impl AeroLoad {
 
     /// The load jumps with the sign of `v`: eq. 19 with the exact sign (`v_s` not above
     /// zero, NaN included), the only load under which a rod can stick.
-    #[inline]
+    #[inline(always)]
     pub fn exact_sign(&self) -> bool {
         self.form == LoadForm::Eq19 && (self.v_s <= 0.0 || self.v_s.is_nan())
     }
@@ -193,7 +193,9 @@ impl AeroLoad {
     }
 
     /// The load force in N at rod position `x` (m) and velocity `v` (m/s).
-    #[inline]
+    // Always inlined: the reduced lanes call it per lane and stage, and a call there stops
+    // the loop from vectorising (and from folding the paper's form into constants).
+    #[inline(always)]
     pub fn force(&self, x: f64, v: f64) -> f64 {
         if self.k_aero == 0.0 {
             return self.f_0;
@@ -212,7 +214,7 @@ impl AeroLoad {
     /// at rest (the sliding mode of the exact sign; spec section 3, `docs/accuracy.md`, "Rest
     /// under the load"). Zero with a smoothed sign, which has no jump at `v = 0`, and for the
     /// restoring form, which does not depend on `v`.
-    #[inline]
+    #[inline(always)]
     pub fn stiction(&self, x: f64) -> f64 {
         if !self.exact_sign() || self.k_aero == 0.0 {
             return 0.0;
