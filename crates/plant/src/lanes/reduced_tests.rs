@@ -1,6 +1,6 @@
 use super::*;
-use crate::{ClosedLoop, LoadForm};
 use crate::reference_runs::bench_like_runs;
+use crate::{ClosedLoop, LoadForm};
 
 const T_S: f64 = 1e-3;
 
