@@ -120,7 +120,7 @@ fn between_points(
     let gamma = f64::from_bits(next.to_bits() + 1);
     let bound = |g: f64| wilson95(runs_with(g), n).map_or(f64::NAN, |w| w.2);
     Ok(format!(
-        "smallest gamma {gamma}, exact for these {n} runs ({} alarm falsely at it and above, \
+        "smallest gamma {gamma}, exact for these {n} runs ({} of them alarm falsely at it, \
          P(false alarm) <= {:.4}; at the float below it {} do, <= {:.4}); {} rounded up to 4 \
          digits (at most 0.1 % above)",
         runs_with(gamma),

@@ -480,16 +480,22 @@ fn integrator(spec: &CampaignSpec, plant: PlantKind) -> Result<Integrator, (&'st
 }
 
 /// Lawson RK4 takes every run's load ([`eha_plant::FullPlant::fits_lawson`]) over the
-/// campaign's whole box, or the reason it may not: only a smoothed sign can be too sharp, and
-/// its stiffness `K_aero (L/2)^alpha T_s / (M v_s)` is bounded with the box's largest
-/// `K_aero`, the exponent that makes `(L/2)^alpha` largest and the smallest mass.
+/// campaign's whole box, or the reason it may not. Two bounds, each taken where the box makes
+/// it largest (the largest `K_aero`, the exponent that makes `(L/2)^alpha` largest, the
+/// smallest mass): the load its remainder carries at the stroke's end, `K_aero (L/2)^alpha`
+/// (none for the restoring form with `alpha = 1`, whose tangent is in the linear part), and a
+/// smoothed sign's stiffness `K_aero (L/2)^alpha T_s / (M v_s)`.
 fn lawson_takes_the_load(spec: &CampaignSpec) -> Result<(), String> {
     let load = &spec.load;
     let (a_lo, a_hi) = load.alpha.0.support();
     let k_max = load.k_aero.0.max_abs();
-    let linear = load.form == "restoring" && (a_lo, a_hi) == (1.0, 1.0);
-    let half = 0.5 * spec.nominal.l.unwrap_or(Params::default().l);
+    let mut params = Params::default();
+    for (name, value) in param_overrides(spec) {
+        *param_mut(&mut params, name) = value;
+    }
+    let half = 0.5 * params.l;
     let reach = k_max * half.powf(a_lo).max(half.powf(a_hi));
+    let linear = load.form == "restoring" && (a_lo, a_hi) == (1.0, 1.0);
     if !linear && reach > LAWSON_REMAINDER_FORCE {
         return Err(format!(
             "a load of up to {reach:.0} N at the stroke's end (K_aero (L/2)^alpha) in Lawson \
@@ -500,17 +506,8 @@ fn lawson_takes_the_load(spec: &CampaignSpec) -> Result<(), String> {
     if load.form == "restoring" || load.v_s <= 0.0 {
         return Ok(());
     }
-    let mut params = Params::default();
-    for (name, value) in param_overrides(spec) {
-        *param_mut(&mut params, name) = value;
-    }
-    let (m_min, l_max) = (
-        spec.truth.m.as_ref().map_or(params.m, |d| d.0.support().0),
-        params.l,
-    );
-    let half = 0.5 * l_max;
-    let reach = half.powf(a_lo).max(half.powf(a_hi));
-    let stiffness = k_max * reach * spec.simulation.t_s / (m_min * load.v_s);
+    let m_min = spec.truth.m.as_ref().map_or(params.m, |d| d.0.support().0);
+    let stiffness = reach * spec.simulation.t_s / (m_min * load.v_s);
     if stiffness <= LAWSON_SMOOTH_STIFFNESS {
         Ok(())
     } else {
