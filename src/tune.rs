@@ -252,7 +252,9 @@ mod tests {
         // Wilson's upper bound for 10 runs: 0.28 at none, 0.40 at one, 0.51 at two.
         let line = between_points(&runs, DetectorId::Pi, 1, &rows, 0.45).unwrap();
         assert!(
-            line.starts_with("smallest gamma 1.5000000000000002, exact for these 10 runs (1 alarm"),
+            line.starts_with(
+                "smallest gamma 1.5000000000000002, exact for these 10 runs (1 of them alarm"
+            ),
             "{line}"
         );
         assert!(line.contains("1.501 rounded up"), "{line}");
