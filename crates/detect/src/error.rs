@@ -64,6 +64,39 @@ pub enum DetectError {
     /// The eigenvalue iteration for the error dynamics did not converge.
     #[error("eigenvalues of the error dynamics did not converge")]
     Eigenvalues,
+    /// A matrix of a linear detector has the wrong shape for the others.
+    #[error(
+        "{name} must be {rows} x {cols} (the filter has {order} states), got {got_rows} x {got_cols}"
+    )]
+    Shape {
+        /// Which matrix (`a`, `b`, `c`, `d`).
+        name: &'static str,
+        /// The shape it must have.
+        rows: usize,
+        cols: usize,
+        /// The shape it has.
+        got_rows: usize,
+        got_cols: usize,
+        /// The filter's state dimension, read off `a`.
+        order: usize,
+    },
+    /// A linear detector has more states than the kernel holds.
+    #[error("the filter has {order} states, more than the {max} a detector may have")]
+    TooManyStates {
+        /// The filter's state dimension.
+        order: usize,
+        /// [`crate::MAX_STATES`].
+        max: usize,
+    },
+    /// A discrete filter that is not asymptotically stable: its estimate would not forget its
+    /// initial state, or would grow without bound.
+    #[error(
+        "the filter is not stable: the spectral radius of its discrete a is {spectral_radius} (must be below 1)"
+    )]
+    Unstable {
+        /// Largest eigenvalue modulus of the discrete `A`.
+        spectral_radius: f64,
+    },
 }
 
 /// `value`, if it is finite and strictly positive.

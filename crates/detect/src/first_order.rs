@@ -1,7 +1,9 @@
 //! The paper's first-order residual generator (eq. 11).
 
 use crate::error::{DetectError, positive};
-use crate::{DesignModel, Detector};
+use nalgebra::DMatrix;
+
+use crate::{DesignModel, Detector, LinearDetector, StateSpace};
 
 /// Settings of the [`FirstOrder`] residual generator.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,6 +76,24 @@ impl FirstOrder {
     }
 }
 
+impl FirstOrder {
+    /// The generator as the one [`LinearDetector`] kernel: `r_{k+1} = (1 - b) r_k + b y_k -
+    /// b u_k` with `b` the blend, `F_hat_k = -k r_k`. The same filter as
+    /// [`Detector::update`] below with the terms regrouped: estimates agree to rounding
+    /// (`linear_form_is_the_generator`).
+    pub fn detector(&self) -> Result<LinearDetector, DetectError> {
+        let b = self.blend;
+        LinearDetector::new(&StateSpace {
+            a: DMatrix::from_element(1, 1, 1.0 - b),
+            b: DMatrix::from_row_slice(1, 2, &[b, -b]),
+            c: DMatrix::from_element(1, 1, -self.stiffness),
+            d: DMatrix::zeros(1, 2),
+        })
+    }
+}
+
+/// The textbook form of the generator, kept as the reference the [`LinearDetector`] form is
+/// tested against; campaigns run the latter.
 impl Detector for FirstOrder {
     #[inline]
     fn update(&mut self, y: f64, u: f64) -> f64 {
@@ -128,6 +148,20 @@ mod tests {
             let expected = -stiffness * -(-20.0 * i as f64 * T_S).exp_m1();
             assert!((load - expected).abs() < 1e-12 * stiffness, "sample {i}");
         }
+    }
+
+    #[test]
+    fn linear_form_is_the_generator() {
+        let mut reference = paper_detector();
+        let mut linear = reference.detector().unwrap();
+        let mut worst = 0.0f64;
+        for k in 0..20_000 {
+            let u = if (k / 2_500) % 2 == 0 { 0.2 } else { 0.0 };
+            let y = 0.99 * u + 1e-4 * ((k as f64) * 0.7).sin();
+            worst = worst.max((reference.update(y, u) - linear.update(y, u)).abs());
+        }
+        // Rounding of k r with r up to 0.2 m: a few ulp of 5e4 N.
+        assert!(worst < 1e-9, "largest difference {worst:e} N");
     }
 
     #[test]

@@ -43,11 +43,13 @@
 mod error;
 mod first_order;
 mod kalman;
+mod linear;
 mod pi_observer;
 
 pub use error::DetectError;
 pub use first_order::{FirstOrder, FirstOrderSettings};
 pub use kalman::{riccati_residual, solve_dare, zoh};
+pub use linear::{LinearDetector, MAX_STATES, StateSpace};
 pub use nalgebra::Complex;
 pub use pi_observer::{KalmanWeights, PiObserver};
 

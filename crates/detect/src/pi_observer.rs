@@ -1,10 +1,10 @@
 //! The paper's PI observer (eq. 4-5) with a steady-state Kalman gain.
 
-use nalgebra::{Complex, Matrix3, RowVector3, Vector3};
+use nalgebra::{Complex, DMatrix, Matrix3, RowVector3, Vector3};
 
 use crate::error::{DetectError, non_negative, positive};
 use crate::kalman::{eigenvalues, error_dynamics, filter_gain, solve_dare, zoh};
-use crate::{DesignModel, Detector};
+use crate::{DesignModel, Detector, LinearDetector, StateSpace};
 
 /// Noise intensities that set the PI observer's Kalman gain. They are tuning knobs rather
 /// than measured noise: the ratio `q_d / r_y` sets how fast the disturbance estimate follows.
@@ -136,6 +136,28 @@ impl PiObserver {
     }
 }
 
+impl PiObserver {
+    /// The observer as the one [`LinearDetector`] kernel, with the a-priori estimate `z-` as
+    /// its state: `A = Phi (I - L C)`, `B = (Phi L, Gamma)`, and the estimate
+    /// `F_hat = -k d_0+ = -k (z-_2 + L_2 (y - z-_0))`, so `C = (k L_2, 0, -k)`,
+    /// `D = (-k L_2, 0)`. The same filter as [`Detector::update`] below, with the products
+    /// formed once: estimates agree to rounding (`linear_form_is_the_observer`).
+    pub fn detector(&self) -> Result<LinearDetector, DetectError> {
+        let k = self.stiffness;
+        let phi_l = self.phi * self.gain;
+        let a = self.phi * (Matrix3::identity() - self.gain * output());
+        let l2 = self.gain.z;
+        LinearDetector::new(&StateSpace {
+            a: DMatrix::from_fn(3, 3, |r, c| a[(r, c)]),
+            b: DMatrix::from_fn(3, 2, |r, c| if c == 0 { phi_l[r] } else { self.gamma[r] }),
+            c: DMatrix::from_row_slice(1, 3, &[k * l2, 0.0, -k]),
+            d: DMatrix::from_row_slice(1, 2, &[-k * l2, 0.0]),
+        })
+    }
+}
+
+/// The textbook form of the observer (measurement update, estimate, time update), kept as the
+/// reference the [`LinearDetector`] form is tested against; campaigns run the latter.
 impl Detector for PiObserver {
     #[inline]
     fn update(&mut self, y: f64, u: f64) -> f64 {
@@ -234,6 +256,26 @@ mod tests {
         let posterior = prior + gain * (y1 - prior.x);
         let second = observer.update(y1, u1);
         assert!((second + stiffness * posterior.z).abs() < 1e-12 * second.abs());
+    }
+
+    #[test]
+    fn linear_form_is_the_observer() {
+        let mut reference = paper_observer();
+        let mut linear = reference.detector().unwrap();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut worst = 0.0f64;
+        for k in 0..20_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let noise = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            let u = if (k / 2_500) % 2 == 0 { 0.2 } else { 0.0 };
+            let y = 0.99 * u + 1e-4 * noise;
+            let (want, got) = (reference.update(y, u), linear.update(y, u));
+            worst = worst.max((want - got).abs());
+        }
+        // Rounding of sums of terms of k * 0.2 m = 5e4 N: a few ulp of that.
+        assert!(worst < 1e-9, "largest difference {worst:e} N");
     }
 
     #[test]
