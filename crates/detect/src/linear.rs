@@ -217,6 +217,8 @@ impl LinearDetector {
 }
 
 impl Detector for LinearDetector {
+    // Index loops, written as the lanes write theirs, so that both sum in the same order.
+    #[allow(clippy::needless_range_loop)]
     #[inline]
     fn update(&mut self, y: f64, u: f64) -> f64 {
         let n = self.order;
