@@ -13,13 +13,13 @@ use std::hint::black_box;
 
 use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
-use eha_detect::Detector;
+use eha_detect::{Detector, LinearDetector};
 use eha_plant::reference_runs::bench_like_runs;
 use eha_plant::{
     AeroLoad, ClosedLoop, Effect, FullLanes, FullPlant, Integrator, LaneRun, LoadForm, Plant,
     ReducedLanes, ReducedPlant, ReducedRun,
 };
-use eha_sim::{AnyDetector, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region};
+use eha_sim::{DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region};
 use eha_sim::{Scenario, Scorer};
 
 /// The paper's run on `plant`, opaque to the optimiser.
@@ -264,7 +264,7 @@ fn feed(s: &Scenario, detectors: &Detectors) -> Feed {
     Feed { inputs, scored }
 }
 
-fn detector(detectors: &Detectors, id: DetectorId) -> AnyDetector {
+fn detector(detectors: &Detectors, id: DetectorId) -> LinearDetector {
     let (_, d) = detectors
         .list
         .iter()

@@ -1,7 +1,9 @@
-//! The detectors a run scores, built once per campaign and cloned into each run.
+//! The detectors a run scores, built once per campaign and cloned into each run. Each is a
+//! [`LinearDetector`], the one kernel every detector is run through, per run and in the lanes.
 
 use eha_detect::{
-    DesignModel, DetectError, Detector, FirstOrder, FirstOrderSettings, KalmanWeights, PiObserver,
+    DesignModel, DetectError, FirstOrder, FirstOrderSettings, KalmanWeights, LinearDetector,
+    PiObserver,
 };
 use eha_plant::Params;
 
@@ -30,28 +32,6 @@ impl DetectorId {
     }
 }
 
-/// Any of the detectors, dispatched statically (one match per sample, no allocation).
-/// A new detector is a new variant here and in [`DetectorId`].
-#[derive(Clone, Debug)]
-#[allow(
-    clippy::large_enum_variant,
-    reason = "a bank holds one of each; boxing would add a pointer chase per sample"
-)]
-pub enum AnyDetector {
-    Pi(PiObserver),
-    Fo(FirstOrder),
-}
-
-impl Detector for AnyDetector {
-    #[inline]
-    fn update(&mut self, y: f64, u: f64) -> f64 {
-        match self {
-            AnyDetector::Pi(d) => d.update(y, u),
-            AnyDetector::Fo(d) => d.update(y, u),
-        }
-    }
-}
-
 /// Settings of both detectors, as a campaign file gives them.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct DetectorSettings {
@@ -63,7 +43,7 @@ pub struct DetectorSettings {
 /// perturbed plant: the detectors in the aircraft do not know the perturbation).
 #[derive(Clone, Debug)]
 pub struct Detectors {
-    pub list: Vec<(DetectorId, AnyDetector)>,
+    pub list: Vec<(DetectorId, LinearDetector)>,
 }
 
 impl Detectors {
@@ -83,11 +63,11 @@ impl Detectors {
             list: vec![
                 (
                     DetectorId::Pi,
-                    AnyDetector::Pi(PiObserver::new(design, settings.pi, t_s)?),
+                    PiObserver::new(design, settings.pi, t_s)?.detector()?,
                 ),
                 (
                     DetectorId::Fo,
-                    AnyDetector::Fo(FirstOrder::new(design, settings.first_order, t_s)?),
+                    FirstOrder::new(design, settings.first_order, t_s)?.detector()?,
                 ),
             ],
         })

@@ -28,7 +28,7 @@ mod score;
 mod trace;
 
 pub use decision::{Decision, Grid, LoadBounds};
-pub use detectors::{AnyDetector, DetectorId, DetectorSettings, Detectors};
+pub use detectors::{DetectorId, DetectorSettings, Detectors};
 pub use lanes::{BATCH, run_batch};
 pub use run::{DetectorOutcome, Outcome, run};
 pub use scenario::{PlantKind, Scenario};

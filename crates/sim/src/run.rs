@@ -1,14 +1,14 @@
 //! One run: the truth closed loop, the measurement, the detectors and the scoring, sample by
 //! sample.
 
-use eha_detect::Detector;
+use eha_detect::{Detector, LinearDetector};
 use eha_plant::{
     ClosedLoop, Divergence, FullLanes, FullPlant, Integrator, LaneRun, Phase, Plant, ReducedPlant,
     ReducedRun,
 };
 
 use crate::decision::Grid;
-use crate::detectors::{AnyDetector, DetectorId, Detectors};
+use crate::detectors::{DetectorId, Detectors};
 use crate::noise::Noise;
 use crate::scenario::{PlantKind, Scenario};
 use crate::score::{Region, Score, Scorer};
@@ -233,7 +233,7 @@ fn drive(
 /// lane-batched run ([`crate::run_batch`]) does the same in lanes, with the same [`Noise`]
 /// and [`Scorer`]'s grid points, so the two give the same outcome.
 struct Observer {
-    bank: Vec<(DetectorId, AnyDetector)>,
+    bank: Vec<(DetectorId, LinearDetector)>,
     scorers: Vec<Scorer>,
     noise: Noise,
     healthy_samples: u64,

@@ -1,35 +1,27 @@
 //! The campaign's detectors for [`BATCH`] runs at once, one run per SIMD lane: the arithmetic
-//! of [`PiObserver`] and [`FirstOrder`] in the same order, so each lane's estimates are those
-//! of the run's own detector bit for bit (`lanes_are_the_detectors_bit_for_bit`).
+//! of [`LinearDetector::update`] in the same order, so each lane's estimates are those of the
+//! run's own detector bit for bit (`lanes_are_the_detectors_bit_for_bit`).
+//!
+//! Every detector is one [`LinearDetector`], so one loop serves them all: each sum runs over
+//! the filter's order with the lane index innermost, which vectorises whatever the order.
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
-use eha_detect::{FirstOrder, PiObserver};
+use eha_detect::{LinearDetector, MAX_STATES};
 
 use super::BATCH;
-use crate::detectors::{AnyDetector, Detectors};
+use crate::detectors::Detectors;
 
-/// One detector of the campaign, for every lane: its design (shared) and state (per lane).
+/// One detector of the campaign, for every lane: its matrices (shared) and state (per lane).
 #[derive(Clone, Debug)]
-#[allow(
-    clippy::large_enum_variant,
-    reason = "a campaign has one of each; boxing would add a pointer chase per sample"
-)]
-enum Bank {
-    Pi {
-        /// `Phi` by rows, `Gamma`, the gain `L`, `-k`.
-        phi: [[f64; 3]; 3],
-        gamma: [f64; 3],
-        gain: [f64; 3],
-        neg_stiffness: f64,
-        /// A-priori estimate `z-`, component by component.
-        prior: [[f64; BATCH]; 3],
-    },
-    Fo {
-        blend: f64,
-        neg_stiffness: f64,
-        residual: [f64; BATCH],
-    },
+struct Bank {
+    order: usize,
+    a: [[f64; MAX_STATES]; MAX_STATES],
+    b: [[f64; 2]; MAX_STATES],
+    c: [f64; MAX_STATES],
+    d: [f64; 2],
+    /// `xi` component by component.
+    state: [[f64; BATCH]; MAX_STATES],
 }
 
 /// Every detector of a campaign in [`BATCH`] lanes.
@@ -41,14 +33,7 @@ pub(crate) struct DetectorLanes {
 impl DetectorLanes {
     /// The campaign's detectors, each lane starting where the campaign's copy stands.
     pub(crate) fn new(detectors: &Detectors) -> Self {
-        let banks = detectors
-            .list
-            .iter()
-            .map(|(_, detector)| match detector {
-                AnyDetector::Pi(d) => pi_bank(d),
-                AnyDetector::Fo(d) => fo_bank(d),
-            })
-            .collect();
+        let banks = detectors.list.iter().map(|(_, d)| bank(d)).collect();
         Self { banks }
     }
 
@@ -58,76 +43,121 @@ impl DetectorLanes {
     #[inline(always)]
     pub(crate) fn update(&mut self, y: &[f64; BATCH], u: &[f64; BATCH], out: &mut [[f64; BATCH]]) {
         for (bank, out) in self.banks.iter_mut().zip(out) {
-            match bank {
-                Bank::Pi {
-                    phi,
-                    gamma,
-                    gain,
-                    neg_stiffness,
-                    prior,
-                } => {
-                    let (phi, gamma, gain, k) = (*phi, *gamma, *gain, *neg_stiffness);
-                    let [p0, p1, p2] = prior;
-                    for i in 0..BATCH {
-                        // `PiObserver::update`: measurement update, estimate, time update.
-                        let e = y[i] - p0[i];
-                        let post = [
-                            p0[i] + gain[0] * e,
-                            p1[i] + gain[1] * e,
-                            p2[i] + gain[2] * e,
-                        ];
-                        let next = |r: usize| {
-                            phi[r][0] * post[0]
-                                + phi[r][1] * post[1]
-                                + phi[r][2] * post[2]
-                                + gamma[r] * u[i]
-                        };
-                        (p0[i], p1[i], p2[i]) = (next(0), next(1), next(2));
-                        out[i] = k * post[2];
-                    }
-                }
-                Bank::Fo {
-                    blend,
-                    neg_stiffness,
-                    residual,
-                } => {
-                    let (blend, k) = (*blend, *neg_stiffness);
-                    for i in 0..BATCH {
-                        // `FirstOrder::update`.
-                        out[i] = k * residual[i];
-                        residual[i] += blend * (y[i] - u[i] - residual[i]);
-                    }
+            let n = bank.order;
+            let xi = &bank.state;
+            // `LinearDetector::update`: F = C xi + D w, then xi = A xi + B w, each sum from 0.
+            let mut load = [0.0; BATCH];
+            for j in 0..n {
+                let c = bank.c[j];
+                for i in 0..BATCH {
+                    load[i] += c * xi[j][i];
                 }
             }
+            let [d_y, d_u] = bank.d;
+            for i in 0..BATCH {
+                load[i] += d_y * y[i];
+                load[i] += d_u * u[i];
+            }
+            *out = load;
+            let mut next = [[0.0; BATCH]; MAX_STATES];
+            for r in 0..n {
+                let row = &bank.a[r];
+                let sum = &mut next[r];
+                for j in 0..n {
+                    let a = row[j];
+                    for i in 0..BATCH {
+                        sum[i] += a * xi[j][i];
+                    }
+                }
+                let [b_y, b_u] = bank.b[r];
+                for i in 0..BATCH {
+                    sum[i] += b_y * y[i];
+                    sum[i] += b_u * u[i];
+                }
+            }
+            bank.state[..n].copy_from_slice(&next[..n]);
         }
     }
 }
 
-fn pi_bank(d: &PiObserver) -> Bank {
-    let (phi, gamma, gain, prior) = (d.phi(), d.gamma(), d.gain(), d.prior());
-    Bank::Pi {
-        phi: std::array::from_fn(|r| std::array::from_fn(|c| phi[(r, c)])),
-        gamma: gamma.into(),
-        gain: gain.into(),
-        neg_stiffness: -d.stiffness(),
-        prior: std::array::from_fn(|r| [prior[r]; BATCH]),
-    }
-}
-
-fn fo_bank(d: &FirstOrder) -> Bank {
-    Bank::Fo {
-        blend: d.blend(),
-        neg_stiffness: -d.stiffness(),
-        residual: [d.residual(); BATCH],
+fn bank(d: &LinearDetector) -> Bank {
+    Bank {
+        order: d.order(),
+        a: *d.a(),
+        b: *d.b(),
+        c: *d.c(),
+        d: d.d(),
+        state: std::array::from_fn(|j| [d.state()[j]; BATCH]),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detectors::DetectorSettings;
-    use eha_detect::Detector;
+    use crate::detectors::{DetectorId, DetectorSettings};
+    use eha_detect::{Detector, StateSpace};
     use eha_plant::Params;
+    use nalgebra::DMatrix;
+
+    /// A stable filter of order `n` with every entry of its matrices non-zero: a random `A`
+    /// scaled to spectral radius 0.95, random `B`, `C`, `D`.
+    fn filter(n: usize, next: &mut impl FnMut() -> f64) -> LinearDetector {
+        let a = DMatrix::from_fn(n, n, |_, _| next());
+        let radius = StateSpace {
+            a: a.clone(),
+            b: DMatrix::zeros(n, 2),
+            c: DMatrix::zeros(1, n),
+            d: DMatrix::zeros(1, 2),
+        }
+        .spectral_radius()
+        .unwrap();
+        let scale = if radius > 0.0 { 0.95 / radius } else { 1.0 };
+        LinearDetector::new(&StateSpace {
+            a: a * scale,
+            b: DMatrix::from_fn(n, 2, |_, _| next()),
+            c: DMatrix::from_fn(1, n, |_, _| 1e3 * next()),
+            d: DMatrix::from_fn(1, 2, |_, _| next()),
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn lanes_are_the_kernel_bit_for_bit_at_every_order() {
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let list: Vec<_> = (0..=MAX_STATES)
+            .map(|n| (DetectorId::Pi, filter(n, &mut next)))
+            .collect();
+        let detectors = Detectors { list };
+        let mut lanes = DetectorLanes::new(&detectors);
+        let mut scalar: Vec<_> = (0..BATCH).map(|_| detectors.list.clone()).collect();
+        let mut out = vec![[0.0; BATCH]; detectors.list.len()];
+        for k in 0..2_000 {
+            let (mut y, mut u) = ([0.0; BATCH], [0.0; BATCH]);
+            for i in 0..BATCH {
+                u[i] = if (k / 300 + i) % 2 == 0 { 0.2 } else { -0.1 };
+                y[i] = 0.9 * u[i] + 1e-2 * next();
+            }
+            lanes.update(&y, &u, &mut out);
+            for i in 0..BATCH {
+                for (d, (_, detector)) in scalar[i].iter_mut().enumerate() {
+                    let want = detector.update(y[i], u[i]);
+                    assert_eq!(
+                        out[d][i].to_bits(),
+                        want.to_bits(),
+                        "sample {k}, lane {i}, order {d}"
+                    );
+                }
+            }
+        }
+        // The filters are not trivial: the highest order's estimates moved.
+        assert!(out[MAX_STATES].iter().all(|v| v.abs() > 1e-6), "{out:?}");
+    }
 
     #[test]
     fn lanes_are_the_detectors_bit_for_bit() {
