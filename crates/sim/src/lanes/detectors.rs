@@ -43,40 +43,66 @@ impl DetectorLanes {
     #[inline(always)]
     pub(crate) fn update(&mut self, y: &[f64; BATCH], u: &[f64; BATCH], out: &mut [[f64; BATCH]]) {
         for (bank, out) in self.banks.iter_mut().zip(out) {
-            let n = bank.order;
-            let xi = &bank.state;
-            // `LinearDetector::update`: F = C xi + D w, then xi = A xi + B w, each sum from 0.
-            let mut load = [0.0; BATCH];
-            for j in 0..n {
-                let c = bank.c[j];
-                for i in 0..BATCH {
-                    load[i] += c * xi[j][i];
+            // One copy of the loops per order, so that each is unrolled over a known count.
+            match bank.order {
+                0 => bank.update::<0>(y, u, out),
+                1 => bank.update::<1>(y, u, out),
+                2 => bank.update::<2>(y, u, out),
+                3 => bank.update::<3>(y, u, out),
+                4 => bank.update::<4>(y, u, out),
+                5 => bank.update::<5>(y, u, out),
+                6 => bank.update::<6>(y, u, out),
+                7 => bank.update::<7>(y, u, out),
+                8 => bank.update::<8>(y, u, out),
+                order => {
+                    unreachable!("a LinearDetector has at most {MAX_STATES} states, not {order}")
                 }
             }
-            let [d_y, d_u] = bank.d;
-            for i in 0..BATCH {
-                load[i] += d_y * y[i];
-                load[i] += d_u * u[i];
-            }
-            *out = load;
-            let mut next = [[0.0; BATCH]; MAX_STATES];
-            for r in 0..n {
-                let row = &bank.a[r];
-                let sum = &mut next[r];
-                for j in 0..n {
-                    let a = row[j];
-                    for i in 0..BATCH {
-                        sum[i] += a * xi[j][i];
-                    }
-                }
-                let [b_y, b_u] = bank.b[r];
-                for i in 0..BATCH {
-                    sum[i] += b_y * y[i];
-                    sum[i] += b_u * u[i];
-                }
-            }
-            bank.state[..n].copy_from_slice(&next[..n]);
         }
+    }
+}
+
+impl Bank {
+    /// `LinearDetector::update` for every lane of a filter of order `N`: F = C xi + D w, then
+    /// xi = A xi + B w, each sum from 0 in the kernel's order.
+    #[inline(always)]
+    fn update<const N: usize>(
+        &mut self,
+        y: &[f64; BATCH],
+        u: &[f64; BATCH],
+        out: &mut [f64; BATCH],
+    ) {
+        let xi = &self.state;
+        let mut load = [0.0; BATCH];
+        for j in 0..N {
+            let c = self.c[j];
+            for i in 0..BATCH {
+                load[i] += c * xi[j][i];
+            }
+        }
+        let [d_y, d_u] = self.d;
+        for i in 0..BATCH {
+            load[i] += d_y * y[i];
+            load[i] += d_u * u[i];
+        }
+        *out = load;
+        let mut next = [[0.0; BATCH]; N];
+        for r in 0..N {
+            let row = &self.a[r];
+            let sum = &mut next[r];
+            for j in 0..N {
+                let a = row[j];
+                for i in 0..BATCH {
+                    sum[i] += a * xi[j][i];
+                }
+            }
+            let [b_y, b_u] = self.b[r];
+            for i in 0..BATCH {
+                sum[i] += b_y * y[i];
+                sum[i] += b_u * u[i];
+            }
+        }
+        self.state[..N].copy_from_slice(&next);
     }
 }
 
