@@ -34,7 +34,7 @@ mod rk4;
 pub use closed_loop::{ClosedLoop, Divergence, DivergenceReason};
 pub use command::{Prefilter, SquareWave};
 pub use fault::{Effect, Fault, FaultKind, Phase};
-pub use lanes::{FullLanes, LaneRun, ReducedLanes, ReducedRun};
+pub use lanes::{FaultLanes, FullLanes, LaneRun, ReducedLanes, ReducedRun};
 pub use lawson::{Integrator, TABLE_POINTS};
 pub use model::{
     FullCoefficients, FullPlant, FullState, LAWSON_REMAINDER_FORCE, LAWSON_SMOOTH_STIFFNESS, Plant,

@@ -325,7 +325,7 @@ pub fn lawson_trajectory(
     };
     for _ in 0..samples {
         lanes.advance();
-        if let Some(d) = lanes.diverged(0) {
+        if let Some(d) = lanes.faults().diverged(0) {
             return Err(d);
         }
         traj.x.push(lanes.position(0));

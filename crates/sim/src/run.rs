@@ -150,7 +150,7 @@ impl<P: Plant<N>, const N: usize> Truth for ClosedLoop<P, N> {
 impl Truth for FullLanes<1> {
     fn advance(&mut self) -> Result<(), Divergence> {
         FullLanes::advance(self);
-        self.diverged(0).map_or(Ok(()), Err)
+        self.faults().diverged(0).map_or(Ok(()), Err)
     }
     fn time(&self) -> f64 {
         FullLanes::time(self)
@@ -171,13 +171,13 @@ impl Truth for FullLanes<1> {
         FullLanes::command(self, 0)
     }
     fn phase(&self) -> Phase {
-        FullLanes::phase(self, 0)
+        self.faults().phase(0)
     }
     fn fault_active(&self) -> bool {
-        FullLanes::fault_active(self, 0)
+        self.faults().fault_active(0)
     }
     fn jammed(&self) -> bool {
-        FullLanes::jammed(self, 0)
+        self.faults().jammed(0)
     }
 }
 

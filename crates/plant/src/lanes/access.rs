@@ -1,10 +1,8 @@
 //! What a caller reads off the lanes: per lane through accessors, or every lane at once in
 //! place.
 
-use super::{FullLanes, Isa};
-use crate::closed_loop::Divergence;
+use super::{FaultLanes, FullLanes, Isa};
 use crate::command::SquareWave;
-use crate::fault::Phase;
 use crate::lawson::Integrator;
 
 impl<const L: usize> FullLanes<L> {
@@ -39,10 +37,11 @@ impl<const L: usize> FullLanes<L> {
         self.sample
     }
 
-    /// Lane `i` diverged: when and why. Its other accessors are then meaningless, except
-    /// [`FullLanes::phase`], which stays where the divergence left it.
-    pub fn diverged(&self, i: usize) -> Option<Divergence> {
-        self.diverged[i]
+    /// Every lane's fault: its phase, whether the rod is jammed or stuck, and the divergence
+    /// record. A diverged lane's other accessors are meaningless; its phase stays where the
+    /// divergence left it.
+    pub fn faults(&self) -> &FaultLanes<L> {
+        &self.faults
     }
 
     /// Rod position `x` of lane `i`, m.
@@ -78,26 +77,6 @@ impl<const L: usize> FullLanes<L> {
         };
         command.at(self.time())
     }
-
-    /// Where lane `i`'s fault is in its life.
-    pub fn phase(&self, i: usize) -> Phase {
-        self.phase[i]
-    }
-
-    /// A fault is engaged in lane `i` now (any kind).
-    pub fn fault_active(&self, i: usize) -> bool {
-        matches!(self.phase[i], Phase::Engaged { .. })
-    }
-
-    /// Lane `i`'s rod is locked by a jam now.
-    pub fn jammed(&self, i: usize) -> bool {
-        self.jammed[i]
-    }
-
-    /// Lane `i`'s rod is at rest, held there by the load ([`crate::ClosedLoop::stuck`]).
-    pub fn stuck(&self, i: usize) -> bool {
-        self.stuck[i]
-    }
 }
 
 /// Every lane at once, read in place: for callers that take the lanes' sample as arrays (the
@@ -111,28 +90,5 @@ impl<const L: usize> FullLanes<L> {
     /// Prefiltered references, m ([`FullLanes::reference`]).
     pub fn references(&self) -> &[f64; L] {
         &self.x_r
-    }
-
-    /// Rods locked by a jam now ([`FullLanes::jammed`]).
-    pub fn jams(&self) -> &[bool; L] {
-        &self.jammed
-    }
-
-    /// Where each lane's fault is in its life ([`FullLanes::phase`]).
-    pub fn phases(&self) -> &[Phase; L] {
-        &self.phase
-    }
-
-    /// A number that changes whenever some lane's phase may have changed (and at times when
-    /// none did): while it stays, [`FullLanes::phases`] stays, and a reader of the phases
-    /// that only reacts to their changes need not look at them.
-    pub fn phase_epoch(&self) -> u64 {
-        self.epoch
-    }
-
-    /// Lanes that hold a run that has not diverged ([`FullLanes::diverged`]): idle lanes are
-    /// not running, and a run stops running where it diverges.
-    pub fn running(&self) -> &[bool; L] {
-        &self.live
     }
 }

@@ -35,8 +35,8 @@
 
 use eha_simd::{Here, Kernel};
 
-use super::{F_POW, F_TANH, FullLanes, NEVER};
-use crate::events::{Substep, crosses, next_event, settle};
+use super::{F_POW, F_TANH, FullLanes};
+use crate::events::Substep;
 use crate::fault::Effect;
 use crate::lawson::{
     self, F_B, F_BH, F_E, F_EH, FINE_STEPS, STRIDE, TABLE_POINTS, Table, capacity_reciprocal,
@@ -214,10 +214,10 @@ impl<const L: usize> FullLanes<L> {
         let (any_ring, all_ring) = self.lawson_ring(x_c, first + steps);
         if !all_ring {
             let n_end = first + 1;
-            if n_end >= self.next_watch {
-                self.start_watching(n_end);
+            if n_end >= self.faults.next_watch {
+                self.faults.start_watching(n_end);
             }
-            let due = n_end >= self.next_transition;
+            let due = n_end >= self.faults.next_transition;
             let r0 = self.lawson_points(false);
             let mut redo = match self.load {
                 0 => self.lawson_pass::<true, 0>(x_c, &r0),
@@ -239,10 +239,10 @@ impl<const L: usize> FullLanes<L> {
         if any_ring {
             for pass in 0..steps {
                 let n_end = first + pass + 1;
-                if n_end >= self.next_watch {
-                    self.start_watching(n_end);
+                if n_end >= self.faults.next_watch {
+                    self.faults.start_watching(n_end);
                 }
-                let due = n_end >= self.next_transition;
+                let due = n_end >= self.faults.next_transition;
                 let r0 = self.lawson_points(true);
                 let mut redo = match self.load {
                     0 => self.lawson_pass::<false, 0>(x_c, &r0),
@@ -277,7 +277,7 @@ impl<const L: usize> FullLanes<L> {
         let mut ring = [0; L];
         let mut ring_until = law.ring_until;
         let (last_x_c, fine_only, fixed) = (law.last_x_c, law.fine_only, !law.adaptive);
-        let transition_at = &self.transition_at;
+        let transition_at = &self.faults.transition_at;
         let (mut any, mut all) = (0, !0);
         for i in 0..L {
             let edge = x_c[i] != last_x_c[i];
@@ -391,7 +391,7 @@ impl<const L: usize> FullLanes<L> {
         // for the same reason the decays are copies, not references into `law`.
         let mut redo = [false; L];
         let fine_only = law.fine_only;
-        let stuck = self.stuck;
+        let stuck = self.faults.stuck;
         let cur: &[[f64; L]; STRIDE] = &law.cur;
         let mut any = false;
         for i in 0..L {
@@ -504,8 +504,8 @@ impl<const L: usize> FullLanes<L> {
             if big != quiet {
                 continue;
             }
-            let crossed = crosses(self.start.x[i], self.x[i], self.watch[i]);
-            let before = self.phase[i];
+            let crossed = self.faults.crossed(i, self.start.x[i], self.x[i]);
+            let before = self.faults.phase[i];
             if big {
                 if law.redo[i] || crossed {
                     for s in 0..steps {
@@ -515,29 +515,26 @@ impl<const L: usize> FullLanes<L> {
                         self.lawson_fallback(i, commands[i], n_end + s);
                         self.transition(i, n_end + s);
                     }
-                    if self.phase[i] != before {
+                    if self.faults.phase[i] != before {
                         self.lawson.as_mut().expect("Lawson lanes").ring_until[i] = rings_from;
                     }
                 }
                 continue;
             }
-            let due = n_end >= self.transition_at[i];
-            let inside = due
-                && self.fault[i]
-                    .is_some_and(|f| next_event(&f, self.phase[i], t0, t1, h).is_some());
+            let due = !self.faults.quiet(i, n_end);
+            let inside = due && self.faults.inside(i, t0, t1);
             let redo = law.redo[i] || crossed || inside;
             if redo {
                 self.lawson_fallback(i, commands[i], n_end);
             }
             if redo || due {
                 self.transition(i, n_end);
-                if self.phase[i] != before {
+                if self.faults.phase[i] != before {
                     self.lawson.as_mut().expect("Lawson lanes").ring_until[i] = rings_from;
                 }
             }
         }
-        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
-        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
+        self.faults.rescan();
     }
 
     /// Lane `i`'s step ending at `n_end` again from its start, with [`FINE_STEPS`] classical
@@ -564,14 +561,8 @@ impl<const L: usize> FullLanes<L> {
                 decay_full: fine_full,
             };
             self.eventful_of(i, &step, &mut z, &mut x_r);
-            let (phase, stuck) = (&mut self.phase[i], &mut self.stuck[i]);
-            if let Some(fault) = self.fault[i] {
-                let (next, stop) = settle(&fault, *phase, (n + 1) as f64 * hf, hf, z[0]);
-                *phase = next;
-                if stop {
-                    z[1] = 0.0;
-                    *stuck = false;
-                }
+            if self.faults.settle(i, (n + 1) as f64 * hf, hf, z[0]) {
+                z[1] = 0.0;
             }
         }
         [self.x[i], self.v[i], self.p[i], self.w[i]] = z;

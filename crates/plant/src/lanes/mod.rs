@@ -52,12 +52,10 @@
 
 use eha_simd::{Here, Isa, Kernel};
 
-use crate::closed_loop::{Divergence, divergence, turned};
+use crate::closed_loop::{divergence, turned};
 use crate::command::{Prefilter, SquareWave};
-use crate::events::{
-    Substep, crosses, due, effect_of, eventful_substep, next_event, settle, upcoming,
-};
-use crate::fault::{Effect, Fault, FaultKind, Phase};
+use crate::events::{Substep, due, eventful_substep};
+use crate::fault::{Effect, Fault};
 use crate::lawson::Integrator;
 use crate::model::{FullPlant, load};
 use crate::params::{AeroLoad, Params};
@@ -65,10 +63,12 @@ use crate::rk4::{Stages, rk4_step_flips};
 
 mod access;
 mod coefficients;
+mod faults;
 mod lawson;
 mod reduced;
 
 use coefficients::{Coefficients, LaneModel, LaneRates};
+pub use faults::FaultLanes;
 use lawson::LawsonLanes;
 pub use reduced::{ReducedLanes, ReducedRun};
 
@@ -114,38 +114,18 @@ pub struct FullLanes<const L: usize> {
     p: [f64; L],
     w: [f64; L],
     x_r: [f64; L],
-    // The fault's effect now, per lane, and its terms of `v'`: `locked` while a jam or the
-    // load holds the rod (`stuck`), `jammed` while a jam does.
-    locked: [bool; L],
-    jammed: [bool; L],
-    stuck: [bool; L],
-    /// The last RK4 step's `v` changed sides inside it (`rk4_step_flips`).
-    flipped: [bool; L],
+    /// The fault's terms of `v'` per lane, from its effect now.
     damping: [f64; L],
     constant: [f64; L],
-    /// The jam position a lane watches for now; NaN when it watches for none.
-    watch: [f64; L],
-    /// Some lane watches for its jam position.
-    watching: bool,
+    /// The last RK4 step's `v` changed sides inside it (`rk4_step_flips`).
+    flipped: [bool; L],
     /// The loads of the lanes (`FullCoefficients::load_flags`, or-ed): the hot loops take the
     /// version of the load that all of them need (`crate::model::load`).
     load: u8,
-    /// Bumped wherever some lane's phase may have changed ([`FullLanes::phase_epoch`]).
-    epoch: u64,
     /// The state at the start of the current substep, when a lane may need it.
     start: Start<L>,
-    // Per-lane bookkeeping, touched only when something is due.
-    fault: [Option<Fault>; L],
-    phase: [Phase; L],
-    live: [bool; L],
-    diverged: [Option<Divergence>; L],
-    /// End (index) of the first substep in which a lane's phase may change (or its jam watch
-    /// start): at its end, or inside it.
-    transition_at: [u64; L],
-    /// First substep end at which a lane starts watching for its jam position.
-    watch_at: [u64; L],
-    next_transition: u64,
-    next_watch: u64,
+    /// Every lane's fault and its state, touched only when something is due.
+    faults: FaultLanes<L>,
     runs: usize,
     sample: u64,
     t_s: f64,
@@ -208,18 +188,12 @@ impl<const L: usize> FullLanes<L> {
             p: [0.0; L],
             w: [0.0; L],
             x_r: [0.0; L],
-            locked: [false; L],
-            jammed: [false; L],
-            stuck: [false; L],
-            flipped: [false; L],
             damping: [0.0; L],
             constant: [0.0; L],
-            watch: [f64::NAN; L],
-            watching: false,
+            flipped: [false; L],
             load: runs
                 .iter()
                 .fold(0, |f, r| f | r.plant.coefficients().load_flags()),
-            epoch: 0,
             start: Start {
                 x: [0.0; L],
                 v: [0.0; L],
@@ -227,14 +201,7 @@ impl<const L: usize> FullLanes<L> {
                 w: [0.0; L],
                 x_r: [0.0; L],
             },
-            fault: [None; L],
-            phase: [Phase::Pending; L],
-            live: [false; L],
-            diverged: [None; L],
-            transition_at: [NEVER; L],
-            watch_at: [NEVER; L],
-            next_transition: NEVER,
-            next_watch: NEVER,
+            faults: FaultLanes::new(h),
             runs: runs.len(),
             sample: 0,
             t_s,
@@ -254,24 +221,10 @@ impl<const L: usize> FullLanes<L> {
             lanes.prefilter[i] = run.prefilter;
             lanes.decay_half[i] = run.prefilter.decay(0.5 * h);
             lanes.decay_full[i] = run.prefilter.decay(h);
-            lanes.fault[i] = run.fault;
-            lanes.live[i] = true;
+            lanes.faults.add(i, run.fault);
             if lanes.lawson.is_some() {
                 lanes.lawson_lane(i);
             }
-            // The watch starts with the first substep that starts at or after the onset
-            // (before, inside the substep with the onset, `eventful_substep` watches).
-            lanes.watch_at[i] = match run.fault {
-                Some(Fault {
-                    kind:
-                        FaultKind::Jam {
-                            position: Some(_), ..
-                        },
-                    onset,
-                    ..
-                }) => due_index(onset, h).saturating_add(1),
-                _ => NEVER,
-            };
             lanes.transition(i, 0);
         }
         if lanes.lawson.is_some() {
@@ -281,8 +234,7 @@ impl<const L: usize> FullLanes<L> {
                 lanes.lawson_select(i, &Effect::NONE);
             }
         }
-        lanes.next_watch = lanes.watch_at.iter().copied().min().unwrap_or(NEVER);
-        lanes.next_transition = lanes.transition_at.iter().copied().min().unwrap_or(NEVER);
+        lanes.faults.schedule();
         lanes
     }
 
@@ -309,10 +261,10 @@ impl<const L: usize> FullLanes<L> {
         let first = self.sample * u64::from(self.substeps);
         for s in 0..u64::from(self.substeps) {
             let n_end = first + s + 1;
-            if n_end >= self.next_watch {
-                self.start_watching(n_end);
+            if n_end >= self.faults.next_watch {
+                self.faults.start_watching(n_end);
             }
-            let due = n_end >= self.next_transition;
+            let due = n_end >= self.faults.next_transition;
             let turned = match self.load {
                 0 => self.rk4_turned::<0>(&x_c),
                 load::GENERAL => self.rk4_turned::<{ load::GENERAL }>(&x_c),
@@ -349,13 +301,7 @@ impl<const L: usize> FullLanes<L> {
     /// Some lane watching for its jam position crossed it over the last step.
     #[inline(always)]
     fn reached(&self) -> bool {
-        let mut reached = false;
-        if self.watching {
-            for i in 0..L {
-                reached |= crosses(self.start.x[i], self.x[i], self.watch[i]);
-            }
-        }
-        reached
+        self.faults.reached(&self.start.x, &self.x)
     }
 
     /// Some live lane's rod came to rest or was freed over the last step, as
@@ -365,7 +311,7 @@ impl<const L: usize> FullLanes<L> {
     fn turned<const LOAD: u8>(&self) -> bool {
         let mut any = false;
         for i in 0..L {
-            any |= self.live[i] & self.turned_lane::<LOAD>(i);
+            any |= self.faults.live[i] & self.turned_lane::<LOAD>(i);
         }
         any
     }
@@ -377,7 +323,7 @@ impl<const L: usize> FullLanes<L> {
             .coef
             .get(i)
             .holds_at_rest::<LOAD>(self.x[i], self.p[i], self.constant[i]);
-        let (locked, stuck) = (self.locked[i], self.stuck[i]);
+        let (locked, stuck) = (self.faults.locked[i], self.faults.stuck[i]);
         turned(locked, stuck, || rests, self.flipped[i], self.start.v[i])
     }
 
@@ -402,7 +348,7 @@ impl<const L: usize> FullLanes<L> {
         let h = self.h;
         for i in 0..L {
             let c = self.coef.get(i);
-            let locked = self.locked[i];
+            let locked = self.faults.locked[i];
             // A locked lane's velocity is +0 at every stage (set so at the lock and after every
             // locked step, and `v' = 0`), as `rates` requires.
             let f = LaneRates::<LOAD> {
@@ -436,33 +382,6 @@ impl<const L: usize> FullLanes<L> {
         }
     }
 
-    /// Lanes whose jam watch starts at substep end `n_end` start watching.
-    #[cold]
-    #[inline(never)]
-    fn start_watching(&mut self, n_end: u64) {
-        for i in 0..L {
-            if n_end >= self.watch_at[i] {
-                self.watch_at[i] = NEVER;
-                if let (
-                    Phase::Pending,
-                    Some(Fault {
-                        kind:
-                            FaultKind::Jam {
-                                position: Some(x_j),
-                                ..
-                            },
-                        ..
-                    }),
-                ) = (self.phase[i], self.fault[i])
-                {
-                    self.watch[i] = x_j;
-                }
-            }
-        }
-        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
-        self.next_watch = self.watch_at.iter().copied().min().unwrap_or(NEVER);
-    }
-
     /// The lanes with something due in the substep ending at `n_end`: a lane whose rod
     /// reached its jam position, or with an onset or release inside the substep, does the
     /// substep again from its `start` as `ClosedLoop` does ([`eventful_substep`]); then every
@@ -475,14 +394,12 @@ impl<const L: usize> FullLanes<L> {
         let t0 = (n_end - 1) as f64 * h;
         let t1 = n_end as f64 * h;
         for i in 0..L {
-            let crossed = crosses(start.x[i], self.x[i], self.watch[i]);
-            let turned = self.live[i] && self.turned_lane::<{ load::ALL }>(i);
-            if !crossed && !turned && n_end < self.transition_at[i] {
+            let crossed = self.faults.crossed(i, start.x[i], self.x[i]);
+            let turned = self.faults.live[i] && self.turned_lane::<{ load::ALL }>(i);
+            if !crossed && !turned && self.faults.quiet(i, n_end) {
                 continue;
             }
-            let fault = self.fault[i];
-            let inside = fault.is_some_and(|f| next_event(&f, self.phase[i], t0, t1, h).is_some());
-            if crossed || turned || inside {
+            if crossed || turned || self.faults.inside(i, t0, t1) {
                 let step = Substep {
                     t0,
                     h,
@@ -499,16 +416,16 @@ impl<const L: usize> FullLanes<L> {
             }
             self.transition(i, n_end);
         }
-        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
-        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
+        self.faults.rescan();
     }
 
     /// [`eventful_substep`] of lane `i` (its plant, fault, phase and rest) from `(z, x_r)`.
     #[inline(always)]
     fn eventful_of(&mut self, i: usize, step: &Substep, z: &mut [f64; 4], x_r: &mut f64) {
         let model = LaneModel(self.coef.get(i));
-        let fault = self.fault[i];
-        let (phase, stuck) = (&mut self.phase[i], &mut self.stuck[i]);
+        let faults = &mut self.faults;
+        let fault = faults.fault[i];
+        let (phase, stuck) = (&mut faults.phase[i], &mut faults.stuck[i]);
         eventful_substep(&model, fault.as_ref(), step, z, x_r, phase, stuck);
     }
 
@@ -516,46 +433,23 @@ impl<const L: usize> FullLanes<L> {
     #[cold]
     #[inline(never)]
     fn transition(&mut self, i: usize, n_end: u64) {
-        if let Some(fault) = self.fault[i] {
-            let t = n_end as f64 * self.h;
-            let (phase, stop) = settle(&fault, self.phase[i], t, self.h, self.x[i]);
-            self.phase[i] = phase;
-            if stop {
-                self.v[i] = 0.0;
-                self.stuck[i] = false;
-            }
+        if self
+            .faults
+            .settle(i, n_end as f64 * self.h, self.h, self.x[i])
+        {
+            self.v[i] = 0.0;
         }
         self.refresh(i, n_end);
     }
 
     /// Lane `i`'s effect, jam watch and next transition from its phase, at substep end
-    /// `n_now`.
+    /// `n_now` ([`FaultLanes::refresh`]), and the fault's terms and Lawson table from them.
     fn refresh(&mut self, i: usize, n_now: u64) {
-        // Every change of a phase (a transition, an event inside a step, a divergence) comes
-        // with a refresh.
-        self.epoch += 1;
-        let effect = effect_of(self.phase[i], self.fault[i].as_ref());
-        let held = effect.held_if(self.stuck[i]);
+        let effect = self.faults.refresh(i, n_now);
         if self.lawson.is_some() {
-            self.lawson_select(i, &held);
+            self.lawson_select(i, &effect.held_if(self.faults.stuck[i]));
         }
-        self.locked[i] = held.locked;
-        self.jammed[i] = effect.locked;
         (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&effect);
-        if self.phase[i] != Phase::Pending {
-            self.watch[i] = f64::NAN;
-        }
-        // The substep in which the next event not yet due at `n_now` falls.
-        let h = self.h;
-        self.transition_at[i] = match self.fault[i] {
-            Some(fault) if self.live[i] => upcoming(&fault, self.phase[i])
-                .into_iter()
-                .map(|e| due_index(e, h))
-                .filter(|&n| n > n_now)
-                .min()
-                .unwrap_or(NEVER),
-            _ => NEVER,
-        };
     }
 
     /// `ClosedLoop::check` ([`divergence`]) of every live lane at substep end `n_end`; a lane that fails stops.
@@ -568,25 +462,18 @@ impl<const L: usize> FullLanes<L> {
             let Some(reason) = divergence(z, self.coef.half_stroke[i]) else {
                 continue;
             };
-            if self.live[i] {
-                self.diverged[i] = Some(Divergence { t, reason });
-                self.live[i] = false;
-            }
+            self.faults.stop(i, t, reason);
             // A stopped lane goes on integrating a resting plant, finite and out of the way.
             (self.x[i], self.v[i], self.p[i], self.w[i], self.x_r[i]) = (0.0, 0.0, 0.0, 0.0, 0.0);
             self.amplitude[i] = 0.0;
-            self.watch[i] = f64::NAN;
-            self.stuck[i] = false;
             self.refresh(i, n_end);
-            self.locked[i] = false;
-            self.jammed[i] = false;
+            self.faults.free(i);
             (self.damping[i], self.constant[i]) = self.coef.get(i).effect_terms(&Effect::NONE);
             if self.lawson.is_some() {
                 self.lawson_select(i, &Effect::NONE);
             }
         }
-        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
-        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
+        self.faults.rescan();
     }
 }
 

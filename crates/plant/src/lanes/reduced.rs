@@ -33,12 +33,11 @@
 
 use eha_simd::{Here, Isa, Kernel};
 
-use super::{NEVER, due_index};
-use crate::closed_loop::{Divergence, divergence, turned};
+use super::FaultLanes;
+use crate::closed_loop::{divergence, turned};
 use crate::command::{Prefilter, SquareWave};
-use crate::events::upcoming;
-use crate::events::{Dynamics, Substep, crosses, effect_of, eventful_substep, next_event, settle};
-use crate::fault::{Effect, Fault, FaultKind, Phase};
+use crate::events::{Dynamics, Substep, eventful_substep};
+use crate::fault::{Effect, Fault};
 use crate::lawson::Integrator;
 use crate::model::{Plant, ReducedCoefficients, ReducedPlant};
 use crate::params::{AeroLoad, Params};
@@ -149,34 +148,14 @@ pub struct ReducedLanes<const L: usize> {
     x: [f64; L],
     v: [f64; L],
     x_r: [f64; L],
-    // The fault's effect now, per lane, and its terms: `locked` while a jam or the load holds
-    // the rod (`stuck`), `jammed` while a jam does.
-    locked: [bool; L],
-    jammed: [bool; L],
-    stuck: [bool; L],
     /// The last RK4 step's `v` changed sides inside it (`rk4_step_flips`).
     flipped: [bool; L],
     /// The fault's damping `c'` and extra load `F_x` ([`ReducedCoefficients::effect_terms`]).
     damping: [f64; L],
     extra: [f64; L],
-    /// The jam position a lane watches for now; NaN when it watches for none.
-    watch: [f64; L],
-    watching: bool,
-    /// Bumped wherever some lane's phase may have changed ([`ReducedLanes::phase_epoch`]).
-    epoch: u64,
     start: Start<L>,
-    // Per-lane bookkeeping, touched only when something is due.
-    fault: [Option<Fault>; L],
-    phase: [Phase; L],
-    live: [bool; L],
-    diverged: [Option<Divergence>; L],
-    /// End (index) of the first substep in which a lane's phase may change (or its jam watch
-    /// start): at its end, or inside it.
-    transition_at: [u64; L],
-    /// First substep end at which a lane starts watching for its jam position.
-    watch_at: [u64; L],
-    next_transition: u64,
-    next_watch: u64,
+    /// Every lane's fault and its state, touched only when something is due.
+    faults: FaultLanes<L>,
     runs: usize,
     sample: u64,
     t_s: f64,
@@ -232,28 +211,15 @@ impl<const L: usize> ReducedLanes<L> {
             x: [0.0; L],
             v: [0.0; L],
             x_r: [0.0; L],
-            locked: [false; L],
-            jammed: [false; L],
-            stuck: [false; L],
             flipped: [false; L],
             damping: [ic.c; L],
             extra: [0.0; L],
-            watch: [f64::NAN; L],
-            watching: false,
-            epoch: 0,
             start: Start {
                 x: [0.0; L],
                 v: [0.0; L],
                 x_r: [0.0; L],
             },
-            fault: [None; L],
-            phase: [Phase::Pending; L],
-            live: [false; L],
-            diverged: [None; L],
-            transition_at: [NEVER; L],
-            watch_at: [NEVER; L],
-            next_transition: NEVER,
-            next_watch: NEVER,
+            faults: FaultLanes::new(h),
             runs: runs.len(),
             sample: 0,
             t_s,
@@ -273,25 +239,10 @@ impl<const L: usize> ReducedLanes<L> {
             lanes.prefilter[i] = run.prefilter;
             lanes.decay_half[i] = run.prefilter.decay(0.5 * h);
             lanes.decay_full[i] = run.prefilter.decay(h);
-            lanes.fault[i] = run.fault;
-            lanes.live[i] = true;
-            // The watch starts with the first substep that starts at or after the onset
-            // (before, inside the substep with the onset, `eventful_substep` watches).
-            lanes.watch_at[i] = match run.fault {
-                Some(Fault {
-                    kind:
-                        FaultKind::Jam {
-                            position: Some(_), ..
-                        },
-                    onset,
-                    ..
-                }) => due_index(onset, h).saturating_add(1),
-                _ => NEVER,
-            };
+            lanes.faults.add(i, run.fault);
             lanes.transition(i, 0);
         }
-        lanes.next_watch = lanes.watch_at.iter().copied().min().unwrap_or(NEVER);
-        lanes.next_transition = lanes.transition_at.iter().copied().min().unwrap_or(NEVER);
+        lanes.faults.schedule();
         lanes
     }
 
@@ -325,10 +276,10 @@ impl<const L: usize> ReducedLanes<L> {
         let first = self.sample * u64::from(self.substeps);
         for s in 0..u64::from(self.substeps) {
             let n_end = first + s + 1;
-            if n_end >= self.next_watch {
-                self.start_watching(n_end);
+            if n_end >= self.faults.next_watch {
+                self.faults.start_watching(n_end);
             }
-            let due = n_end >= self.next_transition;
+            let due = n_end >= self.faults.next_transition;
             self.rk4::<PAPER>(&x_c);
             if due || self.reached() || self.turned::<PAPER>() {
                 self.events(&x_c, n_end);
@@ -371,7 +322,7 @@ impl<const L: usize> ReducedLanes<L> {
     fn rk4<const PAPER: bool>(&mut self, commands: &[f64; L]) {
         let h = self.h;
         for i in 0..L {
-            let locked = self.locked[i];
+            let locked = self.faults.locked[i];
             let f = LaneRates {
                 coef: self.coefficients(i),
                 load: self.load::<PAPER>(i),
@@ -400,13 +351,7 @@ impl<const L: usize> ReducedLanes<L> {
     /// Some lane watching for its jam position crossed it over the last step.
     #[inline(always)]
     fn reached(&self) -> bool {
-        let mut reached = false;
-        if self.watching {
-            for i in 0..L {
-                reached |= crosses(self.start.x[i], self.x[i], self.watch[i]);
-            }
-        }
-        reached
+        self.faults.reached(&self.start.x, &self.x)
     }
 
     /// Some live lane's rod came to rest or was freed over the last step, as
@@ -417,17 +362,17 @@ impl<const L: usize> ReducedLanes<L> {
     fn turned<const PAPER: bool>(&self) -> bool {
         let mut stuck = false;
         for i in 0..L {
-            stuck |= self.live[i] & self.stuck[i];
+            stuck |= self.faults.live[i] & self.faults.stuck[i];
         }
         let mut any = false;
         if stuck {
             for i in 0..L {
-                any |= self.live[i] & self.turned_lane::<PAPER>(i);
+                any |= self.faults.live[i] & self.turned_lane::<PAPER>(i);
             }
         } else {
             for i in 0..L {
                 let free_turned = self.flipped[i] | (self.start.v[i] == 0.0);
-                any |= self.live[i] & !self.locked[i] & free_turned;
+                any |= self.faults.live[i] & !self.faults.locked[i] & free_turned;
             }
         }
         any
@@ -442,7 +387,7 @@ impl<const L: usize> ReducedLanes<L> {
         let rests = self
             .coefficients(i)
             .holds_at_rest(&load, self.x[i], self.x_r[i], terms);
-        let (locked, stuck) = (self.locked[i], self.stuck[i]);
+        let (locked, stuck) = (self.faults.locked[i], self.faults.stuck[i]);
         turned(locked, stuck, || rests, self.flipped[i], self.start.v[i])
     }
 
@@ -455,33 +400,6 @@ impl<const L: usize> ReducedLanes<L> {
             bad |= !finite | (self.x[i].abs() > self.half_stroke[i]);
         }
         bad
-    }
-
-    /// Lanes whose jam watch starts at substep end `n_end` start watching.
-    #[cold]
-    #[inline(never)]
-    fn start_watching(&mut self, n_end: u64) {
-        for i in 0..L {
-            if n_end >= self.watch_at[i] {
-                self.watch_at[i] = NEVER;
-                if let (
-                    Phase::Pending,
-                    Some(Fault {
-                        kind:
-                            FaultKind::Jam {
-                                position: Some(x_j),
-                                ..
-                            },
-                        ..
-                    }),
-                ) = (self.phase[i], self.fault[i])
-                {
-                    self.watch[i] = x_j;
-                }
-            }
-        }
-        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
-        self.next_watch = self.watch_at.iter().copied().min().unwrap_or(NEVER);
     }
 
     /// The lanes with something due in the substep ending at `n_end`: a lane whose rod
@@ -497,15 +415,13 @@ impl<const L: usize> ReducedLanes<L> {
         let t0 = (n_end - 1) as f64 * h;
         let t1 = n_end as f64 * h;
         for i in 0..L {
-            let crossed = crosses(start.x[i], self.x[i], self.watch[i]);
+            let crossed = self.faults.crossed(i, start.x[i], self.x[i]);
             // The stored load: `force` gives its results on the paper form's too.
-            let turned = self.live[i] && self.turned_lane::<false>(i);
-            if !crossed && !turned && n_end < self.transition_at[i] {
+            let turned = self.faults.live[i] && self.turned_lane::<false>(i);
+            if !crossed && !turned && self.faults.quiet(i, n_end) {
                 continue;
             }
-            let fault = self.fault[i];
-            let inside = fault.is_some_and(|f| next_event(&f, self.phase[i], t0, t1, h).is_some());
-            if crossed || turned || inside {
+            if crossed || turned || self.faults.inside(i, t0, t1) {
                 let step = Substep {
                     t0,
                     h,
@@ -520,7 +436,9 @@ impl<const L: usize> ReducedLanes<L> {
                     coef: self.coefficients(i),
                     load: self.loads[i],
                 };
-                let (phase, stuck) = (&mut self.phase[i], &mut self.stuck[i]);
+                let faults = &mut self.faults;
+                let fault = faults.fault[i];
+                let (phase, stuck) = (&mut faults.phase[i], &mut faults.stuck[i]);
                 eventful_substep(
                     &model,
                     fault.as_ref(),
@@ -535,47 +453,27 @@ impl<const L: usize> ReducedLanes<L> {
             }
             self.transition(i, n_end);
         }
-        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
-        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
+        self.faults.rescan();
     }
 
     /// `ClosedLoop::update_fault` of lane `i` at substep end `n_end`.
     #[cold]
     #[inline(never)]
     fn transition(&mut self, i: usize, n_end: u64) {
-        if let Some(fault) = self.fault[i] {
-            let t = n_end as f64 * self.h;
-            let (phase, stop) = settle(&fault, self.phase[i], t, self.h, self.x[i]);
-            self.phase[i] = phase;
-            if stop {
-                self.v[i] = 0.0;
-                self.stuck[i] = false;
-            }
+        if self
+            .faults
+            .settle(i, n_end as f64 * self.h, self.h, self.x[i])
+        {
+            self.v[i] = 0.0;
         }
         self.refresh(i, n_end);
     }
 
     /// Lane `i`'s effect, jam watch and next transition from its phase, at substep end
-    /// `n_now`.
+    /// `n_now` ([`FaultLanes::refresh`]), and the fault's terms from them.
     fn refresh(&mut self, i: usize, n_now: u64) {
-        self.epoch += 1;
-        let effect = effect_of(self.phase[i], self.fault[i].as_ref());
-        self.locked[i] = effect.held_if(self.stuck[i]).locked;
-        self.jammed[i] = effect.locked;
+        let effect = self.faults.refresh(i, n_now);
         (self.damping[i], self.extra[i]) = self.coefficients(i).effect_terms(&effect);
-        if self.phase[i] != Phase::Pending {
-            self.watch[i] = f64::NAN;
-        }
-        let h = self.h;
-        self.transition_at[i] = match self.fault[i] {
-            Some(fault) if self.live[i] => upcoming(&fault, self.phase[i])
-                .into_iter()
-                .map(|e| due_index(e, h))
-                .filter(|&n| n > n_now)
-                .min()
-                .unwrap_or(NEVER),
-            _ => NEVER,
-        };
     }
 
     /// `ClosedLoop::check` ([`divergence`]) of every live lane at substep end `n_end`; a lane
@@ -588,22 +486,15 @@ impl<const L: usize> ReducedLanes<L> {
             let Some(reason) = divergence([self.x[i], self.v[i]], self.half_stroke[i]) else {
                 continue;
             };
-            if self.live[i] {
-                self.diverged[i] = Some(Divergence { t, reason });
-                self.live[i] = false;
-            }
+            self.faults.stop(i, t, reason);
             // A stopped lane goes on integrating a resting plant, finite and out of the way.
             (self.x[i], self.v[i], self.x_r[i]) = (0.0, 0.0, 0.0);
             self.amplitude[i] = 0.0;
-            self.watch[i] = f64::NAN;
-            self.stuck[i] = false;
             self.refresh(i, n_end);
-            self.locked[i] = false;
-            self.jammed[i] = false;
+            self.faults.free(i);
             (self.damping[i], self.extra[i]) = self.coefficients(i).effect_terms(&Effect::NONE);
         }
-        self.watching = self.watch.iter().any(|x_j| !x_j.is_nan());
-        self.next_transition = self.transition_at.iter().copied().min().unwrap_or(NEVER);
+        self.faults.rescan();
     }
 }
 
@@ -634,10 +525,11 @@ impl<const L: usize> ReducedLanes<L> {
         self.sample
     }
 
-    /// Lane `i` diverged: when and why. Its other accessors are then meaningless, except
-    /// [`ReducedLanes::phase`], which stays where the divergence left it.
-    pub fn diverged(&self, i: usize) -> Option<Divergence> {
-        self.diverged[i]
+    /// Every lane's fault: its phase, whether the rod is jammed or stuck, and the divergence
+    /// record. A diverged lane's other accessors are meaningless; its phase stays where the
+    /// divergence left it.
+    pub fn faults(&self) -> &FaultLanes<L> {
+        &self.faults
     }
 
     /// Rod position `x` of lane `i`, m.
@@ -664,26 +556,6 @@ impl<const L: usize> ReducedLanes<L> {
         command.at(self.time())
     }
 
-    /// Where lane `i`'s fault is in its life.
-    pub fn phase(&self, i: usize) -> Phase {
-        self.phase[i]
-    }
-
-    /// A fault is engaged in lane `i` now (any kind).
-    pub fn fault_active(&self, i: usize) -> bool {
-        matches!(self.phase[i], Phase::Engaged { .. })
-    }
-
-    /// Lane `i`'s rod is locked by a jam now.
-    pub fn jammed(&self, i: usize) -> bool {
-        self.jammed[i]
-    }
-
-    /// Lane `i`'s rod is at rest, held there by the load ([`crate::ClosedLoop::stuck`]).
-    pub fn stuck(&self, i: usize) -> bool {
-        self.stuck[i]
-    }
-
     /// Rod positions, m ([`ReducedLanes::position`]).
     pub fn positions(&self) -> &[f64; L] {
         &self.x
@@ -692,27 +564,6 @@ impl<const L: usize> ReducedLanes<L> {
     /// Prefiltered references, m ([`ReducedLanes::reference`]).
     pub fn references(&self) -> &[f64; L] {
         &self.x_r
-    }
-
-    /// Rods locked by a jam now ([`ReducedLanes::jammed`]).
-    pub fn jams(&self) -> &[bool; L] {
-        &self.jammed
-    }
-
-    /// Where each lane's fault is in its life ([`ReducedLanes::phase`]).
-    pub fn phases(&self) -> &[Phase; L] {
-        &self.phase
-    }
-
-    /// A number that changes whenever some lane's phase may have changed (and at times when
-    /// none did): while it stays, [`ReducedLanes::phases`] stays.
-    pub fn phase_epoch(&self) -> u64 {
-        self.epoch
-    }
-
-    /// Lanes that hold a run that has not diverged ([`ReducedLanes::diverged`]).
-    pub fn running(&self) -> &[bool; L] {
-        &self.live
     }
 }
 

@@ -1,4 +1,5 @@
 use super::*;
+use crate::fault::{FaultKind, Phase};
 use crate::reference_runs::bench_like_runs;
 use crate::{ClosedLoop, LoadForm};
 
@@ -176,8 +177,8 @@ fn assert_lanes_match<const L: usize>(
     for k in 0..samples {
         for (i, sim) in loops.iter().enumerate() {
             if stopped[i].is_some() {
-                assert_eq!(lanes.diverged(i), stopped[i], "lane {i}");
-                assert_eq!(lanes.phase(i), sim.phase(), "lane {i}");
+                assert_eq!(lanes.faults().diverged(i), stopped[i], "lane {i}");
+                assert_eq!(lanes.faults().phase(i), sim.phase(), "lane {i}");
                 seen.diverged = true;
                 continue;
             }
@@ -191,11 +192,11 @@ fn assert_lanes_match<const L: usize>(
             );
             assert_eq!(lanes.reference(i).to_bits(), sim.reference().to_bits());
             assert_eq!(lanes.command(i).to_bits(), sim.command().to_bits());
-            assert_eq!(lanes.phase(i), sim.phase(), "lane {i}, sample {k}");
-            assert_eq!(lanes.jammed(i), sim.jammed());
-            assert_eq!(lanes.stuck(i), sim.stuck(), "lane {i}, sample {k}");
-            assert_eq!(lanes.fault_active(i), sim.fault_active());
-            assert_eq!(lanes.diverged(i), None);
+            assert_eq!(lanes.faults().phase(i), sim.phase(), "lane {i}, sample {k}");
+            assert_eq!(lanes.faults().jammed(i), sim.jammed());
+            assert_eq!(lanes.faults().stuck(i), sim.stuck(), "lane {i}, sample {k}");
+            assert_eq!(lanes.faults().fault_active(i), sim.fault_active());
+            assert_eq!(lanes.faults().diverged(i), None);
             seen.stuck |= sim.stuck();
             if let (
                 Phase::Engaged { at, .. },
@@ -212,7 +213,7 @@ fn assert_lanes_match<const L: usize>(
                 seen.jam_reached |= at == *x_j;
             }
         }
-        let was_stuck: Vec<bool> = (0..runs.len()).map(|i| lanes.stuck(i)).collect();
+        let was_stuck: Vec<bool> = (0..runs.len()).map(|i| lanes.faults().stuck(i)).collect();
         lanes.advance();
         for (i, sim) in loops.iter_mut().enumerate() {
             if stopped[i].is_none()

@@ -1,5 +1,6 @@
 use super::*;
 use crate::ClosedLoop;
+use crate::fault::{FaultKind, Phase};
 use crate::params::LoadForm;
 use crate::reference_runs::bench_like_runs;
 
@@ -128,8 +129,8 @@ fn assert_lanes_match<const L: usize>(runs: &[LaneRun], isa: Isa, substeps: u32,
     for k in 0..samples {
         for (i, sim) in loops.iter().enumerate() {
             if stopped[i].is_some() {
-                assert_eq!(lanes.diverged(i), stopped[i], "lane {i}");
-                assert_eq!(lanes.phase(i), sim.phase(), "lane {i}");
+                assert_eq!(lanes.faults().diverged(i), stopped[i], "lane {i}");
+                assert_eq!(lanes.faults().phase(i), sim.phase(), "lane {i}");
                 continue;
             }
             let z = sim.state();
@@ -147,11 +148,11 @@ fn assert_lanes_match<const L: usize>(runs: &[LaneRun], isa: Isa, substeps: u32,
             );
             assert_eq!(lanes.reference(i).to_bits(), sim.reference().to_bits());
             assert_eq!(lanes.command(i).to_bits(), sim.command().to_bits());
-            assert_eq!(lanes.phase(i), sim.phase(), "lane {i}, sample {k}");
-            assert_eq!(lanes.jammed(i), sim.jammed());
-            assert_eq!(lanes.stuck(i), sim.stuck(), "lane {i}, sample {k}");
-            assert_eq!(lanes.fault_active(i), sim.fault_active());
-            assert_eq!(lanes.diverged(i), None);
+            assert_eq!(lanes.faults().phase(i), sim.phase(), "lane {i}, sample {k}");
+            assert_eq!(lanes.faults().jammed(i), sim.jammed());
+            assert_eq!(lanes.faults().stuck(i), sim.stuck(), "lane {i}, sample {k}");
+            assert_eq!(lanes.faults().fault_active(i), sim.fault_active());
+            assert_eq!(lanes.faults().diverged(i), None);
         }
         lanes.advance();
         for (i, sim) in loops.iter_mut().enumerate() {
@@ -268,20 +269,20 @@ fn lawson_lanes_match_one_lane(runs: &[LaneRun]) {
     let diverged = |i: usize| {
         let mut lane = FullLanes::<1>::new(&runs[i..=i], T_S, lawson);
         (0..samples).for_each(|_| lane.advance());
-        lane.diverged(0).is_some()
+        lane.faults().diverged(0).is_some()
     };
     assert!(diverged(11), "the unstable run diverges");
 }
 
 /// A lane's state, reference and phase as bits (a diverged lane's phase only).
 fn snapshot<const L: usize>(lanes: &FullLanes<L>, i: usize) -> [u64; 6] {
-    let phase = match lanes.phase(i) {
+    let phase = match lanes.faults().phase(i) {
         Phase::Pending => 0,
         Phase::Missed => 1,
         Phase::Engaged { since, .. } => since.to_bits() ^ 2,
         Phase::Released { at, .. } => at.to_bits() ^ 3,
     };
-    if lanes.diverged(i).is_some() {
+    if lanes.faults().diverged(i).is_some() {
         return [0, 0, 0, 0, 0, phase];
     }
     [

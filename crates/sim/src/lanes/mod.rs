@@ -18,7 +18,7 @@
 
 // The lanes are structure-of-arrays: one index walks several arrays at once.
 #![allow(clippy::needless_range_loop)]
-use eha_plant::{Divergence, FullLanes, FullPlant, Integrator, Phase, ReducedLanes};
+use eha_plant::{FaultLanes, FullLanes, FullPlant, Integrator, Phase, ReducedLanes};
 
 use crate::decision::Grid;
 use crate::detectors::Detectors;
@@ -107,12 +107,8 @@ trait PlantLanes {
     fn time(&self) -> f64;
     fn positions(&self) -> &[f64; BATCH];
     fn references(&self) -> &[f64; BATCH];
-    fn jams(&self) -> &[bool; BATCH];
-    fn phases(&self) -> &[Phase; BATCH];
-    fn phase_epoch(&self) -> u64;
-    /// Lanes holding a run that has not diverged.
-    fn running(&self) -> &[bool; BATCH];
-    fn diverged(&self, i: usize) -> Option<Divergence>;
+    /// Every lane's fault: phases, jams, divergences, the lanes still running.
+    fn faults(&self) -> &FaultLanes<BATCH>;
 }
 
 /// One impl per plant's lanes, each the lanes' own accessors.
@@ -136,24 +132,8 @@ macro_rules! plant_lanes {
                 <$lanes>::references(self)
             }
             #[inline(always)]
-            fn jams(&self) -> &[bool; BATCH] {
-                <$lanes>::jams(self)
-            }
-            #[inline(always)]
-            fn phases(&self) -> &[Phase; BATCH] {
-                <$lanes>::phases(self)
-            }
-            #[inline(always)]
-            fn phase_epoch(&self) -> u64 {
-                <$lanes>::phase_epoch(self)
-            }
-            #[inline(always)]
-            fn running(&self) -> &[bool; BATCH] {
-                <$lanes>::running(self)
-            }
-            #[inline(always)]
-            fn diverged(&self, i: usize) -> Option<Divergence> {
-                <$lanes>::diverged(self, i)
+            fn faults(&self) -> &FaultLanes<BATCH> {
+                <$lanes>::faults(self)
             }
         }
     };
@@ -179,7 +159,7 @@ fn run_lanes(
     let bits = |live: &[bool; BATCH]| (0..BATCH).map(|i| u32::from(live[i]) << i).sum::<u32>();
     let mut live_bits = bits(&live);
     let mut simulated = [0u64; BATCH];
-    let mut end_phase: [Phase; BATCH] = *lanes.phases();
+    let mut end_phase: [Phase; BATCH] = *lanes.faults().phases();
     // The first sample at which some lane has simulated all of its samples.
     let next_end = |live: &[bool; BATCH]| (0..BATCH).filter(|&i| live[i]).map(|i| samples[i]).min();
     let mut until = next_end(&live);
@@ -192,9 +172,9 @@ fn run_lanes(
             t: lanes.time(),
             x: lanes.positions(),
             u: lanes.references(),
-            jammed: lanes.jams(),
-            phases: lanes.phases(),
-            phase_epoch: lanes.phase_epoch(),
+            jammed: lanes.faults().jams(),
+            phases: lanes.faults().phases(),
+            phase_epoch: lanes.faults().phase_epoch(),
         };
         observers.sample(&plants, &live, live_bits);
         k += 1;
@@ -215,7 +195,7 @@ fn run_lanes(
         }
         lanes.advance();
         // A live lane whose plant stopped running diverged; tested for every lane at once.
-        let running = lanes.running();
+        let running = lanes.faults().running();
         let mut stopped = false;
         for i in 0..BATCH {
             stopped |= live[i] & !running[i];
@@ -223,8 +203,8 @@ fn run_lanes(
         if stopped {
             for i in 0..BATCH {
                 if live[i] && !running[i] {
-                    debug_assert!(lanes.diverged(i).is_some());
-                    (live[i], simulated[i], end_phase[i]) = (false, k, lanes.phases()[i]);
+                    debug_assert!(lanes.faults().diverged(i).is_some());
+                    (live[i], simulated[i], end_phase[i]) = (false, k, lanes.faults().phases()[i]);
                     going -= 1;
                 }
             }
@@ -235,7 +215,7 @@ fn run_lanes(
     (0..batch.len())
         .map(|i| {
             let healthy = observers.healthy_samples(i);
-            let diverged = lanes.diverged(i);
+            let diverged = lanes.faults().diverged(i);
             let detectors = observers.outcomes(i);
             Outcome::new(
                 batch[i],
