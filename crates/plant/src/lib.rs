@@ -7,6 +7,8 @@
 //! a fault and the fixed-step integrator, and advances one sample period at a time;
 //! [`FullLanes`] and [`ReducedLanes`] advance many loops of either plant at once in SIMD
 //! lanes, with the same results bit for bit. [`reference_runs`] holds the runs the tests and examples check them on.
+//! [`Params::linearised_loop`] is the full loop linearised at mid-stroke, the design model of the
+//! full-order residual generator on the full plant.
 //!
 //! ```
 //! use eha_plant::{AeroLoad, ClosedLoop, FullPlant, Params, Prefilter, SquareWave};
@@ -26,6 +28,7 @@ mod events;
 mod fault;
 mod lanes;
 mod lawson;
+mod linear;
 mod model;
 mod params;
 pub mod reference_runs;
