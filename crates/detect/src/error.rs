@@ -97,6 +97,40 @@ pub enum DetectError {
         /// Largest eigenvalue modulus of the discrete `A`.
         spectral_radius: f64,
     },
+    /// A full-order generator's design model has a zero in the closed right half-plane: its
+    /// inverse `G^dagger`, hence the generator, would be unstable.
+    #[error(
+        "the design model has a zero at {re} {im:+}j rad/s, not in the open left half-plane: \
+         its inverse G^dagger, and the generator, would be unstable"
+    )]
+    UnstableZero {
+        /// Real part of the zero, rad/s.
+        re: f64,
+        /// Imaginary part of the zero, rad/s.
+        im: f64,
+    },
+    /// A full-order generator's design model has a static gain `G(0)` that cannot be
+    /// normalised to 1: zero, or infinite (a pole at `s = 0`).
+    #[error(
+        "the design model's static gain G(0) is {gain}: it cannot be normalised to 1 \
+         (the generator needs a model with a finite, non-zero gain from x_r to x)"
+    )]
+    StaticGain {
+        /// `G(0)`.
+        gain: f64,
+    },
+    /// `rho` below the relative degree of the design model (or below 1): `M G^dagger` would
+    /// not be proper.
+    #[error(
+        "rho = {rho} is below the design model's relative degree {relative_degree} (or below 1): \
+         M G^dagger would not be proper"
+    )]
+    RhoTooSmall {
+        /// The order of `M` asked for.
+        rho: usize,
+        /// The design model's relative degree.
+        relative_degree: usize,
+    },
 }
 
 /// `value`, if it is finite and strictly positive.

@@ -42,12 +42,15 @@
 
 mod error;
 mod first_order;
+mod full_order;
 mod kalman;
 mod linear;
 mod pi_observer;
+mod transfer;
 
 pub use error::DetectError;
 pub use first_order::{FirstOrder, FirstOrderSettings};
+pub use full_order::{DesignNorms, FullOrder, FullOrderSettings, NORM_GRID_POINTS, SisoModel};
 pub use kalman::{riccati_residual, solve_dare, zoh};
 pub use linear::{LinearDetector, MAX_STATES, StateSpace};
 pub use nalgebra::Complex;

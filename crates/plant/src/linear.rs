@@ -29,9 +29,18 @@ impl Params {
         let ki_over_r = self.k_i / self.r;
         let inv_c = self.inverse_capacity(0.0);
         let a = Matrix4::new(
-            0.0, 1.0, 0.0, 0.0, //
-            0.0, -self.f_v / self.m, self.s / self.m, 0.0, //
-            0.0, -self.s * inv_c, -self.k_l * inv_c, self.d * inv_c, //
+            0.0,
+            1.0,
+            0.0,
+            0.0, //
+            0.0,
+            -self.f_v / self.m,
+            self.s / self.m,
+            0.0, //
+            0.0,
+            -self.s * inv_c,
+            -self.k_l * inv_c,
+            self.d * inv_c, //
             -ki_over_r * self.k_p / self.j,
             -ki_over_r * self.k_d / self.j,
             -self.k_dp * self.s / self.j,
@@ -125,8 +134,14 @@ mod tests {
         assert!((slow + 10.3).abs() < 0.05 && (fast + 259.0).abs() < 0.5);
         // The full loop's slow pole within 0.5 %, its second within 3 % (spec section 4:
         // -10.3, about -253), and the hydraulic-motor pair near -430 +- 3830j.
-        assert!(ev[0].im.abs() < 1e-9 && (ev[0].re / slow - 1.0).abs() < 5e-3, "{ev:?}");
-        assert!(ev[1].im.abs() < 1e-9 && (ev[1].re / fast - 1.0).abs() < 0.03, "{ev:?}");
+        assert!(
+            ev[0].im.abs() < 1e-9 && (ev[0].re / slow - 1.0).abs() < 5e-3,
+            "{ev:?}"
+        );
+        assert!(
+            ev[1].im.abs() < 1e-9 && (ev[1].re / fast - 1.0).abs() < 0.03,
+            "{ev:?}"
+        );
         assert!((ev[1].re + 253.0).abs() < 2.0, "{ev:?}");
         for pair in &ev[2..] {
             assert!((pair.re + 430.0).abs() < 5.0 && (pair.im.abs() - 3830.0).abs() < 20.0);
@@ -142,6 +157,9 @@ mod tests {
         let e_v = Vector4::new(0.0, -force / params.m, 0.0, 0.0);
         let offset = -(c * a.lu().solve(&e_v).unwrap())[0];
         let expected = -force / params.reduced().k;
-        assert!((offset / expected - 1.0).abs() < 1e-10, "{offset} vs {expected}");
+        assert!(
+            (offset / expected - 1.0).abs() < 1e-10,
+            "{offset} vs {expected}"
+        );
     }
 }
