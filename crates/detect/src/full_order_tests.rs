@@ -196,8 +196,9 @@ fn discrete_filter_is_the_zero_order_hold_of_the_continuous_one() {
             .iter()
             .zip(&fine)
             .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-        // RK4 at h = T_s / 64 on poles no faster than w_f: (w_f h)^4 ~ 1e-14 per step.
-        assert!(worst <= 1e-9 * scale, "{name}: {worst:e} N of {scale:e} N");
+        // RK4 at h = T_s / 64 on poles no faster than w_f: (w_f h)^4 ~ 1e-14 per step; measured
+        // 1.2e-14 relative at worst (the full design).
+        assert!(worst <= 1e-12 * scale, "{name}: {worst:e} N of {scale:e} N");
     }
 }
 

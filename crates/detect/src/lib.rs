@@ -53,7 +53,9 @@ pub use first_order::{FirstOrder, FirstOrderSettings};
 pub use full_order::{DesignNorms, FullOrder, FullOrderSettings, NORM_GRID_POINTS, SisoModel};
 pub use kalman::{riccati_residual, solve_dare, zoh};
 pub use linear::{LinearDetector, MAX_STATES, StateSpace};
-pub use nalgebra::Complex;
+/// The matrix types [`StateSpace`] and [`SisoModel::new`] take, and the complex numbers of
+/// frequency responses: re-exported so that callers use the same `nalgebra`.
+pub use nalgebra::{Complex, DMatrix, DVector, RowDVector};
 pub use pi_observer::{KalmanWeights, PiObserver};
 
 use nalgebra::{Matrix3, Vector3};
