@@ -322,16 +322,23 @@ impl Design {
             .into_iter()
             .map(|z| z * w_f)
             .collect();
-        if let Some(zero) = zeros.iter().find(|z| !(z.re < 0.0)) {
+        if let Some(zero) = zeros.iter().find(|z| z.re >= 0.0 || z.re.is_nan()) {
             return Err(DetectError::UnstableZero {
                 re: zero.re,
                 im: zero.im,
             });
         }
+        // A pole or a zero within NEGLIGIBLE of s = 0 (relative to the band, sigma ~ 1): the
+        // static gain is infinite or zero for all a filter can tell.
         let size = |p: &[f64]| p.iter().map(|c| c.abs()).sum::<f64>();
         if den[0].abs() <= NEGLIGIBLE * size(&den) {
             return Err(DetectError::StaticGain {
                 gain: f64::INFINITY,
+            });
+        }
+        if num[0].abs() <= NEGLIGIBLE * size(&num) {
+            return Err(DetectError::StaticGain {
+                gain: num[0] / den[0],
             });
         }
         let static_gain = num[0] / den[0];
@@ -344,8 +351,9 @@ impl Design {
                 relative_degree,
             });
         }
-        // M G^dagger / G(0)... with G normalised, G_n = num / (g den):
-        // M G_n^dagger = g den / (num (sigma + 1)^rho), M = num / (num (sigma + 1)^rho).
+        // G normalised to unit gain is G_n = num / (g den), g = G(0). Over the common
+        // denominator num (sigma + 1)^rho / lead (monic):
+        // M G_n^dagger = (g den / lead) / that, and M = (num / lead) / that.
         let lead = num[num.len() - 1];
         let monic: Poly = num.iter().map(|c| c / lead).collect();
         Ok(Self {

@@ -327,6 +327,31 @@ fn refuses_models_it_cannot_invert() {
         FullOrder::new(&integrator, k, settings, T_S, None),
         Err(DetectError::StaticGain { gain }) if gain.is_infinite()
     ));
+    // s / (s + 1): a zero at the origin, so G(0) = 0; and (s + 1e-13) / (s + 1), whose
+    // static gain 1e-13 is zero for all a filter in the band can tell.
+    let one = |v: f64| DMatrix::from_element(1, 1, v);
+    let high_pass = SisoModel::new(
+        one(-1.0),
+        DVector::from_element(1, 1.0),
+        RowDVector::from_element(1, -1.0),
+        1.0,
+    )
+    .unwrap();
+    assert!(matches!(
+        FullOrder::new(&high_pass, k, settings, T_S, None),
+        Err(DetectError::UnstableZero { re: 0.0, im: 0.0 })
+    ));
+    let almost = SisoModel::new(
+        one(-1.0),
+        DVector::from_element(1, 1.0),
+        RowDVector::from_element(1, 1e-13 - 1.0),
+        1.0,
+    )
+    .unwrap();
+    assert!(matches!(
+        FullOrder::new(&almost, k, settings, T_S, None),
+        Err(DetectError::StaticGain { gain }) if (gain / 1e-13 - 1.0).abs() < 1e-3
+    ));
     // G = 0.
     let nothing = SisoModel::new(a, b, RowDVector::zeros(2), 0.0).unwrap();
     assert!(matches!(

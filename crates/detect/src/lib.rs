@@ -13,6 +13,11 @@
 //! - [`PiObserver`]: the paper's proportional-integral observer (eq. 4-5), the design model
 //!   extended with a constant disturbance state, with the gain of the steady-state discrete
 //!   Kalman filter ([`solve_dare`]).
+//! - [`FullOrder`]: the paper's full-order residual generators (eq. 10), `r = M G^dagger y -
+//!   M u`, on any [`SisoModel`] `G` of the loop: `G(0) = 1` (the first-order generator
+//!   again), the reduced model ([`DesignModel::siso`]) or the full plant's linearisation
+//!   (`eha_plant::Params::linearised_loop`), with the paper's two norms against a reference
+//!   design ([`DesignNorms`]).
 //!
 //! Everything is computed when a detector is built; [`Detector::update`] is a handful of
 //! multiply-adds on fixed-size state, meant for a hot loop.

@@ -92,18 +92,19 @@ mod tests {
         ] {
             let (a, b, _) = params.linearised_loop();
             let (a_fd, b_fd) = finite_difference(&params);
+            // Entry by entry: each perturbation of one state from rest moves the derivative
+            // linearly (the flow that multiplies the capacity's x-dependence stays zero), so
+            // the central difference is exact but for a few roundings.
             for r in 0..4 {
-                // Row by row: the rows' scales differ by ten decades (x' next to w').
-                let scale = a.row(r).abs().max().max(b[r].abs());
                 for j in 0..4 {
                     assert!(
-                        (a[(r, j)] - a_fd[(r, j)]).abs() <= 1e-7 * scale,
+                        (a[(r, j)] - a_fd[(r, j)]).abs() <= 1e-9 * a[(r, j)].abs(),
                         "A[{r},{j}] = {} vs {}",
                         a[(r, j)],
                         a_fd[(r, j)]
                     );
                 }
-                assert!((b[r] - b_fd[r]).abs() <= 1e-7 * scale, "B[{r}]");
+                assert!((b[r] - b_fd[r]).abs() <= 1e-9 * b[r].abs(), "B[{r}]");
             }
         }
     }

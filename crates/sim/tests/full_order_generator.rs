@@ -10,8 +10,8 @@
 //! the design table (orders, poles, norms, noise gains) of the three designs.
 
 use eha_detect::{
-    Complex, DMatrix, DVector, DesignModel, Detector, FullOrder, FullOrderSettings,
-    LinearDetector, RowDVector, SisoModel,
+    Complex, DMatrix, DVector, DesignModel, Detector, FullOrder, FullOrderSettings, LinearDetector,
+    RowDVector, SisoModel,
 };
 use eha_plant::{
     AeroLoad, ClosedLoop, FullPlant, LoadForm, Params, Plant, Prefilter, ReducedPlant, SquareWave,
@@ -43,17 +43,29 @@ fn full_model(params: &Params) -> SisoModel {
     .unwrap()
 }
 
-/// The three designs of the spec, with the norms against the full one.
-fn designs(params: &Params) -> [(&'static str, FullOrder); 3] {
+/// The three designs of the spec, with the norms against the full one; and the first two
+/// with the full design's `rho = 4`, whose norms then measure the model alone (`M` is the
+/// same).
+fn designs(params: &Params) -> [(&'static str, FullOrder); 5] {
     let full = full_model(params);
     let k = design_model(params).stiffness;
-    let build = |model: &SisoModel| {
-        FullOrder::new(model, k, FullOrderSettings::default(), T_S, Some(&full)).unwrap()
+    let build = |model: &SisoModel, rho| {
+        let settings = FullOrderSettings {
+            rho,
+            ..FullOrderSettings::default()
+        };
+        FullOrder::new(model, k, settings, T_S, Some(&full)).unwrap()
     };
+    let reduced = design_model(params).siso();
     [
-        ("G(0) = 1", build(&SisoModel::static_unit())),
-        ("reduced", build(&design_model(params).siso())),
-        ("full", build(&full)),
+        ("G(0) = 1", build(&SisoModel::static_unit(), None)),
+        ("reduced", build(&reduced, None)),
+        ("full", build(&full, None)),
+        (
+            "G(0) = 1, rho = 4",
+            build(&SisoModel::static_unit(), Some(4)),
+        ),
+        ("reduced, rho = 4", build(&reduced, Some(4))),
     ]
 }
 
@@ -272,7 +284,11 @@ fn every_design_reads_a_constant_load_on_the_full_plant_at_rest() {
     let run = record(sim, &load, &prefilter, 20_000);
     let rest = run.last().unwrap();
     let k = design_model(&params).stiffness;
-    assert!((rest.y - (0.1 - force / k)).abs() < 1e-12, "rest at {}", rest.y);
+    assert!(
+        (rest.y - (0.1 - force / k)).abs() < 1e-12,
+        "rest at {}",
+        rest.y
+    );
 
     // The paper's fault-free command steps on the full plant with the paper's load, for the
     // table's peak ratios.
