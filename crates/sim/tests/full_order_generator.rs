@@ -103,9 +103,9 @@ fn record<P: Plant<N>, const N: usize>(
 /// `M(s) = (w_f / (s + w_f))^rho` applied to `input`, linearly interpolated between the
 /// samples, as a chain of first-order lags integrated by RK4 at `T_s / 16`: its value at each
 /// sample. Interpolation error `T_s^2 F'' / 8`: below 1e-3 N for the loads here.
-fn through_m(input: &[f64], w_f: f64, rho: usize) -> Vec<f64> {
+fn through_m(input: &[f64], w_f: f64, rho: usize, t_s: f64) -> Vec<f64> {
     let substeps = 16;
-    let h = T_S / f64::from(substeps);
+    let h = t_s / f64::from(substeps);
     let mut m = vec![0.0; rho];
     let rate = |m: &[f64], f: f64| -> Vec<f64> {
         (0..rho)
@@ -143,20 +143,22 @@ fn estimates(detector: &LinearDetector, run: &[Sample]) -> Vec<f64> {
 /// its true value by `(t - t_k) w'`, on average `T_s w' / 2`. The strictly proper part of
 /// the filter averages that; its direct term sees the sample itself, exact at `t_k`. So the
 /// bias is `-(T_s / 2)` times the strictly proper part's response to the inputs' rates.
-fn hold_bias(detector: &LinearDetector, run: &[Sample]) -> Vec<f64> {
+fn hold_bias(detector: &LinearDetector, run: &[Sample], t_s: f64) -> Vec<f64> {
     let mut detector = detector.clone();
     let [d_y, d_u] = detector.d();
     run.iter()
         .map(|s| {
             let (y_rate, u_rate) = s.rates;
             let proper = detector.update(y_rate, u_rate) - d_y * y_rate - d_u * u_rate;
-            -0.5 * T_S * proper
+            -0.5 * t_s * proper
         })
         .collect()
 }
 
-#[test]
-fn reduced_design_on_the_reduced_plant_sees_the_load_through_m() {
+/// The largest `|F_hat - M F_aero|` of the reduced design on the reduced plant sampled at
+/// `t_s` over four command steps: raw, less the hold's first-order bias, and where the loop
+/// has settled (the last second before each step); and the spec's `k max|x_r'| t_s / 2`.
+fn errors_on_the_reduced_plant(t_s: f64) -> [f64; 4] {
     let params = Params::default();
     // The restoring form, so that the load is a function of the state (eq. 19 with the exact
     // sign holds a stuck rod with a force between its bounds, which F_aero(x, 0) is not),
@@ -174,43 +176,51 @@ fn reduced_design_on_the_reduced_plant_sees_the_load_through_m() {
         SquareWave::default(),
         prefilter,
         None,
-        T_S,
+        t_s,
         SUBSTEPS,
     );
     // Four command steps: up at 0 and 10 s, down at 5 and 15 s.
-    let run = record(sim, &load, &prefilter, 20_000);
+    let samples = (20.0 / t_s).round() as usize;
+    let run = record(sim, &load, &prefilter, samples);
     let design = design_model(&params);
     let generator = FullOrder::new(
         &design.siso(),
         design.stiffness,
         FullOrderSettings::default(),
-        T_S,
+        t_s,
         None,
     )
     .unwrap();
     let loads: Vec<f64> = run.iter().map(|s| s.load).collect();
-    let expected = through_m(&loads, generator.w_f(), generator.rho());
+    let expected = through_m(&loads, generator.w_f(), generator.rho(), t_s);
     let got = estimates(generator.detector(), &run);
-    let bias = hold_bias(generator.detector(), &run);
+    let bias = hold_bias(generator.detector(), &run, t_s);
 
-    let mut worst_raw = 0.0f64;
-    let mut worst_corrected = 0.0f64;
-    let mut worst_settled = 0.0f64;
+    let (mut raw, mut corrected, mut settled) = (0.0f64, 0.0f64, 0.0f64);
     for k in 0..run.len() {
         let error = got[k] - expected[k];
-        worst_raw = worst_raw.max(error.abs());
-        worst_corrected = worst_corrected.max((error - bias[k]).abs());
-        // The last second before each step, where x_r and x have settled.
-        if k % 5_000 >= 4_000 {
-            worst_settled = worst_settled.max(error.abs());
+        raw = raw.max(error.abs());
+        corrected = corrected.max((error - bias[k]).abs());
+        if (k as f64 * t_s) % 5.0 >= 4.0 {
+            settled = settled.max(error.abs());
         }
     }
     let max_rate = run.iter().fold(0.0f64, |m, s| m.max(s.rates.1.abs()));
-    let spec_bias = design.stiffness * max_rate * T_S / 2.0;
+    [
+        raw,
+        corrected,
+        settled,
+        design.stiffness * max_rate * t_s / 2.0,
+    ]
+}
+
+#[test]
+fn reduced_design_on_the_reduced_plant_sees_the_load_through_m() {
+    let [raw, corrected, settled, spec_bias] = errors_on_the_reduced_plant(T_S);
     println!(
-        "reduced design on the reduced plant: |F_hat - M F_aero| up to {worst_raw:.3} N (spec's \
-         k x_r' T_s / 2: {spec_bias:.1} N), {worst_corrected:.3} N after the hold's first-order \
-         bias, {worst_settled:.1e} N settled"
+        "reduced design on the reduced plant: |F_hat - M F_aero| up to {raw:.3} N (spec's \
+         k x_r' T_s / 2: {spec_bias:.1} N), {corrected:.3} N after the hold's first-order \
+         bias, {settled:.1e} N settled"
     );
     // The tolerances and why:
     // - raw: the spec's k x_r' T_s / 2 (88.5 N) bounds it with room to spare. It is the u
@@ -218,17 +228,25 @@ fn reduced_design_on_the_reduced_plant_sees_the_load_through_m() {
     //   for the direct term's: the bias is about -(T_s / 2) (M w_f^2 x' + (M F)'), measured
     //   7.7 N at x' = 0.38 m/s.
     // - corrected by that first-order estimate (`hold_bias`): what is left are the hold's
-    //   terms in T_s^2 (T_s^2 / 6 times k x_r'' and (k - M w_f^2) x'', about 0.1 and 0.4 N),
-    //   measured 0.42 N: 1 N, and at most a tenth of the raw error, says the estimate is the
-    //   bias.
+    //   terms in T_s^2, measured 0.42 N: 1 N, and at most a tenth of the raw error, says the
+    //   estimate is the bias (and the halved period below, that the rest is of second order).
     // - settled (the last second before each step): the plant's RK4 error through the
     //   filter and the load's interpolation through M, measured 3e-5 N.
-    assert!(worst_raw < spec_bias, "{worst_raw} N");
+    assert!(raw < spec_bias, "{raw} N");
     assert!(
-        worst_corrected < 1.0 && worst_corrected < 0.1 * worst_raw,
-        "{worst_corrected} N of {worst_raw} N"
+        corrected < 1.0 && corrected < 0.1 * raw,
+        "{corrected} N of {raw} N"
     );
-    assert!(worst_settled < 1e-3, "{worst_settled} N");
+    assert!(settled < 1e-3, "{settled} N");
+    // Halving T_s halves the bias and quarters what its first-order estimate leaves: both
+    // are the hold's, not a mismatch between generator and plant.
+    let [raw_half, corrected_half, _, _] = errors_on_the_reduced_plant(T_S / 2.0);
+    println!("at T_s / 2: {raw_half:.3} N raw, {corrected_half:.4} N corrected");
+    assert!((raw / raw_half - 2.0).abs() < 0.1, "{raw} / {raw_half}");
+    assert!(
+        (corrected / corrected_half - 4.0).abs() < 0.4,
+        "{corrected} / {corrected_half}"
+    );
 }
 
 /// `|H(e^{jwT})|` of the discrete filter's `y` column at `w` (rad/s).
