@@ -180,6 +180,24 @@ pub struct DesignNorms {
 
 /// A full-order residual generator (paper eq. 10) on a design model, continuous and
 /// discretised by zero-order hold.
+///
+/// ```
+/// use eha_detect::{DesignModel, Detector, FullOrder, FullOrderSettings};
+///
+/// let design = DesignModel { mass: 100.0, damping: 26_914.0, stiffness: 265_570.0 };
+/// let settings = FullOrderSettings::default();
+/// let generator = FullOrder::new(&design.siso(), design.stiffness, settings, 1e-3, None)?;
+/// assert_eq!((generator.rho(), generator.detector().order()), (2, 2));
+///
+/// // The rod rests 2 mm short of a 10 mm command: a load of 0.002 k = 531 N holds it back.
+/// let mut detector = generator.detector().clone();
+/// let mut load = 0.0;
+/// for _ in 0..2_000 {
+///     load = detector.update(0.008, 0.010);
+/// }
+/// assert!((load - 0.002 * design.stiffness).abs() < 1e-6 * load);
+/// # Ok::<(), eha_detect::DetectError>(())
+/// ```
 #[derive(Clone, Debug)]
 pub struct FullOrder {
     continuous: StateSpace,
@@ -240,7 +258,8 @@ impl FullOrder {
         })
     }
 
-    /// The discrete filter, by zero-order hold at `t_s`.
+    /// The discrete filter, by zero-order hold at `t_s`, at its initial state: clone it for
+    /// each run.
     #[must_use]
     pub fn detector(&self) -> &LinearDetector {
         &self.detector
