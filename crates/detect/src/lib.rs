@@ -13,6 +13,11 @@
 //! - [`PiObserver`]: the paper's proportional-integral observer (eq. 4-5), the design model
 //!   extended with a constant disturbance state, with the gain of the steady-state discrete
 //!   Kalman filter ([`solve_dare`]).
+//! - [`FullOrder`]: the paper's full-order residual generators (eq. 10), `r = M G^dagger y -
+//!   M u`, on any [`SisoModel`] `G` of the loop: `G(0) = 1` (the first-order generator
+//!   again), the reduced model ([`DesignModel::siso`]) or the full plant's linearisation
+//!   (`eha_plant::Params::linearised_loop`), with the paper's two norms against a reference
+//!   design ([`DesignNorms`]).
 //!
 //! Everything is computed when a detector is built; [`Detector::update`] is a handful of
 //! multiply-adds on fixed-size state, meant for a hot loop.
@@ -42,15 +47,20 @@
 
 mod error;
 mod first_order;
+mod full_order;
 mod kalman;
 mod linear;
 mod pi_observer;
+mod transfer;
 
 pub use error::DetectError;
 pub use first_order::{FirstOrder, FirstOrderSettings};
+pub use full_order::{DesignNorms, FullOrder, FullOrderSettings, NORM_GRID_POINTS, SisoModel};
 pub use kalman::{riccati_residual, solve_dare, zoh};
 pub use linear::{LinearDetector, MAX_STATES, StateSpace};
-pub use nalgebra::Complex;
+/// The matrix types [`StateSpace`] and [`SisoModel::new`] take, and the complex numbers of
+/// frequency responses: re-exported so that callers use the same `nalgebra`.
+pub use nalgebra::{Complex, DMatrix, DVector, RowDVector};
 pub use pi_observer::{KalmanWeights, PiObserver};
 
 use nalgebra::{Matrix3, Vector3};
