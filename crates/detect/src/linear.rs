@@ -210,6 +210,31 @@ impl LinearDetector {
         }
     }
 
+    /// How much white noise on the measurement the estimate carries: the root sum of squares
+    /// of the impulse response from `y` to `F_hat`, `sqrt(D_y^2 + sum_k (C A^k B_y)^2)`, in
+    /// N per m. Sensor noise of standard deviation `sigma_y` (white at the samples) gives the
+    /// estimate a standard deviation of `sigma_y` times this. The sum runs until its terms
+    /// stop mattering (the filter is stable, so they decay geometrically).
+    #[must_use]
+    pub fn noise_gain(&self) -> f64 {
+        let n = self.order;
+        let mut sum = self.d[0] * self.d[0];
+        let mut x: [f64; MAX_STATES] = std::array::from_fn(|r| self.b[r][0]);
+        for k in 0..1_000_000 {
+            let h: f64 = (0..n).map(|j| self.c[j] * x[j]).sum();
+            sum += h * h;
+            let size: f64 = x[..n].iter().map(|v| v * v).sum();
+            if k > 10 * n
+                && size.sqrt() * self.c[..n].iter().map(|c| c.abs()).sum::<f64>()
+                    < 1e-9 * sum.sqrt()
+            {
+                break;
+            }
+            x = std::array::from_fn(|r| (0..n).map(|j| self.a[r][j] * x[j]).sum());
+        }
+        sum.sqrt()
+    }
+
     /// Returns to the initial state `xi = 0`.
     pub fn reset(&mut self) {
         self.state = [0.0; MAX_STATES];
@@ -330,6 +355,24 @@ mod tests {
             LinearDetector::new(&rotation),
             Err(DetectError::Unstable { spectral_radius }) if (spectral_radius - 0.8 * 2f64.sqrt()).abs() < 1e-12
         ));
+    }
+
+    #[test]
+    fn noise_gain_of_a_first_order_filter_is_its_closed_form() {
+        // h_0 = 0, h_k = (1 - a) a^(k-1): sum of squares (1 - a)^2 / (1 - a^2) = (1 - a) / (1 + a).
+        let detector = LinearDetector::continuous(&first_order(20.0), 1e-3).unwrap();
+        let a = (-20.0f64 * 1e-3).exp();
+        let want = ((1.0 - a) / (1.0 + a)).sqrt();
+        assert!(
+            (detector.noise_gain() / want - 1.0).abs() < 1e-8,
+            "{}",
+            detector.noise_gain()
+        );
+        // A direct term adds in quadrature.
+        let mut direct = first_order(20.0).zoh(1e-3).unwrap();
+        direct.d[(0, 0)] = 0.5;
+        let with_d = LinearDetector::new(&direct).unwrap().noise_gain();
+        assert!((with_d - (want * want + 0.25).sqrt()).abs() < 1e-8);
     }
 
     #[test]
