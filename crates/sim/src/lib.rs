@@ -7,13 +7,13 @@
 //! outcomes bit for bit.
 //!
 //! ```
-//! use eha_sim::{run, DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Scenario};
+//! use eha_sim::{run, DetectorSettings, Detectors, Grid, PlantKind, Scenario};
 //!
 //! let scenario = Scenario { duration: 22.0, ..Scenario::paper(PlantKind::Reduced) };
 //! let detectors = Detectors::design(&scenario.params, &DetectorSettings::default(), scenario.t_s)?;
 //! let outcome = run(&scenario, &detectors, &Grid::default(), None);
 //! let pi = &outcome.detectors[0];
-//! assert_eq!(pi.id, DetectorId::Pi);
+//! assert_eq!(pi.id, "pi");
 //! assert_eq!(pi.scores[0].detected, Some(true), "the PI observer sees the jam");
 //! # Ok::<(), eha_detect::DetectError>(())
 //! ```
@@ -28,7 +28,10 @@ mod score;
 mod trace;
 
 pub use decision::{Decision, Grid, LoadBounds};
-pub use detectors::{DetectorId, DetectorSettings, Detectors};
+pub use detectors::{
+    BUILTINS, Builtin, DetectorName, DetectorSettings, Detectors, MAX_NAME_LEN, TimeBase,
+    UserDetector,
+};
 pub use lanes::{BATCH, run_batch};
 pub use run::{DetectorOutcome, Outcome, run};
 pub use scenario::{PlantKind, Scenario};

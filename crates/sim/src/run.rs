@@ -8,7 +8,7 @@ use eha_plant::{
 };
 
 use crate::decision::Grid;
-use crate::detectors::{DetectorId, Detectors};
+use crate::detectors::{DetectorName, Detectors};
 use crate::noise::Noise;
 use crate::scenario::{PlantKind, Scenario};
 use crate::score::{Region, Score, Scorer};
@@ -17,7 +17,7 @@ use crate::trace::{Sample, Trace};
 /// What one detector did in one run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DetectorOutcome {
-    pub id: DetectorId,
+    pub id: DetectorName,
     /// Largest `|F_hat| / bound` where an alarm would be false (spec section 9).
     pub peak_ratio: Option<f64>,
     /// One score per grid point, in grid order.
@@ -190,7 +190,7 @@ fn drive(
 ) -> Outcome {
     let mut observer = Observer::new(s, detectors, grid);
     if let Some(trace) = trace.as_deref_mut() {
-        trace.reset(&detectors.ids(), s.samples() as usize);
+        trace.reset(&detectors.names(), s.samples() as usize);
     }
 
     let n = s.samples();
@@ -233,7 +233,7 @@ fn drive(
 /// lane-batched run ([`crate::run_batch`]) does the same in lanes, with the same [`Noise`]
 /// and [`Scorer`]'s grid points, so the two give the same outcome.
 struct Observer {
-    bank: Vec<(DetectorId, LinearDetector)>,
+    bank: Vec<(DetectorName, LinearDetector)>,
     scorers: Vec<Scorer>,
     noise: Noise,
     healthy_samples: u64,
@@ -307,7 +307,7 @@ impl Observer {
             .iter()
             .zip(&self.scorers)
             .map(|((id, _), scorer)| DetectorOutcome {
-                id: *id,
+                id: id.clone(),
                 peak_ratio: scorer.peak_ratio(),
                 scores: scorer.scores(),
                 fa_gammas: scorer.fa_gammas(),

@@ -56,7 +56,7 @@ fn trace_records_every_sample_and_the_first_threshold() {
         "vibration amplitude {spread}"
     );
     assert!(trace.p.iter().all(Option::is_some));
-    let alarm = trace.alarms(DetectorId::Pi).unwrap();
+    let alarm = trace.alarms("pi").unwrap();
     let latency = out.detectors[0].scores[0].latency;
     let t_first_in_window = alarm[20_000..]
         .iter()

@@ -1,6 +1,6 @@
 //! The time history of one run, one entry per sample, for `trace.parquet` and the plots.
 
-use crate::detectors::DetectorId;
+use crate::detectors::DetectorName;
 
 /// One sample of a run, as the run loop hands it to the trace.
 #[derive(Clone, Copy, Debug)]
@@ -25,7 +25,7 @@ pub struct Sample<'a> {
 /// Column-wise time history. Units: s, m, m/s, Pa, N.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trace {
-    pub detectors: Vec<DetectorId>,
+    pub detectors: Vec<DetectorName>,
     /// Sample time `t_k`, s.
     pub t: Vec<f64>,
     /// Raw command `x_c`, m.
@@ -56,7 +56,7 @@ pub struct Trace {
 
 impl Trace {
     /// Empty the trace for a run with these detectors, reserving `samples` entries.
-    pub fn reset(&mut self, detectors: &[DetectorId], samples: usize) {
+    pub fn reset(&mut self, detectors: &[DetectorName], samples: usize) {
         *self = Trace {
             detectors: detectors.to_vec(),
             ..Trace::default()
@@ -115,14 +115,14 @@ impl Trace {
     }
 
     /// The estimates of one detector.
-    pub fn estimates(&self, id: DetectorId) -> Option<&[f64]> {
-        let i = self.detectors.iter().position(|d| *d == id)?;
+    pub fn estimates(&self, id: &str) -> Option<&[f64]> {
+        let i = self.detectors.iter().position(|d| d == id)?;
         Some(&self.f_hat[i])
     }
 
     /// The decisions of one detector.
-    pub fn alarms(&self, id: DetectorId) -> Option<&[bool]> {
-        let i = self.detectors.iter().position(|d| *d == id)?;
+    pub fn alarms(&self, id: &str) -> Option<&[bool]> {
+        let i = self.detectors.iter().position(|d| d == id)?;
         Some(&self.alarm[i])
     }
 }

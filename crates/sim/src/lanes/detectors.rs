@@ -120,7 +120,7 @@ fn bank(d: &LinearDetector) -> Bank {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::detectors::{DetectorId, DetectorSettings};
+    use crate::detectors::{DetectorName, DetectorSettings};
     use eha_detect::{Detector, StateSpace};
     use eha_plant::Params;
     use nalgebra::DMatrix;
@@ -157,7 +157,7 @@ mod tests {
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
         let list: Vec<_> = (0..=MAX_STATES)
-            .map(|n| (DetectorId::Pi, filter(n, &mut next)))
+            .map(|n| (DetectorName::new("pi").unwrap(), filter(n, &mut next)))
             .collect();
         let detectors = Detectors { list };
         let mut lanes = DetectorLanes::new(&detectors);

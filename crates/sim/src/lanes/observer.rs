@@ -54,7 +54,7 @@ impl ObserverLanes {
         Self {
             noise: NoiseLanes::new(batch),
             detectors: DetectorLanes::new(detectors),
-            scores: ScoreLanes::new(batch, &detectors.ids(), grid),
+            scores: ScoreLanes::new(batch, &detectors.names(), grid),
             y: [0.0; BATCH],
             estimates: vec![[0.0; BATCH]; detectors.list.len()],
             isa: Here::detect(),

@@ -30,7 +30,7 @@ use eha_plant::Phase;
 
 use super::BATCH;
 use crate::decision::{Grid, LoadBounds, exceeds};
-use crate::detectors::DetectorId;
+use crate::detectors::DetectorName;
 use crate::run::DetectorOutcome;
 use crate::scenario::{PlantKind, Scenario};
 use crate::score::{Region, Scorer, keeps_peak, not_above, peak_floor, sound};
@@ -92,7 +92,7 @@ impl Runs {
 /// One detector's scoring in every lane.
 #[derive(Clone, Debug)]
 struct Bank {
-    id: DetectorId,
+    id: DetectorName,
     scorers: Vec<Scorer>,
     /// Bit `i`: lane `i`'s scorer [`Scorer::rests`], outside a release and after one.
     rests: u32,
@@ -213,7 +213,7 @@ pub(crate) struct ScoreLanes {
 impl ScoreLanes {
     /// Scoring at every point of `grid` for each of `ids`, for the runs of `batch` (at most
     /// [`BATCH`]) in lanes from lane 0.
-    pub(crate) fn new(batch: &[&Scenario], ids: &[DetectorId], grid: &Grid) -> Self {
+    pub(crate) fn new(batch: &[&Scenario], ids: &[DetectorName], grid: &Grid) -> Self {
         // Idle lanes (past the runs) score nothing; any scenario fills their settings.
         let idle = Scenario::paper(PlantKind::Full);
         let lane = |i: usize| batch.get(i).copied().unwrap_or(&idle);
@@ -221,8 +221,8 @@ impl ScoreLanes {
         Self {
             banks: ids
                 .iter()
-                .map(|&id| Bank {
-                    id,
+                .map(|id| Bank {
+                    id: id.clone(),
                     scorers: (0..BATCH)
                         .map(|i| scorer.clone().with_grace(lane(i).t_grace))
                         .collect(),
@@ -412,7 +412,7 @@ impl ScoreLanes {
         for bank in &mut self.banks {
             bank.hand_over(i, self.samples);
             outcomes.push(DetectorOutcome {
-                id: bank.id,
+                id: bank.id.clone(),
                 // Some sample counted towards the peak exactly when one counted as healthy.
                 peak_ratio: (healthy > 0).then_some(bank.peak[i]),
                 scores: bank.scorers[i].scores_given(t_on),
@@ -440,7 +440,7 @@ mod tests {
             gammas: vec![1.0, 1.25, 1.5, 2.0],
             confirmations: vec![1, 3, 10],
         };
-        let ids = [DetectorId::Pi, DetectorId::Fo];
+        let ids = ["pi", "fo"].map(|n| DetectorName::new(n).unwrap());
         let base = Scenario::paper(PlantKind::Full);
         let batch: Vec<Scenario> = (0..BATCH - 2)
             .map(|i| Scenario {
@@ -543,8 +543,8 @@ mod tests {
             let want: Vec<DetectorOutcome> = ids
                 .iter()
                 .zip(&scalar[i])
-                .map(|(&id, scorer)| DetectorOutcome {
-                    id,
+                .map(|(id, scorer)| DetectorOutcome {
+                    id: id.clone(),
                     peak_ratio: scorer.peak_ratio(),
                     scores: scorer.scores(),
                     fa_gammas: scorer.fa_gammas(),
