@@ -197,14 +197,33 @@ impl Campaign {
         in_range("detectors.q_v", d.q_v, 0.0, 1e6)?;
         in_range("detectors.q_d", d.q_d, 1e-30, 1e6)?;
         in_range("detectors.r_y", d.r_y, 1e-30, 1e6)?;
-        let detector_settings = DetectorSettings {
-            first_order: FirstOrderSettings { k_f: d.k_f },
-            pi: KalmanWeights {
+        let (first_order, pi) = (
+            FirstOrderSettings { k_f: d.k_f },
+            KalmanWeights {
                 q_x: d.q_x,
                 q_v: d.q_v,
                 q_d: d.q_d,
                 r_y: d.r_y,
             },
+        );
+        let t_s = sim.t_s;
+        let mut spec = spec;
+        let dir = crate::detectors_spec::campaign_dir(path);
+        let builtin = crate::detectors_spec::builtins(&mut spec.detectors)
+            .map_err(|(key, m)| invalid(&key, m))?;
+        let user = crate::detectors_spec::user_detectors(&mut spec.detectors, &dir, t_s)
+            .map_err(|(key, m)| invalid(&key, m))?;
+        if builtin.is_empty() && user.is_empty() {
+            return Err(invalid(
+                "detectors.builtin",
+                "no detector to score: list a built-in or give a table [detectors.NAME]".into(),
+            ));
+        }
+        let detector_settings = DetectorSettings {
+            first_order,
+            pi,
+            builtin,
+            user,
         };
 
         let dec = &spec.decision;
@@ -235,7 +254,6 @@ impl Campaign {
             f_0max: dec.f_0max,
         };
 
-        let mut spec = spec;
         // The resolved campaign records what `auto` and the default steps became.
         spec.simulation.integrator = integrator.name().into();
         spec.simulation.substeps = Some(integrator.steps());

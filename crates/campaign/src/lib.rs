@@ -28,6 +28,7 @@
 //! ```
 
 mod campaign;
+mod detectors_spec;
 mod dist;
 mod engine;
 mod error;
@@ -42,7 +43,7 @@ pub use engine::{RunRecord, execute};
 pub use error::ConfigError;
 pub use interval::{runs_to_show_zero, wilson95};
 pub use shard::{Shard, ShardError, ShardSource};
-pub use spec::CampaignSpec;
+pub use spec::{CampaignSpec, DetectorsSpec, UserDetectorSpec};
 pub use summary::{
     INTERVAL_METHOD, PERCENTILE_METHOD, ScoreFacts, Summary, SummaryRow, choose_threshold,
 };

@@ -253,8 +253,10 @@ impl Default for ForceSpec {
     }
 }
 
-#[derive(Clone, Debug, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
+/// `[detectors]`: the built-ins' design settings, which built-ins to score, and the user's
+/// own detectors as sub-tables `[detectors.NAME]` (read and written by `detectors_spec`, since
+/// serde's `flatten` would drop `deny_unknown_fields`).
+#[derive(Clone, Debug, PartialEq)]
 pub struct DetectorsSpec {
     /// First-order residual generator bandwidth `K_f`, 1/s.
     pub k_f: f64,
@@ -263,6 +265,10 @@ pub struct DetectorsSpec {
     pub q_v: f64,
     pub q_d: f64,
     pub r_y: f64,
+    /// The built-ins to score, in this order; `None`: all of them (`eha_sim::BUILTINS`).
+    pub builtin: Option<Vec<String>>,
+    /// User detectors, in file order.
+    pub user: Vec<(String, UserDetectorSpec)>,
 }
 
 impl Default for DetectorsSpec {
@@ -275,8 +281,31 @@ impl Default for DetectorsSpec {
             q_v: w.q_v,
             q_d: w.q_d,
             r_y: w.r_y,
+            builtin: None,
+            user: Vec::new(),
         }
     }
+}
+
+/// A user detector `[detectors.NAME]`: either `file` (a JSON or TOML file with the other
+/// keys), or `time` and the four matrices as arrays of rows (`docs/detectors.md`).
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct UserDetectorSpec {
+    /// Path of a file holding `time`, `a`, `b`, `c`, `d`, relative to the campaign file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// `discrete` (at the campaign's `T_s`) or `continuous` (discretised by zero-order hold).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub a: Option<Vec<Vec<f64>>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub b: Option<Vec<Vec<f64>>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub c: Option<Vec<Vec<f64>>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub d: Option<Vec<Vec<f64>>>,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]

@@ -1,7 +1,7 @@
 //! Campaign summary per detector and threshold (spec section 9), accumulated run by run in
 //! fixed memory: counts, and latencies in an HdrHistogram.
 
-use eha_sim::{DetectorId, Grid};
+use eha_sim::{DetectorName, Grid};
 use hdrhistogram::Histogram;
 
 use crate::engine::RunRecord;
@@ -19,7 +19,7 @@ const LATENCY_UNIT: f64 = 1e-6;
 /// The summary of one detector at one threshold.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SummaryRow {
-    pub detector: DetectorId,
+    pub detector: DetectorName,
     pub gamma: f64,
     pub n_c: u32,
     /// Runs counted: every run that did not diverge.
@@ -54,11 +54,11 @@ impl SummaryRow {
 /// The threshold `tune` recommends for `detector`: for each confirmation count the smallest
 /// `gamma` whose upper 95 % false-alarm bound is at most `max_false_alarm`; of those, the one
 /// missing fewest faults, then the fastest (latency p95), then the smallest `gamma`.
-pub fn choose_threshold(
-    rows: &[SummaryRow],
-    detector: DetectorId,
+pub fn choose_threshold<'a>(
+    rows: &'a [SummaryRow],
+    detector: &str,
     max_false_alarm: f64,
-) -> Option<&SummaryRow> {
+) -> Option<&'a SummaryRow> {
     let of_detector = || rows.iter().filter(move |r| r.detector == detector);
     let mut counts: Vec<u32> = of_detector().map(|r| r.n_c).collect();
     counts.sort_unstable();
@@ -117,7 +117,7 @@ struct Tally {
 /// Accumulates run records into per-(detector, threshold) summaries.
 #[derive(Clone, Debug)]
 pub struct Summary {
-    detectors: Vec<DetectorId>,
+    detectors: Vec<DetectorName>,
     points: Vec<(f64, u32)>,
     /// Detector-major: `tallies[d * points + p]`.
     tallies: Vec<Tally>,
@@ -128,7 +128,7 @@ pub struct Summary {
 }
 
 impl Summary {
-    pub fn new(detectors: &[DetectorId], grid: &Grid) -> Self {
+    pub fn new(detectors: &[DetectorName], grid: &Grid) -> Self {
         let points: Vec<_> = grid.points().collect();
         let histogram = Histogram::new_with_bounds(1, 1_000_000_000, 3)
             .expect("static histogram bounds are valid");
@@ -197,8 +197,8 @@ impl Summary {
 
     /// Where the scores of `detector` at `(gamma, n_c)` are tallied; `None` when the
     /// summary has no such detector or grid point.
-    pub fn index_of(&self, detector: DetectorId, gamma: f64, n_c: u32) -> Option<usize> {
-        let d = self.detectors.iter().position(|&id| id == detector)?;
+    pub fn index_of(&self, detector: &str, gamma: f64, n_c: u32) -> Option<usize> {
+        let d = self.detectors.iter().position(|id| id == detector)?;
         let p = self
             .points
             .iter()
@@ -219,7 +219,7 @@ impl Summary {
     /// One row per detector and threshold, detector-major, grid order within.
     pub fn rows(&self) -> Vec<SummaryRow> {
         let mut rows = Vec::with_capacity(self.tallies.len());
-        for (d, &detector) in self.detectors.iter().enumerate() {
+        for (d, detector) in self.detectors.iter().enumerate() {
             for (p, &(gamma, n_c)) in self.points.iter().enumerate() {
                 let t = &self.tallies[d * self.points.len() + p];
                 let latency = (!t.latency.is_empty()).then(|| {
@@ -227,7 +227,7 @@ impl Summary {
                     [at(0.5), at(0.95), at(0.99), t.latency_max]
                 });
                 rows.push(SummaryRow {
-                    detector,
+                    detector: detector.clone(),
                     gamma,
                     n_c,
                     runs: self.runs,
@@ -251,6 +251,10 @@ impl Summary {
 mod tests {
     use super::*;
     use eha_sim::{DetectorOutcome, Outcome, PlantKind, Scenario, Score};
+
+    fn pi() -> DetectorName {
+        DetectorName::new("pi").unwrap()
+    }
 
     fn record(latency: Option<f64>, engaged: bool, false_alarm: bool, diverged: bool) -> RunRecord {
         let score = Score {
@@ -278,7 +282,7 @@ mod tests {
                 samples: 40_000,
                 healthy_time: 1800.0,
                 detectors: vec![DetectorOutcome {
-                    id: DetectorId::Pi,
+                    id: pi(),
                     peak_ratio: None,
                     scores: vec![score],
                     fa_gammas: vec![None],
@@ -289,7 +293,7 @@ mod tests {
 
     #[test]
     fn counts_probabilities_and_percentiles() {
-        let mut s = Summary::new(&[DetectorId::Pi], &Grid::default());
+        let mut s = Summary::new(&[pi()], &Grid::default());
         // 100 fault runs detected with latencies 1..=100 ms, 10 missed, 90 fault-free of which
         // 9 false-alarm, and 3 diverged.
         for i in 1..=100 {
@@ -326,7 +330,7 @@ mod tests {
     #[test]
     fn chooses_the_smallest_gamma_per_n_c_then_the_fewest_misses() {
         let row = |gamma, n_c, fa_hi, md, p95| SummaryRow {
-            detector: DetectorId::Pi,
+            detector: pi(),
             gamma,
             n_c,
             runs: 100,
@@ -348,7 +352,7 @@ mod tests {
             row(1.5, 10, 0.03, 0.05, 0.04),
         ];
         let pick =
-            |target| choose_threshold(&rows, DetectorId::Pi, target).map(|r| (r.gamma, r.n_c));
+            |target| choose_threshold(&rows, "pi", target).map(|r| (r.gamma, r.n_c));
         assert_eq!(
             pick(0.05),
             Some((1.5, 10)),
@@ -358,7 +362,7 @@ mod tests {
         assert_eq!(pick(0.02), Some((3.0, 1)));
         assert_eq!(pick(0.001), None);
         assert_eq!(
-            choose_threshold(&rows, DetectorId::Fo, 1.0),
+            choose_threshold(&rows, "fo", 1.0),
             None,
             "no rows of fo"
         );
@@ -376,10 +380,10 @@ mod tests {
                 )
             })
             .collect();
-        let mut whole = Summary::new(&[DetectorId::Pi], &Grid::default());
+        let mut whole = Summary::new(&[pi()], &Grid::default());
         let mut facts = whole.clone();
         let (gamma, n_c) = Grid::default().points().next().unwrap();
-        let index = facts.index_of(DetectorId::Pi, gamma, n_c).unwrap();
+        let index = facts.index_of("pi", gamma, n_c).unwrap();
         for r in &records {
             whole.add(r);
             let o = &r.outcome;
@@ -390,13 +394,13 @@ mod tests {
         }
         assert_eq!(whole.rows(), facts.rows());
         assert!(whole.rows()[0].diverged > 0 && whole.rows()[0].fa_runs > 0);
-        assert_eq!(facts.index_of(DetectorId::Fo, gamma, n_c), None);
-        assert_eq!(facts.index_of(DetectorId::Pi, gamma + 1.0, n_c), None);
+        assert_eq!(facts.index_of("fo", gamma, n_c), None);
+        assert_eq!(facts.index_of("pi", gamma + 1.0, n_c), None);
     }
 
     #[test]
     fn no_fault_runs_means_no_missed_detection_probability() {
-        let mut s = Summary::new(&[DetectorId::Pi], &Grid::default());
+        let mut s = Summary::new(&[pi()], &Grid::default());
         s.add(&record(None, false, false, false));
         let row = &s.rows()[0];
         assert_eq!(row.md, None);

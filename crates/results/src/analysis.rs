@@ -7,7 +7,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use eha_campaign::{Campaign, SummaryRow, choose_threshold};
-use eha_sim::DetectorId;
+use eha_sim::DetectorName;
 
 use crate::error::Result;
 use crate::read::{ResultFile, read_summary};
@@ -24,8 +24,8 @@ pub struct Analysis {
     /// The program that wrote the results (`unknown` when the footer lacks it).
     pub version: String,
     pub rows: Vec<SummaryRow>,
-    /// The detectors in the results, in [`DetectorId::ALL`] order.
-    pub detectors: Vec<DetectorId>,
+    /// The detectors in the results, in the summary's order (the campaign's).
+    pub detectors: Vec<DetectorName>,
     /// The false-alarm target the thresholds are tuned for.
     pub target: f64,
     /// Per detector (as `detectors`), its tuned threshold, if one meets the target.
@@ -54,7 +54,7 @@ pub struct TunedScore {
 /// One detector's results on one kind of fault, at its tuned threshold.
 #[derive(Clone, Debug, PartialEq)]
 pub struct KindRow {
-    pub detector: DetectorId,
+    pub detector: DetectorName,
     pub threshold: SummaryRow,
     /// `jam at onset`, `jam at position`, `friction`, `force`.
     pub kind: String,
@@ -73,19 +73,21 @@ impl Analysis {
         let campaign = Campaign::load(&dir.join("campaign.toml"))?;
         let version = summary.meta(VERSION_KEY).unwrap_or("unknown").to_owned();
         let first_nc = campaign.grid.confirmations[0];
-        let detectors: Vec<DetectorId> = DetectorId::ALL
-            .into_iter()
-            .filter(|d| rows.iter().any(|r| r.detector == *d))
-            .collect();
+        let mut detectors: Vec<DetectorName> = Vec::new();
+        for r in &rows {
+            if !detectors.contains(&r.detector) {
+                detectors.push(r.detector.clone());
+            }
+        }
         let tuned: Vec<Option<SummaryRow>> = detectors
             .iter()
-            .map(|&d| choose_threshold(&rows, d, max_false_alarm).cloned())
+            .map(|d| choose_threshold(&rows, d.as_str(), max_false_alarm).cloned())
             .collect();
         let paper = detectors
             .iter()
-            .map(|&d| {
+            .map(|d| {
                 rows.iter()
-                    .find(|r| r.detector == d && (r.gamma - 1.0).abs() < 1e-12 && r.n_c == first_nc)
+                    .find(|r| r.detector == *d && (r.gamma - 1.0).abs() < 1e-12 && r.n_c == first_nc)
                     .cloned()
             })
             .collect();
@@ -107,7 +109,7 @@ impl Analysis {
     }
 
     /// The summary rows of `detector` at `n_c` confirmations, by gamma.
-    pub fn curve(&self, detector: DetectorId, n_c: u32) -> Vec<&SummaryRow> {
+    pub fn curve(&self, detector: &str, n_c: u32) -> Vec<&SummaryRow> {
         self.rows
             .iter()
             .filter(|r| r.detector == detector && r.n_c == n_c)
@@ -115,12 +117,12 @@ impl Analysis {
     }
 
     /// The detector to use: of those with a tuned threshold, the one missing fewest faults.
-    pub fn best(&self) -> Option<(DetectorId, &SummaryRow)> {
+    pub fn best(&self) -> Option<(&DetectorName, &SummaryRow)> {
         let md = |r: &SummaryRow| r.md.map_or(0.0, |m| m.0);
         self.detectors
             .iter()
             .zip(&self.tuned)
-            .filter_map(|(d, r)| r.as_ref().map(|r| (*d, r)))
+            .filter_map(|(d, r)| r.as_ref().map(|r| (d, r)))
             .min_by(|a, b| md(a.1).total_cmp(&md(b.1)))
     }
 }
@@ -130,7 +132,7 @@ impl Analysis {
 /// every run, only with the one row per run and tuned threshold it keeps.
 fn scores_at(
     dir: &Path,
-    detectors: &[DetectorId],
+    detectors: &[DetectorName],
     tuned: &[Option<SummaryRow>],
 ) -> Result<Vec<Vec<TunedScore>>> {
     let path = dir.join("scores.parquet");
@@ -147,7 +149,7 @@ fn scores_at(
         for (t, (d, row)) in detectors.iter().zip(tuned).enumerate() {
             let Some(r) = row else { continue };
             for i in 0..run.len() {
-                if det[i].as_deref() == Some(d.name())
+                if det[i].as_deref() == Some(d.as_str())
                     && gamma[i] == r.gamma
                     && n_c[i] == u64::from(r.n_c)
                 {
@@ -167,7 +169,7 @@ fn scores_at(
 /// a threshold catches late or not at all.
 fn by_fault_kind(
     dir: &Path,
-    detectors: &[DetectorId],
+    detectors: &[DetectorName],
     tuned: &[Option<SummaryRow>],
     at_tuned: &[Vec<TunedScore>],
 ) -> Result<Vec<KindRow>> {
@@ -204,7 +206,7 @@ fn by_fault_kind(
             // Nearest rank, as the summary's percentiles.
             let median_latency = (!lat.is_empty()).then(|| lat[(lat.len() - 1) / 2]);
             table.push(KindRow {
-                detector: *d,
+                detector: d.clone(),
                 threshold: r.clone(),
                 kind: k.to_owned(),
                 fault_runs: n,
@@ -218,7 +220,7 @@ fn by_fault_kind(
 
 /// Per detector, the rank correlation of every varying sampled quantity with the fault-free
 /// peak ratio, over the counted runs in which no fault engaged.
-fn drivers(dir: &Path, detectors: &[DetectorId]) -> Result<Vec<Vec<(String, f64)>>> {
+fn drivers(dir: &Path, detectors: &[DetectorName]) -> Result<Vec<Vec<(String, f64)>>> {
     let runs = ResultFile::read(&dir.join("runs.parquet"))?;
     let engaged = runs.f64s(&r::ENGAGED_S)?;
     let diverged = runs.bools(&r::DIVERGED)?;
@@ -227,8 +229,8 @@ fn drivers(dir: &Path, detectors: &[DetectorId]) -> Result<Vec<Vec<(String, f64)
         .collect();
     detectors
         .iter()
-        .map(|&det| {
-            let peak = runs.f64s(&r::PEAK_RATIO.of(det.name()))?;
+        .map(|det| {
+            let peak = runs.f64s(&r::PEAK_RATIO.of(det.as_str()))?;
             let mut out = Vec::new();
             for p in &r::SAMPLED {
                 let values = runs.f64s_full(p)?;
@@ -319,7 +321,7 @@ mod tests {
         f.write_chunk(&records(&c, 0..c.runs)).unwrap();
         f.assemble(&c).unwrap();
         let a = Analysis::of(dir.path(), 1.0).unwrap();
-        assert_eq!(a.detectors, DetectorId::ALL.to_vec());
+        assert_eq!(a.detectors, c.detectors().unwrap().names());
         // A target of 1 is met by every threshold: the smallest gamma is tuned.
         for (d, tuned) in a.detectors.iter().zip(&a.tuned) {
             let tuned = tuned.as_ref().unwrap();

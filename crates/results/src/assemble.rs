@@ -13,7 +13,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use eha_campaign::{Campaign, ScoreFacts, Summary, SummaryRow};
-use eha_sim::DetectorId;
+use eha_sim::DetectorName;
 use eha_store::{Metadata, ParquetStream, read_parquet_pieces};
 
 use crate::error::{Result, ResultsError};
@@ -39,7 +39,7 @@ pub fn assemble(
     ids: Range<u64>,
     out: &Path,
     campaign: &Campaign,
-    detectors: &[DetectorId],
+    detectors: &[DetectorName],
     meta: &Metadata,
 ) -> Result<Vec<SummaryRow>> {
     let mut summary = Summary::new(detectors, &campaign.grid);
@@ -113,8 +113,9 @@ pub fn assemble(
                     continue;
                 }
                 let name = detector[i].as_deref().unwrap_or("");
-                let index = DetectorId::from_name(name)
-                    .and_then(|d| summary.index_of(d, gamma[i], u32::try_from(n_c[i]).ok()?))
+                let index = u32::try_from(n_c[i])
+                    .ok()
+                    .and_then(|n_c| summary.index_of(name, gamma[i], n_c))
                     .ok_or_else(|| {
                         ResultsError::parts(
                             &part.scores,

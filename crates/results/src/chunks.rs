@@ -11,7 +11,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use eha_campaign::{Campaign, Shard};
-use eha_sim::DetectorId;
+use eha_sim::DetectorName;
 use eha_store::Metadata;
 
 use crate::error::{Result, ResultsError};
@@ -114,10 +114,10 @@ pub struct Expected {
 
 impl Expected {
     /// What the chunks of `campaign` (or of its `shard`) hold.
-    pub fn of(campaign: &Campaign, detectors: &[DetectorId], shard: Option<Shard>) -> Self {
+    pub fn of(campaign: &Campaign, detectors: &[DetectorName], shard: Option<Shard>) -> Self {
         Self {
             metadata: crate::tables::shard_metadata(campaign, shard),
-            detectors: detectors.iter().map(|d| d.name().to_owned()).collect(),
+            detectors: detectors.iter().map(|d| d.as_str().to_owned()).collect(),
             confirmations: campaign.grid.confirmations.clone(),
             scores_per_run: detectors.len() * campaign.grid.points().count(),
         }

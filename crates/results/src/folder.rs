@@ -18,7 +18,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use eha_campaign::{Campaign, RunRecord, Shard, SummaryRow};
-use eha_sim::DetectorId;
+use eha_sim::DetectorName;
 use eha_store::Metadata;
 
 use crate::assemble::{Part, assemble};
@@ -59,7 +59,7 @@ pub struct CampaignFolder {
     chunks: PathBuf,
     ids: Range<u64>,
     meta: Metadata,
-    detectors: Vec<DetectorId>,
+    detectors: Vec<DetectorName>,
     confirmations: Vec<u32>,
     created: bool,
     done: Vec<Range<u64>>,
@@ -106,7 +106,7 @@ impl CampaignFolder {
         std::fs::create_dir_all(&chunks).map_err(ResultsError::io("create", &chunks))?;
         remove_temporaries(folder);
         remove_temporaries(&chunks);
-        let detectors = campaign.detectors()?.ids();
+        let detectors = campaign.detectors()?.names();
         let expected = Expected::of(campaign, &detectors, shard);
         let done = chunks::completed_chunks(&chunks, &ids)?;
         let (done, set_aside) = chunks::heal(&chunks, &folder.join(DAMAGED), done, &expected)?;

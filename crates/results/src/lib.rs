@@ -143,7 +143,7 @@ pub(crate) mod testing {
                 .write_chunk(&all[r.start as usize..r.end as usize])
                 .unwrap();
         }
-        let detectors = c.detectors().unwrap().ids();
+        let detectors = c.detectors().unwrap().names();
         Fixture {
             chunks: folder.chunks().to_path_buf(),
             expected: Expected::of(&c, &detectors, None),

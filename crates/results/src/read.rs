@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use eha_campaign::SummaryRow;
-use eha_sim::DetectorId;
+use eha_sim::DetectorName;
 use eha_store::{ColumnData, Metadata, Table};
 
 use crate::error::{Result, ResultsError};
@@ -149,12 +149,11 @@ pub fn read_summary(path: &Path) -> Result<Vec<SummaryRow>> {
     (0..gamma.len())
         .map(|i| {
             let name = detector[i].as_deref().unwrap_or("");
-            let unknown = || ResultsError::Column {
+            let detector = DetectorName::new(name).map_err(|why| ResultsError::Column {
                 file: path.display().to_string(),
                 column: m::DETECTOR.name().to_owned(),
-                problem: format!("unknown detector `{name}`"),
-            };
-            let detector = DetectorId::from_name(name).ok_or_else(unknown)?;
+                problem: why,
+            })?;
             let n_c = u32::try_from(n_c[i]).map_err(|_| ResultsError::Column {
                 file: path.display().to_string(),
                 column: m::N_C.name().to_owned(),

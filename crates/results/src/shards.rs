@@ -196,7 +196,7 @@ pub fn merge_shards(dir: &Path) -> Result<u64> {
     }
     let campaign = Campaign::parse(&toml, &dir.join("shard=0").join("campaign.toml"))
         .map_err(|e| ResultsError::from(e).context("the shards' campaign"))?;
-    let detectors = campaign.detectors()?.ids();
+    let detectors = campaign.detectors()?.names();
     let parts: Vec<Part> = shards
         .iter()
         .map(|(_, folder)| Part {

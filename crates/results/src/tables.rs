@@ -5,7 +5,7 @@ use std::path::Path;
 
 use eha_campaign::{Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, RunRecord, Shard, SummaryRow};
 use eha_plant::FaultKind;
-use eha_sim::{DetectorId, Score, Trace};
+use eha_sim::{DetectorName, Score, Trace};
 use eha_store::{Metadata, Table};
 
 use crate::schema::{runs as r, scores as s, summary as m, trace as t};
@@ -101,11 +101,11 @@ pub fn trace_table(trace: &Trace) -> Table {
         t::F_AERO.column(trace.f_aero.clone()),
     ];
     for (i, id) in trace.detectors.iter().enumerate() {
-        columns.push(t::F_HAT.of(id.name()).column(trace.f_hat[i].clone()));
+        columns.push(t::F_HAT.of(id.as_str()).column(trace.f_hat[i].clone()));
     }
     columns.push(t::BOUND.column(trace.bound.clone()));
     for (i, id) in trace.detectors.iter().enumerate() {
-        columns.push(t::ALARM.of(id.name()).column(trace.alarm[i].clone()));
+        columns.push(t::ALARM.of(id.as_str()).column(trace.alarm[i].clone()));
     }
     columns.push(t::JAMMED.column(trace.jammed.clone()));
     columns.push(t::FAULT_ACTIVE.column(trace.fault_active.clone()));
@@ -113,7 +113,7 @@ pub fn trace_table(trace: &Trace) -> Table {
 }
 
 /// `runs.parquet`: one row per run, every sampled value under the spec's symbol.
-pub fn runs_table(records: &[RunRecord], detectors: &[DetectorId], confirmations: &[u32]) -> Table {
+pub fn runs_table(records: &[RunRecord], detectors: &[DetectorName], confirmations: &[u32]) -> Table {
     let f = |get: &dyn Fn(&RunRecord) -> f64| records.iter().map(get).collect::<Vec<_>>();
     let opt = |get: &dyn Fn(&RunRecord) -> Option<f64>| records.iter().map(get).collect::<Vec<_>>();
     let kind = |r: &RunRecord| r.scenario.fault.map(|f| f.kind);
@@ -208,7 +208,7 @@ pub fn runs_table(records: &[RunRecord], detectors: &[DetectorId], confirmations
     for (d, id) in detectors.iter().enumerate() {
         columns.push(
             r::PEAK_RATIO
-                .of(id.name())
+                .of(id.as_str())
                 .column(opt(&|r| r.outcome.detectors[d].peak_ratio)),
         );
     }
@@ -216,7 +216,7 @@ pub fn runs_table(records: &[RunRecord], detectors: &[DetectorId], confirmations
         for (c, &n_c) in confirmations.iter().enumerate() {
             columns.push(
                 r::FA_GAMMA
-                    .of(id.name(), n_c)
+                    .of(id.as_str(), n_c)
                     .column(opt(&|r| r.outcome.detectors[d].fa_gammas[c])),
             );
         }
@@ -230,7 +230,7 @@ pub fn scores_table(records: &[RunRecord]) -> Table {
         r.outcome
             .detectors
             .iter()
-            .flat_map(move |d| d.scores.iter().map(move |s| (r.run_id, d.id, s)))
+            .flat_map(move |d| d.scores.iter().map(move |s| (r.run_id, &d.id, s)))
     });
     let rows: Vec<_> = rows.collect();
     let col = |get: &dyn Fn(&Score) -> f64| rows.iter().map(|(_, _, s)| get(s)).collect::<Vec<_>>();
@@ -242,7 +242,7 @@ pub fn scores_table(records: &[RunRecord]) -> Table {
             s::RUN_ID.column(rows.iter().map(|(id, _, _)| *id).collect::<Vec<_>>()),
             s::DETECTOR.column(
                 rows.iter()
-                    .map(|(_, d, _)| d.name().to_owned())
+                    .map(|(_, d, _)| d.as_str().to_owned())
                     .collect::<Vec<_>>(),
             ),
             s::GAMMA.column(col(&|s| s.gamma)),
@@ -275,7 +275,7 @@ pub fn summary_table(rows: &[SummaryRow]) -> Table {
         columns: vec![
             m::DETECTOR.column(
                 rows.iter()
-                    .map(|r| r.detector.name().to_owned())
+                    .map(|r| r.detector.as_str().to_owned())
                     .collect::<Vec<_>>(),
             ),
             m::GAMMA.column(f(&|r| r.gamma)),
@@ -321,8 +321,8 @@ mod tests {
 
     #[test]
     fn the_writers_write_the_schemas_columns_in_order() {
-        let detectors = [DetectorId::Pi, DetectorId::Fo];
-        let names_of: Vec<&str> = detectors.iter().map(DetectorId::name).collect();
+        let detectors = ["pi", "my_filter_2"].map(|n| DetectorName::new(n).unwrap());
+        let names_of: Vec<&str> = detectors.iter().map(DetectorName::as_str).collect();
         assert_eq!(
             names(&runs_table(&[], &detectors, &[1, 10])),
             listed(&schema::runs_columns(&names_of, &[1, 10]))
