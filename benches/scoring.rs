@@ -15,7 +15,7 @@ use std::hint::black_box;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use eha_detect::Detector;
 use eha_plant::{ClosedLoop, FullPlant, Integrator};
-use eha_sim::{DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region, Scenario, Scorer};
+use eha_sim::{DetectorSettings, Detectors, Grid, PlantKind, Region, Scenario, Scorer};
 
 /// `(t, F_hat, bound, region)` per sample of the paper's run, with noisy measurements.
 fn feed(s: &Scenario) -> Vec<(f64, f64, f64, Region)> {
@@ -24,7 +24,7 @@ fn feed(s: &Scenario) -> Vec<(f64, f64, f64, Region)> {
     let (_, mut pi) = detectors
         .list
         .iter()
-        .find(|(id, _)| *id == DetectorId::Pi)
+        .find(|(id, _)| *id == "pi")
         .cloned()
         .expect("designed");
     let plant = FullPlant::new(s.params, s.load);

@@ -19,7 +19,7 @@ use eha_plant::{
     AeroLoad, ClosedLoop, Effect, FullLanes, FullPlant, Integrator, LaneRun, LoadForm, Plant,
     ReducedLanes, ReducedPlant, ReducedRun,
 };
-use eha_sim::{DetectorId, DetectorSettings, Detectors, Grid, PlantKind, Region};
+use eha_sim::{DetectorSettings, Detectors, Grid, PlantKind, Region};
 use eha_sim::{Scenario, Scorer};
 
 /// The paper's run on `plant`, opaque to the optimiser.
@@ -244,7 +244,7 @@ struct Feed {
 }
 
 fn feed(s: &Scenario, detectors: &Detectors) -> Feed {
-    let mut pi = detector(detectors, DetectorId::Pi);
+    let mut pi = detector(detectors, "pi");
     let mut sim = full_loop(s);
     let n = s.samples() as usize;
     let (mut inputs, mut scored) = (Vec::with_capacity(n), Vec::with_capacity(n));
@@ -264,7 +264,7 @@ fn feed(s: &Scenario, detectors: &Detectors) -> Feed {
     Feed { inputs, scored }
 }
 
-fn detector(detectors: &Detectors, id: DetectorId) -> LinearDetector {
+fn detector(detectors: &Detectors, id: &str) -> LinearDetector {
     let (_, d) = detectors
         .list
         .iter()
@@ -280,10 +280,7 @@ fn detectors_and_scoring(c: &mut Criterion) {
     let feed = feed(&s, &detectors);
     let mut group = c.benchmark_group("step");
 
-    for (name, id) in [
-        ("first_order_update", DetectorId::Fo),
-        ("pi_observer_update", DetectorId::Pi),
-    ] {
+    for (name, id) in [("first_order_update", "fo"), ("pi_observer_update", "pi")] {
         let start = detector(&detectors, id);
         let mut det = start.clone();
         let mut k = 0;

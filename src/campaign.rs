@@ -289,7 +289,7 @@ pub fn print_summary(campaign: &Campaign, rows: &[SummaryRow]) {
     for r in rows {
         println!(
             "{:<4} {:>7.3} {:>4} {:>26} {:>26} {:>6} {:>6} {:>6} {:>9}",
-            r.detector.name(),
+            r.detector.as_str(),
             r.gamma,
             r.n_c,
             interval(r.fa),

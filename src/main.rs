@@ -69,6 +69,9 @@ enum Command {
         /// 95 % interval.
         #[arg(long)]
         max_false_alarm: f64,
+        /// Only this detector (its name in the results, e.g. `pi`); default every detector.
+        #[arg(long)]
+        detector: Option<String>,
     },
 }
 
@@ -136,7 +139,8 @@ fn try_main(cli: Cli) -> Result<()> {
         Command::Tune {
             dir,
             max_false_alarm,
-        } => tune::tune(&dir, max_false_alarm),
+            detector,
+        } => tune::tune(&dir, max_false_alarm, detector.as_deref()),
         Command::Report {
             dir,
             out,

@@ -82,7 +82,7 @@ fn print_scores(campaign: &Campaign, run_id: u64, outcome: &Outcome) {
             let detected = s.detected.map_or("-", |d| if d { "yes" } else { "NO" });
             println!(
                 "{:<4} {:>6.2} {:>4} {:>9} {:>11} {:>10} {:>10} {:>9} {:>13}",
-                det.id.name(),
+                det.id.as_str(),
                 s.gamma,
                 s.n_c,
                 detected,
@@ -95,7 +95,7 @@ fn print_scores(campaign: &Campaign, run_id: u64, outcome: &Outcome) {
         }
         println!(
             "{:<4} fault-free peak ratio {} (smallest gamma free of false alarms at n_c = 1)",
-            det.id.name(),
+            det.id.as_str(),
             opt(det.peak_ratio, 1.0, "")
         );
     }

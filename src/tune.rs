@@ -14,12 +14,11 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use eha_campaign::{SummaryRow, choose_threshold, runs_to_show_zero, wilson95};
-use eha_sim::DetectorId;
 
 use eha_results::schema::runs as r;
 use eha_results::{ResultFile, read_summary};
 
-pub fn tune(dir: &Path, max_false_alarm: f64) -> Result<()> {
+pub fn tune(dir: &Path, max_false_alarm: f64, only: Option<&str>) -> Result<()> {
     if !(0.0..=1.0).contains(&max_false_alarm) {
         bail!("--max-false-alarm {max_false_alarm}: a probability, allowed 0 to 1");
     }
@@ -29,14 +28,27 @@ pub fn tune(dir: &Path, max_false_alarm: f64) -> Result<()> {
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
     let runs = ResultFile::read(&folder.join("runs.parquet"))
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
-    println!("target: upper 95 % bound of P(false alarm) <= {max_false_alarm}");
-    for det in DetectorId::ALL {
-        let of_det: Vec<&SummaryRow> = rows.iter().filter(|r| r.detector == det).collect();
-        if of_det.is_empty() {
-            continue;
+    // The detectors in the summary's order (the campaign's), whatever their names.
+    let mut detectors: Vec<&str> = Vec::new();
+    for r in &rows {
+        if !detectors.contains(&r.detector.as_str()) {
+            detectors.push(r.detector.as_str());
         }
+    }
+    if let Some(name) = only {
+        if !detectors.contains(&name) {
+            bail!(
+                "--detector {name}: not in these results (detectors: {})",
+                detectors.join(", ")
+            );
+        }
+        detectors.retain(|d| *d == name);
+    }
+    println!("target: upper 95 % bound of P(false alarm) <= {max_false_alarm}");
+    for det in detectors {
+        let of_det: Vec<&SummaryRow> = rows.iter().filter(|r| r.detector == det).collect();
         match choose_threshold(&rows, det, max_false_alarm) {
-            Some(best) => println!("{}: {} on the grid", det.name(), describe(best)),
+            Some(best) => println!("{det}: {} on the grid", describe(best)),
             None => no_threshold(det, &of_det, max_false_alarm),
         }
         let mut counts: Vec<u32> = of_det.iter().map(|r| r.n_c).collect();
@@ -46,7 +58,7 @@ pub fn tune(dir: &Path, max_false_alarm: f64) -> Result<()> {
             let on_grid: Vec<&SummaryRow> =
                 of_det.iter().copied().filter(|r| r.n_c == n_c).collect();
             let line = between_points(&runs, det, n_c, &on_grid, max_false_alarm)?;
-            println!("{}, n_c = {n_c}: {line}", det.name());
+            println!("{det}, n_c = {n_c}: {line}");
         }
     }
     Ok(())
@@ -56,12 +68,12 @@ pub fn tune(dir: &Path, max_false_alarm: f64) -> Result<()> {
 /// checked against the grid's counts (`on_grid`, that detector's rows at `n_c`).
 fn between_points(
     runs: &ResultFile,
-    det: DetectorId,
+    det: &str,
     n_c: u32,
     on_grid: &[&SummaryRow],
     max_false_alarm: f64,
 ) -> Result<String> {
-    let column = r::FA_GAMMA.of(det.name(), n_c);
+    let column = r::FA_GAMMA.of(det, n_c);
     let Ok(values) = runs.f64s(&column) else {
         return Ok(format!(
             "no `{}` column (results written before it existed): the grid's points only",
@@ -169,7 +181,7 @@ pub fn costs(row: &SummaryRow) -> String {
     format!("P(false alarm) <= {fa_hi:.4}; P(missed) = {md}; {latency}")
 }
 
-fn no_threshold(det: DetectorId, rows: &[&SummaryRow], max_false_alarm: f64) {
+fn no_threshold(det: &str, rows: &[&SummaryRow], max_false_alarm: f64) {
     let closest = rows
         .iter()
         .filter_map(|r| r.fa.map(|f| (f.2, r)))
@@ -182,7 +194,7 @@ fn no_threshold(det: DetectorId, rows: &[&SummaryRow], max_false_alarm: f64) {
     });
     println!(
         "{}: no threshold on the grid meets the target{hint}",
-        det.name()
+        det
     );
     let runs = rows[0].runs;
     let floor = wilson95(0, runs).map_or(1.0, |w| w.2);
@@ -191,7 +203,7 @@ fn no_threshold(det: DetectorId, rows: &[&SummaryRow], max_false_alarm: f64) {
         println!(
             "{}: with {runs} runs even zero false alarms only show P <= {floor:.4}; \
              about {needed} runs could show P <= {max_false_alarm}",
-            det.name()
+            det
         );
     }
 }
@@ -225,7 +237,7 @@ mod tests {
         };
         let runs = ResultFile::from_table(table, Path::new("runs.parquet"));
         let row = |gamma: f64, fa_runs: u64| SummaryRow {
-            detector: DetectorId::Pi,
+            detector: eha_sim::DetectorName::new("pi").unwrap(),
             gamma,
             n_c: 1,
             runs: 10,
@@ -250,7 +262,7 @@ mod tests {
         let (runs, rows) = fixture(2);
         let rows: Vec<&SummaryRow> = rows.iter().collect();
         // Wilson's upper bound for 10 runs: 0.28 at none, 0.40 at one, 0.51 at two.
-        let line = between_points(&runs, DetectorId::Pi, 1, &rows, 0.45).unwrap();
+        let line = between_points(&runs, "pi", 1, &rows, 0.45).unwrap();
         assert!(
             line.starts_with(
                 "smallest gamma 1.5000000000000002, exact for these 10 runs (1 of them alarm"
@@ -259,18 +271,18 @@ mod tests {
         );
         assert!(line.contains("1.501 rounded up"), "{line}");
         // No false alarm allowed: the run at the grid's highest gamma (or above) fails it.
-        let line = between_points(&runs, DetectorId::Pi, 1, &rows, 0.3).unwrap();
+        let line = between_points(&runs, "pi", 1, &rows, 0.3).unwrap();
         assert!(
             line.starts_with("no gamma up to the grid's highest, 2,"),
             "{line}"
         );
-        let line = between_points(&runs, DetectorId::Pi, 1, &rows, 0.9).unwrap();
+        let line = between_points(&runs, "pi", 1, &rows, 0.9).unwrap();
         assert!(
             line.starts_with("every gamma from the grid's lowest"),
             "{line}"
         );
         assert!(
-            between_points(&runs, DetectorId::Pi, 5, &rows, 0.45)
+            between_points(&runs, "pi", 5, &rows, 0.45)
                 .unwrap()
                 .starts_with("no `fa_gamma_n5_pi` column")
         );
@@ -280,7 +292,7 @@ mod tests {
     fn files_that_disagree_are_refused() {
         let (runs, rows) = fixture(3);
         let rows: Vec<&SummaryRow> = rows.iter().collect();
-        let err = between_points(&runs, DetectorId::Pi, 1, &rows, 0.45).unwrap_err();
+        let err = between_points(&runs, "pi", 1, &rows, 0.45).unwrap_err();
         assert!(err.to_string().contains("disagree"), "{err}");
     }
 

@@ -8,7 +8,7 @@ use eha_campaign::{INTERVAL_METHOD, PERCENTILE_METHOD, SummaryRow};
 use eha_report::{Band, Bar, Marker, Plot, Series, bar_plot, histogram, line_plot};
 use eha_results::Analysis;
 use eha_results::schema::runs::SAMPLED;
-use eha_sim::DetectorId;
+use eha_sim::DetectorName;
 
 use super::{Page, fmt};
 use crate::tune::costs;
@@ -16,15 +16,22 @@ use crate::tune::costs;
 /// A 95 % interval `(estimate, low, high)`.
 type Interval = (f64, f64, f64);
 
-fn label(det: DetectorId) -> &'static str {
-    match det {
-        DetectorId::Pi => "PI observer",
-        DetectorId::Fo => "first-order",
+fn label(det: &DetectorName) -> &str {
+    det.label()
+}
+
+/// The colours of a detector's three latency percentiles: a colour family for each of the
+/// first two (blues, oranges), one colour for each further detector.
+fn latency_colors(d: usize) -> [usize; 3] {
+    match d {
+        0 => [0, 5, 6],
+        1 => [1, 4, 3],
+        _ => [d; 3],
     }
 }
 
 /// Each detector with its threshold of one kind (tuned, or the paper's), if it has one.
-type Picked<'a> = [(DetectorId, Option<&'a SummaryRow>)];
+type Picked<'a> = [(DetectorName, Option<&'a SummaryRow>)];
 
 pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> Result<String> {
     let analysis = Analysis::of(dir, max_false_alarm)?;
@@ -52,12 +59,12 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
 
 /// Each detector with its row of `rows`.
 fn pick<'a>(
-    detectors: &[DetectorId],
+    detectors: &[DetectorName],
     rows: &'a [Option<SummaryRow>],
-) -> Vec<(DetectorId, Option<&'a SummaryRow>)> {
+) -> Vec<(DetectorName, Option<&'a SummaryRow>)> {
     detectors
         .iter()
-        .copied()
+        .cloned()
         .zip(rows.iter().map(Option::as_ref))
         .collect()
 }
@@ -102,7 +109,7 @@ fn headline(page: &mut Page, tuned: &Picked, paper: &Picked, max_false_alarm: f6
         ] {
             let Some(r) = row else {
                 table.push(vec![
-                    label(*det).into(),
+                    label(det).into(),
                     which.into(),
                     "not on the grid / none meets the target".into(),
                     "".into(),
@@ -117,7 +124,7 @@ fn headline(page: &mut Page, tuned: &Picked, paper: &Picked, max_false_alarm: f6
                 })
             };
             table.push(vec![
-                label(*det).into(),
+                label(det).into(),
                 which.into(),
                 format!("gamma = {}, n_c = {}", r.gamma, r.n_c),
                 interval(r.fa),
@@ -149,9 +156,9 @@ fn curve_figures(page: &mut Page, out: &Path, analysis: &Analysis, paper: &Picke
         ..
     } = analysis;
     let confirmations = &campaign.grid.confirmations;
-    let of = |det: DetectorId, n_c: u32| analysis.curve(det, n_c);
+    let of = |det: &DetectorName, n_c: u32| analysis.curve(det.as_str(), n_c);
     let curves = || {
-        detectors.iter().enumerate().flat_map(move |(d, &det)| {
+        detectors.iter().enumerate().flat_map(move |(d, det)| {
             confirmations
                 .iter()
                 .enumerate()
@@ -193,7 +200,7 @@ fn curve_figures(page: &mut Page, out: &Path, analysis: &Analysis, paper: &Picke
             let r = (*r)?;
             let at = (r.latency?[1] * 1e3, r.fa?.0);
             Some(Marker {
-                label: format!("paper's gamma = 1 ({})", label(*det)),
+                label: format!("paper's gamma = 1 ({})", label(det)),
                 at,
             })
         })
@@ -240,10 +247,9 @@ fn curve_figures(page: &mut Page, out: &Path, analysis: &Analysis, paper: &Picke
                 series: detectors
                     .iter()
                     .enumerate()
-                    .flat_map(|(d, &det)| {
+                    .flat_map(|(d, det)| {
                         let pts = of(det, confirmations[0]);
-                        // One colour family per detector: blues for PI, oranges for first-order.
-                        let colors = if d == 0 { [0, 5, 6] } else { [1, 4, 3] };
+                        let colors = latency_colors(d);
                         [(0, "p50"), (1, "p95"), (2, "p99")].map(|(q, name)| Series {
                             markers: pts.len() < 20,
                             ..Series::line(
@@ -321,7 +327,7 @@ fn latency_histogram(
                 .filter_map(|row| row.latency.map(|l| (l * 1e3).max(0.5)))
                 .collect();
             (
-                format!("{} at gamma = {}, n_c = {}", label(*det), r.gamma, r.n_c),
+                format!("{} at gamma = {}, n_c = {}", label(det), r.gamma, r.n_c),
                 values,
             )
         })
@@ -367,7 +373,7 @@ fn drivers_figure(page: &mut Page, out: &Path, analysis: &Analysis) -> Result<()
             "*No sensitivity figure: no sampled quantity varies over the fault-free runs.*\n",
         );
     } else {
-        let names: Vec<&str> = analysis.detectors.iter().map(|d| label(*d)).collect();
+        let names: Vec<&str> = analysis.detectors.iter().map(label).collect();
         bar_plot(
             &out.join("drivers.svg"),
             "What drives false alarms",
@@ -391,7 +397,7 @@ fn by_fault_kind(page: &mut Page, analysis: &Analysis) {
             vec![
                 format!(
                     "{} at gamma = {}, n_c = {}",
-                    label(k.detector),
+                    label(&k.detector),
                     k.threshold.gamma,
                     k.threshold.n_c
                 ),
@@ -418,12 +424,7 @@ fn by_fault_kind(page: &mut Page, analysis: &Analysis) {
 }
 
 /// A few sentences a control engineer can act on, from the numbers.
-fn findings(
-    page: &mut Page,
-    analysis: &Analysis,
-    tuned: &[(DetectorId, Option<&SummaryRow>)],
-    paper: &[(DetectorId, Option<&SummaryRow>)],
-) {
+fn findings(page: &mut Page, analysis: &Analysis, tuned: &Picked, paper: &Picked) {
     let target = analysis.target;
     let md = |r: &SummaryRow| r.md.map_or(0.0, |m| m.0);
     match analysis.best() {
@@ -443,7 +444,7 @@ fn findings(
                 "- At the paper's bound (gamma = 1, n_c = {}) the {} false-alarms in {:.1} % of runs \
                  ({} episodes per fault-free hour) and misses {:.1} % of faults.",
                 r.n_c,
-                label(*det),
+                label(det),
                 100.0 * r.fa.map_or(f64::NAN, |f| f.0),
                 fmt(r.fa_per_hour(), 2),
                 100.0 * md(r)
@@ -457,7 +458,7 @@ fn findings(
         {
             page.line(format!(
                 "- Tuning costs the {} {:+.0} ms of median latency and {:+.1} points of missed detections against the paper's bound.",
-                label(*det),
+                label(det),
                 (lt[0] - lp[0]) * 1e3,
                 100.0 * (md(t) - md(p))
             ));
@@ -472,7 +473,7 @@ fn findings(
             .map(|(n, r)| format!("{n} ({r:+.2})"))
             .collect();
         if !top.is_empty() {
-            page.line(format!("- False alarms of the {} are driven most by {} (rank correlation with the fault-free peak ratio).", label(*det), top.join(", ")));
+            page.line(format!("- False alarms of the {} are driven most by {} (rank correlation with the fault-free peak ratio).", label(det), top.join(", ")));
         }
     }
     page.line("");

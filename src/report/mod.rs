@@ -103,3 +103,9 @@ impl Page {
 pub fn fmt(value: Option<f64>, digits: usize) -> String {
     value.map_or_else(|| "-".into(), |v| format!("{v:.digits$}"))
 }
+
+/// How a report calls a detector: a built-in's label (`PI observer`), or a user detector's
+/// name as the campaign file gives it.
+pub fn label(name: &str) -> &str {
+    eha_sim::Builtin::find(name).map_or(name, |b| b.label)
+}

@@ -18,9 +18,10 @@ const BUCKETS: usize = 1500;
 /// The paper clips its load plots at +-500 N.
 const CLIP: f64 = 500.0;
 
-/// The paper's two detectors, whose estimates the figures compare.
-const PI: &str = "pi";
+/// The first-order generator, whose tracking-lag false alarms the paper comparison explains.
 const FO: &str = "fo";
+/// Colours of the detectors' lines, in order (the palette's black is the bound's).
+const COLORS: [usize; 7] = [0, 1, 2, 3, 4, 5, 6];
 
 pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
     let trace = ResultFile::read(&dir.join("trace.parquet"))?;
@@ -38,7 +39,17 @@ pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
     let col = |column: &ColumnSpec| trace.f64s_full(column);
     let (t, x_c, x_r, x) = (col(&t::T)?, col(&t::X_C)?, col(&t::X_R)?, col(&t::X)?);
     let (y, f_aero, bound) = (col(&t::Y)?, col(&t::F_AERO)?, col(&t::BOUND)?);
-    let (f_pi, f_fo) = (col(&t::F_HAT.of(PI))?, col(&t::F_HAT.of(FO))?);
+    // The run's detectors, in the order its scores list them.
+    let mut names: Vec<String> = Vec::new();
+    for d in scores.strs(&s::DETECTOR)?.into_iter().flatten() {
+        if !names.contains(&d) {
+            names.push(d);
+        }
+    }
+    let f_hat: Vec<Vec<f64>> = names
+        .iter()
+        .map(|n| col(&t::F_HAT.of(n)))
+        .collect::<Result<_, _>>()?;
     let flags = |column: &ColumnSpec| -> Result<Vec<bool>> {
         Ok(trace
             .bools(column)?
@@ -46,11 +57,11 @@ pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
             .map(|b| b.unwrap_or(false))
             .collect())
     };
-    let (a_pi, a_fo, active) = (
-        flags(&t::ALARM.of(PI))?,
-        flags(&t::ALARM.of(FO))?,
-        flags(&t::FAULT_ACTIVE)?,
-    );
+    let alarms: Vec<Vec<bool>> = names
+        .iter()
+        .map(|n| flags(&t::ALARM.of(n)))
+        .collect::<Result<_>>()?;
+    let active = flags(&t::FAULT_ACTIVE)?;
     let windows = windows(&t, &active);
     let shades = |label: &str| {
         windows
@@ -70,6 +81,31 @@ pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
             .map(|&on| if on { level } else { 0.0 })
             .collect::<Vec<_>>()
     };
+
+    let labels: Vec<&str> = names.iter().map(|n| super::label(n)).collect();
+    let color = |d: usize| COLORS[d % COLORS.len()];
+    // Decisions drawn at heights from 1 down to 0.5, so that coinciding ones stay apart.
+    let level = |d: usize| {
+        if names.len() < 2 {
+            1.0
+        } else {
+            1.0 - 0.5 * d as f64 / (names.len() - 1) as f64
+        }
+    };
+    let mut estimates: Vec<Series> = (0..names.len())
+        .map(|d| line(labels[d], &clipped(&f_hat[d]), color(d)))
+        .collect();
+    estimates.push(line("bound +-(K_MAX |y| + F_0MAX)", &bound, 7));
+    estimates.push(line("", &neg_bound, 7));
+    let decisions: Vec<Series> = (0..names.len())
+        .map(|d| Series {
+            step: true,
+            ..line(labels[d], &as_level(&alarms[d], level(d)), color(d))
+        })
+        .collect();
+    let heights: Vec<String> = (0..names.len())
+        .map(|d| format!("{} at {}", labels[d], level(d)))
+        .collect();
 
     let figures: [(&str, &str, Plot); 5] = [
         (
@@ -100,15 +136,10 @@ pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
         ),
         (
             "fig5_estimates.svg",
-            "Figure 5: estimated load of both detectors against the bound +-(K_MAX |y| + F_0MAX); the \
+            "Figure 5: estimated load of every detector against the bound +-(K_MAX |y| + F_0MAX); the \
              axis is clipped at +-500 N as in the paper (estimates beyond it are drawn at the edge)",
             Plot {
-                series: vec![
-                    line("PI observer", &clipped(&f_pi), 0),
-                    line("first-order", &clipped(&f_fo), 1),
-                    line("bound +-(K_MAX |y| + F_0MAX)", &bound, 7),
-                    line("", &neg_bound, 7),
-                ],
+                series: estimates,
                 shades: shades("fault engaged"),
                 y_range: Some((-CLIP * 1.05, CLIP * 1.05)),
                 ..Plot::new("Estimated load", "t (s)", "force (N)")
@@ -117,19 +148,11 @@ pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
         (
             "fig6_decisions.svg",
             &format!(
-                "Figure 6: decisions of both detectors at {threshold} (the first-order one drawn at 0.5)"
+                "Figure 6: decisions of every detector at {threshold} (drawn at: {})",
+                heights.join(", ")
             ),
             Plot {
-                series: vec![
-                    Series {
-                        step: true,
-                        ..line("PI observer", &as_level(&a_pi, 1.0), 0)
-                    },
-                    Series {
-                        step: true,
-                        ..line("first-order", &as_level(&a_fo, 0.5), 1)
-                    },
-                ],
+                series: decisions,
                 shades: shades("fault engaged"),
                 y_range: Some((-0.1, 1.35)),
                 ..Plot::new("Decision", "t (s)", "alarm (1 = on)")
@@ -170,7 +193,12 @@ pub fn write(dir: &Path, out: &Path, regenerate: &str) -> Result<String> {
             &x_r,
             &f_aero,
             &bound,
-            &[("PI observer", PI, &f_pi), ("first-order", FO, &f_fo)],
+            &names
+                .iter()
+                .zip(&labels)
+                .zip(&f_hat)
+                .map(|((n, l), f)| (*l, n.as_str(), f))
+                .collect::<Vec<_>>(),
             &scores,
         )?;
     }

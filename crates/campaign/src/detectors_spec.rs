@@ -106,7 +106,10 @@ pub(crate) fn builtins(spec: &mut DetectorsSpec) -> Result<Vec<&'static Builtin>
             let known: Vec<String> = BUILTINS.iter().map(|b| format!("`{}`", b.name)).collect();
             (
                 key(),
-                format!("unknown built-in `{name}` (built-ins: {})", known.join(", ")),
+                format!(
+                    "unknown built-in `{name}` (built-ins: {})",
+                    known.join(", ")
+                ),
             )
         })?;
         if chosen.contains(&builtin) {
@@ -270,7 +273,9 @@ fn detect_error(e: DetectError, time: TimeBase, t_s: f64) -> KeyError {
         DetectError::TooManyStates { .. } => (".a".into(), e.to_string()),
         DetectError::Unstable { .. } if time == TimeBase::Continuous => (
             String::new(),
-            format!("{e} (after zero-order hold at T_s = {t_s} s: a continuous A needs every eigenvalue in the open left half-plane)"),
+            format!(
+                "{e} (after zero-order hold at T_s = {t_s} s: a continuous A needs every eigenvalue in the open left half-plane)"
+            ),
         ),
         _ => (String::new(), e.to_string()),
     }

@@ -351,8 +351,7 @@ mod tests {
             row(1.0, 10, 0.08, 0.02, 0.03),
             row(1.5, 10, 0.03, 0.05, 0.04),
         ];
-        let pick =
-            |target| choose_threshold(&rows, "pi", target).map(|r| (r.gamma, r.n_c));
+        let pick = |target| choose_threshold(&rows, "pi", target).map(|r| (r.gamma, r.n_c));
         assert_eq!(
             pick(0.05),
             Some((1.5, 10)),
@@ -361,11 +360,7 @@ mod tests {
         assert_eq!(pick(0.035), Some((1.5, 10)));
         assert_eq!(pick(0.02), Some((3.0, 1)));
         assert_eq!(pick(0.001), None);
-        assert_eq!(
-            choose_threshold(&rows, "fo", 1.0),
-            None,
-            "no rows of fo"
-        );
+        assert_eq!(choose_threshold(&rows, "fo", 1.0), None, "no rows of fo");
     }
 
     #[test]

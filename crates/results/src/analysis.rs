@@ -87,7 +87,9 @@ impl Analysis {
             .iter()
             .map(|d| {
                 rows.iter()
-                    .find(|r| r.detector == *d && (r.gamma - 1.0).abs() < 1e-12 && r.n_c == first_nc)
+                    .find(|r| {
+                        r.detector == *d && (r.gamma - 1.0).abs() < 1e-12 && r.n_c == first_nc
+                    })
                     .cloned()
             })
             .collect();

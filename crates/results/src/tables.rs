@@ -113,7 +113,11 @@ pub fn trace_table(trace: &Trace) -> Table {
 }
 
 /// `runs.parquet`: one row per run, every sampled value under the spec's symbol.
-pub fn runs_table(records: &[RunRecord], detectors: &[DetectorName], confirmations: &[u32]) -> Table {
+pub fn runs_table(
+    records: &[RunRecord],
+    detectors: &[DetectorName],
+    confirmations: &[u32],
+) -> Table {
     let f = |get: &dyn Fn(&RunRecord) -> f64| records.iter().map(get).collect::<Vec<_>>();
     let opt = |get: &dyn Fn(&RunRecord) -> Option<f64>| records.iter().map(get).collect::<Vec<_>>();
     let kind = |r: &RunRecord| r.scenario.fault.map(|f| f.kind);

@@ -240,7 +240,14 @@ mod tests {
 
     #[test]
     fn names_are_plain_identifiers() {
-        for good in ["pi", "fo", "eq10_full", "m2", "a", &"x".repeat(MAX_NAME_LEN)] {
+        for good in [
+            "pi",
+            "fo",
+            "eq10_full",
+            "m2",
+            "a",
+            &"x".repeat(MAX_NAME_LEN),
+        ] {
             assert_eq!(DetectorName::new(good).unwrap().as_str(), good);
         }
         for bad in [
@@ -287,7 +294,10 @@ mod tests {
             ..DetectorSettings::default()
         };
         let detectors = Detectors::design(&Params::default(), &settings, 1e-3).unwrap();
-        assert_eq!(detectors.names(), ["fo", "mine"].map(|n| DetectorName::new(n).unwrap()));
+        assert_eq!(
+            detectors.names(),
+            ["fo", "mine"].map(|n| DetectorName::new(n).unwrap())
+        );
         assert_eq!(detectors.list[0].1, detectors.list[1].1);
     }
 }
