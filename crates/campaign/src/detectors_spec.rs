@@ -285,3 +285,7 @@ fn detect_error(e: DetectError, time: TimeBase, t_s: f64) -> KeyError {
 pub(crate) fn campaign_dir(path: &Path) -> PathBuf {
     path.parent().map_or_else(PathBuf::new, Path::to_path_buf)
 }
+
+#[cfg(test)]
+#[path = "detectors_spec_tests.rs"]
+mod tests;

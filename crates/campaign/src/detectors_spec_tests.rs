@@ -1,0 +1,229 @@
+use std::path::Path;
+
+use eha_detect::{Detector, LinearDetector};
+use eha_plant::Params;
+use eha_sim::{BUILTINS, DetectorSettings};
+
+use crate::{Campaign, ConfigError};
+
+const PAPER: &str = include_str!("../../../campaigns/paper.toml");
+
+fn parse(text: &str) -> Result<Campaign, ConfigError> {
+    Campaign::parse(text, Path::new("test.toml"))
+}
+
+fn message(text: &str) -> String {
+    parse(text).unwrap_err().to_string()
+}
+
+/// The paper's campaign with `extra` appended after its `[detectors]` scalars.
+fn with(extra: &str) -> String {
+    let at = PAPER.find("[detectors]").expect("paper.toml has [detectors]");
+    let end = PAPER[at..].find("\n[").map_or(PAPER.len(), |i| at + i);
+    format!("{}\n{extra}\n{}", &PAPER[..end], &PAPER[end..])
+}
+
+/// A stable discrete filter with two states, as `[detectors.NAME]` lines.
+fn mine(a: &str, b: &str) -> String {
+    format!(
+        "[detectors.mine]\ntime = \"discrete\"\na = {a}\nb = {b}\nc = [[-1e3, 2e3]]\nd = [[0.0, 0.0]]\n"
+    )
+}
+
+const A: &str = "[[0.9, 0.05], [0.0, 0.8]]";
+const B: &str = "[[0.1, -0.1], [0.2, -0.2]]";
+
+#[test]
+fn a_user_detector_is_scored_after_the_builtins() {
+    let c = parse(&with(&mine(A, B))).unwrap();
+    let names: Vec<String> = c
+        .detectors()
+        .unwrap()
+        .names()
+        .iter()
+        .map(ToString::to_string)
+        .collect();
+    assert_eq!(names, ["pi", "fo", "mine"]);
+    let only = parse(&with(&format!("builtin = [\"fo\"]\n{}", mine(A, B)))).unwrap();
+    let names: Vec<String> = only
+        .detectors()
+        .unwrap()
+        .names()
+        .iter()
+        .map(ToString::to_string)
+        .collect();
+    assert_eq!(names, ["fo", "mine"]);
+}
+
+#[test]
+fn bad_detectors_are_refused_naming_the_key() {
+    let cases: Vec<(String, &[&str])> = vec![
+        (
+            mine(A, "[[0.1, -0.1, 0.0], [0.2, -0.2, 0.0]]"),
+            &["`detectors.mine.b`", "must be 2 x 2 (the filter has 2 states), got 2 x 3"],
+        ),
+        (
+            mine("[[0.9, nan], [0.0, 0.8]]", B),
+            &["`detectors.mine.a`", "entry (1, 2) is NaN"],
+        ),
+        (
+            mine("[[1.25, 0.0], [0.0, 0.5]]", B),
+            &["`detectors.mine`", "not stable", "1.25"],
+        ),
+        (
+            mine("[[0.9, 0.05], [0.0]]", B),
+            &["`detectors.mine.a`", "row 2 has 1 entries"],
+        ),
+        (
+            mine(A, B).replace("\"discrete\"", "\"sampled\""),
+            &["`detectors.mine.time`", "sampled"],
+        ),
+        (
+            mine(A, B).replace("[detectors.mine]", "[detectors.pi]"),
+            &["`detectors.pi`", "built-in", "PI observer"],
+        ),
+        (
+            mine(A, B).replace("[detectors.mine]", "[detectors.My-Filter]"),
+            &["`detectors.My-Filter`", "not a detector name"],
+        ),
+        (
+            mine(A, B).replace("d = [[0.0, 0.0]]", "e = [[0.0, 0.0]]"),
+            &["detectors.mine", "unknown field `e`"],
+        ),
+        (
+            mine(A, B).replace("d = [[0.0, 0.0]]\n", ""),
+            &["`detectors.mine.d`", "missing"],
+        ),
+        ("builtin = [\"pi\", \"pi\"]".into(), &["`detectors.builtin`", "`pi` is listed twice"]),
+        ("builtin = [\"eq99\"]".into(), &["`detectors.builtin`", "unknown built-in `eq99`"]),
+        ("builtin = []".into(), &["`detectors.builtin`", "no detector to score"]),
+        ("k_ff = 20.0".into(), &["unknown key `detectors.k_ff`", "k_f"]),
+        (
+            "[detectors.mine]\nfile = \"no/such/file.json\"".into(),
+            &["`detectors.mine.file`", "no/such/file.json"],
+        ),
+        (
+            format!("{}file = \"x.json\"", mine(A, B)),
+            &["`detectors.mine.file`", "not both"],
+        ),
+    ];
+    for (extra, must) in cases {
+        let msg = message(&with(&extra));
+        for m in must {
+            assert!(msg.contains(m), "{extra}\n-> {msg}\n(missing {m:?})");
+        }
+        assert!(msg.contains("test.toml"), "{msg}");
+    }
+}
+
+/// Matrix rows as TOML, every entry in full round-trip precision.
+fn rows(m: &nalgebra::DMatrix<f64>) -> String {
+    let rows: Vec<String> = (0..m.nrows())
+        .map(|i| {
+            let row: Vec<String> = (0..m.ncols()).map(|j| format!("{:?}", m[(i, j)])).collect();
+            format!("[{}]", row.join(", "))
+        })
+        .collect();
+    format!("[{}]", rows.join(", "))
+}
+
+/// `A = [[-l1, k], [0, -l2]]` held over `t_s`, in closed form: `exp(A t_s)` of an upper
+/// triangular matrix, and `integral_0^t_s exp(A s) ds B` term by term.
+fn zoh_closed_form(l1: f64, l2: f64, k: f64, b: [[f64; 2]; 2], t_s: f64) -> [[f64; 2]; 4] {
+    let (e1, e2) = ((-l1 * t_s).exp(), (-l2 * t_s).exp());
+    let ad = [[e1, k * (e1 - e2) / (l2 - l1)], [0.0, e2]];
+    let (i1, i2) = ((1.0 - e1) / l1, (1.0 - e2) / l2);
+    let i12 = k / (l2 - l1) * (i1 - i2);
+    let bd = |c: usize| [i1 * b[0][c] + i12 * b[1][c], i2 * b[1][c]];
+    let (b0, b1) = (bd(0), bd(1));
+    [ad[0], ad[1], [b0[0], b1[0]], [b0[1], b1[1]]]
+}
+
+#[test]
+fn a_continuous_detector_is_its_zero_order_hold() {
+    let (l1, l2, k, b) = (30.0, 120.0, 15.0, [[30.0, -30.0], [50.0, -45.0]]);
+    let t_s = 1e-3;
+    let continuous = format!(
+        "[detectors.cont]\ntime = \"continuous\"\na = [[{}, {k:?}], [0.0, {}]]\nb = [[{:?}, {:?}], [{:?}, {:?}]]\nc = [[-1e3, 5e2]]\nd = [[0.0, 1.0]]\n",
+        -l1, -l2, b[0][0], b[0][1], b[1][0], b[1][1]
+    );
+    let z = zoh_closed_form(l1, l2, k, b, t_s);
+    let discrete = format!(
+        "[detectors.disc]\ntime = \"discrete\"\na = [[{:?}, {:?}], [{:?}, {:?}]]\nb = [[{:?}, {:?}], [{:?}, {:?}]]\nc = [[-1e3, 5e2]]\nd = [[0.0, 1.0]]\n",
+        z[0][0], z[0][1], z[1][0], z[1][1], z[2][0], z[2][1], z[3][0], z[3][1]
+    );
+    let c = parse(&with(&format!("builtin = []\n{continuous}{discrete}"))).unwrap();
+    let d = c.detectors().unwrap();
+    let (mut cont, mut disc) = (d.list[0].1.clone(), d.list[1].1.clone());
+    let (sc, sd) = (cont.state_space(), disc.state_space());
+    for (x, y) in sc.a.iter().chain(sc.b.iter()).zip(sd.a.iter().chain(sd.b.iter())) {
+        assert!((x - y).abs() <= 1e-13 * y.abs().max(1e-3), "{x} vs {y}");
+    }
+    // A sanity check that the hold is not trivial: the continuous A is not what runs.
+    assert!((sc.a[(0, 0)] - (-l1 * t_s).exp()).abs() < 1e-15);
+    for i in 0..2_000 {
+        let u = if (i / 300) % 2 == 0 { 0.1 } else { -0.05 };
+        let y = 0.95 * u + 1e-4 * ((i as f64) * 0.37).sin();
+        let (fc, fd) = (cont.update(y, u), disc.update(y, u));
+        assert!((fc - fd).abs() <= 1e-9 * fd.abs().max(1.0), "sample {i}: {fc} vs {fd}");
+    }
+}
+
+#[test]
+fn a_detector_file_is_written_back_inline_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let fo = BUILTINS[1]
+        .design(&Params::default(), &DetectorSettings::default(), 1e-3)
+        .unwrap()
+        .state_space();
+    // JSON as Python's `json.dump` writes it: shortest round-trip floats.
+    let json = format!(
+        "{{\"time\": \"discrete\", \"a\": {}, \"b\": {}, \"c\": {}, \"d\": {}}}",
+        rows(&fo.a),
+        rows(&fo.b),
+        rows(&fo.c),
+        rows(&fo.d)
+    );
+    std::fs::write(dir.path().join("mine.json"), json).unwrap();
+    let file = dir.path().join("campaign.toml");
+    std::fs::write(&file, with("[detectors.mine]\nfile = \"mine.json\"")).unwrap();
+    let c = Campaign::load(&file).unwrap();
+    let resolved = c.resolved_toml();
+    assert!(!resolved.contains("mine.json"), "{resolved}");
+    assert!(resolved.contains("[detectors.mine]"), "{resolved}");
+    // The resolved copy alone (no file beside it) gives the same detector, bit for bit.
+    let again = Campaign::parse(&resolved, Path::new("/elsewhere/campaign.toml")).unwrap();
+    let bits = |c: &Campaign| -> Vec<u64> {
+        let d: LinearDetector = c.detectors().unwrap().list[2].1.clone();
+        let s = d.state_space();
+        s.a.iter().chain(s.b.iter()).chain(s.c.iter()).chain(s.d.iter()).map(|v| v.to_bits()).collect()
+    };
+    assert_eq!(bits(&c), bits(&again));
+    let built_in: Vec<u64> = fo.a.iter().chain(fo.b.iter()).chain(fo.c.iter()).chain(fo.d.iter()).map(|v| v.to_bits()).collect();
+    assert_eq!(bits(&c), built_in, "the file carried fo's matrices exactly");
+    assert_eq!(again.resolved_toml(), resolved, "resolving is idempotent");
+
+    // A NaN written by Python (`NaN`, not JSON) is refused naming the file.
+    std::fs::write(dir.path().join("mine.json"), "{\"time\": \"discrete\", \"a\": [[NaN]]}").unwrap();
+    let msg = Campaign::load(&file).unwrap_err().to_string();
+    assert!(msg.contains("detectors.mine.file") && msg.contains("mine.json"), "{msg}");
+}
+
+#[test]
+fn spelling_out_every_builtin_resolves_like_leaving_it_out() {
+    let all: Vec<String> = BUILTINS.iter().map(|b| format!("\"{}\"", b.name)).collect();
+    let spelt = parse(&with(&format!("builtin = [{}]", all.join(", ")))).unwrap();
+    let plain = parse(PAPER).unwrap();
+    assert_eq!(spelt.resolved_toml(), plain.resolved_toml());
+    let reversed = parse(&with("builtin = [\"fo\", \"pi\"]")).unwrap();
+    assert!(reversed.resolved_toml().contains("builtin = [\"fo\", \"pi\"]"));
+}
+
+#[test]
+fn the_example_campaign_parses_and_validates() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/user-detector/campaign.toml");
+    let c = Campaign::load(&path).unwrap();
+    let names: Vec<String> = c.detectors().unwrap().names().iter().map(ToString::to_string).collect();
+    assert!(names.len() >= 4, "{names:?}");
+    assert!(names.contains(&"lowpass".to_string()) && names.contains(&"from_python".to_string()), "{names:?}");
+}
