@@ -192,10 +192,7 @@ fn no_threshold(det: &str, rows: &[&SummaryRow], max_false_alarm: f64) {
             r.gamma, r.n_c
         )
     });
-    println!(
-        "{}: no threshold on the grid meets the target{hint}",
-        det
-    );
+    println!("{}: no threshold on the grid meets the target{hint}", det);
     let runs = rows[0].runs;
     let floor = wilson95(0, runs).map_or(1.0, |w| w.2);
     if floor > max_false_alarm {

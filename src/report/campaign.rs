@@ -45,6 +45,7 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
     page.line("## Findings\n");
     findings(&mut page, &analysis, &tuned, &paper);
     headline(&mut page, &tuned, &paper, max_false_alarm);
+    detectors_table(&mut page, &analysis)?;
     by_fault_kind(&mut page, &analysis);
     curve_figures(&mut page, out, &analysis, &paper)?;
     latency_histogram(&mut page, out, &analysis, &tuned)?;
@@ -146,6 +147,56 @@ fn headline(page: &mut Page, tuned: &Picked, paper: &Picked, max_false_alarm: f6
         ],
         &table,
     );
+}
+
+/// What each detector is: its order, memory, noise gain and how far it is from the eq. 10
+/// generator on the full linearisation, over the band of `M`.
+fn detectors_table(page: &mut Page, analysis: &Analysis) -> Result<()> {
+    let campaign = &analysis.campaign;
+    let settings = &campaign.detector_settings;
+    let t_s = campaign.spec.simulation.t_s;
+    let facts = campaign
+        .detectors()
+        .and_then(|d| d.facts(&campaign.nominal, settings, t_s))
+        .context("describing the detectors")?;
+    page.line("## Detectors\n");
+    let w_f = settings.full_order.w_f;
+    page.line(format!(
+        "Each detector is a discrete linear filter from `(y, u)` to `F_hat` at `T_s` = {t_s} s. \
+         Noise gain: standard deviation of `F_hat` per metre of white measurement noise \
+         (`sigma_y` times it is the estimate's noise). The two norms (paper section 4) read \
+         each filter as a generator `r = -F_hat / k` and compare it, on the discrete \
+         responses at `z = e^(j w T_s)` over `w <= w_f` = {w_f} rad/s, with the eq. 10 \
+         generator on the full linearisation: `|M - M_full|` is how differently it answers the \
+         command, `|M G^dagger - M_full G_full^dagger|` how differently it answers the \
+         measured position (an error of `e` there turns a motion of amplitude `Y` into a \
+         load of up to `k Y e`).\n"
+    ));
+    let rows: Vec<Vec<String>> = facts
+        .iter()
+        .map(|f| {
+            vec![
+                label(&f.name).into(),
+                f.order.to_string(),
+                format!("{:.6}", f.spectral_radius),
+                format!("{:.3e}", f.noise_gain),
+                format!("{:.4}", f.norms.m),
+                format!("{:.4}", f.norms.m_g_dagger),
+            ]
+        })
+        .collect();
+    page.table(
+        &[
+            "detector",
+            "states",
+            "spectral radius",
+            "noise gain (N/m)",
+            "sup |M - M_full|",
+            "sup |M G^dagger - M_full G_full^dagger|",
+        ],
+        &rows,
+    );
+    Ok(())
 }
 
 /// The false-alarm, missed-detection and latency curves against gamma, and the trade-off.

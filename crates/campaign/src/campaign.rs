@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use eha_detect::{FirstOrderSettings, KalmanWeights};
+use eha_detect::{FirstOrderSettings, FullOrderSettings, KalmanWeights};
 use eha_plant::{
     AeroLoad, Fault, FaultKind, Integrator, LAWSON_REMAINDER_FORCE, LAWSON_SMOOTH_STIFFNESS,
     LoadForm, Params, Prefilter, SquareWave,
@@ -193,6 +193,8 @@ impl Campaign {
 
         let d = &spec.detectors;
         in_range("detectors.k_f", d.k_f, 1e-3, 0.5 / sim.t_s)?;
+        let w_f = d.w_f.unwrap_or(d.k_f);
+        in_range("detectors.w_f", w_f, 1e-3, 0.5 / sim.t_s)?;
         in_range("detectors.q_x", d.q_x, 0.0, 1e6)?;
         in_range("detectors.q_v", d.q_v, 0.0, 1e6)?;
         in_range("detectors.q_d", d.q_d, 1e-30, 1e6)?;
@@ -222,6 +224,7 @@ impl Campaign {
         let detector_settings = DetectorSettings {
             first_order,
             pi,
+            full_order: FullOrderSettings { w_f, rho: None },
             builtin,
             user,
         };

@@ -15,7 +15,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use eha_detect::{DetectError, StateSpace};
-use eha_sim::{BUILTINS, Builtin, DetectorName, TimeBase, UserDetector};
+use eha_sim::{BUILTINS, Builtin, DetectorName, TimeBase, UserDetector, default_builtins};
 use nalgebra::DMatrix;
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::ser::{SerializeMap, Serializer};
@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::spec::{DetectorsSpec, UserDetectorSpec};
 
 /// The scalar keys of `[detectors]`, for messages.
-const SCALAR_KEYS: &str = "`k_f`, `q_x`, `q_v`, `q_d`, `r_y` and `builtin`";
+const SCALAR_KEYS: &str = "`k_f`, `w_f`, `q_x`, `q_v`, `q_d`, `r_y` and `builtin`";
 
 impl<'de> Deserialize<'de> for DetectorsSpec {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
@@ -46,6 +46,7 @@ impl<'de> Visitor<'de> for DetectorsVisitor {
         while let Some(key) = map.next_key::<String>()? {
             match key.as_str() {
                 "k_f" => spec.k_f = map.next_value()?,
+                "w_f" => spec.w_f = Some(map.next_value()?),
                 "q_x" => spec.q_x = map.next_value()?,
                 "q_v" => spec.q_v = map.next_value()?,
                 "q_d" => spec.q_d = map.next_value()?,
@@ -74,6 +75,9 @@ impl Serialize for DetectorsSpec {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
         let mut map = serializer.serialize_map(None)?;
         map.serialize_entry("k_f", &self.k_f)?;
+        if let Some(w_f) = self.w_f {
+            map.serialize_entry("w_f", &w_f)?;
+        }
         map.serialize_entry("q_x", &self.q_x)?;
         map.serialize_entry("q_v", &self.q_v)?;
         map.serialize_entry("q_d", &self.q_d)?;
@@ -92,12 +96,12 @@ impl Serialize for DetectorsSpec {
 pub(crate) type KeyError = (String, String);
 
 /// The built-ins `spec.builtin` selects, checked: each known, none twice. A list equal to
-/// every built-in in order is written back as absent, the default, so that a campaign file
-/// that spells the default out resolves to the same campaign (and the same outputs) as one
-/// that leaves it out.
+/// the default ([`eha_sim::DEFAULT_BUILTINS`], in order) is written back as absent, so that
+/// a campaign file that spells the default out resolves to the same campaign (and the same
+/// outputs) as one that leaves it out.
 pub(crate) fn builtins(spec: &mut DetectorsSpec) -> Result<Vec<&'static Builtin>, KeyError> {
     let Some(list) = &spec.builtin else {
-        return Ok(BUILTINS.iter().collect());
+        return Ok(default_builtins());
     };
     let key = || "detectors.builtin".to_owned();
     let mut chosen: Vec<&'static Builtin> = Vec::with_capacity(list.len());
@@ -117,7 +121,7 @@ pub(crate) fn builtins(spec: &mut DetectorsSpec) -> Result<Vec<&'static Builtin>
         }
         chosen.push(builtin);
     }
-    if chosen.len() == BUILTINS.len() && chosen.iter().zip(BUILTINS).all(|(a, b)| *a == b) {
+    if chosen == default_builtins() {
         spec.builtin = None;
     }
     Ok(chosen)

@@ -2,11 +2,24 @@ use std::path::Path;
 
 use eha_detect::{Detector, LinearDetector};
 use eha_plant::Params;
-use eha_sim::{BUILTINS, DetectorSettings};
+use eha_sim::{BUILTINS, DEFAULT_BUILTINS, DetectorSettings};
 
 use crate::{Campaign, ConfigError};
 
-const PAPER: &str = include_str!("../../../campaigns/paper.toml");
+const PAPER_FILE: &str = include_str!("../../../campaigns/paper.toml");
+
+/// The paper's campaign without its `builtin` line: the default built-ins.
+fn paper() -> String {
+    let lines: Vec<&str> = PAPER_FILE
+        .lines()
+        .filter(|l| !l.starts_with("builtin = "))
+        .collect();
+    assert!(
+        lines.len() < PAPER_FILE.lines().count(),
+        "paper.toml lists its built-ins"
+    );
+    lines.join("\n") + "\n"
+}
 
 fn parse(text: &str) -> Result<Campaign, ConfigError> {
     Campaign::parse(text, Path::new("test.toml"))
@@ -18,9 +31,12 @@ fn message(text: &str) -> String {
 
 /// The paper's campaign with `extra` appended after its `[detectors]` scalars.
 fn with(extra: &str) -> String {
-    let at = PAPER.find("[detectors]").expect("paper.toml has [detectors]");
-    let end = PAPER[at..].find("\n[").map_or(PAPER.len(), |i| at + i);
-    format!("{}\n{extra}\n{}", &PAPER[..end], &PAPER[end..])
+    let paper = paper();
+    let at = paper
+        .find("[detectors]")
+        .expect("paper.toml has [detectors]");
+    let end = paper[at..].find("\n[").map_or(paper.len(), |i| at + i);
+    format!("{}\n{extra}\n{}", &paper[..end], &paper[end..])
 }
 
 /// A stable discrete filter with two states, as `[detectors.NAME]` lines.
@@ -60,7 +76,10 @@ fn bad_detectors_are_refused_naming_the_key() {
     let cases: Vec<(String, &[&str])> = vec![
         (
             mine(A, "[[0.1, -0.1, 0.0], [0.2, -0.2, 0.0]]"),
-            &["`detectors.mine.b`", "must be 2 x 2 (the filter has 2 states), got 2 x 3"],
+            &[
+                "`detectors.mine.b`",
+                "must be 2 x 2 (the filter has 2 states), got 2 x 3",
+            ],
         ),
         (
             mine("[[0.9, nan], [0.0, 0.8]]", B),
@@ -94,10 +113,22 @@ fn bad_detectors_are_refused_naming_the_key() {
             mine(A, B).replace("d = [[0.0, 0.0]]\n", ""),
             &["`detectors.mine.d`", "missing"],
         ),
-        ("builtin = [\"pi\", \"pi\"]".into(), &["`detectors.builtin`", "`pi` is listed twice"]),
-        ("builtin = [\"eq99\"]".into(), &["`detectors.builtin`", "unknown built-in `eq99`"]),
-        ("builtin = []".into(), &["`detectors.builtin`", "no detector to score"]),
-        ("k_ff = 20.0".into(), &["unknown key `detectors.k_ff`", "k_f"]),
+        (
+            "builtin = [\"pi\", \"pi\"]".into(),
+            &["`detectors.builtin`", "`pi` is listed twice"],
+        ),
+        (
+            "builtin = [\"eq99\"]".into(),
+            &["`detectors.builtin`", "unknown built-in `eq99`"],
+        ),
+        (
+            "builtin = []".into(),
+            &["`detectors.builtin`", "no detector to score"],
+        ),
+        (
+            "k_ff = 20.0".into(),
+            &["unknown key `detectors.k_ff`", "k_f"],
+        ),
         (
             "[detectors.mine]\nfile = \"no/such/file.json\"".into(),
             &["`detectors.mine.file`", "no/such/file.json"],
@@ -156,7 +187,11 @@ fn a_continuous_detector_is_its_zero_order_hold() {
     let d = c.detectors().unwrap();
     let (mut cont, mut disc) = (d.list[0].1.clone(), d.list[1].1.clone());
     let (sc, sd) = (cont.state_space(), disc.state_space());
-    for (x, y) in sc.a.iter().chain(sc.b.iter()).zip(sd.a.iter().chain(sd.b.iter())) {
+    for (x, y) in
+        sc.a.iter()
+            .chain(sc.b.iter())
+            .zip(sd.a.iter().chain(sd.b.iter()))
+    {
         assert!((x - y).abs() <= 1e-13 * y.abs().max(1e-3), "{x} vs {y}");
     }
     // A sanity check that the hold is not trivial: the continuous A is not what runs.
@@ -165,7 +200,10 @@ fn a_continuous_detector_is_its_zero_order_hold() {
         let u = if (i / 300) % 2 == 0 { 0.1 } else { -0.05 };
         let y = 0.95 * u + 1e-4 * ((i as f64) * 0.37).sin();
         let (fc, fd) = (cont.update(y, u), disc.update(y, u));
-        assert!((fc - fd).abs() <= 1e-9 * fd.abs().max(1.0), "sample {i}: {fc} vs {fd}");
+        assert!(
+            (fc - fd).abs() <= 1e-9 * fd.abs().max(1.0),
+            "sample {i}: {fc} vs {fd}"
+        );
     }
 }
 
@@ -196,34 +234,82 @@ fn a_detector_file_is_written_back_inline_bit_for_bit() {
     let bits = |c: &Campaign| -> Vec<u64> {
         let d: LinearDetector = c.detectors().unwrap().list[2].1.clone();
         let s = d.state_space();
-        s.a.iter().chain(s.b.iter()).chain(s.c.iter()).chain(s.d.iter()).map(|v| v.to_bits()).collect()
+        s.a.iter()
+            .chain(s.b.iter())
+            .chain(s.c.iter())
+            .chain(s.d.iter())
+            .map(|v| v.to_bits())
+            .collect()
     };
     assert_eq!(bits(&c), bits(&again));
-    let built_in: Vec<u64> = fo.a.iter().chain(fo.b.iter()).chain(fo.c.iter()).chain(fo.d.iter()).map(|v| v.to_bits()).collect();
+    let built_in: Vec<u64> =
+        fo.a.iter()
+            .chain(fo.b.iter())
+            .chain(fo.c.iter())
+            .chain(fo.d.iter())
+            .map(|v| v.to_bits())
+            .collect();
     assert_eq!(bits(&c), built_in, "the file carried fo's matrices exactly");
     assert_eq!(again.resolved_toml(), resolved, "resolving is idempotent");
 
     // A NaN written by Python (`NaN`, not JSON) is refused naming the file.
-    std::fs::write(dir.path().join("mine.json"), "{\"time\": \"discrete\", \"a\": [[NaN]]}").unwrap();
+    std::fs::write(
+        dir.path().join("mine.json"),
+        "{\"time\": \"discrete\", \"a\": [[NaN]]}",
+    )
+    .unwrap();
     let msg = Campaign::load(&file).unwrap_err().to_string();
-    assert!(msg.contains("detectors.mine.file") && msg.contains("mine.json"), "{msg}");
+    assert!(
+        msg.contains("detectors.mine.file") && msg.contains("mine.json"),
+        "{msg}"
+    );
 }
 
 #[test]
-fn spelling_out_every_builtin_resolves_like_leaving_it_out() {
-    let all: Vec<String> = BUILTINS.iter().map(|b| format!("\"{}\"", b.name)).collect();
-    let spelt = parse(&with(&format!("builtin = [{}]", all.join(", ")))).unwrap();
-    let plain = parse(PAPER).unwrap();
+fn spelling_out_the_default_builtins_resolves_like_leaving_them_out() {
+    let default: Vec<String> = DEFAULT_BUILTINS
+        .iter()
+        .map(|b| format!("\"{b}\""))
+        .collect();
+    let spelt = parse(&with(&format!("builtin = [{}]", default.join(", ")))).unwrap();
+    let plain = parse(&paper()).unwrap();
     assert_eq!(spelt.resolved_toml(), plain.resolved_toml());
+    assert_eq!(plain.detectors().unwrap().names(), ["pi", "fo"]);
+    // Every built-in can be chosen, and is then written out.
+    let all: Vec<String> = BUILTINS.iter().map(|b| format!("\"{}\"", b.name)).collect();
+    let every = parse(&with(&format!("builtin = [{}]", all.join(", ")))).unwrap();
+    assert!(every.resolved_toml().contains("eq10_full"));
+    let names: Vec<String> = every
+        .detectors()
+        .unwrap()
+        .names()
+        .iter()
+        .map(|n| n.to_string())
+        .collect();
+    assert_eq!(names, ["pi", "fo", "eq10_reduced", "eq10_full"]);
     let reversed = parse(&with("builtin = [\"fo\", \"pi\"]")).unwrap();
-    assert!(reversed.resolved_toml().contains("builtin = [\"fo\", \"pi\"]"));
+    assert!(
+        reversed
+            .resolved_toml()
+            .contains("builtin = [\"fo\", \"pi\"]")
+    );
 }
 
 #[test]
 fn the_example_campaign_parses_and_validates() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/user-detector/campaign.toml");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/user-detector/campaign.toml");
     let c = Campaign::load(&path).unwrap();
-    let names: Vec<String> = c.detectors().unwrap().names().iter().map(ToString::to_string).collect();
+    let names: Vec<String> = c
+        .detectors()
+        .unwrap()
+        .names()
+        .iter()
+        .map(ToString::to_string)
+        .collect();
     assert!(names.len() >= 4, "{names:?}");
-    assert!(names.contains(&"lowpass".to_string()) && names.contains(&"from_python".to_string()), "{names:?}");
+    assert!(
+        names.contains(&"lowpass".to_string()) && names.contains(&"from_python".to_string()),
+        "{names:?}"
+    );
 }

@@ -260,12 +260,14 @@ impl Default for ForceSpec {
 pub struct DetectorsSpec {
     /// First-order residual generator bandwidth `K_f`, 1/s.
     pub k_f: f64,
+    /// Bandwidth `w_f` of the full-order generators' `M(s)`, rad/s; `None`: `k_f`.
+    pub w_f: Option<f64>,
     /// PI observer weights.
     pub q_x: f64,
     pub q_v: f64,
     pub q_d: f64,
     pub r_y: f64,
-    /// The built-ins to score, in this order; `None`: all of them (`eha_sim::BUILTINS`).
+    /// The built-ins to score, in this order; `None`: `eha_sim::DEFAULT_BUILTINS`.
     pub builtin: Option<Vec<String>>,
     /// User detectors, in file order.
     pub user: Vec<(String, UserDetectorSpec)>,
@@ -277,6 +279,7 @@ impl Default for DetectorsSpec {
         let w = eha_detect::KalmanWeights::default();
         Self {
             k_f: fo.k_f,
+            w_f: None,
             q_x: w.q_x,
             q_v: w.q_v,
             q_d: w.q_d,

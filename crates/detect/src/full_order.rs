@@ -427,6 +427,45 @@ fn norms(
     stiffness: f64,
     w_f: f64,
 ) -> Result<DesignNorms, DetectError> {
+    norms_of(
+        |w| transfer::response(ours, w),
+        |w| transfer::response(reference, w),
+        stiffness,
+        w_f,
+    )
+}
+
+/// [`DesignNorms`] of any two discrete detectors sampled every `t_s` seconds, each read as
+/// a generator `r = -F_hat / k` (so `M = H_u / k` and `M G^dagger = -H_y / k`): the same
+/// grid and norms as [`FullOrder::norms`], on the responses at `z = e^(j w t_s)`. This is
+/// how a detector that is not a [`FullOrder`] design (the PI observer, a user's filter) is
+/// compared with the full-linearisation design; both sides carry the same hold, so for a
+/// full-order design it is close to the continuous norms (within `w_f t_s`).
+///
+/// # Errors
+///
+/// [`DetectError::Singular`] if a response has a pole on the unit circle.
+pub fn discrete_norms(
+    ours: &LinearDetector,
+    reference: &LinearDetector,
+    stiffness: f64,
+    w_f: f64,
+    t_s: f64,
+) -> Result<DesignNorms, DetectError> {
+    norms_of(
+        |w| ours.response(w, t_s),
+        |w| reference.response(w, t_s),
+        stiffness,
+        w_f,
+    )
+}
+
+fn norms_of(
+    ours: impl Fn(f64) -> Option<[Complex<f64>; 2]>,
+    reference: impl Fn(f64) -> Option<[Complex<f64>; 2]>,
+    stiffness: f64,
+    w_f: f64,
+) -> Result<DesignNorms, DetectError> {
     let mut norms = DesignNorms {
         m: 0.0,
         m_g_dagger: 0.0,
@@ -437,8 +476,8 @@ fn norms(
         let singular = DetectError::Singular {
             context: "the frequency response of a generator",
         };
-        let [y, u] = transfer::response(ours, w).ok_or(singular.clone())?;
-        let [y_ref, u_ref] = transfer::response(reference, w).ok_or(singular)?;
+        let [y, u] = ours(w).ok_or(singular.clone())?;
+        let [y_ref, u_ref] = reference(w).ok_or(singular)?;
         norms.m = norms.m.max(((u - u_ref) / stiffness).norm());
         norms.m_g_dagger = norms.m_g_dagger.max(((y - y_ref) / stiffness).norm());
     }

@@ -432,3 +432,42 @@ fn norms_against_the_full_design() {
         );
     }
 }
+
+#[test]
+fn discrete_norms_are_close_to_the_continuous_ones() {
+    // Both sides of the discrete comparison carry the same hold, so what it measures is the
+    // design model, as the continuous norms do, up to terms of order w_f T_s = 0.02.
+    let k = paper_design().stiffness;
+    let full = full_loop();
+    let reference = FullOrder::new(&full, k, FullOrderSettings::default(), T_S, None).unwrap();
+    let itself = discrete_norms(reference.detector(), reference.detector(), k, 20.0, T_S).unwrap();
+    assert!(itself.m == 0.0 && itself.m_g_dagger == 0.0, "{itself:?}");
+    for model in [SisoModel::static_unit(), paper_design().siso()] {
+        let ours =
+            FullOrder::new(&model, k, FullOrderSettings::default(), T_S, Some(&full)).unwrap();
+        let continuous = ours.norms().unwrap();
+        let discrete = discrete_norms(ours.detector(), reference.detector(), k, 20.0, T_S).unwrap();
+        for (d, c) in [
+            (discrete.m, continuous.m),
+            (discrete.m_g_dagger, continuous.m_g_dagger),
+        ] {
+            assert!((d / c - 1.0).abs() < 0.03, "discrete {d} vs continuous {c}");
+        }
+    }
+    // A response at a frequency: the discrete filter at z = e^(j w T_s) against the
+    // continuous one at j w, close below w_f.
+    let reduced = FullOrder::new(
+        &paper_design().siso(),
+        k,
+        FullOrderSettings::default(),
+        T_S,
+        None,
+    )
+    .unwrap();
+    for w in [0.1, 2.0, 10.0] {
+        let [y, u] = reduced.detector().response(w, T_S).unwrap();
+        let [yc, uc] = reduced.response(w);
+        assert!((y - yc).norm() < 0.03 * yc.norm(), "y at {w}: {y} vs {yc}");
+        assert!((u - uc).norm() < 0.03 * uc.norm(), "u at {w}: {u} vs {uc}");
+    }
+}

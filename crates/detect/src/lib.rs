@@ -55,7 +55,9 @@ mod transfer;
 
 pub use error::DetectError;
 pub use first_order::{FirstOrder, FirstOrderSettings};
-pub use full_order::{DesignNorms, FullOrder, FullOrderSettings, NORM_GRID_POINTS, SisoModel};
+pub use full_order::{
+    DesignNorms, FullOrder, FullOrderSettings, NORM_GRID_POINTS, SisoModel, discrete_norms,
+};
 pub use kalman::{riccati_residual, solve_dare, zoh};
 pub use linear::{LinearDetector, MAX_STATES, StateSpace};
 /// The matrix types [`StateSpace`] and [`SisoModel::new`] take, and the complex numbers of

@@ -235,6 +235,15 @@ impl LinearDetector {
         sum.sqrt()
     }
 
+    /// The filter's frequency response from `(y, u)` to `F_hat` at `w` rad/s, for a filter
+    /// sampled every `t_s` seconds: `C (z I - A)^-1 B + D` at `z = e^(j w t_s)` (N/m for
+    /// each input). `None` where `z` is a pole (never for a stable filter).
+    #[must_use]
+    pub fn response(&self, w: f64, t_s: f64) -> Option<[nalgebra::Complex<f64>; 2]> {
+        let z = nalgebra::Complex::new(0.0, w * t_s).exp();
+        crate::transfer::response_at(&self.state_space(), z)
+    }
+
     /// Returns to the initial state `xi = 0`.
     pub fn reset(&mut self) {
         self.state = [0.0; MAX_STATES];

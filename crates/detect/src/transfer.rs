@@ -191,13 +191,19 @@ pub(crate) fn transfer_function(
 /// The frequency response of a two-input filter at `s = jw`, both columns
 /// `c (jw I - a)^-1 b + d`, by a complex solve; `None` where `jw I - a` is singular.
 pub(crate) fn response(filter: &crate::StateSpace, w: f64) -> Option<[Complex<f64>; 2]> {
+    response_at(filter, Complex::new(0.0, w))
+}
+
+/// The filter's transfer functions `C (s I - A)^-1 B + D` from `(y, u)` at the point `s`
+/// (`j w` for a continuous filter, `e^(j w T_s)` for a discrete one); `None` where `s I - A`
+/// is singular.
+pub(crate) fn response_at(
+    filter: &crate::StateSpace,
+    s: Complex<f64>,
+) -> Option<[Complex<f64>; 2]> {
     let n = filter.order();
     let shifted = DMatrix::from_fn(n, n, |r, j| {
-        let diagonal = if r == j {
-            Complex::new(0.0, w)
-        } else {
-            Complex::new(0.0, 0.0)
-        };
+        let diagonal = if r == j { s } else { Complex::new(0.0, 0.0) };
         diagonal - filter.a[(r, j)]
     });
     let b = filter.b.map(|v| Complex::new(v, 0.0));

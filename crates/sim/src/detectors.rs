@@ -12,8 +12,9 @@ use std::fmt;
 use std::sync::Arc;
 
 use eha_detect::{
-    DesignModel, DetectError, FirstOrder, FirstOrderSettings, KalmanWeights, LinearDetector,
-    PiObserver, StateSpace,
+    DMatrix, DVector, DesignModel, DesignNorms, DetectError, FirstOrder, FirstOrderSettings,
+    FullOrder, FullOrderSettings, KalmanWeights, LinearDetector, PiObserver, RowDVector, SisoModel,
+    StateSpace,
 };
 use eha_plant::Params;
 
@@ -128,7 +129,7 @@ impl fmt::Debug for Builtin {
     }
 }
 
-/// Every built-in detector, in the order a campaign scores them by default.
+/// Every built-in detector. A campaign scores [`DEFAULT_BUILTINS`] unless it lists others.
 pub const BUILTINS: &[Builtin] = &[
     Builtin {
         name: "pi",
@@ -140,7 +141,31 @@ pub const BUILTINS: &[Builtin] = &[
         label: "first-order (eq. 11)",
         design: |p, s, t_s| FirstOrder::new(design_model(p), s.first_order, t_s)?.detector(),
     },
+    Builtin {
+        name: "eq10_reduced",
+        label: "eq. 10, reduced model",
+        design: |p, s, t_s| full_order(p, s, t_s, &design_model(p).siso()),
+    },
+    Builtin {
+        name: "eq10_full",
+        label: "eq. 10, full linearisation",
+        design: |p, s, t_s| full_order(p, s, t_s, &full_linearisation(p)),
+    },
 ];
+
+/// The built-ins a campaign scores when `[detectors]` does not list them: the paper's two,
+/// the PI observer and the first-order generator, as every campaign scored before the
+/// full-order generators were built in (so that an older campaign file, or an output folder
+/// being resumed, keeps its detectors and its outputs).
+pub const DEFAULT_BUILTINS: &[&str] = &["pi", "fo"];
+
+/// The built-ins of [`DEFAULT_BUILTINS`].
+pub fn default_builtins() -> Vec<&'static Builtin> {
+    DEFAULT_BUILTINS
+        .iter()
+        .map(|name| Builtin::find(name).expect("defaults are built-ins"))
+        .collect()
+}
 
 /// The nominal reduced model the built-ins are designed on (not each run's perturbed plant:
 /// the detectors in the aircraft do not know the perturbation).
@@ -151,6 +176,32 @@ fn design_model(nominal: &Params) -> DesignModel {
         damping: red.c,
         stiffness: red.k,
     }
+}
+
+/// The nominal full plant's closed loop linearised at mid-stroke without load, from `x_r` to
+/// `x` ([`Params::linearised_loop`]), as a design model.
+pub fn full_linearisation(nominal: &Params) -> SisoModel {
+    let (a, b, c) = nominal.linearised_loop();
+    SisoModel::new(
+        DMatrix::from_column_slice(4, 4, a.as_slice()),
+        DVector::from_column_slice(b.as_slice()),
+        RowDVector::from_row_slice(c.as_slice()),
+        0.0,
+    )
+    .expect("the linearisation of finite parameters is finite")
+}
+
+/// The eq. 10 generator on `model`, with the design stiffness `k` of the reduced model (the
+/// same `F_hat = -k r` for every design).
+fn full_order(
+    nominal: &Params,
+    settings: &DetectorSettings,
+    t_s: f64,
+    model: &SisoModel,
+) -> Result<LinearDetector, DetectError> {
+    let k = design_model(nominal).stiffness;
+    let generator = FullOrder::new(model, k, settings.full_order, t_s, None)?;
+    Ok(generator.detector().clone())
 }
 
 /// Whether a user filter's matrices are discrete at the campaign's `T_s` or continuous.
@@ -187,7 +238,9 @@ impl UserDetector {
 pub struct DetectorSettings {
     pub first_order: FirstOrderSettings,
     pub pi: KalmanWeights,
-    /// The built-ins scored, in this order (default: all of [`BUILTINS`]).
+    /// `M(s)` of the full-order generators (`w_f` = `K_f` unless a campaign sets it).
+    pub full_order: FullOrderSettings,
+    /// The built-ins scored, in this order (default: [`DEFAULT_BUILTINS`]).
     pub builtin: Vec<&'static Builtin>,
     /// User detectors, scored after the built-ins in this order.
     pub user: Vec<UserDetector>,
@@ -198,7 +251,11 @@ impl Default for DetectorSettings {
         Self {
             first_order: FirstOrderSettings::default(),
             pi: KalmanWeights::default(),
-            builtin: BUILTINS.iter().collect(),
+            full_order: FullOrderSettings {
+                w_f: FirstOrderSettings::default().k_f,
+                rho: None,
+            },
+            builtin: default_builtins(),
             user: Vec::new(),
         }
     }
@@ -232,6 +289,54 @@ impl Detectors {
     pub fn names(&self) -> Vec<DetectorName> {
         self.list.iter().map(|(name, _)| name.clone()).collect()
     }
+
+    /// What a report says of each detector, designed on `nominal` at `t_s` with `settings`:
+    /// order, spectral radius, white-noise gain and the paper's two norms against the eq. 10
+    /// generator on the full linearisation (with `settings`' `w_f`), all on the discrete
+    /// filters ([`eha_detect::discrete_norms`]), so that every detector, built-in or not, is
+    /// measured the same way.
+    pub fn facts(
+        &self,
+        nominal: &Params,
+        settings: &DetectorSettings,
+        t_s: f64,
+    ) -> Result<Vec<DetectorFacts>, DetectError> {
+        let reference = full_order(nominal, settings, t_s, &full_linearisation(nominal))?;
+        let k = design_model(nominal).stiffness;
+        self.list
+            .iter()
+            .map(|(name, detector)| {
+                Ok(DetectorFacts {
+                    name: name.clone(),
+                    order: detector.order(),
+                    spectral_radius: detector.state_space().spectral_radius()?,
+                    noise_gain: detector.noise_gain(),
+                    norms: eha_detect::discrete_norms(
+                        detector,
+                        &reference,
+                        k,
+                        settings.full_order.w_f,
+                        t_s,
+                    )?,
+                })
+            })
+            .collect()
+    }
+}
+
+/// A detector as a report describes it ([`Detectors::facts`]).
+#[derive(Clone, Debug)]
+pub struct DetectorFacts {
+    pub name: DetectorName,
+    /// State dimension.
+    pub order: usize,
+    /// Largest modulus of the discrete filter's poles: how slowly its memory fades.
+    pub spectral_radius: f64,
+    /// Standard deviation of `F_hat` per metre of white measurement noise (N/m,
+    /// [`LinearDetector::noise_gain`]).
+    pub noise_gain: f64,
+    /// `sup |M - M_full|`, `sup |M G^dagger - M_full G_full^dagger|` over `w < w_f`.
+    pub norms: DesignNorms,
 }
 
 #[cfg(test)]
@@ -266,11 +371,20 @@ mod tests {
 
     #[test]
     fn builtins_have_valid_distinct_names_and_design() {
-        let settings = DetectorSettings::default();
+        let defaults = Detectors::design(&Params::default(), &DetectorSettings::default(), 1e-3)
+            .unwrap()
+            .names();
+        assert_eq!(defaults, DEFAULT_BUILTINS);
+        let settings = DetectorSettings {
+            builtin: BUILTINS.iter().collect(),
+            ..DetectorSettings::default()
+        };
         let detectors = Detectors::design(&Params::default(), &settings, 1e-3).unwrap();
         let names: Vec<String> = detectors.names().iter().map(|n| n.to_string()).collect();
         let want: Vec<&str> = BUILTINS.iter().map(|b| b.name).collect();
         assert_eq!(names, want);
+        let orders: Vec<usize> = detectors.list.iter().map(|(_, d)| d.order()).collect();
+        assert_eq!(orders, [3, 1, 2, 4]);
         let mut sorted = names.clone();
         sorted.dedup();
         assert_eq!(sorted.len(), names.len());
@@ -299,5 +413,32 @@ mod tests {
             ["fo", "mine"].map(|n| DetectorName::new(n).unwrap())
         );
         assert_eq!(detectors.list[0].1, detectors.list[1].1);
+    }
+    #[test]
+    fn facts_measure_every_detector_against_the_full_design() {
+        let settings = DetectorSettings {
+            builtin: BUILTINS.iter().collect(),
+            ..DetectorSettings::default()
+        };
+        let nominal = Params::default();
+        let detectors = Detectors::design(&nominal, &settings, 1e-3).unwrap();
+        let facts = detectors.facts(&nominal, &settings, 1e-3).unwrap();
+        let by = |name: &str| facts.iter().find(|f| f.name == name).unwrap();
+        // The reference against itself.
+        let full = by("eq10_full");
+        assert!(full.norms.m == 0.0 && full.norms.m_g_dagger == 0.0);
+        // The first-order generator is the G(0) design: its discrete norms are within the
+        // hold's w_f T_s of the continuous ones of eha-detect's full-order tests (1.039,
+        // 0.711 for this design against the full one).
+        let fo = by("fo");
+        assert!((fo.norms.m / 1.0386 - 1.0).abs() < 0.03, "{:?}", fo.norms);
+        assert!(
+            (fo.norms.m_g_dagger / 0.7110 - 1.0).abs() < 0.03,
+            "{:?}",
+            fo.norms
+        );
+        for f in &facts {
+            assert!(f.spectral_radius < 1.0 && f.noise_gain > 0.0, "{f:?}");
+        }
     }
 }

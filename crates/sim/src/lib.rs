@@ -29,8 +29,8 @@ mod trace;
 
 pub use decision::{Decision, Grid, LoadBounds};
 pub use detectors::{
-    BUILTINS, Builtin, DetectorName, DetectorSettings, Detectors, MAX_NAME_LEN, TimeBase,
-    UserDetector,
+    BUILTINS, Builtin, DEFAULT_BUILTINS, DetectorFacts, DetectorName, DetectorSettings, Detectors,
+    MAX_NAME_LEN, TimeBase, UserDetector, default_builtins, full_linearisation,
 };
 pub use lanes::{BATCH, run_batch};
 pub use run::{DetectorOutcome, Outcome, run};
