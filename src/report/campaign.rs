@@ -191,8 +191,8 @@ fn detectors_table(page: &mut Page, analysis: &Analysis) -> Result<()> {
             "states",
             "spectral radius",
             "noise gain (N/m)",
-            "sup |M - M_full|",
-            "sup |M G^dagger - M_full G_full^dagger|",
+            "sup \\|M - M_full\\|",
+            "sup \\|M G^dagger - M_full G_full^dagger\\|",
         ],
         &rows,
     );

@@ -359,10 +359,11 @@ fn paper_comparison(
     if held_on && vibration > 0.0 {
         page.line(format!(
             "- The jam vibration ({vibration} m) is modelled as the spec says, uniform white noise on \
-             every 1 ms sample: it puts hundreds of newtons of noise on both estimates against a \
-             100 N bound, so neither decision can fall back while the rod is jammed. The paper's \
-             vibration was evidently gentler; `campaigns/paper-novibration.toml` is this run \
-             without it (both decisions then fall back at about 27.0 s)."
+             every 1 ms sample: it puts tens to hundreds of newtons of noise on the estimates against \
+             a 100 N bound, so a decision that is still on at the release could not fall back \
+             while the rod was jammed. The paper's vibration was evidently gentler; \
+             `campaigns/paper-novibration.toml` is this run without it (the README's *Comparison \
+             with the paper* gives when each decision then falls back)."
         ));
     }
     if fo_peak > 1.0 {
@@ -373,8 +374,9 @@ fn paper_comparison(
         ));
     }
     page.line(
-        "- Both rise far inside the paper's 150 ms because the jam at 20 s coincides with the \
-         command's step to 0.2 m: the load builds at once.\n",
+        "- They rise inside the paper's 150 ms because the jam at 20 s coincides with the \
+         command's step to 0.2 m: the load builds at once. A filter of higher order rises later \
+         (the full-order generators' `M(s)` is of order `rho`, 4 on the full linearisation).\n",
     );
     Ok(())
 }
