@@ -313,3 +313,17 @@ fn the_example_campaign_parses_and_validates() {
         "{names:?}"
     );
 }
+
+#[test]
+fn user_detectors_keep_the_file_order() {
+    let two = format!(
+        "{}{}",
+        mine(A, B).replace("detectors.mine", "detectors.zeta"),
+        mine(A, B).replace("detectors.mine", "detectors.alpha")
+    );
+    let c = parse(&with(&format!("builtin = [\"fo\"]\n{two}"))).unwrap();
+    assert_eq!(c.detectors().unwrap().names(), ["fo", "zeta", "alpha"]);
+    // And so does the folder's copy, parsed again.
+    let again = parse(&c.resolved_toml()).unwrap();
+    assert_eq!(again.detectors().unwrap().names(), ["fo", "zeta", "alpha"]);
+}
