@@ -274,8 +274,17 @@ pub fn print_summary(campaign: &Campaign, rows: &[SummaryRow]) {
          {:.1} h of fault-free operation",
         campaign.name, first.runs, first.fault_runs, first.diverged, first.healthy_hours
     );
+    let width = rows
+        .iter()
+        .map(|r| r.detector.as_str().len())
+        .max()
+        .unwrap_or(0)
+        .max(3);
+    // The per-hour column converts the upper bound per run with the campaign's mean
+    // fault-free time per counted run (`PER_HOUR_ASSUMPTION`, printed below).
+    let hours = (first.runs > 0).then(|| first.healthy_hours / first.runs as f64);
     println!(
-        "{:<4} {:>7} {:>4} {:>26} {:>26} {:>6} {:>6} {:>6} {:>9}",
+        "{:<width$} {:>7} {:>4} {:>26} {:>26} {:>6} {:>6} {:>6} {:>9} {:>10}",
         "det",
         "gamma",
         "n_c",
@@ -284,11 +293,18 @@ pub fn print_summary(campaign: &Campaign, rows: &[SummaryRow]) {
         "p50ms",
         "p95ms",
         "p99ms",
-        "FA/h"
+        "FA/h",
+        "P/h <="
     );
     for r in rows {
+        let per_hour = match (r.fa, hours) {
+            (Some((_, _, hi)), Some(t)) if t > 0.0 => {
+                format!("{:.2e}", eha_campaign::per_hour_from_per_run(hi, t))
+            }
+            _ => "-".into(),
+        };
         println!(
-            "{:<4} {:>7.3} {:>4} {:>26} {:>26} {:>6} {:>6} {:>6} {:>9}",
+            "{:<width$} {:>7.3} {:>4} {:>26} {:>26} {:>6} {:>6} {:>6} {:>9} {:>10}",
             r.detector.as_str(),
             r.gamma,
             r.n_c,
@@ -299,7 +315,13 @@ pub fn print_summary(campaign: &Campaign, rows: &[SummaryRow]) {
             ms(r.latency.map(|l| l[2])),
             r.fa_per_hour()
                 .map_or_else(|| "-".into(), |v| format!("{v:.2}")),
+            per_hour,
         );
     }
+    println!(
+        "FA/h: false-alarm episodes per fault-free hour; P/h <=: the upper bound of P(false \
+         alarm) per run as a rate per fault-free hour, -ln(1 - P) / t, assuming {}",
+        eha_campaign::PER_HOUR_ASSUMPTION
+    );
     println!("intervals: {}", eha_campaign::INTERVAL_METHOD);
 }

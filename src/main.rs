@@ -65,14 +65,27 @@ enum Command {
     Tune {
         /// A campaign's output folder, or a folder of its shards (merged first).
         dir: PathBuf,
-        /// Largest acceptable false-alarm probability per run, judged on the upper end of its
-        /// 95 % interval.
-        #[arg(long)]
-        max_false_alarm: f64,
+        #[command(flatten)]
+        target: TuneTarget,
         /// Only this detector (its name in the results, e.g. `pi`); default every detector.
         #[arg(long)]
         detector: Option<String>,
     },
+}
+
+/// The false-alarm target of `tune`: per run, or per fault-free flight hour.
+#[derive(Args)]
+#[group(required = true, multiple = false)]
+struct TuneTarget {
+    /// Largest acceptable false-alarm probability per run, judged on the upper end of its
+    /// 95 % interval.
+    #[arg(long)]
+    max_false_alarm: Option<f64>,
+    /// Largest acceptable false-alarm rate per fault-free flight hour, converted to a
+    /// per-run probability with the campaign's fault-free time per run (the conversion and
+    /// its assumption are printed).
+    #[arg(long)]
+    max_false_alarm_per_hour: Option<f64>,
 }
 
 /// Where the run comes from: a campaign file, or a campaign's output folder.
@@ -138,9 +151,16 @@ fn try_main(cli: Cli) -> Result<()> {
         Command::Summary { dir } => summary(&dir),
         Command::Tune {
             dir,
-            max_false_alarm,
+            target,
             detector,
-        } => tune::tune(&dir, max_false_alarm, detector.as_deref()),
+        } => {
+            let target = match (target.max_false_alarm, target.max_false_alarm_per_hour) {
+                (Some(p), _) => tune::Target::PerRun(p),
+                (None, Some(r)) => tune::Target::PerHour(r),
+                (None, None) => unreachable!("clap requires one"),
+            };
+            tune::tune(&dir, target, detector.as_deref())
+        }
         Command::Report {
             dir,
             out,

@@ -13,19 +13,48 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use eha_campaign::{SummaryRow, choose_threshold, runs_to_show_zero, wilson95};
+use eha_campaign::{
+    PER_HOUR_ASSUMPTION, SummaryRow, choose_threshold, per_hour_from_per_run,
+    per_run_from_per_hour, runs_to_show_zero, wilson95,
+};
 
 use eha_results::schema::runs as r;
 use eha_results::{ResultFile, read_summary};
 
-pub fn tune(dir: &Path, max_false_alarm: f64, only: Option<&str>) -> Result<()> {
-    if !(0.0..=1.0).contains(&max_false_alarm) {
-        bail!("--max-false-alarm {max_false_alarm}: a probability, allowed 0 to 1");
+/// A false-alarm target: a probability per run, or a rate per fault-free flight hour.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Target {
+    PerRun(f64),
+    PerHour(f64),
+}
+
+pub fn tune(dir: &Path, target: Target, only: Option<&str>) -> Result<()> {
+    match target {
+        Target::PerRun(p) if !(0.0..=1.0).contains(&p) => {
+            bail!("--max-false-alarm {p}: a probability, allowed 0 to 1")
+        }
+        Target::PerHour(r) if !(r.is_finite() && r > 0.0) => {
+            bail!("--max-false-alarm-per-hour {r}: a rate per hour, allowed above 0")
+        }
+        _ => {}
     }
     let folder = crate::results_folder(dir)?;
     let path = folder.join("summary.parquet");
     let rows = read_summary(&path)
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
+    let (max_false_alarm, hours) = match target {
+        Target::PerRun(p) => (p, None),
+        Target::PerHour(r) => {
+            let hours = hours_per_run(&rows)?;
+            let p = per_run_from_per_hour(r, hours);
+            println!(
+                "target: {r} false alarms per fault-free flight hour; at {hours:.4} fault-free \
+                 hours per counted run that is P(false alarm) per run <= {p:.4e} \
+                 (1 - exp(-R t); assumes {PER_HOUR_ASSUMPTION})"
+            );
+            (p, Some(hours))
+        }
+    };
     let runs = ResultFile::read(&folder.join("runs.parquet"))
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
     // The detectors in the summary's order (the campaign's), whatever their names.
@@ -48,7 +77,15 @@ pub fn tune(dir: &Path, max_false_alarm: f64, only: Option<&str>) -> Result<()> 
     for det in detectors {
         let of_det: Vec<&SummaryRow> = rows.iter().filter(|r| r.detector == det).collect();
         match choose_threshold(&rows, det, max_false_alarm) {
-            Some(best) => println!("{det}: {} on the grid", describe(best)),
+            Some(best) => {
+                println!("{det}: {} on the grid", describe(best));
+                if let (Some(hours), Some((_, _, hi))) = (hours, best.fa) {
+                    println!(
+                        "{det}: that bound is {:.3e} false alarms per fault-free hour",
+                        per_hour_from_per_run(hi, hours)
+                    );
+                }
+            }
             None => no_threshold(det, &of_det, max_false_alarm),
         }
         let mut counts: Vec<u32> = of_det.iter().map(|r| r.n_c).collect();
@@ -62,6 +99,15 @@ pub fn tune(dir: &Path, max_false_alarm: f64, only: Option<&str>) -> Result<()> 
         }
     }
     Ok(())
+}
+
+/// Mean fault-free hours per counted run, the `t` of the per-hour conversion.
+fn hours_per_run(rows: &[SummaryRow]) -> Result<f64> {
+    let first = rows.first().context("summary.parquet has no rows")?;
+    if first.runs == 0 || first.healthy_hours <= 0.0 {
+        bail!("no fault-free time in these results: a rate per hour cannot be judged");
+    }
+    Ok(first.healthy_hours / first.runs as f64)
 }
 
 /// The smallest gamma at `n_c` that meets the target, from the runs' false-alarm gammas,

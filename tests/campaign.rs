@@ -243,6 +243,61 @@ fn tune_reports_a_threshold_or_says_none_meets_the_target() {
 }
 
 #[test]
+fn tune_per_flight_hour_is_tune_per_run_at_the_converted_target() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = small_campaign(dir.path());
+    let out = dir.path().join("campaign");
+    run_campaign(&file, &out, None);
+    let out = out.to_str().unwrap();
+    let hourly = ok(eha_mc(
+        &["tune", out, "--max-false-alarm-per-hour", "200"],
+        None,
+    ));
+    // The conversion is printed with its assumption, and P = 1 - exp(-R t) with t the
+    // summary's fault-free hours per counted run.
+    assert!(hourly.contains("Poisson process"), "{hourly}");
+    let summary = eha_results::read_summary(&Path::new(out).join("summary.parquet")).unwrap();
+    let t = summary[0].healthy_hours / summary[0].runs as f64;
+    let p = -(-200.0 * t).exp_m1();
+    assert!(
+        hourly.contains(&format!("P(false alarm) per run <= {p:.4e}")),
+        "{hourly}"
+    );
+    // Every line after the conversion is what the per-run target gives.
+    let per_run = ok(eha_mc(
+        &["tune", out, "--max-false-alarm", &p.to_string()],
+        None,
+    ));
+    let tail = |text: &str| {
+        text.lines()
+            .filter(|l| !l.starts_with("target:") && !l.contains("per fault-free hour"))
+            .map(str::to_owned)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(tail(&hourly), tail(&per_run));
+    assert!(hourly.contains("pi: "), "{hourly}");
+    // Both targets at once, or a rate that is not positive, are refused.
+    for bad in [
+        vec![
+            "tune",
+            out,
+            "--max-false-alarm",
+            "0.1",
+            "--max-false-alarm-per-hour",
+            "1",
+        ],
+        vec!["tune", out, "--max-false-alarm-per-hour=0"],
+    ] {
+        let res = eha_mc(&bad, None);
+        assert!(!res.status.success(), "{bad:?}");
+        assert!(
+            String::from_utf8_lossy(&res.stderr).contains("max-false-alarm"),
+            "{bad:?}"
+        );
+    }
+}
+
+#[test]
 fn a_folder_with_results_is_refused_unless_forced_and_runs_can_be_overridden() {
     let dir = tempfile::tempdir().unwrap();
     let file = small_campaign(dir.path());

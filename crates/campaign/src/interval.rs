@@ -25,6 +25,26 @@ pub fn runs_to_show_zero(p: f64) -> f64 {
     (Z95 * Z95 * (1.0 - p) / p).ceil()
 }
 
+/// How a per-run false-alarm probability and a rate per fault-free flight hour convert, and
+/// what the conversion assumes, for outputs that state it.
+pub const PER_HOUR_ASSUMPTION: &str = "runs are independent slices of flight, and false alarms \
+    arrive as a Poisson process of one rate R over fault-free time, so a run with t fault-free \
+    hours has P(false alarm) = 1 - exp(-R t); t is the campaign's mean fault-free time per \
+    counted run";
+
+/// The per-run false-alarm probability a rate of `per_hour` false alarms per fault-free
+/// flight hour allows, for runs of `hours` fault-free hours each ([`PER_HOUR_ASSUMPTION`]):
+/// `1 - exp(-R t)`, about `R t` when that is small.
+pub fn per_run_from_per_hour(per_hour: f64, hours: f64) -> f64 {
+    -(-per_hour * hours).exp_m1()
+}
+
+/// The inverse of [`per_run_from_per_hour`]: the rate per fault-free hour a per-run
+/// probability `p` stands for, `-ln(1 - p) / t` (infinite at `p = 1`).
+pub fn per_hour_from_per_run(p: f64, hours: f64) -> f64 {
+    -(-p).ln_1p() / hours
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -62,5 +82,20 @@ mod tests {
         let (p, lo2, hi2) = wilson95(50, 1000).unwrap();
         assert!(hi2 - lo2 < hi1 - lo1);
         assert!(lo2 < p && p < hi2);
+    }
+
+    #[test]
+    fn per_hour_conversions_meet_their_closed_forms() {
+        // A 40 s run is 1/90 h: 1e-5 per hour allows 1 - exp(-1e-5 / 90) per run, about
+        // 1.111e-7 (the issue's "about 1e-7 per 40 s run").
+        let t = 40.0 / 3600.0;
+        let p = per_run_from_per_hour(1e-5, t);
+        assert!((p / (1e-5 * t) - 1.0).abs() < 1e-6, "{p}");
+        assert!((per_hour_from_per_run(p, t) / 1e-5 - 1.0).abs() < 1e-12);
+        // Large rates: exactly 1 - e^-1 for R t = 1, and a probability never above 1.
+        assert!((per_run_from_per_hour(90.0, t) - (1.0 - (-1.0f64).exp())).abs() < 1e-15);
+        assert!(per_run_from_per_hour(1e9, t) <= 1.0);
+        assert_eq!(per_hour_from_per_run(1.0, t), f64::INFINITY);
+        assert_eq!(per_hour_from_per_run(0.0, t), 0.0);
     }
 }

@@ -41,7 +41,9 @@ pub use campaign::Campaign;
 pub use dist::{Dist, Param};
 pub use engine::{RunRecord, execute};
 pub use error::ConfigError;
-pub use interval::{runs_to_show_zero, wilson95};
+pub use interval::{
+    PER_HOUR_ASSUMPTION, per_hour_from_per_run, per_run_from_per_hour, runs_to_show_zero, wilson95,
+};
 pub use shard::{Shard, ShardError, ShardSource};
 pub use spec::{CampaignSpec, DetectorsSpec, UserDetectorSpec};
 pub use summary::{
