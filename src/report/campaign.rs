@@ -507,12 +507,25 @@ fn findings(page: &mut Page, analysis: &Analysis, tuned: &Picked, paper: &Picked
         if let (Some(t), Some(p)) = (row, at_paper)
             && let (Some(lt), Some(lp)) = (t.latency, p.latency)
         {
-            page.line(format!(
-                "- Tuning costs the {} {:+.0} ms of median latency and {:+.1} points of missed detections against the paper's bound.",
-                label(det),
-                (lt[0] - lp[0]) * 1e3,
-                100.0 * (md(t) - md(p))
-            ));
+            let (latency, missed) = ((lt[0] - lp[0]) * 1e3, 100.0 * (md(t) - md(p)));
+            let line = if t.gamma == p.gamma && t.n_c == p.n_c {
+                format!(
+                    "- The {}'s tuned threshold is the paper's bound (gamma = {}, n_c = {}).",
+                    label(det),
+                    p.gamma,
+                    p.n_c
+                )
+            } else {
+                format!(
+                    "- The {}'s tuned threshold (gamma = {}, n_c = {}) changes median latency by \
+                     {latency:+.0} ms and missed detections by {missed:+.1} points against the \
+                     paper's bound.",
+                    label(det),
+                    t.gamma,
+                    t.n_c
+                )
+            };
+            page.line(line);
         }
     }
     for (det, list) in analysis.detectors.iter().zip(&analysis.drivers) {
