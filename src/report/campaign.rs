@@ -48,6 +48,7 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
     detectors_table(&mut page, &analysis)?;
     by_fault_kind(&mut page, &analysis);
     curve_figures(&mut page, out, &analysis, &paper)?;
+    false_alarm_reach_figure(&mut page, out, &analysis, &[])?;
     latency_histogram(&mut page, out, &analysis, &tuned)?;
     drivers_figure(&mut page, out, &analysis)?;
     page.line("## Settings\n");
@@ -147,6 +148,119 @@ fn headline(page: &mut Page, tuned: &Picked, paper: &Picked, max_false_alarm: f6
         ],
         &table,
     );
+}
+
+/// A rare-event estimate of P(false alarm) at one threshold, drawn beside the plain ones.
+pub struct RareEstimate {
+    pub detector: DetectorName,
+    pub gamma: f64,
+    pub n_c: u32,
+    /// `(estimate, low, high)`, the 95 % interval.
+    pub interval: Interval,
+}
+
+/// P(false alarm) against gamma on a log axis, down to what the runs can show: each plain
+/// estimate with its 95 % interval (zero estimates have no point on a log axis, their
+/// interval runs from the axis up to the upper bound), the plain estimator's reach (zero
+/// false alarms in every counted run), and rare-event estimates where there are any.
+fn false_alarm_reach_figure(
+    page: &mut Page,
+    out: &Path,
+    analysis: &Analysis,
+    rare: &[RareEstimate],
+) -> Result<()> {
+    let n_c = analysis.campaign.grid.confirmations[0];
+    let runs = analysis.rows[0].runs;
+    let Some((_, _, reach)) = eha_campaign::wilson95(0, runs) else {
+        return Ok(());
+    };
+    let lowest_rare = rare
+        .iter()
+        .map(|r| r.interval.1)
+        .filter(|v| *v > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let floor = (reach / 10.0).min(lowest_rare / 3.0);
+    let (mut series, mut bands) = (Vec::new(), Vec::new());
+    let gammas: Vec<f64> = analysis.campaign.grid.gammas.clone();
+    for (d, det) in analysis.detectors.iter().enumerate() {
+        let rows = analysis.curve(det.as_str(), n_c);
+        let rows: Vec<&SummaryRow> = rows.into_iter().filter(|r| r.fa.is_some()).collect();
+        let fa = |r: &SummaryRow| r.fa.expect("filtered");
+        series.push(Series {
+            markers: true,
+            ..Series::line(
+                format!("{}, n_c = {n_c}", label(det)),
+                rows.iter()
+                    .filter(|r| fa(r).0 > 0.0)
+                    .map(|r| (r.gamma, fa(r).0))
+                    .collect(),
+                d,
+            )
+        });
+        bands.push(Band {
+            lower: rows.iter().map(|r| (r.gamma, fa(r).1.max(floor))).collect(),
+            upper: rows.iter().map(|r| (r.gamma, fa(r).2)).collect(),
+            color: d,
+        });
+        for (i, r) in rare
+            .iter()
+            .filter(|r| r.detector == *det && r.n_c == n_c)
+            .enumerate()
+        {
+            let (p, lo, hi) = r.interval;
+            series.push(Series {
+                markers: true,
+                ..Series::line(
+                    if i == 0 {
+                        format!("{}, rare-event estimate", label(det))
+                    } else {
+                        String::new()
+                    },
+                    vec![(r.gamma, lo.max(floor)), (r.gamma, p), (r.gamma, hi)],
+                    d,
+                )
+            });
+        }
+    }
+    let (g0, g1) = (
+        gammas.iter().copied().fold(f64::INFINITY, f64::min),
+        gammas.iter().copied().fold(0.0, f64::max),
+    );
+    series.push(Series::line(
+        format!("plain Monte Carlo reach: 0 of {runs} runs"),
+        vec![(g0, reach), (g1, reach)],
+        6,
+    ));
+    let plot = Plot {
+        series,
+        bands,
+        x_log: true,
+        y_log: true,
+        y_range: Some((floor, 1.0)),
+        legend: eha_report::LegendPosition::LowerLeft,
+        ..Plot::new(
+            "False alarms, down to the estimators' reach",
+            "gamma (multiple of the bound K_MAX |y| + F_0MAX)",
+            "P(false alarm) per run",
+        )
+    };
+    let file = "fa_reach.svg";
+    line_plot(&out.join(file), &plot).with_context(|| format!("drawing {file}"))?;
+    let rare_note = if rare.is_empty() {
+        " No rare-event estimate was given (`report --rare DIR`, from `eha-mc rare`).".to_owned()
+    } else {
+        " Rare-event estimates: a point and its 95 % interval as a vertical bar.".to_owned()
+    };
+    page.figure(
+        file,
+        &format!(
+            "P(false alarm) per run against gamma at n_c = {n_c}, log scale, with 95 % intervals \
+             (Wilson); a zero estimate shows only its interval, from the axis up to its upper \
+             bound. Below the grey line plain Monte Carlo cannot go: zero false alarms in all \
+             {runs} runs show only P <= {reach:.2e}.{rare_note}"
+        ),
+    );
+    Ok(())
 }
 
 /// What each detector is: its order, memory, noise gain and how far it is from the eq. 10
