@@ -293,8 +293,22 @@ impl Campaign {
     /// from its own generator (ChaCha8 keyed by the seed and the quantity's name, stream =
     /// run id), so making one quantity random leaves every other draw unchanged.
     pub fn scenario(&self, run_id: u64) -> Scenario {
+        self.scenario_with(run_id, |key, dist| self.draw(run_id, key, dist))
+    }
+
+    /// Run `run_id`'s draw of the quantity drawn under `key` (as [`Campaign::scenario`] draws
+    /// it): its own ChaCha8 generator keyed by the seed and `key`, on stream = run id.
+    pub fn draw(&self, run_id: u64, key: &str, dist: &Dist) -> f64 {
+        dist.sample(&mut self.rng(run_id, key))
+    }
+
+    /// The scenario of run `run_id` with every distributed quantity's value given by
+    /// `draw(key, dist)` (keys as [`Campaign::fault_free_quantities`] names them; the fault's
+    /// kind and lock, and the noise seed, are drawn as in [`Campaign::scenario`]). Importance
+    /// sampling (`eha-rare`) sets the values it tilts and leaves the others to
+    /// [`Campaign::draw`].
+    pub fn scenario_with(&self, run_id: u64, draw: impl Fn(&str, &Dist) -> f64) -> Scenario {
         let s = &self.spec;
-        let draw = |key: &str, dist: &Dist| dist.sample(&mut self.rng(run_id, key));
         let mut params = self.nominal;
         for (name, dist) in &self.truth {
             *param_mut(&mut params, name) = draw(name, dist);
@@ -356,6 +370,31 @@ impl Campaign {
             bounds: self.bounds,
             t_grace: s.decision.t_grace_s,
         }
+    }
+
+    /// The quantities a fault-free run draws that are not fixed, as (key, distribution), the
+    /// key being what [`Campaign::scenario_with`] passes for it: a truth parameter's name
+    /// (`b`), or the file's key for the others (`load.f_0`).
+    pub fn fault_free_quantities(&self) -> Vec<(&'static str, &Dist)> {
+        let s = &self.spec;
+        let truth = self.truth.iter().map(|(name, dist)| (*name, dist));
+        let others = [
+            ("load.k_aero", &s.load.k_aero.0),
+            ("load.alpha", &s.load.alpha.0),
+            ("load.f_0", &s.load.f_0.0),
+            ("command.amplitude", &s.command.amplitude.0),
+            ("command.period", &s.command.period.0),
+            ("sensor.sigma_y", &s.sensor.sigma_y.0),
+        ];
+        truth
+            .chain(others)
+            .filter(|(_, dist)| !matches!(dist, Dist::Fixed { .. }))
+            .collect()
+    }
+
+    /// The weight of fault-free runs in the fault mix, relative to the mix's total.
+    pub fn fault_free_share(&self) -> f64 {
+        self.fault_weights[0] / self.fault_weights.iter().sum::<f64>()
     }
 
     fn rng(&self, run_id: u64, key: &str) -> ChaCha8Rng {

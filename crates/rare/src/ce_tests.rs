@@ -1,0 +1,271 @@
+//! The estimator against closed-form answers.
+
+use super::*;
+use crate::space;
+use eha_campaign::Dist;
+use statrs::distribution::{ContinuousCDF, Normal};
+
+/// `P(Z_1 + ... + Z_d >= t) = 1 - Phi(t / sqrt d)`: the level `t` of probability `p`.
+fn sum_level(d: usize, p: f64) -> f64 {
+    (d as f64).sqrt() * -Normal::standard().inverse_cdf(p)
+}
+
+fn sum_score(draws: &[Draw]) -> Vec<(f64, ())> {
+    draws.iter().map(|d| (d.z.iter().sum(), ())).collect()
+}
+
+const UNIT: Dist = Dist::Uniform { min: 0.0, max: 1.0 };
+
+/// `U_1 U_2` of two uniforms mapped from the standard normals: a non-normal input.
+fn product_score(draws: &[Draw]) -> Vec<(f64, ())> {
+    draws
+        .iter()
+        .map(|d| {
+            let u: f64 = d.z.iter().map(|&z| space::from_normal(&UNIT, z)).product();
+            (u, ())
+        })
+        .collect()
+}
+
+/// `P(U_1 U_2 >= t) = 1 - t + t ln t`.
+fn product_p(t: f64) -> f64 {
+    1.0 - t + t * t.ln()
+}
+
+/// The `t` of `product_p(t) = p`, by bisection (`product_p` falls on (0, 1)).
+fn product_level(p: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if product_p(mid) > p {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+fn settings(n: u64, seed: u64) -> Settings {
+    Settings {
+        runs_per_level: n,
+        final_runs: n,
+        seed,
+        ..Settings::default()
+    }
+}
+
+/// The estimate is within 4 standard errors of the truth (a false failure at 6e-5 per check
+/// for a normal estimate) and precise enough for that to mean something.
+fn check_close(name: &str, e: &Estimate, truth: f64) {
+    let (lo, hi) = e.interval.expect("hits");
+    assert!(
+        (e.p - truth).abs() < 4.0 * e.std_error,
+        "{name}: {} +- {} vs {truth} (interval [{lo}, {hi}])",
+        e.p,
+        e.std_error
+    );
+    assert!(e.std_error < 0.1 * truth, "{name}: too imprecise: {e:?}");
+}
+
+#[test]
+fn with_the_nominal_proposal_every_weight_is_one_and_it_is_plain_monte_carlo() {
+    let nominal = Proposal::nominal(3);
+    let points = sample_stage(&nominal, 5, 0, 0..5000, 16, &sum_score);
+    assert!(
+        points
+            .iter()
+            .all(|p| p.log_weight == 0.0 && p.weight() == 1.0)
+    );
+    let t = 2.5;
+    let k = points.iter().filter(|p| p.score >= t).count() as u64;
+    let e = estimate(&points, t);
+    assert!(k > 10, "the check needs hits: {k}");
+    assert_eq!(e.hits, k);
+    assert_eq!(
+        e.p.to_bits(),
+        (k as f64 / 5000.0).to_bits(),
+        "k / n exactly"
+    );
+    assert_eq!(e.ess, 5000.0);
+    assert_eq!(e.hit_ess, k as f64);
+    // The plain estimate's standard error, sqrt(p (1 - p) / (n - 1)).
+    let p = k as f64 / 5000.0;
+    assert!((e.std_error - (p * (1.0 - p) / 4999.0).sqrt()).abs() < 1e-15);
+}
+
+#[test]
+fn a_shifted_proposal_weighs_by_the_density_ratio() {
+    let q = Proposal {
+        mean: vec![1.0, -2.0],
+        sd: vec![1.0, 0.8],
+    };
+    let z = [0.3, -1.1];
+    let phi = |x: f64, m: f64, s: f64| {
+        (-(x - m) * (x - m) / (2.0 * s * s)).exp() / (s * (2.0 * std::f64::consts::PI).sqrt())
+    };
+    let ratio =
+        phi(z[0], 0.0, 1.0) * phi(z[1], 0.0, 1.0) / (phi(z[0], 1.0, 1.0) * phi(z[1], -2.0, 0.8));
+    assert!((q.log_weight(&z).exp() / ratio - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn unbiased_on_sums_of_normals_down_to_1e_6() {
+    let d = 4;
+    for (i, p) in [1e-2, 1e-3, 1e-4, 1e-5, 1e-6].into_iter().enumerate() {
+        let t = sum_level(d, p);
+        let out = cross_entropy(&settings(2000, 11 + i as u64), d, t, &sum_score).unwrap();
+        check_close(&format!("p = {p}"), &out.estimate, p);
+        let (lo, hi) = out.estimate.interval.unwrap();
+        assert!(lo <= p && p <= hi, "p = {p}: [{lo}, {hi}]");
+        // The mean shift heads for the design point t / d (1, 1, 1, 1).
+        for m in &out.proposal.mean {
+            assert!((m - t / d as f64).abs() < 0.3, "{p}: {:?}", out.proposal);
+        }
+        assert!(out.total_runs() < 20_000);
+    }
+}
+
+#[test]
+fn unbiased_with_uniform_inputs() {
+    for (i, p) in [1e-2, 1e-4, 1e-6].into_iter().enumerate() {
+        let t = product_level(p);
+        assert!((product_p(t) / p - 1.0).abs() < 1e-9);
+        let out = cross_entropy(&settings(2000, 21 + i as u64), 2, t, &product_score).unwrap();
+        check_close(&format!("U1 U2 at p = {p}"), &out.estimate, p);
+    }
+}
+
+#[test]
+fn scale_adaptation_stays_unbiased() {
+    let s = Settings {
+        adapt_scale: true,
+        ..settings(2000, 31)
+    };
+    let p = 1e-5;
+    let out = cross_entropy(&s, 4, sum_level(4, p), &sum_score).unwrap();
+    check_close("adapted scale", &out.estimate, p);
+    assert!(out.proposal.sd.iter().all(|&sd| sd >= s.min_sd));
+    assert!(
+        out.proposal.sd.iter().any(|&sd| sd < 0.99),
+        "{:?}",
+        out.proposal
+    );
+}
+
+/// `P(Bin(n, q) < k)`, summed term by term.
+fn binomial_below(k: u64, n: u64, q: f64) -> f64 {
+    let mut term = (1.0 - q).powf(n as f64);
+    let mut sum = 0.0;
+    for i in 0..k {
+        sum += term;
+        term *= (n - i) as f64 / (i + 1) as f64 * q / (1.0 - q);
+    }
+    sum
+}
+
+/// Over 200 seeds the 95 % interval covers the truth in more than 85 % of them. If the true
+/// coverage is 95 %, this fails with probability `P(Bin(200, 0.95) < 170)` (checked below
+/// to be under 1e-6); an interval that covers 80 % fails it with probability 0.96.
+fn check_coverage(name: &str, dim: usize, gamma: f64, truth: f64, score: &ScoreFn) {
+    let seeds = 200;
+    let mut covered = 0;
+    let mut sum = 0.0;
+    let mut sum2 = 0.0;
+    for seed in 0..seeds {
+        let out = cross_entropy(&settings(500, 1000 + seed), dim, gamma, score).unwrap();
+        let e = out.estimate;
+        if e.interval
+            .is_some_and(|(lo, hi)| lo <= truth && truth <= hi)
+        {
+            covered += 1;
+        }
+        sum += e.p;
+        sum2 += e.p * e.p;
+    }
+    let n = seeds as f64;
+    let mean = sum / n;
+    let sd = ((sum2 - n * mean * mean) / (n - 1.0)).sqrt();
+    assert!(
+        covered >= 170,
+        "{name}: the interval covered {truth} in {covered} of {seeds} seeds"
+    );
+    // Unbiased: the mean of 200 estimates is within 4 of its standard errors.
+    assert!(
+        (mean - truth).abs() < 4.0 * sd / n.sqrt(),
+        "{name}: mean {mean} +- {} vs {truth}",
+        sd / n.sqrt()
+    );
+}
+
+type ScoreFn = dyn Fn(&[Draw]) -> Vec<(f64, ())> + Sync;
+
+#[test]
+fn the_interval_covers_95_percent_over_200_seeds() {
+    assert!(binomial_below(170, 200, 0.95) < 1e-6);
+    assert!(binomial_below(170, 200, 0.80) > 0.95);
+    check_coverage(
+        "sum of 4 normals at 1e-4",
+        4,
+        sum_level(4, 1e-4),
+        1e-4,
+        &sum_score,
+    );
+    let t = product_level(1e-3);
+    check_coverage("U1 U2 at 1e-3", 2, t, 1e-3, &product_score);
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let s = Settings {
+                batch: 7,
+                ..settings(300, 4)
+            };
+            cross_entropy(&s, 3, sum_level(3, 1e-4), &sum_score).unwrap()
+        })
+    };
+    let (one, three) = (run(1), run(3));
+    assert_eq!(one.points, three.points);
+    assert_eq!(one.estimate, three.estimate);
+    assert_eq!(one.levels, three.levels);
+    let ids: Vec<u64> = one.points.iter().map(|p| p.run_id).collect();
+    assert_eq!(
+        ids,
+        (0..one.total_runs()).collect::<Vec<_>>(),
+        "run-id order"
+    );
+}
+
+#[test]
+fn an_event_out_of_reach_is_an_error_not_an_estimate() {
+    // The score never passes 1: the levels stall below the target.
+    let capped = |draws: &[Draw]| -> Vec<(f64, ())> {
+        draws.iter().map(|d| (d.z[0].min(1.0), ())).collect()
+    };
+    let s = Settings {
+        max_levels: 5,
+        ..settings(100, 1)
+    };
+    let err = cross_entropy(&s, 1, 2.0, &capped).unwrap_err();
+    assert!(
+        matches!(err, RareError::NotReached { levels: 5, .. }),
+        "{err}"
+    );
+    // No score above the floor: no level at all.
+    let flat = |draws: &[Draw]| -> Vec<(f64, ())> {
+        draws.iter().map(|_| (f64::NEG_INFINITY, ())).collect()
+    };
+    let err = cross_entropy(&s, 1, 2.0, &flat).unwrap_err();
+    assert!(matches!(err, RareError::NoSpread { stage: 0, .. }), "{err}");
+    let bad = Settings {
+        min_sd: 0.5,
+        ..settings(100, 1)
+    };
+    assert!(cross_entropy(&bad, 1, 2.0, &sum_score).is_err());
+}
