@@ -352,6 +352,21 @@ where
     T: Send,
     F: Fn(&[Draw]) -> Vec<(f64, T)> + Sync + ?Sized,
 {
+    cross_entropy_observed(settings, dim, gamma, score, &mut |_| {})
+}
+
+/// [`cross_entropy`], telling `observe` of each adaptive level as it is set (for progress).
+pub fn cross_entropy_observed<T, F>(
+    settings: &Settings,
+    dim: usize,
+    gamma: f64,
+    score: &F,
+    observe: &mut dyn FnMut(&Level),
+) -> Result<Outcome<T>, RareError>
+where
+    T: Send,
+    F: Fn(&[Draw]) -> Vec<(f64, T)> + Sync + ?Sized,
+{
     settings.check()?;
     if !gamma.is_finite() {
         return Err(RareError::Settings(format!(
@@ -398,6 +413,7 @@ where
             elite: elite.len() as u64,
             drawn_from: proposal,
         });
+        observe(levels.last().expect("just pushed"));
         proposal = refit;
         points.extend(run);
         if threshold >= gamma {

@@ -13,6 +13,7 @@
 //! - [`results_folder`]: the folder `summary`, `tune` and `report` read, merging a folder of
 //!   shards first after checking that they belong together.
 //! - [`Analysis`]: what a campaign report says, as data.
+//! - [`rare`]: the tables of a rare-event estimate (`eha-mc rare`).
 //!
 //! Parquet is eha-store's business: no polars type appears here.
 //!
@@ -57,6 +58,7 @@ pub mod chunks;
 mod error;
 mod folder;
 mod lock;
+pub mod rare;
 mod read;
 pub mod schema;
 mod shards;

@@ -302,6 +302,196 @@ pub mod trace {
     pub const FAULT_ACTIVE: ColumnSpec = col("fault_active", Bool, false, "a fault is engaged");
 }
 
+/// A column of which each randomised quantity of a rare-event estimate has its own, named
+/// `<prefix><quantity>` with the quantity's campaign key, dots as underscores
+/// (`z_truth_b`, `x_load_f_0`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PerQuantity {
+    pub prefix: &'static str,
+    pub kind: Kind,
+    pub nullable: bool,
+    pub doc: &'static str,
+}
+
+impl PerQuantity {
+    /// The column of the quantity of campaign key `key` (e.g. `truth.b`).
+    pub fn of(&self, key: &str) -> ColumnSpec {
+        ColumnSpec {
+            name: Cow::Owned(format!("{}{}", self.prefix, key.replace('.', "_"))),
+            kind: self.kind,
+            nullable: self.nullable,
+            doc: self.doc,
+        }
+    }
+}
+
+/// The files of `eha-mc rare`: `rare_runs.parquet` (one row per run), `rare_levels.parquet`
+/// (one row per stage, with the proposal its runs were drawn from) and `rare_summary.parquet`
+/// (one row: the estimate).
+pub mod rare {
+    use super::{ColumnSpec, Kind::*, PerQuantity, col};
+
+    pub use super::runs::{DIVERGED_REASON, HEALTHY_TIME_S, NOISE_SEED, RUN_ID};
+    pub const STAGE: ColumnSpec = col(
+        "stage",
+        U32,
+        false,
+        "0, 1, ...: the adaptive levels; the last stage is the final importance sampling",
+    );
+    pub const FINAL: ColumnSpec = col(
+        "final",
+        Bool,
+        false,
+        "the run is of the final stage, the only one the estimate is from",
+    );
+    pub const LOG_WEIGHT: ColumnSpec = col(
+        "log_weight",
+        F64,
+        false,
+        "ln(nominal density / proposal density) at the run's z",
+    );
+    pub const WEIGHT: ColumnSpec = col("weight", F64, false, "likelihood ratio, exp(log_weight)");
+    pub const SCORE: ColumnSpec = col(
+        "score",
+        F64,
+        true,
+        "the run's fa_gamma at n_c for the detector (largest gamma with a false alarm),          capped at gamma; null below the score floor",
+    );
+    pub const FALSE_ALARM: ColumnSpec = col(
+        "false_alarm",
+        Bool,
+        false,
+        "the run false-alarms at (detector, gamma, n_c): score >= gamma",
+    );
+    pub const DIVERGED: ColumnSpec = col("diverged", Bool, false, "the run diverged");
+    pub const Z: PerQuantity = PerQuantity {
+        prefix: "z_",
+        kind: F64,
+        nullable: false,
+        doc: "the run's standard-normal coordinate of a tilted quantity",
+    };
+    pub const X: PerQuantity = PerQuantity {
+        prefix: "x_",
+        kind: F64,
+        nullable: false,
+        doc: "the quantity's value in the run (its unit as in the campaign file)",
+    };
+
+    pub const THRESHOLD: ColumnSpec = col(
+        "threshold",
+        F64,
+        false,
+        "the stage's level: its (1 - rho) score quantile, capped at gamma (gamma for the final stage)",
+    );
+    pub const RUNS: ColumnSpec = col("runs", U64, false, "runs of the stage");
+    pub const ELITE: ColumnSpec = col(
+        "elite",
+        U64,
+        false,
+        "runs at or above the threshold (those the next proposal is fitted on; the hits of the final stage)",
+    );
+    pub const MEAN: PerQuantity = PerQuantity {
+        prefix: "mean_",
+        kind: F64,
+        nullable: false,
+        doc: "the proposal's mean in the quantity's standard-normal coordinate",
+    };
+    pub const SD: PerQuantity = PerQuantity {
+        prefix: "sd_",
+        kind: F64,
+        nullable: false,
+        doc: "the proposal's standard deviation in that coordinate",
+    };
+
+    pub use super::scores::{DETECTOR, GAMMA, N_C};
+    pub const METHOD: ColumnSpec = col("method", Str, false, "the estimator and its assumptions");
+    pub const INTERVAL_METHOD: ColumnSpec = col("interval_method", Str, false, "the interval");
+    pub const P: ColumnSpec = col(
+        "p_false_alarm",
+        F64,
+        false,
+        "P(false alarm) per fault-free run of the campaign's box",
+    );
+    pub const STD_ERROR: ColumnSpec = col("std_error", F64, false, "its standard error");
+    pub const LO: ColumnSpec = col("lo", F64, true, "its 95 % interval, low end; null without a hit");
+    pub const HI: ColumnSpec = col("hi", F64, true, "its 95 % interval, high end; null without a hit");
+    pub const HITS: ColumnSpec = col("hits", U64, false, "final-stage runs with a false alarm");
+    pub const FINAL_RUNS: ColumnSpec = col("final_runs", U64, false, "runs of the final stage");
+    pub const TOTAL_RUNS: ColumnSpec = col("total_runs", U64, false, "runs simulated in all");
+    pub const LEVELS: ColumnSpec = col("levels", U32, false, "adaptive levels");
+    pub const ESS: ColumnSpec = col(
+        "ess",
+        F64,
+        false,
+        "Kish effective sample size of the final stage's weights",
+    );
+    pub const HIT_ESS: ColumnSpec = col(
+        "hit_ess",
+        F64,
+        false,
+        "Kish effective sample size of the hits' weights (trust the interval when in the tens or more)",
+    );
+    pub const DIVERGED_RUNS: ColumnSpec = col("diverged_runs", U64, false, "final-stage runs that diverged");
+    pub const SCORE_FLOOR: ColumnSpec = col("score_floor", F64, false, "lowest score resolved");
+    pub const SEED: ColumnSpec = col("seed", U64, false, "seed of the draws and the noise");
+    pub const RHO: ColumnSpec = col("rho", F64, false, "share of a level's runs kept");
+    pub const RUNS_PER_LEVEL: ColumnSpec = col("runs_per_level", U64, false, "runs per adaptive level");
+    pub const ADAPT_SCALE: ColumnSpec = col(
+        "adapt_scale",
+        Bool,
+        false,
+        "the proposal's scales were adapted (else only its mean)",
+    );
+}
+
+/// The columns of `rare_runs.parquet`, in file order, for the quantities of campaign keys
+/// `quantities`, of which `tilted` have standard-normal coordinates.
+pub fn rare_runs_columns(quantities: &[&str], tilted: &[&str]) -> Vec<ColumnSpec> {
+    use rare::*;
+    let mut columns = vec![RUN_ID, STAGE, FINAL, LOG_WEIGHT, WEIGHT, SCORE, FALSE_ALARM];
+    columns.extend(tilted.iter().map(|q| Z.of(q)));
+    columns.extend(quantities.iter().map(|q| X.of(q)));
+    columns.extend([NOISE_SEED, DIVERGED, DIVERGED_REASON, HEALTHY_TIME_S]);
+    columns
+}
+
+/// The columns of `rare_levels.parquet`, in file order.
+pub fn rare_levels_columns(tilted: &[&str]) -> Vec<ColumnSpec> {
+    use rare::*;
+    let mut columns = vec![STAGE, THRESHOLD, RUNS, ELITE];
+    columns.extend(tilted.iter().map(|q| MEAN.of(q)));
+    columns.extend(tilted.iter().map(|q| SD.of(q)));
+    columns
+}
+
+/// The columns of `rare_summary.parquet`, in file order.
+pub fn rare_summary_columns() -> Vec<ColumnSpec> {
+    use rare::*;
+    vec![
+        DETECTOR,
+        GAMMA,
+        N_C,
+        P,
+        STD_ERROR,
+        LO,
+        HI,
+        HITS,
+        FINAL_RUNS,
+        TOTAL_RUNS,
+        LEVELS,
+        ESS,
+        HIT_ESS,
+        DIVERGED_RUNS,
+        SCORE_FLOOR,
+        SEED,
+        RHO,
+        RUNS_PER_LEVEL,
+        ADAPT_SCALE,
+        METHOD,
+        INTERVAL_METHOD,
+    ]
+}
+
 /// The columns of `runs.parquet`, in file order, for runs scored by `detectors` at the
 /// confirmation counts `confirmations` (the grid's, in its order).
 pub fn runs_columns(detectors: &[&str], confirmations: &[u32]) -> Vec<ColumnSpec> {
@@ -424,6 +614,9 @@ mod tests {
             scores_columns(),
             summary_columns(),
             trace_columns(&["pi", "fo"]),
+            rare_runs_columns(&["truth.b", "load.f_0", "command.period"], &["truth.b", "load.f_0"]),
+            rare_levels_columns(&["truth.b", "load.f_0"]),
+            rare_summary_columns(),
         ] {
             let mut names: Vec<&str> = list.iter().map(ColumnSpec::name).collect();
             let n = names.len();

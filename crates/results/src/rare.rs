@@ -1,0 +1,222 @@
+//! The tables of a rare-event estimate (`eha-mc rare`): every run with its coordinates,
+//! values, score and weight; every stage with its proposal; the estimate. Column definitions
+//! are in [`crate::schema::rare`].
+
+use eha_rare::ce::{self, Outcome, Settings};
+use eha_rare::eha::{FalseAlarm, RunFacts};
+use eha_store::{Metadata, Table};
+
+use crate::schema::rare as c;
+use crate::tables::metadata;
+
+/// The footer of the files: the campaign's, with the method and the event.
+pub fn rare_metadata(problem: &FalseAlarm) -> Metadata {
+    let mut meta = metadata(problem.campaign());
+    meta.retain(|(k, _)| k != "eha_mc.interval_method" && k != "eha_mc.percentile_method");
+    meta.push(("eha_mc.method".into(), ce::METHOD.into()));
+    meta.push(("eha_mc.interval_method".into(), ce::INTERVAL_METHOD.into()));
+    meta.push((
+        "eha_mc.event".into(),
+        format!(
+            "a fault-free run false-alarms: detector {}, gamma {}, n_c {}",
+            problem.detector_name, problem.gamma, problem.n_c
+        ),
+    ));
+    meta
+}
+
+fn keys(problem: &FalseAlarm, tilted_only: bool) -> Vec<&str> {
+    problem
+        .quantities
+        .iter()
+        .filter(|q| q.tilted || !tilted_only)
+        .map(|q| q.name.as_str())
+        .collect()
+}
+
+/// `rare_runs.parquet`: one row per run, in run-id order.
+pub fn rare_runs_table(problem: &FalseAlarm, outcome: &Outcome<RunFacts>) -> Table {
+    let points = &outcome.points;
+    let last = outcome.levels.len() as u32;
+    let gamma = problem.gamma;
+    let mut columns = vec![
+        c::RUN_ID.column(points.iter().map(|p| p.run_id).collect::<Vec<_>>()),
+        c::STAGE.column(points.iter().map(|p| p.stage).collect::<Vec<_>>()),
+        c::FINAL.column(points.iter().map(|p| p.stage == last).collect::<Vec<_>>()),
+        c::LOG_WEIGHT.column(points.iter().map(|p| p.log_weight).collect::<Vec<_>>()),
+        c::WEIGHT.column(points.iter().map(|p| p.weight()).collect::<Vec<_>>()),
+        c::SCORE.column(
+            points
+                .iter()
+                .map(|p| p.score.is_finite().then_some(p.score))
+                .collect::<Vec<_>>(),
+        ),
+        c::FALSE_ALARM.column(points.iter().map(|p| p.score >= gamma).collect::<Vec<_>>()),
+    ];
+    for (j, key) in keys(problem, true).iter().enumerate() {
+        columns.push(c::Z.of(key).column(points.iter().map(|p| p.z[j]).collect::<Vec<_>>()));
+    }
+    for (i, key) in keys(problem, false).iter().enumerate() {
+        columns.push(
+            c::X.of(key)
+                .column(points.iter().map(|p| p.extra.values[i]).collect::<Vec<_>>()),
+        );
+    }
+    columns.extend([
+        c::NOISE_SEED.column(points.iter().map(|p| p.extra.noise_seed).collect::<Vec<_>>()),
+        c::DIVERGED.column(
+            points
+                .iter()
+                .map(|p| p.extra.diverged.is_some())
+                .collect::<Vec<_>>(),
+        ),
+        c::DIVERGED_REASON.column(
+            points
+                .iter()
+                .map(|p| p.extra.diverged.clone())
+                .collect::<Vec<_>>(),
+        ),
+        c::HEALTHY_TIME_S.column(
+            points
+                .iter()
+                .map(|p| p.extra.healthy_time)
+                .collect::<Vec<_>>(),
+        ),
+    ]);
+    Table { columns }
+}
+
+/// `rare_levels.parquet`: one row per stage, the adaptive levels then the final stage, with
+/// the proposal its runs were drawn from.
+pub fn rare_levels_table(
+    problem: &FalseAlarm,
+    outcome: &Outcome<RunFacts>,
+    settings: &Settings,
+) -> Table {
+    let levels = &outcome.levels;
+    let rows = levels.len() + 1;
+    let proposal = |i: usize| {
+        levels
+            .get(i)
+            .map_or(&outcome.proposal, |level| &level.drawn_from)
+    };
+    let stage: Vec<u32> = (0..rows as u32).collect();
+    let mut threshold: Vec<f64> = levels.iter().map(|l| l.threshold).collect();
+    threshold.push(problem.gamma);
+    let mut runs = vec![settings.runs_per_level; levels.len()];
+    runs.push(outcome.estimate.runs);
+    let mut elite: Vec<u64> = levels.iter().map(|l| l.elite).collect();
+    elite.push(outcome.estimate.hits);
+    let mut columns = vec![
+        c::STAGE.column(stage),
+        c::THRESHOLD.column(threshold),
+        c::RUNS.column(runs),
+        c::ELITE.column(elite),
+    ];
+    let tilted = keys(problem, true);
+    for (j, key) in tilted.iter().enumerate() {
+        columns.push(c::MEAN.of(key).column((0..rows).map(|i| proposal(i).mean[j]).collect::<Vec<_>>()));
+    }
+    for (j, key) in tilted.iter().enumerate() {
+        columns.push(c::SD.of(key).column((0..rows).map(|i| proposal(i).sd[j]).collect::<Vec<_>>()));
+    }
+    Table { columns }
+}
+
+/// Final-stage runs that diverged.
+pub fn diverged_final_runs(outcome: &Outcome<RunFacts>) -> u64 {
+    let last = outcome.levels.len() as u32;
+    outcome
+        .points
+        .iter()
+        .filter(|p| p.stage == last && p.extra.diverged.is_some())
+        .count() as u64
+}
+
+/// `rare_summary.parquet`: the estimate, in one row.
+pub fn rare_summary_table(
+    problem: &FalseAlarm,
+    outcome: &Outcome<RunFacts>,
+    settings: &Settings,
+) -> Table {
+    let e = &outcome.estimate;
+    Table {
+        columns: vec![
+            c::DETECTOR.column(vec![problem.detector_name.clone()]),
+            c::GAMMA.column(vec![problem.gamma]),
+            c::N_C.column(vec![problem.n_c]),
+            c::P.column(vec![e.p]),
+            c::STD_ERROR.column(vec![e.std_error]),
+            c::LO.column(vec![e.interval.map(|i| i.0)]),
+            c::HI.column(vec![e.interval.map(|i| i.1)]),
+            c::HITS.column(vec![e.hits]),
+            c::FINAL_RUNS.column(vec![e.runs]),
+            c::TOTAL_RUNS.column(vec![outcome.total_runs()]),
+            c::LEVELS.column(vec![outcome.levels.len() as u32]),
+            c::ESS.column(vec![e.ess]),
+            c::HIT_ESS.column(vec![e.hit_ess]),
+            c::DIVERGED_RUNS.column(vec![diverged_final_runs(outcome)]),
+            c::SCORE_FLOOR.column(vec![problem.floor]),
+            c::SEED.column(vec![settings.seed]),
+            c::RHO.column(vec![settings.rho]),
+            c::RUNS_PER_LEVEL.column(vec![settings.runs_per_level]),
+            c::ADAPT_SCALE.column(vec![settings.adapt_scale]),
+            c::METHOD.column(vec![ce::METHOD.to_owned()]),
+            c::INTERVAL_METHOD.column(vec![ce::INTERVAL_METHOD.to_owned()]),
+        ],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schema::{mismatch, rare_levels_columns, rare_runs_columns, rare_summary_columns};
+    use eha_campaign::Campaign;
+    use eha_rare::ce::cross_entropy;
+
+    const SMALL: &str = r#"
+        name = "small"
+        seed = 3
+        runs = 10
+        duration_s = 4.0
+        [simulation]
+        plant = "reduced"
+        [load]
+        f_0 = { dist = "uniform", min = -60.0, max = 60.0 }
+        [command]
+        amplitude = { dist = "uniform", min = 0.05, max = 0.2 }
+        period = { dist = "choice", values = [2.0, 4.0] }
+        [fault.mix]
+        none = 1.0
+        jam = 1.0
+    "#;
+
+    #[test]
+    fn the_writers_columns_are_the_schemas() {
+        let campaign = Campaign::parse(SMALL, std::path::Path::new("small.toml")).unwrap();
+        let problem = FalseAlarm::new(campaign, "pi", 0.9, 1, 0.3).unwrap();
+        let settings = Settings {
+            runs_per_level: 32,
+            final_runs: 32,
+            seed: 1,
+            ..Settings::default()
+        };
+        let outcome =
+            cross_entropy(&settings, problem.dim(), problem.gamma, &|d| problem.score(d))
+                .unwrap();
+        let all = keys(&problem, false);
+        let tilted = keys(&problem, true);
+        assert_eq!(all, ["load.f_0", "command.amplitude", "command.period"]);
+        let runs = rare_runs_table(&problem, &outcome);
+        assert_eq!(mismatch(&rare_runs_columns(&all, &tilted), &runs), None);
+        assert_eq!(runs.num_rows() as u64, outcome.total_runs());
+        let levels = rare_levels_table(&problem, &outcome, &settings);
+        assert_eq!(mismatch(&rare_levels_columns(&tilted), &levels), None);
+        assert_eq!(levels.num_rows(), outcome.levels.len() + 1);
+        let summary = rare_summary_table(&problem, &outcome, &settings);
+        assert_eq!(mismatch(&rare_summary_columns(), &summary), None);
+        runs.validate().unwrap();
+        levels.validate().unwrap();
+        summary.validate().unwrap();
+    }
+}
