@@ -8,6 +8,7 @@ use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 
 mod campaign;
+mod rare;
 mod report;
 mod simulate;
 mod tune;
@@ -60,6 +61,18 @@ enum Command {
         /// False-alarm target for the tuned thresholds of a campaign report.
         #[arg(long, default_value_t = 0.01)]
         max_false_alarm: f64,
+    },
+    /// Estimate a false-alarm probability per fault-free run far below plain Monte Carlo's
+    /// reach: importance sampling with a cross-entropy-adapted proposal.
+    Rare {
+        /// Campaign file: the box of the fault-free runs, e.g. campaigns/bench.toml.
+        campaign: PathBuf,
+        /// Output folder; receives rare_runs.parquet, rare_levels.parquet,
+        /// rare_summary.parquet and campaign.toml.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        opts: rare::Options,
     },
     /// Pick, per detector, the smallest threshold that meets a false-alarm target.
     Tune {
@@ -132,6 +145,11 @@ fn try_main(cli: Cli) -> Result<()> {
             out,
             opts,
         } => campaign::campaign(&campaign, &out, &opts),
+        Command::Rare {
+            campaign,
+            out,
+            opts,
+        } => rare::rare(&campaign, &out, &opts),
         Command::Summary { dir } => summary(&dir),
         Command::Tune {
             dir,

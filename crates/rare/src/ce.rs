@@ -35,9 +35,22 @@
 //! when few runs hit, so the summary also gives the hits and their effective sample size
 //! (Kish, `(sum w)^2 / sum w^2` over the hits): the interval is to be trusted when that is in
 //! the tens or more. With no hit there is no interval at all (the estimate is 0 and proves
-//! nothing). Scale adaptation is off by default: with a mean shift only, the weights'
-//! second moment is always finite (`exp(|mu|^2)`); a scale below `1/sqrt 2` in any dimension
-//! would make it infinite, which `min_sd` prevents.
+//! nothing). The scales are adapted by default: where the event sits at the end of a bounded
+//! quantity's range (the largest command amplitude, say) the runs that false-alarm are
+//! concentrated in that coordinate, and a narrower proposal there gives lighter weights than
+//! a mean shift alone (on `bench.toml` the hits' effective sample size rose several times).
+//! A scale below `1/sqrt 2` in any dimension would make the weights' variance infinite;
+//! `min_sd` (0.75) prevents it. With a mean shift only the weights' second moment is
+//! `exp(|mu|^2)`, always finite.
+//!
+//! **Stalled levels.** A score with randomness of its own (the noise) can stop rising: once
+//! the proposal sits where the parameters push the score hardest, its `(1 - rho)` quantile
+//! is set by the noise and no longer moves. A level that does not rise above the best before
+//! it halves `rho` (a higher quantile), down to `min_elite` runs; `patience` levels at that
+//! floor without a rise end the adaptation, and the final stage runs from the proposal it
+//! reached, flagged (`reached = false`): still unbiased, but resting on few hits, as the
+//! hits' effective sample size then shows (Rubinstein & Kroese 2004, section 3.5, on
+//! lowering `rho` or raising `N` when the level does not rise).
 //!
 //! Each run's draw is a function of (seed, run id) only (ChaCha8, stream = run id), and a
 //! stage's runs are scored in batches that rayon spreads over the threads and collects in
@@ -74,6 +87,13 @@ pub struct Settings {
     pub rho: f64,
     /// Most adaptive levels before giving up.
     pub max_levels: u32,
+    /// Fewest runs a level refits on: `rho` is halved at a level that does not rise above
+    /// the best one before it, down to `min_elite / N`.
+    pub min_elite: u64,
+    /// Levels at the smallest `rho` without a rise after which the adaptation stops and the
+    /// final stage runs from the proposal it has (the estimate is then flagged: its proposal
+    /// was fitted to a lower level than the target).
+    pub patience: u32,
     /// Also adapt each dimension's standard deviation (else only the mean moves).
     pub adapt_scale: bool,
     /// Smallest standard deviation the scale adaptation may reach (above `1/sqrt 2`, where
@@ -92,7 +112,9 @@ impl Default for Settings {
             final_runs: 1000,
             rho: 0.1,
             max_levels: 30,
-            adapt_scale: false,
+            min_elite: 10,
+            patience: 3,
+            adapt_scale: true,
             min_sd: 0.75,
             seed: 0,
             batch: 16,
@@ -101,7 +123,8 @@ impl Default for Settings {
 }
 
 impl Settings {
-    fn check(&self) -> Result<(), RareError> {
+    /// Refuse settings the method cannot run with, saying why.
+    pub fn check(&self) -> Result<(), RareError> {
         let bad = |what: &str| Err(RareError::Settings(what.to_owned()));
         if self.runs_per_level < 10 {
             return bad("runs per level must be at least 10");
@@ -114,6 +137,9 @@ impl Settings {
         }
         if (self.rho * self.runs_per_level as f64) < 1.0 {
             return bad("rho times the runs per level must keep at least one run");
+        }
+        if self.min_elite == 0 || self.min_elite > self.runs_per_level {
+            return bad("the fewest elite runs must lie between 1 and the runs per level");
         }
         if self.max_levels == 0 {
             return bad("at least one adaptive level");
@@ -214,6 +240,8 @@ pub struct Level {
     pub threshold: f64,
     /// Runs at or above it, on which the proposal was refitted.
     pub elite: u64,
+    /// The share of runs the level kept.
+    pub rho: f64,
     /// The proposal its runs were drawn from.
     pub drawn_from: Proposal,
 }
@@ -245,6 +273,10 @@ pub struct Outcome<T> {
     pub levels: Vec<Level>,
     /// The final stage's proposal.
     pub proposal: Proposal,
+    /// The adaptive levels reached the target; if not, they stalled below it (`patience`)
+    /// and the final proposal is fitted to the highest level they reached. The estimate is
+    /// unbiased either way, but may then rest on few hits.
+    pub reached: bool,
     /// Every run, adaptive levels first, in run-id order.
     pub points: Vec<Point<T>>,
 }
@@ -378,7 +410,10 @@ where
     let mut levels = Vec::new();
     let mut next_id = 0;
     let n = settings.runs_per_level;
-    loop {
+    let rho_min = settings.min_elite as f64 / n as f64;
+    let mut rho = settings.rho.max(rho_min);
+    let (mut best, mut stalled) = (f64::NEG_INFINITY, 0);
+    let reached = loop {
         let stage = levels.len() as u32;
         if stage == settings.max_levels {
             let reached = levels
@@ -399,27 +434,38 @@ where
             score,
         );
         next_id += n;
-        let threshold = level(&run, settings.rho).min(gamma);
+        let threshold = level(&run, rho).min(gamma);
         if threshold == f64::NEG_INFINITY {
-            return Err(RareError::NoSpread {
-                stage,
-                rho: settings.rho,
-            });
+            return Err(RareError::NoSpread { stage, rho });
         }
         let elite: Vec<&Point<T>> = run.iter().filter(|p| p.score >= threshold).collect();
         let refit = refit(&elite, dim, settings);
         levels.push(Level {
             threshold,
             elite: elite.len() as u64,
+            rho,
             drawn_from: proposal,
         });
         observe(levels.last().expect("just pushed"));
         proposal = refit;
         points.extend(run);
         if threshold >= gamma {
-            break;
+            break true;
         }
-    }
+        // No rise: keep fewer runs (a higher quantile), and after `patience` levels at the
+        // fewest, stop adapting.
+        if threshold > best {
+            best = threshold;
+            stalled = 0;
+        } else if rho > rho_min {
+            rho = (0.5 * rho).max(rho_min);
+        } else {
+            stalled += 1;
+            if stalled >= settings.patience {
+                break false;
+            }
+        }
+    };
     let stage = levels.len() as u32;
     let last = sample_stage(
         &proposal,
@@ -435,6 +481,7 @@ where
         estimate,
         levels,
         proposal,
+        reached,
         points,
     })
 }

@@ -3,7 +3,7 @@
 use super::*;
 use crate::space;
 use eha_campaign::Dist;
-use statrs::distribution::{ContinuousCDF, Normal};
+use statrs::distribution::{Continuous, ContinuousCDF, Normal};
 
 /// `P(Z_1 + ... + Z_d >= t) = 1 - Phi(t / sqrt d)`: the level `t` of probability `p`.
 fn sum_level(d: usize, p: f64) -> f64 {
@@ -137,15 +137,18 @@ fn unbiased_with_uniform_inputs() {
 }
 
 #[test]
-fn scale_adaptation_stays_unbiased() {
-    let s = Settings {
-        adapt_scale: true,
+fn the_mean_shift_alone_stays_unbiased_and_the_scales_keep_their_floor() {
+    let p = 1e-5;
+    let mean_only = Settings {
+        adapt_scale: false,
         ..settings(2000, 31)
     };
-    let p = 1e-5;
-    let out = cross_entropy(&s, 4, sum_level(4, p), &sum_score).unwrap();
-    check_close("adapted scale", &out.estimate, p);
-    assert!(out.proposal.sd.iter().all(|&sd| sd >= s.min_sd));
+    let out = cross_entropy(&mean_only, 4, sum_level(4, p), &sum_score).unwrap();
+    check_close("mean only", &out.estimate, p);
+    assert!(out.proposal.sd.iter().all(|&sd| sd == 1.0));
+    let scaled = settings(2000, 31);
+    let out = cross_entropy(&scaled, 4, sum_level(4, p), &sum_score).unwrap();
+    assert!(out.proposal.sd.iter().all(|&sd| sd >= scaled.min_sd));
     assert!(
         out.proposal.sd.iter().any(|&sd| sd < 0.99),
         "{:?}",
@@ -243,16 +246,29 @@ fn results_do_not_depend_on_the_thread_count() {
 }
 
 #[test]
-fn an_event_out_of_reach_is_an_error_not_an_estimate() {
+fn an_event_out_of_reach_stops_the_levels_and_says_so() {
     // The score never passes 1: the levels stall below the target.
     let capped = |draws: &[Draw]| -> Vec<(f64, ())> {
         draws.iter().map(|d| (d.z[0].min(1.0), ())).collect()
     };
     let s = Settings {
-        max_levels: 5,
-        ..settings(100, 1)
+        runs_per_level: 200,
+        ..settings(200, 1)
     };
-    let err = cross_entropy(&s, 1, 2.0, &capped).unwrap_err();
+    let out = cross_entropy(&s, 1, 2.0, &capped).unwrap();
+    assert!(!out.reached);
+    assert_eq!(out.estimate.hits, 0);
+    assert_eq!(out.estimate.interval, None, "no hit, no interval");
+    // rho halves at the first stall (0.1 to the floor 10 / 200), then `patience` levels.
+    let rhos: Vec<f64> = out.levels.iter().map(|l| l.rho).collect();
+    assert_eq!(rhos, [0.1, 0.1, 0.05, 0.05, 0.05]);
+    // Without patience, the level cap is an error.
+    let impatient = Settings {
+        max_levels: 5,
+        patience: 100,
+        ..s.clone()
+    };
+    let err = cross_entropy(&impatient, 1, 2.0, &capped).unwrap_err();
     assert!(
         matches!(err, RareError::NotReached { levels: 5, .. }),
         "{err}"
@@ -268,4 +284,44 @@ fn an_event_out_of_reach_is_an_error_not_an_estimate() {
         ..settings(100, 1)
     };
     assert!(cross_entropy(&bad, 1, 2.0, &sum_score).is_err());
+}
+
+#[test]
+fn a_stalled_level_halves_rho_and_climbs_on() {
+    // min(z, 1) plus a noise of its own, uniform on [0, 0.5) (a function of the run id, as
+    // the EHA's sensor noise is): once z saturates, the 90 % quantile stays near 1.45 however
+    // the proposal moves; the 95 % quantile (rho halved) passes the target 1.47.
+    let score = |draws: &[Draw]| -> Vec<(f64, ())> {
+        draws
+            .iter()
+            .map(|d| {
+                let u = (d.run_id.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 11) as f64 / 2f64.powi(53);
+                (d.z[0].min(1.0) + 0.5 * u, ())
+            })
+            .collect()
+    };
+    let s = Settings {
+        final_runs: 8000,
+        ..settings(1000, 2)
+    };
+    let out = cross_entropy(&s, 1, 1.47, &score).unwrap();
+    assert!(out.reached, "{:?}", out.levels);
+    assert!(out.levels.iter().any(|l| l.rho < 0.1), "{:?}", out.levels);
+    // The truth: P(z >= 1 or ... ) = P(min(z, 1) + u / 2 >= 1.47), u uniform on [0, 1).
+    let truth = {
+        // For z >= 1 it needs u >= 0.94; for z < 1, u >= 2 (0.47 + 1 - z) > 0.94.
+        let n = Normal::standard();
+        let tail = n.sf(1.0) * 0.06;
+        // z in [0.97, 1): u >= 2 (1.47 - z), integrated numerically.
+        let steps = 10_000;
+        let body: f64 = (0..steps)
+            .map(|i| {
+                let z = 0.97 + 0.03 * (i as f64 + 0.5) / steps as f64;
+                let p_u = (1.0 - 2.0 * (1.47 - z)).max(0.0);
+                p_u * n.pdf(z) * 0.03 / steps as f64
+            })
+            .sum();
+        tail + body
+    };
+    check_close("noisy score", &out.estimate, truth);
 }

@@ -54,7 +54,10 @@ pub fn rare_runs_table(problem: &FalseAlarm, outcome: &Outcome<RunFacts>) -> Tab
         c::FALSE_ALARM.column(points.iter().map(|p| p.score >= gamma).collect::<Vec<_>>()),
     ];
     for (j, key) in keys(problem, true).iter().enumerate() {
-        columns.push(c::Z.of(key).column(points.iter().map(|p| p.z[j]).collect::<Vec<_>>()));
+        columns.push(
+            c::Z.of(key)
+                .column(points.iter().map(|p| p.z[j]).collect::<Vec<_>>()),
+        );
     }
     for (i, key) in keys(problem, false).iter().enumerate() {
         columns.push(
@@ -63,7 +66,12 @@ pub fn rare_runs_table(problem: &FalseAlarm, outcome: &Outcome<RunFacts>) -> Tab
         );
     }
     columns.extend([
-        c::NOISE_SEED.column(points.iter().map(|p| p.extra.noise_seed).collect::<Vec<_>>()),
+        c::NOISE_SEED.column(
+            points
+                .iter()
+                .map(|p| p.extra.noise_seed)
+                .collect::<Vec<_>>(),
+        ),
         c::DIVERGED.column(
             points
                 .iter()
@@ -107,18 +115,29 @@ pub fn rare_levels_table(
     runs.push(outcome.estimate.runs);
     let mut elite: Vec<u64> = levels.iter().map(|l| l.elite).collect();
     elite.push(outcome.estimate.hits);
+    let mut rho: Vec<f64> = levels.iter().map(|l| l.rho).collect();
+    rho.push(outcome.estimate.hits as f64 / outcome.estimate.runs as f64);
     let mut columns = vec![
         c::STAGE.column(stage),
         c::THRESHOLD.column(threshold),
         c::RUNS.column(runs),
         c::ELITE.column(elite),
+        c::RHO.column(rho),
     ];
     let tilted = keys(problem, true);
     for (j, key) in tilted.iter().enumerate() {
-        columns.push(c::MEAN.of(key).column((0..rows).map(|i| proposal(i).mean[j]).collect::<Vec<_>>()));
+        columns.push(
+            c::MEAN
+                .of(key)
+                .column((0..rows).map(|i| proposal(i).mean[j]).collect::<Vec<_>>()),
+        );
     }
     for (j, key) in tilted.iter().enumerate() {
-        columns.push(c::SD.of(key).column((0..rows).map(|i| proposal(i).sd[j]).collect::<Vec<_>>()));
+        columns.push(
+            c::SD
+                .of(key)
+                .column((0..rows).map(|i| proposal(i).sd[j]).collect::<Vec<_>>()),
+        );
     }
     Table { columns }
 }
@@ -153,6 +172,7 @@ pub fn rare_summary_table(
             c::FINAL_RUNS.column(vec![e.runs]),
             c::TOTAL_RUNS.column(vec![outcome.total_runs()]),
             c::LEVELS.column(vec![outcome.levels.len() as u32]),
+            c::REACHED.column(vec![outcome.reached]),
             c::ESS.column(vec![e.ess]),
             c::HIT_ESS.column(vec![e.hit_ess]),
             c::DIVERGED_RUNS.column(vec![diverged_final_runs(outcome)]),
@@ -201,9 +221,10 @@ mod tests {
             seed: 1,
             ..Settings::default()
         };
-        let outcome =
-            cross_entropy(&settings, problem.dim(), problem.gamma, &|d| problem.score(d))
-                .unwrap();
+        let outcome = cross_entropy(&settings, problem.dim(), problem.gamma, &|d| {
+            problem.score(d)
+        })
+        .unwrap();
         let all = keys(&problem, false);
         let tilted = keys(&problem, true);
         assert_eq!(all, ["load.f_0", "command.amplitude", "command.period"]);

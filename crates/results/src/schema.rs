@@ -413,12 +413,28 @@ pub mod rare {
         "P(false alarm) per fault-free run of the campaign's box",
     );
     pub const STD_ERROR: ColumnSpec = col("std_error", F64, false, "its standard error");
-    pub const LO: ColumnSpec = col("lo", F64, true, "its 95 % interval, low end; null without a hit");
-    pub const HI: ColumnSpec = col("hi", F64, true, "its 95 % interval, high end; null without a hit");
+    pub const LO: ColumnSpec = col(
+        "lo",
+        F64,
+        true,
+        "its 95 % interval, low end; null without a hit",
+    );
+    pub const HI: ColumnSpec = col(
+        "hi",
+        F64,
+        true,
+        "its 95 % interval, high end; null without a hit",
+    );
     pub const HITS: ColumnSpec = col("hits", U64, false, "final-stage runs with a false alarm");
     pub const FINAL_RUNS: ColumnSpec = col("final_runs", U64, false, "runs of the final stage");
     pub const TOTAL_RUNS: ColumnSpec = col("total_runs", U64, false, "runs simulated in all");
     pub const LEVELS: ColumnSpec = col("levels", U32, false, "adaptive levels");
+    pub const REACHED: ColumnSpec = col(
+        "reached",
+        Bool,
+        false,
+        "the levels reached gamma (else they stalled and the final proposal is fitted to a lower level: see hit_ess)",
+    );
     pub const ESS: ColumnSpec = col(
         "ess",
         F64,
@@ -431,11 +447,22 @@ pub mod rare {
         false,
         "Kish effective sample size of the hits' weights (trust the interval when in the tens or more)",
     );
-    pub const DIVERGED_RUNS: ColumnSpec = col("diverged_runs", U64, false, "final-stage runs that diverged");
+    pub const DIVERGED_RUNS: ColumnSpec = col(
+        "diverged_runs",
+        U64,
+        false,
+        "final-stage runs that diverged",
+    );
     pub const SCORE_FLOOR: ColumnSpec = col("score_floor", F64, false, "lowest score resolved");
     pub const SEED: ColumnSpec = col("seed", U64, false, "seed of the draws and the noise");
-    pub const RHO: ColumnSpec = col("rho", F64, false, "share of a level's runs kept");
-    pub const RUNS_PER_LEVEL: ColumnSpec = col("runs_per_level", U64, false, "runs per adaptive level");
+    pub const RHO: ColumnSpec = col(
+        "rho",
+        F64,
+        false,
+        "share of a level's runs kept (the first level's, in the summary; the final stage's hits share in its levels row)",
+    );
+    pub const RUNS_PER_LEVEL: ColumnSpec =
+        col("runs_per_level", U64, false, "runs per adaptive level");
     pub const ADAPT_SCALE: ColumnSpec = col(
         "adapt_scale",
         Bool,
@@ -458,7 +485,7 @@ pub fn rare_runs_columns(quantities: &[&str], tilted: &[&str]) -> Vec<ColumnSpec
 /// The columns of `rare_levels.parquet`, in file order.
 pub fn rare_levels_columns(tilted: &[&str]) -> Vec<ColumnSpec> {
     use rare::*;
-    let mut columns = vec![STAGE, THRESHOLD, RUNS, ELITE];
+    let mut columns = vec![STAGE, THRESHOLD, RUNS, ELITE, RHO];
     columns.extend(tilted.iter().map(|q| MEAN.of(q)));
     columns.extend(tilted.iter().map(|q| SD.of(q)));
     columns
@@ -479,6 +506,7 @@ pub fn rare_summary_columns() -> Vec<ColumnSpec> {
         FINAL_RUNS,
         TOTAL_RUNS,
         LEVELS,
+        REACHED,
         ESS,
         HIT_ESS,
         DIVERGED_RUNS,
@@ -614,7 +642,10 @@ mod tests {
             scores_columns(),
             summary_columns(),
             trace_columns(&["pi", "fo"]),
-            rare_runs_columns(&["truth.b", "load.f_0", "command.period"], &["truth.b", "load.f_0"]),
+            rare_runs_columns(
+                &["truth.b", "load.f_0", "command.period"],
+                &["truth.b", "load.f_0"],
+            ),
             rare_levels_columns(&["truth.b", "load.f_0"]),
             rare_summary_columns(),
         ] {

@@ -1,0 +1,152 @@
+//! `eha-mc rare`: its files, their consistency, thread independence, and bad input refused
+//! without leaving anything behind.
+
+mod common;
+
+use std::path::Path;
+
+use common::{eha_mc, ok};
+use eha_store::{ColumnData, read_parquet};
+
+/// Short fault-free-capable runs where the PI observer's peak ratio spreads around 1.
+const CAMPAIGN: &str = r#"
+name = "rare-small"
+seed = 5
+runs = 10
+duration_s = 3.0
+[load]
+k_aero = { dist = "uniform", min = 2.0, max = 5.0 }
+f_0 = { dist = "uniform", min = -60.0, max = 60.0 }
+[command]
+amplitude = { dist = "uniform", min = 0.05, max = 0.2 }
+period = 2.0
+[sensor]
+sigma_y = { dist = "log_uniform", min = 1e-5, max = 1e-4 }
+[truth]
+m = { dist = "uniform", min = 90.0, max = 110.0 }
+[fault.mix]
+none = 1.0
+jam = 1.0
+"#;
+
+fn write_campaign(dir: &Path, text: &str) -> String {
+    let path = dir.join("rare.toml");
+    std::fs::write(&path, text).unwrap();
+    path.to_str().unwrap().to_owned()
+}
+
+fn rare(campaign: &str, out: &Path, extra: &[&str], threads: usize) -> std::process::Output {
+    let mut args = vec![
+        "rare",
+        campaign,
+        "--out",
+        out.to_str().unwrap(),
+        "--runs-per-level",
+        "64",
+    ];
+    args.extend_from_slice(extra);
+    eha_mc(&args, Some(threads))
+}
+
+fn f64s(data: &ColumnData) -> Vec<f64> {
+    match data {
+        ColumnData::F64(v) => v.clone(),
+        other => panic!("not f64: {}", other.type_name()),
+    }
+}
+
+#[test]
+fn an_estimate_writes_consistent_files_whatever_the_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = write_campaign(dir.path(), CAMPAIGN);
+    let args = ["--detector", "pi", "--gamma", "1.0", "--seed", "3"];
+    let one = dir.path().join("one");
+    let stdout = ok(rare(&campaign, &one, &args, 1));
+    assert!(stdout.contains("P(false alarm) = "), "{stdout}");
+    let two = dir.path().join("two");
+    ok(rare(&campaign, &two, &args, 2));
+    for name in [
+        "rare_runs.parquet",
+        "rare_levels.parquet",
+        "rare_summary.parquet",
+    ] {
+        let (a, _) = read_parquet(&one.join(name)).unwrap();
+        let (b, _) = read_parquet(&two.join(name)).unwrap();
+        assert_eq!(a, b, "{name} depends on the thread count");
+    }
+    // The summary's estimate is the weighted mean of the final stage's false alarms.
+    let (runs, meta) = read_parquet(&one.join("rare_runs.parquet")).unwrap();
+    assert!(
+        meta.iter()
+            .any(|(k, v)| k == "eha_mc.method" && v.contains("cross-entropy"))
+    );
+    let col = |name: &str| &runs.column(name).unwrap().data;
+    let weight = f64s(col("weight"));
+    let (ColumnData::Bool(fin), ColumnData::Bool(fa)) = (col("final"), col("false_alarm")) else {
+        panic!("bool columns");
+    };
+    let n = fin.iter().filter(|f| **f).count() as f64;
+    let p: f64 = (0..weight.len())
+        .filter(|&i| fin[i] && fa[i])
+        .map(|i| weight[i])
+        .sum::<f64>()
+        / n;
+    let (summary, _) = read_parquet(&one.join("rare_summary.parquet")).unwrap();
+    let estimate = f64s(&summary.column("p_false_alarm").unwrap().data)[0];
+    assert!(
+        p > 0.0 && (estimate / p - 1.0).abs() < 1e-12,
+        "{estimate} vs {p}"
+    );
+    // Every run is fault-free and carries its coordinates and values.
+    assert!(runs.column("z_truth_m").is_some() && runs.column("x_load_f_0").is_some());
+    assert!(f64s(col("healthy_time_s")).iter().all(|&t| t > 2.9));
+    // A second estimate into the same folder needs --force.
+    let again = rare(&campaign, &one, &args, 1);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    ok(rare(&campaign, &one, &forced, 1));
+}
+
+#[test]
+fn bad_input_is_refused_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = write_campaign(dir.path(), CAMPAIGN);
+    let no_healthy = {
+        let path = dir.path().join("faulty.toml");
+        std::fs::write(&path, CAMPAIGN.replace("none = 1.0", "none = 0.0")).unwrap();
+        path.to_str().unwrap().to_owned()
+    };
+    let cases: [(&str, &[&str], &str); 5] = [
+        (
+            &campaign,
+            &["--detector", "kalman", "--gamma", "2"],
+            "unknown detector `kalman`",
+        ),
+        (
+            &campaign,
+            &["--detector", "pi", "--gamma", "0"],
+            "--gamma 0",
+        ),
+        (&campaign, &["--detector", "pi", "--gamma=-1"], "--gamma -1"),
+        (
+            &campaign,
+            &["--detector", "pi", "--gamma", "2", "--rho", "1.5"],
+            "rho",
+        ),
+        (
+            &no_healthy,
+            &["--detector", "pi", "--gamma", "2"],
+            "no fault-free runs",
+        ),
+    ];
+    for (file, args, message) in cases {
+        let out = dir.path().join("out");
+        let res = rare(file, &out, args, 1);
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert!(!res.status.success(), "{args:?} accepted");
+        assert!(stderr.contains(message), "{args:?}: {stderr}");
+        assert!(!out.exists(), "{args:?} left {}", out.display());
+    }
+}
