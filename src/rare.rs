@@ -378,6 +378,10 @@ fn print_plain(plain: &Plain, outcome: &Outcome<RunFacts>) {
     );
     let e = &outcome.estimate;
     let verdict = match e.interval {
+        Some((_, b)) if plain.hits == 0 && b <= hi => {
+            "lies within the plain interval (zero plain events: an upper bound only)"
+        }
+        Some(_) if plain.hits == 0 => "reaches above the plain upper bound (zero plain events)",
         Some((a, b)) if a <= p && p <= b => "covers the plain estimate",
         Some((a, b)) if b < lo || a > hi => "misses the plain estimate and its interval",
         Some(_) => "misses the plain estimate but overlaps its interval",

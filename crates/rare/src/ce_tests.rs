@@ -189,6 +189,9 @@ fn check_coverage(name: &str, dim: usize, gamma: f64, truth: f64, score: &ScoreF
     let n = seeds as f64;
     let mean = sum / n;
     let sd = ((sum2 - n * mean * mean) / (n - 1.0)).sqrt();
+    eprintln!(
+        "{name}: covered in {covered} of {seeds} seeds; mean estimate {mean:.4e} vs {truth:.4e}"
+    );
     assert!(
         covered >= 170,
         "{name}: the interval covered {truth} in {covered} of {seeds} seeds"
