@@ -227,6 +227,7 @@ fn print(
         problem.n_c
     );
     println!("method: {}", ce::METHOD);
+    println!("assumptions: {}", ce::ASSUMPTIONS);
     for (i, level) in outcome.levels.iter().enumerate() {
         println!(
             "  level {i}: {} runs, threshold {:.6}, {} at or above (rho {})",

@@ -72,6 +72,13 @@ pub const METHOD: &str = "importance sampling, Gaussian proposal in the standard
      space of the randomised quantities, adapted by multi-level cross-entropy \
      (Rubinstein & Kroese 2004); estimate from the final stage's runs only";
 
+/// What the estimate assumes, as the outputs state it.
+pub const ASSUMPTIONS: &str = "runs are independent given their draws; the sensor noise and \
+     the discrete choices keep their true distributions (not tilted, not in the weight); the \
+     Gaussian proposal must reach every region where false alarms happen: a region it never \
+     samples is missed without warning, while heavy weights show as a low effective sample \
+     size of the hits";
+
 /// Key mixed into the seed of the standard-normal draws, so that they are not the stream of
 /// any campaign quantity.
 const DRAW_KEY: u64 = 0x7261_7265_2d7a_0001;

@@ -14,6 +14,7 @@ pub fn rare_metadata(problem: &FalseAlarm) -> Metadata {
     let mut meta = metadata(problem.campaign());
     meta.retain(|(k, _)| k != "eha_mc.interval_method" && k != "eha_mc.percentile_method");
     meta.push(("eha_mc.method".into(), ce::METHOD.into()));
+    meta.push(("eha_mc.assumptions".into(), ce::ASSUMPTIONS.into()));
     meta.push(("eha_mc.interval_method".into(), ce::INTERVAL_METHOD.into()));
     meta.push((
         "eha_mc.event".into(),
