@@ -153,39 +153,46 @@ pub fn diverged_final_runs(outcome: &Outcome<RunFacts>) -> u64 {
         .count() as u64
 }
 
-/// `rare_summary.parquet`: the estimate, in one row.
+/// `rare_summary.parquet`: the estimate and the final proposal it was drawn from, in one row.
 pub fn rare_summary_table(
     problem: &FalseAlarm,
     outcome: &Outcome<RunFacts>,
     settings: &Settings,
 ) -> Table {
     let e = &outcome.estimate;
-    Table {
-        columns: vec![
-            c::DETECTOR.column(vec![problem.detector_name.clone()]),
-            c::GAMMA.column(vec![problem.gamma]),
-            c::N_C.column(vec![problem.n_c]),
-            c::P.column(vec![e.p]),
-            c::STD_ERROR.column(vec![e.std_error]),
-            c::LO.column(vec![e.interval.map(|i| i.0)]),
-            c::HI.column(vec![e.interval.map(|i| i.1)]),
-            c::HITS.column(vec![e.hits]),
-            c::FINAL_RUNS.column(vec![e.runs]),
-            c::TOTAL_RUNS.column(vec![outcome.total_runs()]),
-            c::LEVELS.column(vec![outcome.levels.len() as u32]),
-            c::REACHED.column(vec![outcome.reached]),
-            c::ESS.column(vec![e.ess]),
-            c::HIT_ESS.column(vec![e.hit_ess]),
-            c::DIVERGED_RUNS.column(vec![diverged_final_runs(outcome)]),
-            c::SCORE_FLOOR.column(vec![problem.floor]),
-            c::SEED.column(vec![settings.seed]),
-            c::RHO.column(vec![settings.rho]),
-            c::RUNS_PER_LEVEL.column(vec![settings.runs_per_level]),
-            c::ADAPT_SCALE.column(vec![settings.adapt_scale]),
-            c::METHOD.column(vec![ce::METHOD.to_owned()]),
-            c::INTERVAL_METHOD.column(vec![ce::INTERVAL_METHOD.to_owned()]),
-        ],
+    let mut columns = vec![
+        c::DETECTOR.column(vec![problem.detector_name.clone()]),
+        c::GAMMA.column(vec![problem.gamma]),
+        c::N_C.column(vec![problem.n_c]),
+        c::P.column(vec![e.p]),
+        c::STD_ERROR.column(vec![e.std_error]),
+        c::LO.column(vec![e.interval.map(|i| i.0)]),
+        c::HI.column(vec![e.interval.map(|i| i.1)]),
+        c::HITS.column(vec![e.hits]),
+        c::FINAL_RUNS.column(vec![e.runs]),
+        c::TOTAL_RUNS.column(vec![outcome.total_runs()]),
+        c::LEVELS.column(vec![outcome.levels.len() as u32]),
+        c::REACHED.column(vec![outcome.reached]),
+        c::ESS.column(vec![e.ess]),
+        c::HIT_ESS.column(vec![e.hit_ess]),
+        c::DIVERGED_RUNS.column(vec![diverged_final_runs(outcome)]),
+        c::SCORE_FLOOR.column(vec![problem.floor]),
+        c::SEED.column(vec![settings.seed]),
+        c::RHO.column(vec![settings.rho]),
+        c::RUNS_PER_LEVEL.column(vec![settings.runs_per_level]),
+        c::ADAPT_SCALE.column(vec![settings.adapt_scale]),
+        c::METHOD.column(vec![ce::METHOD.to_owned()]),
+        c::INTERVAL_METHOD.column(vec![ce::INTERVAL_METHOD.to_owned()]),
+    ];
+    let tilted = keys(problem, true);
+    let proposal = &outcome.proposal;
+    for (j, key) in tilted.iter().enumerate() {
+        columns.push(c::MEAN.of(key).column(vec![proposal.mean[j]]));
     }
+    for (j, key) in tilted.iter().enumerate() {
+        columns.push(c::SD.of(key).column(vec![proposal.sd[j]]));
+    }
+    Table { columns }
 }
 
 #[cfg(test)]
@@ -236,7 +243,7 @@ mod tests {
         assert_eq!(mismatch(&rare_levels_columns(&tilted), &levels), None);
         assert_eq!(levels.num_rows(), outcome.levels.len() + 1);
         let summary = rare_summary_table(&problem, &outcome, &settings);
-        assert_eq!(mismatch(&rare_summary_columns(), &summary), None);
+        assert_eq!(mismatch(&rare_summary_columns(&tilted), &summary), None);
         runs.validate().unwrap();
         levels.validate().unwrap();
         summary.validate().unwrap();

@@ -355,7 +355,8 @@ pub mod rare {
         "score",
         F64,
         true,
-        "the run's fa_gamma at n_c for the detector (largest gamma with a false alarm),          capped at gamma; null below the score floor",
+        "the run's fa_gamma at n_c for the detector (largest gamma with a false alarm), \
+         capped at gamma; null below the score floor",
     );
     pub const FALSE_ALARM: ColumnSpec = col(
         "false_alarm",
@@ -491,10 +492,11 @@ pub fn rare_levels_columns(tilted: &[&str]) -> Vec<ColumnSpec> {
     columns
 }
 
-/// The columns of `rare_summary.parquet`, in file order.
-pub fn rare_summary_columns() -> Vec<ColumnSpec> {
+/// The columns of `rare_summary.parquet`, in file order: the estimate, then the final
+/// proposal (mean and standard deviation per tilted quantity, as in `rare_levels.parquet`).
+pub fn rare_summary_columns(tilted: &[&str]) -> Vec<ColumnSpec> {
     use rare::*;
-    vec![
+    let mut columns = vec![
         DETECTOR,
         GAMMA,
         N_C,
@@ -517,7 +519,10 @@ pub fn rare_summary_columns() -> Vec<ColumnSpec> {
         ADAPT_SCALE,
         METHOD,
         INTERVAL_METHOD,
-    ]
+    ];
+    columns.extend(tilted.iter().map(|q| MEAN.of(q)));
+    columns.extend(tilted.iter().map(|q| SD.of(q)));
+    columns
 }
 
 /// The columns of `runs.parquet`, in file order, for runs scored by `detectors` at the
@@ -647,7 +652,7 @@ mod tests {
                 &["truth.b", "load.f_0"],
             ),
             rare_levels_columns(&["truth.b", "load.f_0"]),
-            rare_summary_columns(),
+            rare_summary_columns(&["truth.b", "load.f_0"]),
         ] {
             let mut names: Vec<&str> = list.iter().map(ColumnSpec::name).collect();
             let n = names.len();
