@@ -328,3 +328,34 @@ fn a_stalled_level_halves_rho_and_climbs_on() {
     };
     check_close("noisy score", &out.estimate, truth);
 }
+
+/// `P(|Z_1| >= t) = 2 (1 - Phi(t))`: an event of two separate regions, as the EHA's is in
+/// the load offset `F_0` (both ends of its range raise false alarms). One Gaussian cannot
+/// put a mode on each; the cross-entropy refit widens the coordinate instead (mean near 0,
+/// standard deviation near `t`), which keeps both regions in reach.
+#[test]
+fn an_event_of_two_separate_regions_is_reached_by_widening() {
+    let score =
+        |draws: &[Draw]| -> Vec<(f64, ())> { draws.iter().map(|d| (d.z[0].abs(), ())).collect() };
+    for (i, p) in [1e-4, 1e-6].into_iter().enumerate() {
+        let t = -Normal::standard().inverse_cdf(p / 2.0);
+        let out = cross_entropy(&settings(4000, 41 + i as u64), 3, t, &score).unwrap();
+        check_close(&format!("|Z_1| at p = {p}"), &out.estimate, p);
+        let (m, s) = (out.proposal.mean[0], out.proposal.sd[0]);
+        assert!(m.abs() < 0.5 * t && s > 0.5 * t, "{p}: {:?}", out.proposal);
+        // Both regions carry hits.
+        let last = out.levels.len() as u32;
+        let hits = |sign: f64| {
+            out.points
+                .iter()
+                .filter(|q| q.stage == last && q.score >= t && q.z[0] * sign > 0.0)
+                .count()
+        };
+        assert!(
+            hits(1.0) > 50 && hits(-1.0) > 50,
+            "{p}: {} / {}",
+            hits(1.0),
+            hits(-1.0)
+        );
+    }
+}
