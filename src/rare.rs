@@ -307,6 +307,9 @@ struct Plain {
     dir: std::path::PathBuf,
     runs: u64,
     hits: u64,
+    /// Fault-free runs that diverged, left out of `runs` as the campaign's summary leaves
+    /// them out.
+    diverged: u64,
 }
 
 /// Count the fault-free, not diverged runs of the campaign results in `dir` and those that
@@ -337,6 +340,15 @@ fn plain_estimate(dir: &Path, problem: &FalseAlarm) -> Result<Plain> {
             campaign.grid.confirmations
         );
     }
+    if campaign.seed == problem.campaign().seed {
+        eprintln!(
+            "warning: --plain {} has the seed of this estimate ({}): a rare-event run and the \
+             plain run of the same id share their sensor noise and their untilted draws, so the \
+             two estimates are not independent; pass another --seed",
+            dir.display(),
+            campaign.seed
+        );
+    }
     if campaign.name != problem.campaign().name {
         eprintln!(
             "warning: --plain {} holds campaign `{}`, not `{}`: the comparison is only \
@@ -350,11 +362,16 @@ fn plain_estimate(dir: &Path, problem: &FalseAlarm) -> Result<Plain> {
     let kind = file.strs(&r::FAULT_KIND)?;
     let diverged = file.bools(&r::DIVERGED)?;
     let fa = file.f64s(&r::FA_GAMMA.of(&problem.detector_name, problem.n_c))?;
-    let (mut runs, mut hits) = (0, 0);
+    let (mut runs, mut hits, mut lost) = (0, 0, 0);
     for i in 0..kind.len() {
-        if kind[i].as_deref() == Some("none") && diverged[i] == Some(false) {
+        if kind[i].as_deref() != Some("none") {
+            continue;
+        }
+        if diverged[i] == Some(false) {
             runs += 1;
             hits += u64::from(fa[i].is_some_and(|g| g >= problem.gamma));
+        } else {
+            lost += 1;
         }
     }
     if runs == 0 {
@@ -364,6 +381,7 @@ fn plain_estimate(dir: &Path, problem: &FalseAlarm) -> Result<Plain> {
         dir: dir.to_owned(),
         runs,
         hits,
+        diverged: lost,
     })
 }
 
@@ -377,6 +395,14 @@ fn print_plain(plain: &Plain, outcome: &Outcome<RunFacts>) {
         plain.hits,
         plain.runs
     );
+    if plain.diverged > 0 {
+        println!(
+            "note: {} plain fault-free runs diverged and are left out, as the campaign's \
+             summary leaves them out; the rare-event estimate scores its diverged runs on their \
+             samples before divergence",
+            plain.diverged
+        );
+    }
     let e = &outcome.estimate;
     let verdict = match e.interval {
         Some((_, b)) if plain.hits == 0 && b <= hi => {
