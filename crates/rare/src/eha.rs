@@ -325,4 +325,51 @@ mod tests {
         let err = FalseAlarm::new(campaign(&no_healthy), "pi", 2.0, 1, 0.5).unwrap_err();
         assert!(err.to_string().contains("fault-free"), "{err}");
     }
+
+    #[test]
+    fn on_the_full_plant_the_score_is_the_campaigns_fa_gamma_where_false_alarms_are() {
+        // The validation box (bench.toml without faults), 64 runs drawn about the proposal
+        // the cross-entropy method fitted there at gamma = 1.62 (docs/rare.md): full plant,
+        // Lawson, 40 s. Each run's score on the estimate's grid [floor, gamma] is the
+        // campaign's own fa_gamma on its grid (1 .. 4): bit for bit between 1 and gamma, and
+        // on the same side of gamma.
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../campaigns/rare-validation.toml");
+        let c = Campaign::load(&path).unwrap();
+        let gamma = 1.62;
+        let fa = FalseAlarm::new(c.clone(), "pi", gamma, 1, gamma / 4.0).unwrap();
+        let mean = [-1.66, -0.98, -0.07, -0.33, -0.14, 0.12, -0.64, 1.66, 1.60];
+        let sd = [0.75, 0.79, 0.94, 0.95, 1.21, 1.0, 1.92, 0.75, 0.75];
+        assert_eq!(fa.dim(), mean.len());
+        let proposal = crate::ce::Proposal {
+            mean: mean.to_vec(),
+            sd: sd.to_vec(),
+        };
+        let draws: Vec<Draw> = (0..64)
+            .map(|run_id| Draw {
+                run_id,
+                z: proposal.draw(99, run_id),
+            })
+            .collect();
+        let scored = fa.score(&draws);
+        let detectors = c.detectors().unwrap();
+        let i = detector_index(&detectors, "pi").unwrap();
+        let scenarios: Vec<Scenario> = draws
+            .iter()
+            .zip(&scored)
+            .map(|(d, (_, facts))| fa.scenario(d.run_id, &facts.values))
+            .collect();
+        let mut hits = 0;
+        for (chunk, scored) in scenarios.chunks(BATCH).zip(scored.chunks(BATCH)) {
+            for (outcome, (score, _)) in run_batch(chunk, &detectors, &c.grid).iter().zip(scored) {
+                let g = outcome.detectors[i].fa_gammas[0].unwrap_or(f64::NEG_INFINITY);
+                assert_eq!(*score >= gamma, g >= gamma, "{score} vs {g}");
+                if g > 1.0 && g < gamma {
+                    assert_eq!(score.to_bits(), g.to_bits(), "{score} vs {g}");
+                }
+                hits += usize::from(g >= gamma);
+            }
+        }
+        assert!((4..60).contains(&hits), "both outcomes occur: {hits} of 64");
+    }
 }
