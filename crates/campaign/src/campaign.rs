@@ -7,13 +7,14 @@ use eha_plant::{
     AeroLoad, Fault, FaultKind, Integrator, LAWSON_REMAINDER_FORCE, LAWSON_SMOOTH_STIFFNESS,
     LoadForm, Params, Prefilter, SquareWave,
 };
-use eha_sim::{DetectorSettings, Detectors, Grid, LoadBounds, PlantKind, Scenario};
+use eha_sim::{DetectorName, DetectorSettings, Detectors, Grid, LoadBounds, PlantKind, Scenario};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::dist::{Dist, check_weights, pick};
 use crate::error::ConfigError;
 use crate::spec::CampaignSpec;
+use crate::stop::StopRule;
 
 /// Allowed range of each plant parameter: (name, lowest, highest). "Positive" is written as
 /// the smallest positive double.
@@ -59,6 +60,9 @@ pub struct Campaign {
     pub detector_settings: DetectorSettings,
     pub grid: Grid,
     pub bounds: LoadBounds,
+    /// The stopping rule (`[stop]`), if the campaign runs until a question is answered;
+    /// `runs` is then the most it runs.
+    pub stop: Option<StopRule>,
     fault_weights: [f64; 4],
 }
 
@@ -256,6 +260,18 @@ impl Campaign {
             k_max: dec.k_max,
             f_0max: dec.f_0max,
         };
+        let names: Vec<DetectorName> = detector_settings
+            .builtin
+            .iter()
+            .map(|b| b.detector_name())
+            .chain(detector_settings.user.iter().map(|u| u.name.clone()))
+            .collect();
+        let stop = match spec.stop.as_mut() {
+            Some(stop) => Some(
+                crate::stop::resolve(stop, &names, &grid).map_err(|(key, m)| invalid(&key, m))?,
+            ),
+            None => None,
+        };
 
         // The resolved campaign records what `auto` and the default steps became.
         spec.simulation.integrator = integrator.name().into();
@@ -272,6 +288,7 @@ impl Campaign {
             detector_settings,
             grid,
             bounds,
+            stop,
             fault_weights: weights,
             spec,
         };

@@ -1,4 +1,5 @@
-//! Confidence intervals for probabilities estimated from run counts.
+//! Confidence intervals for probabilities estimated from run counts: Wilson score intervals
+//! for the summary, Clopper-Pearson intervals for the stopping rules.
 
 /// Two-sided 95 % normal quantile.
 const Z95: f64 = 1.959_963_984_540_054;
@@ -17,6 +18,40 @@ pub fn wilson95(k: u64, n: u64) -> Option<(f64, f64, f64)> {
     let center = (p + z2 / (2.0 * n)) / denom;
     let half = Z95 / denom * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
     Some((p, (center - half).max(0.0), (center + half).min(1.0)))
+}
+
+/// Clopper-Pearson ("exact") interval for `k` events in `n` trials at two-sided confidence
+/// `confidence`: `(estimate, low, high)`, each end with `(1 - confidence) / 2` in its tail.
+/// The ends are Beta quantiles (statrs, relative accuracy about 1e-8): `low` of
+/// `Beta(k, n - k + 1)`, `high` of `Beta(k + 1, n - k)`; at `k = 0` the upper end is the
+/// closed form that solves `(1 - p)^n = (1 - confidence) / 2` (and at `k = n` the lower end
+/// solves `p^n` = the same), exact to rounding.
+/// It covers at least `confidence` for every true probability (conservative), which is what a
+/// claim from zero events needs. `None` when `n = 0`.
+pub fn clopper_pearson(k: u64, n: u64, confidence: f64) -> Option<(f64, f64, f64)> {
+    use statrs::distribution::{Beta, ContinuousCDF};
+    if n == 0 {
+        return None;
+    }
+    assert!(k <= n, "{k} events in {n} trials");
+    assert!(
+        confidence > 0.0 && confidence < 1.0,
+        "confidence {confidence} is not in (0, 1)"
+    );
+    let tail = (1.0 - confidence) / 2.0;
+    let (kf, nf) = (k as f64, n as f64);
+    let beta = |a: f64, b: f64| Beta::new(a, b).expect("positive shapes");
+    let lo = match k {
+        0 => 0.0,
+        _ if k == n => (tail.ln() / nf).exp(),
+        _ => beta(kf, nf - kf + 1.0).inverse_cdf(tail),
+    };
+    let hi = match k {
+        _ if k == n => 1.0,
+        0 => -(tail.ln() / nf).exp_m1(),
+        _ => beta(kf + 1.0, nf - kf).inverse_cdf(1.0 - tail),
+    };
+    Some((kf / nf, lo, hi))
 }
 
 /// Runs needed for zero events to show, by the upper end of the 95 % Wilson interval, that
@@ -46,6 +81,78 @@ mod tests {
             "{lo} {hi}"
         );
         assert_eq!(wilson95(0, 0), None);
+    }
+
+    /// `P(X <= k)` for `X ~ Binomial(n, p)`, summed term by term (independent of statrs).
+    fn binomial_cdf(k: u64, n: u64, p: f64) -> f64 {
+        let mut term = (1.0 - p).powf(n as f64);
+        let mut sum = term;
+        for i in 0..k {
+            term *= (n - i) as f64 / (i + 1) as f64 * p / (1.0 - p);
+            sum += term;
+        }
+        sum
+    }
+
+    #[test]
+    fn clopper_pearson_meets_its_closed_forms_and_binomial_tails() {
+        use statrs::distribution::{Beta, ContinuousCDF};
+        // Bonferroni-corrected levels as the stopping rules use them, and plain 95 %.
+        for confidence in [0.95, 1.0 - 0.05 / 7.0, 1.0 - 0.05 / 20.0] {
+            let tail = (1.0 - confidence) / 2.0;
+            for n in [1u64, 10, 1000, 100_000] {
+                // Zero events: the upper end solves (1 - p)^n = tail, and is the quantile of
+                // Beta(1, n) the general case would take; all events: p^n = tail.
+                let nf = n as f64;
+                let (p, lo, hi) = clopper_pearson(0, n, confidence).unwrap();
+                assert_eq!((p, lo), (0.0, 0.0));
+                let solved = (nf * (-hi).ln_1p()).exp();
+                assert!(
+                    (solved / tail - 1.0).abs() < 1e-12,
+                    "{n}: (1 - {hi})^n = {solved}"
+                );
+                let quantile = Beta::new(1.0, nf).unwrap().inverse_cdf(1.0 - tail);
+                assert!(
+                    (hi / quantile - 1.0).abs() < 1e-7,
+                    "{n}: {hi} vs {quantile}"
+                );
+                let (_, lo, hi) = clopper_pearson(n, n, confidence).unwrap();
+                // `lo` near 1: the n-th power multiplies its rounding by n.
+                assert!((lo.powf(nf) / tail - 1.0).abs() < 1e-9, "{n}: {lo}");
+                assert_eq!(hi, 1.0);
+            }
+            // In between, each end is where its binomial tail is `tail`:
+            // P(X >= k | lo) = tail and P(X <= k | hi) = tail.
+            for (k, n) in [(1u64, 10u64), (3, 1000), (50, 200), (9, 10)] {
+                let (p, lo, hi) = clopper_pearson(k, n, confidence).unwrap();
+                assert!(lo < p && p < hi, "{k}/{n}: {lo} {p} {hi}");
+                let upper_tail = 1.0 - binomial_cdf(k - 1, n, lo);
+                let lower_tail = binomial_cdf(k, n, hi);
+                assert!(
+                    (upper_tail / tail - 1.0).abs() < 1e-6,
+                    "{k}/{n}: {upper_tail}"
+                );
+                assert!(
+                    (lower_tail / tail - 1.0).abs() < 1e-6,
+                    "{k}/{n}: {lower_tail}"
+                );
+            }
+        }
+        assert_eq!(clopper_pearson(0, 0, 0.95), None);
+    }
+
+    #[test]
+    fn clopper_pearson_widens_with_confidence_and_narrows_with_runs() {
+        for (k, n) in [(0u64, 100u64), (2, 100), (40, 100)] {
+            let (_, lo, hi) = clopper_pearson(k, n, 0.95).unwrap();
+            let (_, lo8, hi8) = clopper_pearson(k, n, 1.0 - 0.05 / 8.0).unwrap();
+            assert!(
+                lo8 <= lo && hi8 > hi,
+                "{k}/{n}: [{lo8}, {hi8}] vs [{lo}, {hi}]"
+            );
+            let (_, lo10, hi10) = clopper_pearson(10 * k, 10 * n, 0.95).unwrap();
+            assert!(hi10 - lo10 < hi - lo, "{k}/{n}");
+        }
     }
 
     #[test]

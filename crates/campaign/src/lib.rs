@@ -3,7 +3,8 @@
 //! A campaign file (`campaigns/*.toml`) is read with serde into a raw [`CampaignSpec`]
 //! (unknown keys rejected), then validated into a [`Campaign`]: every error names the file,
 //! the key and the allowed range. [`Campaign::scenario`] turns a run id into a fully resolved
-//! [`eha_sim::Scenario`], from (campaign seed, run id) only.
+//! [`eha_sim::Scenario`], from (campaign seed, run id) only. A `[stop]` table makes it a
+//! campaign that runs until a question is answered ([`StopRule`]).
 //!
 //! ```
 //! use std::path::Path;
@@ -35,15 +36,19 @@ mod error;
 mod interval;
 mod shard;
 mod spec;
+mod stop;
 mod summary;
 
 pub use campaign::Campaign;
 pub use dist::{Dist, Param};
 pub use engine::{RunRecord, execute};
 pub use error::ConfigError;
-pub use interval::{runs_to_show_zero, wilson95};
+pub use interval::{clopper_pearson, runs_to_show_zero, wilson95};
 pub use shard::{Shard, ShardError, ShardSource};
-pub use spec::{CampaignSpec, DetectorsSpec, UserDetectorSpec};
+pub use spec::{CampaignSpec, DetectorsSpec, StopSpec, UserDetectorSpec};
+pub use stop::{
+    DEFAULT_FIRST_LOOK, Decision, Look, Outcome, Question, STOP_INTERVAL_METHOD, StopRule, Tally,
+};
 pub use summary::{
     INTERVAL_METHOD, PERCENTILE_METHOD, ScoreFacts, Summary, SummaryRow, choose_threshold,
 };

@@ -33,6 +33,10 @@ pub struct CampaignSpec {
     pub detectors: DetectorsSpec,
     #[serde(default)]
     pub decision: DecisionSpec,
+    /// A stopping rule: run until a question about one detector's false-alarm probability is
+    /// answered, with `runs` the most (absent: a fixed run count).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<StopSpec>,
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -332,4 +336,27 @@ impl Default for DecisionSpec {
             t_grace_s: 1.0,
         }
     }
+}
+
+/// `[stop]`: the detector and threshold whose false-alarm probability is asked about, and
+/// exactly one question (`crate::stop`).
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StopSpec {
+    /// A detector the campaign scores.
+    pub detector: String,
+    /// A `gamma` of `decision.gammas`.
+    pub gamma: f64,
+    /// An `n_c` of `decision.confirmations`.
+    pub n_c: u32,
+    /// Stop once P(false alarm) is shown to be at most this, or to be above it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub false_alarm_target: Option<f64>,
+    /// Stop once the interval's width over the estimate is at most this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relative_width: Option<f64>,
+    /// Run count of the first look; looks follow at twice, four times, ... and at `runs`.
+    /// Default [`crate::stop::DEFAULT_FIRST_LOOK`] (the resolved campaign writes it out).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_look: Option<u64>,
 }
