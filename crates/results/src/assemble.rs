@@ -32,29 +32,41 @@ pub struct Part {
 }
 
 /// Copy `parts` (in run-id order, together covering `ids`) into `out`'s `runs.parquet` and
-/// `scores.parquet`, and write `summary.parquet` last, so that its presence means the folder
-/// is complete. Returns the summary.
+/// `scores.parquet` up to run `end` (excluded; `ids.end` for every run), and write
+/// `summary.parquet` last, so that its presence means the folder is complete. Returns the
+/// summary. A campaign that a stopping rule stopped at `end` has parts that may run past it
+/// (a merge's shards run their whole share): what lies past `end` is left out, and the
+/// result is that of a campaign of `end` runs.
 pub fn assemble(
     parts: &[Part],
     ids: Range<u64>,
+    end: u64,
     out: &Path,
     campaign: &Campaign,
     detectors: &[DetectorName],
     meta: &Metadata,
 ) -> Result<Vec<SummaryRow>> {
+    assert!(
+        ids.start < end && end <= ids.end,
+        "cut {end} outside {ids:?}"
+    );
     let mut summary = Summary::new(detectors, &campaign.grid);
     let mut diverged = HashSet::new();
 
     let mut runs_out = ParquetStream::create(&out.join("runs.parquet"), meta.clone())?;
     let mut next = ids.start;
-    for part in parts {
+    'parts: for part in parts {
         for piece in read_parquet_pieces(&part.runs, PIECE_ROWS)? {
+            if next == end {
+                break 'parts;
+            }
             let piece = ResultFile::from_table(piece?, &part.runs);
             let run_id = piece.u64s(&r::RUN_ID)?;
             let failed = piece.bools(&r::DIVERGED)?;
             let engaged = piece.f64s(&r::ENGAGED_S)?;
             let healthy = piece.f64s_full(&r::HEALTHY_TIME_S)?;
-            for (i, &id) in run_id.iter().enumerate() {
+            let keep = run_id.len().min((end - next) as usize);
+            for (i, &id) in run_id[..keep].iter().enumerate() {
                 if id != next {
                     return Err(ResultsError::parts(
                         &part.runs,
@@ -72,15 +84,16 @@ pub fn assemble(
                 }
                 summary.add_run(failed, engaged[i].is_some(), healthy[i]);
             }
-            runs_out.write(&piece.table)?;
+            let mut table = piece.table;
+            table.truncate(keep);
+            runs_out.write(&table)?;
         }
     }
-    if next != ids.end {
+    if next != end {
         return Err(ResultsError::parts(
             out,
             format!(
-                "the parts end at run {next}, but the campaign runs to {}; a part is missing",
-                ids.end
+                "the parts end at run {next}, but the campaign runs to {end}; a part is missing"
             ),
         ));
     }
@@ -96,6 +109,22 @@ pub fn assemble(
             let episodes = piece.u64s(&s::FA_EPISODES)?;
             let detected = piece.bools(&s::DETECTED)?;
             let latency = piece.f64s(&s::LATENCY_S)?;
+            // Scores come in run-id order: those past the cut are the piece's tail.
+            let keep = run_id
+                .iter()
+                .position(|&id| id >= end)
+                .unwrap_or(run_id.len());
+            if let Some(&late) = run_id[keep..].iter().find(|&&id| id < end) {
+                return Err(ResultsError::parts(
+                    &part.scores,
+                    format!(
+                        "{}: scores of run {late} after those of run {}; a part's scores are \
+                         out of run-id order",
+                        part.scores.display(),
+                        run_id[keep]
+                    ),
+                ));
+            }
             for i in 0..run_id.len() {
                 if !ids.contains(&run_id[i]) {
                     return Err(ResultsError::parts(
@@ -109,7 +138,7 @@ pub fn assemble(
                         ),
                     ));
                 }
-                if diverged.contains(&run_id[i]) {
+                if i >= keep || diverged.contains(&run_id[i]) {
                     continue;
                 }
                 let name = detector[i].as_deref().unwrap_or("");
@@ -138,7 +167,11 @@ pub fn assemble(
                     },
                 );
             }
-            scores_out.write(&piece.table)?;
+            if keep > 0 || run_id.is_empty() {
+                let mut table = piece.table;
+                table.truncate(keep);
+                scores_out.write(&table)?;
+            }
         }
     }
     runs_out.finish()?;

@@ -17,7 +17,7 @@
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-use eha_campaign::{Campaign, RunRecord, Shard, SummaryRow};
+use eha_campaign::{Campaign, Decision, RunRecord, Shard, StopRule, SummaryRow};
 use eha_sim::DetectorName;
 use eha_store::Metadata;
 
@@ -27,6 +27,7 @@ use crate::error::{Result, ResultsError};
 use crate::lock::FolderLock;
 use crate::read::read_summary;
 use crate::shards::shard_folders;
+use crate::stopping::{STOP_FILE, StopCounts, write_decision};
 use crate::tables;
 
 /// Result files a finished campaign folder holds; `summary.parquet` is written last.
@@ -176,9 +177,38 @@ impl CampaignFolder {
 
     /// Lay the saved chunks end to end into the folder's results (`summary.parquet` last).
     pub fn assemble(&self, campaign: &Campaign) -> Result<Vec<SummaryRow>> {
+        self.assemble_to(campaign, self.ids.end)
+    }
+
+    /// Read the saved chunks that continue `counts` (from its end, without a gap) and begin
+    /// before run `before`, for a stopping rule's looks.
+    pub fn read_counts(&self, rule: &StopRule, counts: &mut StopCounts, before: u64) -> Result<()> {
+        for r in self.saved_chunks()? {
+            if r.start == counts.end() && r.start < before {
+                let (runs, scores) = chunk_files(&self.chunks, r);
+                counts.read(&Part { runs, scores }, rule)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The results of a campaign its stopping rule stopped: `stop.toml` (the decision), then
+    /// the saved chunks' runs `0..decision.runs` laid end to end as [`CampaignFolder::assemble`]
+    /// lays a fixed-count campaign's, `summary.parquet` last.
+    pub fn assemble_decided(
+        &self,
+        campaign: &Campaign,
+        decision: &Decision,
+    ) -> Result<Vec<SummaryRow>> {
+        write_decision(&self.folder, decision)?;
+        self.assemble_to(campaign, decision.runs)
+    }
+
+    fn assemble_to(&self, campaign: &Campaign, end: u64) -> Result<Vec<SummaryRow>> {
         let parts: Vec<Part> = self
             .saved_chunks()?
             .into_iter()
+            .filter(|r| r.start < end)
             .map(|r| {
                 let (runs, scores) = chunk_files(&self.chunks, r);
                 Part { runs, scores }
@@ -187,6 +217,7 @@ impl CampaignFolder {
         assemble(
             &parts,
             self.ids.clone(),
+            end,
             &self.folder,
             campaign,
             &self.detectors,
@@ -297,7 +328,7 @@ fn clear(folder: &Path, shards: &[PathBuf]) -> Result<()> {
             _ => Ok(()),
         }
     };
-    for f in RESULTS.iter().chain(&["campaign.toml", CHUNKS]) {
+    for f in RESULTS.iter().chain(&["campaign.toml", STOP_FILE, CHUNKS]) {
         remove(&folder.join(f))?;
     }
     shards.iter().try_for_each(|s| remove(s))

@@ -60,6 +60,7 @@ mod lock;
 mod read;
 pub mod schema;
 mod shards;
+mod stopping;
 pub mod tables;
 
 pub use analysis::{Analysis, KindRow, TunedScore, spearman};
@@ -69,6 +70,7 @@ pub use folder::{CampaignFolder, Existing, Opened, RESULTS};
 pub use lock::FolderLock;
 pub use read::{ResultFile, read_summary};
 pub use shards::{Merged, holds_parts, merge_shards, results_folder, shard_folders};
+pub use stopping::{STOP_FILE, StopCounts, read_decision, write_decision};
 
 /// The test campaign and its records, shared by the unit tests of several modules.
 #[cfg(test)]

@@ -11,6 +11,7 @@ use crate::assemble::{Part, assemble};
 use crate::chunks::CHUNKS;
 use crate::error::{Result, ResultsError};
 use crate::lock::FolderLock;
+use crate::stopping::{STOP_FILE, StopCounts, write_decision};
 use crate::tables::{self, CAMPAIGN_KEY, SHARD_KEY};
 
 /// A merge that [`results_folder`] did.
@@ -205,9 +206,43 @@ pub fn merge_shards(dir: &Path) -> Result<u64> {
         })
         .collect();
     tables::write_campaign_copy(dir, &campaign, None)?;
+    // Shards do not stop on their own: each runs its whole share, and the merge finds the
+    // first look that decides, over all shards' runs in run-id order.
+    let end = match &campaign.stop {
+        Some(rule) => {
+            let mut counts = StopCounts::new();
+            for part in &parts {
+                counts.read(part, rule)?;
+            }
+            let decision = counts.decision(rule, campaign.runs).ok_or_else(|| {
+                ResultsError::folder(
+                    dir,
+                    format!(
+                        "{}: the shards hold runs 0..{}, not the campaign's 0..{}",
+                        dir.display(),
+                        counts.end(),
+                        campaign.runs
+                    ),
+                )
+            })?;
+            write_decision(dir, &decision)?;
+            decision.runs
+        }
+        None => {
+            let stale = dir.join(STOP_FILE);
+            std::fs::remove_file(&stale)
+                .or_else(|e| match e.kind() {
+                    std::io::ErrorKind::NotFound => Ok(()),
+                    _ => Err(e),
+                })
+                .map_err(ResultsError::io("remove", &stale))?;
+            campaign.runs
+        }
+    };
     assemble(
         &parts,
         0..campaign.runs,
+        end,
         dir,
         &campaign,
         &detectors,

@@ -3,7 +3,10 @@
 
 use std::path::Path;
 
-use eha_campaign::{Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, RunRecord, Shard, SummaryRow};
+use eha_campaign::{
+    Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, RunRecord, STOP_INTERVAL_METHOD, Shard,
+    SummaryRow,
+};
 use eha_plant::FaultKind;
 use eha_sim::{DetectorName, Score, Trace};
 use eha_store::{Metadata, Table};
@@ -25,15 +28,23 @@ pub const RUN_ID_KEY: &str = "eha_mc.run_id";
 /// Metadata key of a trace's alarm threshold.
 pub const ALARM_THRESHOLD_KEY: &str = "eha_mc.alarm_threshold";
 
-/// Key-value metadata of every result file: program version, methods, resolved campaign.
+/// Metadata key of a stopping rule's interval method (only a campaign with `[stop]`).
+pub const STOP_METHOD_KEY: &str = "eha_mc.stop_interval_method";
+
+/// Key-value metadata of every result file: program version, methods, resolved campaign;
+/// for a campaign with a stopping rule also the rule's interval method.
 pub fn metadata(campaign: &Campaign) -> Metadata {
-    vec![
+    let mut meta: Metadata = vec![
         (VERSION_KEY.into(), VERSION.into()),
         ("eha_mc.campaign".into(), campaign.name.clone()),
         ("eha_mc.interval_method".into(), INTERVAL_METHOD.into()),
         ("eha_mc.percentile_method".into(), PERCENTILE_METHOD.into()),
-        (CAMPAIGN_KEY.into(), campaign.resolved_toml()),
-    ]
+    ];
+    if campaign.stop.is_some() {
+        meta.push((STOP_METHOD_KEY.into(), STOP_INTERVAL_METHOD.into()));
+    }
+    meta.push((CAMPAIGN_KEY.into(), campaign.resolved_toml()));
+    meta
 }
 
 /// The metadata of a shard's files (or a whole campaign's, for `None`).

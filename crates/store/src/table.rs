@@ -52,6 +52,21 @@ impl ColumnData {
         }
     }
 
+    /// Keep the first `rows` rows (all of them when there are fewer).
+    pub fn truncate(&mut self, rows: usize) {
+        match self {
+            Self::F64(v) => v.truncate(rows),
+            Self::OptF64(v) => v.truncate(rows),
+            Self::Bool(v) => v.truncate(rows),
+            Self::OptBool(v) => v.truncate(rows),
+            Self::U32(v) => v.truncate(rows),
+            Self::U64(v) => v.truncate(rows),
+            Self::I64(v) => v.truncate(rows),
+            Self::Str(v) => v.truncate(rows),
+            Self::OptStr(v) => v.truncate(rows),
+        }
+    }
+
     /// Whether this kind can hold nulls.
     pub fn is_optional(&self) -> bool {
         matches!(self, Self::OptF64(_) | Self::OptBool(_) | Self::OptStr(_))
@@ -179,6 +194,13 @@ impl Table {
         self.columns.first().map_or(0, Column::len)
     }
 
+    /// Keep the first `rows` rows of every column (all of them when there are fewer).
+    pub fn truncate(&mut self, rows: usize) {
+        for column in &mut self.columns {
+            column.data.truncate(rows);
+        }
+    }
+
     pub fn column(&self, name: &str) -> Option<&Column> {
         self.columns.iter().find(|c| c.name == name)
     }
@@ -214,6 +236,24 @@ fn check_fits(existing: &[Column], column: &Column) -> Result<(), StoreError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn truncate_keeps_the_first_rows_of_every_column() {
+        let mut table = Table::from_columns(vec![
+            Column::u64("run_id", vec![0, 1, 2]),
+            Column::opt_str("why", vec![None, Some("x".into()), None]),
+        ])
+        .unwrap();
+        table.truncate(5);
+        assert_eq!(table.num_rows(), 3);
+        table.truncate(2);
+        assert_eq!(table.columns[0].data, ColumnData::U64(vec![0, 1]));
+        assert_eq!(
+            table.columns[1].data,
+            ColumnData::OptStr(vec![None, Some("x".into())])
+        );
+        table.validate().unwrap();
+    }
 
     #[test]
     fn push_rejects_a_shorter_column_and_names_it() {
