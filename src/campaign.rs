@@ -5,19 +5,28 @@
 //! [`CampaignFolder`]; this module adds what a terminal needs: the progress bar, the
 //! messages, and the signals.
 //!
+//! A campaign with a stopping rule (`[stop]`) runs look by look: the runs up to each look,
+//! then the look, judged from the chunks on disk (so a resumed campaign judges exactly what
+//! an uninterrupted one does), until one decides; its folder is then assembled as a
+//! fixed-count campaign of that many runs, with the decision in `stop.toml`. A shard of such
+//! a campaign runs its whole share; the merge decides.
+//!
 //! SIGINT (Ctrl-C) and SIGTERM (what Slurm and Kubernetes send before they kill) stop the
 //! campaign after the chunk in progress, which is written, and print how to resume; a second
 //! signal ends the process at once, which also leaves only whole files.
 
 use std::fmt;
+use std::ops::Range;
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use eha_campaign::{Campaign, Shard, ShardSource, SummaryRow, execute};
-use eha_results::{CampaignFolder, Existing, Opened};
+use eha_campaign::{
+    Campaign, Decision, Look, Outcome, Shard, ShardSource, StopRule, SummaryRow, execute,
+};
+use eha_results::{CampaignFolder, Existing, Opened, StopCounts};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// How the `campaign` command was asked to run (its command-line options).
@@ -104,6 +113,7 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
                 folder.display()
             );
             print_summary(&campaign, &rows);
+            print_decision_of(&folder)?;
             return Ok(());
         }
         Opened::Ready(folder) => folder,
@@ -127,56 +137,81 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
             folder.done().len()
         );
     }
-    let stop = stop_on_signals()?;
+    // A shard runs its whole share: the merge judges the looks over every shard's runs.
+    let rule = campaign.stop.as_ref().filter(|_| shard.is_none());
+    if let (Some(rule), Some(s)) = (&campaign.stop, shard) {
+        eprintln!(
+            "stopping rule on `{}`: shard {s} runs its whole share (shards do not stop on \
+             their own); merging the shards with `eha-mc summary {}` finds the run count it \
+             stops at",
+            rule.detector,
+            out.display()
+        );
+    }
+    let signalled = stop_on_signals()?;
     let progress = progress_bar(ids.end - ids.start);
     progress.set_position(saved_before);
     let started = Instant::now();
     let mut ran = 0u64;
-    let result = folder.missing().into_iter().try_for_each(|gap| {
-        execute(
-            &campaign,
-            &detectors,
-            gap,
-            opts.chunk_runs,
-            |chunk| -> Result<()> {
-                folder.write_chunk(chunk)?;
-                progress.inc(chunk.len() as u64);
-                ran += chunk.len() as u64;
-                if stop.load(Ordering::SeqCst) {
-                    return Err(Interrupted {
-                        saved: saved_before + ran,
-                        total: ids.end - ids.start,
-                        resume: resume_command.clone(),
+    let mut run = |gaps: Vec<Range<u64>>| -> Result<()> {
+        gaps.into_iter().try_for_each(|gap| {
+            execute(
+                &campaign,
+                &detectors,
+                gap,
+                opts.chunk_runs,
+                |chunk| -> Result<()> {
+                    folder.write_chunk(chunk)?;
+                    progress.inc(chunk.len() as u64);
+                    ran += chunk.len() as u64;
+                    if signalled.load(Ordering::SeqCst) {
+                        return Err(Interrupted {
+                            saved: saved_before + ran,
+                            total: ids.end - ids.start,
+                            resume: resume_command.clone(),
+                        }
+                        .into());
                     }
-                    .into());
-                }
-                Ok(())
-            },
-        )
-    });
+                    Ok(())
+                },
+            )
+        })
+    };
+    let result = match rule {
+        None => run(folder.missing()).map(|()| None),
+        Some(rule) => run_to_decision(&campaign, rule, &folder, &progress, &mut run),
+    };
     progress.finish_and_clear();
-    if let Err(err) = result {
-        let saved = saved_before + ran;
-        if saved == 0 && folder.created() {
-            // Nothing of value in a folder we made: leave no trace.
-            folder.discard();
+    let decision = match result {
+        Ok(decision) => decision,
+        Err(err) => {
+            let saved = saved_before + ran;
+            if saved == 0 && folder.created() {
+                // Nothing of value in a folder we made: leave no trace.
+                folder.discard();
+            }
+            if err.is::<Interrupted>() || saved == 0 {
+                return Err(err);
+            }
+            return Err(err.context(format!(
+                "{saved} of {} runs are saved in {}; once the cause is fixed, continue with \
+                 `{resume_command}`",
+                ids.end - ids.start,
+                chunks.display()
+            )));
         }
-        if err.is::<Interrupted>() || saved == 0 {
-            return Err(err);
-        }
-        return Err(err.context(format!(
-            "{saved} of {} runs are saved in {}; once the cause is fixed, continue with `{resume_command}`",
-            ids.end - ids.start,
-            chunks.display()
-        )));
-    }
+    };
 
     eprintln!(
         "assembling the results of {} chunks in {}",
         folder.saved_chunks()?.len(),
         folder.path().display()
     );
-    let rows = folder.assemble(&campaign).with_context(|| {
+    let assembled = match &decision {
+        None => folder.assemble(&campaign),
+        Some(decision) => folder.assemble_decided(&campaign, decision),
+    };
+    let rows = assembled.with_context(|| {
         format!(
             "every run is saved in {}, but assembling them failed; once the cause is \
              fixed, `{resume_command}` assembles them again",
@@ -193,6 +228,9 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     let wall = started.elapsed().as_secs_f64();
 
     print_summary(&campaign, &rows);
+    if let Some(decision) = &decision {
+        print_decision(decision, folder.path());
+    }
     let first = &rows[0];
     println!(
         "{} runs ({} diverged) in {wall:.1} s: {:.0} runs/s on {} threads; results in {}",
@@ -202,6 +240,104 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         rayon::current_num_threads(),
         folder.path().display()
     );
+    Ok(())
+}
+
+/// Run a campaign with a stopping rule look by look: the runs up to each look (those not
+/// saved yet), then the look, judged from the chunks on disk, until one decides or the last
+/// is made. Chunks end at the looks, so no run past the deciding look is made.
+fn run_to_decision(
+    campaign: &Campaign,
+    rule: &StopRule,
+    folder: &CampaignFolder,
+    progress: &ProgressBar,
+    run: &mut impl FnMut(Vec<Range<u64>>) -> Result<()>,
+) -> Result<Option<Decision>> {
+    let missing = folder.missing();
+    let looks = rule.looks(campaign.runs);
+    let mut counts = StopCounts::new();
+    let mut from = 0;
+    for &at in &looks {
+        let gaps = missing
+            .iter()
+            .map(|g| g.start.max(from)..g.end.min(at))
+            .filter(|g| g.start < g.end)
+            .collect();
+        run(gaps)?;
+        folder.read_counts(rule, &mut counts, at)?;
+        let made = rule.looks_made(campaign.runs, counts.end(), |n| counts.tally(n));
+        if let Some(look) = made.last() {
+            let verdict = match looks.get(made.len()) {
+                Some(next) if look.outcome == Outcome::Undecided => {
+                    format!("not decided, going on to {next} runs")
+                }
+                _ => look.outcome.to_string(),
+            };
+            progress.suspend(|| {
+                eprintln!(
+                    "look {} of {} at {} runs: {}: {verdict}",
+                    made.len(),
+                    looks.len(),
+                    look.runs,
+                    look_counts(look),
+                );
+            });
+        }
+        if let Some(decision) = rule.decision(campaign.runs, made) {
+            return Ok(Some(decision));
+        }
+        from = at;
+    }
+    unreachable!("the last look always decides")
+}
+
+/// A look's counts and interval, for a message.
+fn look_counts(look: &Look) -> String {
+    let interval = match (look.estimate, look.lo, look.hi) {
+        (Some(p), Some(lo), Some(hi)) => format!(", P = {p:.4} [{lo:.4}, {hi:.4}]"),
+        _ => String::new(),
+    };
+    format!(
+        "{} false alarms in {} counted runs{interval}",
+        look.false_alarms, look.counted
+    )
+}
+
+/// Print a stopping rule's decision (see [`eha_campaign::Decision`]).
+pub fn print_decision(d: &Decision, folder: &Path) {
+    let question = match d.question.as_str() {
+        "false_alarm_target" => format!("is P(false alarm) at most {}?", d.target),
+        _ => format!(
+            "is P(false alarm) known to a relative width of {}?",
+            d.target
+        ),
+    };
+    let looks: Vec<String> = d.planned_looks.iter().map(u64::to_string).collect();
+    println!(
+        "stopping rule on {} at gamma = {}, n_c = {}: {question} {} at {} runs ({}, {} diverged)",
+        d.detector,
+        d.gamma,
+        d.n_c,
+        d.outcome,
+        d.runs,
+        d.looks.last().map_or_else(String::new, look_counts),
+        d.diverged
+    );
+    println!(
+        "interval: {:.2} % Clopper-Pearson at each of the {} planned looks ({}), Bonferroni: 95 % \
+         over all of them; the decision is in {}",
+        d.confidence * 100.0,
+        d.planned_looks.len(),
+        looks.join(", "),
+        folder.join(eha_results::STOP_FILE).display()
+    );
+}
+
+/// Print the decision in `folder/stop.toml`, if it holds one.
+pub fn print_decision_of(folder: &Path) -> Result<()> {
+    if let Some(decision) = eha_results::read_decision(folder)? {
+        print_decision(&decision, folder);
+    }
     Ok(())
 }
 

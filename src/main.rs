@@ -157,7 +157,7 @@ fn summary(dir: &Path) -> Result<()> {
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
     let rows = eha_results::read_summary(&folder.join("summary.parquet"))?;
     campaign::print_summary(&campaign, &rows);
-    Ok(())
+    campaign::print_decision_of(&folder)
 }
 
 /// The folder of a campaign's results (see [`eha_results::results_folder`]), saying on stderr

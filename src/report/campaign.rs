@@ -85,7 +85,9 @@ fn header(page: &mut Page, analysis: &Analysis, regenerate: &str) {
          engaged, {} diverged (counted apart); {:.1} h of fault-free operation. Regenerate with \
          `{regenerate}`.
 ",
-        campaign.runs,
+        // The runs the results hold: a campaign its stopping rule stopped holds fewer than
+        // its `runs`, the most it would have run.
+        first.runs + first.diverged,
         campaign.spec.duration_s,
         campaign.plant.name(),
         campaign.seed,

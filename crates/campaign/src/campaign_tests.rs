@@ -428,3 +428,28 @@ fn auto_meets_the_tolerances_on_each_shipped_campaigns_first_runs() {
         }
     }
 }
+
+#[test]
+fn a_stop_table_resolves_with_its_first_look_and_reads_back() {
+    let plain = parse(PAPER).unwrap();
+    assert!(plain.stop.is_none());
+    assert!(
+        !plain.resolved_toml().contains("[stop]"),
+        "files without one keep their copy"
+    );
+    let text = paper_with(
+        "",
+        "[stop]\ndetector = \"fo\"\ngamma = 1.0\nn_c = 1\nrelative_width = 0.25",
+    );
+    let c = parse(&text).unwrap();
+    let rule = c.stop.clone().unwrap();
+    assert_eq!(rule.detector, "fo");
+    assert_eq!(rule.question, crate::Question::RelativeWidth(0.25));
+    assert_eq!(rule.first_look, crate::DEFAULT_FIRST_LOOK);
+    let copy = c.resolved_toml();
+    assert!(
+        copy.contains("[stop]") && copy.contains("first_look = 1000"),
+        "{copy}"
+    );
+    assert_eq!(parse(&copy).unwrap().stop, Some(rule));
+}

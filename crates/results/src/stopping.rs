@@ -158,3 +158,198 @@ pub fn read_decision(folder: &Path) -> Result<Option<Decision>> {
         .map(Some)
         .map_err(|why| ResultsError::folder(&path, format!("{}: {why}", path.display())))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::assemble::assemble;
+    use crate::chunks::chunk_files;
+    use crate::read::read_summary;
+    use crate::testing::{Fixture, campaign, fixture};
+    use eha_campaign::Question;
+    use eha_sim::DetectorName;
+    use eha_store::ColumnData;
+
+    /// The fixture's chunks as parts.
+    fn parts(chunks: &Path, ranges: &[std::ops::Range<u64>]) -> Vec<Part> {
+        ranges
+            .iter()
+            .map(|r| {
+                let (runs, scores) = chunk_files(chunks, r.clone());
+                Part { runs, scores }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn counts_are_the_summarys_runs_and_false_alarms_at_every_cut_with_a_diverged_run() {
+        let ranges = [0..4, 4..8, 8..12, 12..16];
+        let Fixture {
+            dir,
+            chunks,
+            expected,
+        } = fixture(&ranges);
+        let c = campaign();
+        // The rule's threshold: the first score with a false alarm; its run is made to have
+        // diverged, so counting it would show.
+        let (scores, _) = eha_store::read_parquet(&chunk_files(&chunks, 4..8).1).unwrap();
+        let file = ResultFile::from_table(scores, Path::new("scores"));
+        let alarms = file.bools(&s::FALSE_ALARM).unwrap();
+        let i = alarms
+            .iter()
+            .position(|&a| a == Some(true))
+            .expect("the fixture has false alarms in runs 4..8");
+        let run = file.u64s(&s::RUN_ID).unwrap()[i];
+        let rule = StopRule {
+            detector: DetectorName::new(file.strs(&s::DETECTOR).unwrap()[i].as_deref().unwrap())
+                .unwrap(),
+            gamma: file.f64s_full(&s::GAMMA).unwrap()[i],
+            n_c: file.u64s(&s::N_C).unwrap()[i] as u32,
+            question: Question::FalseAlarmTarget(0.5),
+            first_look: 4,
+        };
+        let runs_file = chunk_files(&chunks, 4..8).0;
+        let (mut table, meta) = eha_store::read_parquet(&runs_file).unwrap();
+        let diverged = table
+            .columns
+            .iter_mut()
+            .find(|c| c.name == "diverged")
+            .unwrap();
+        let ColumnData::Bool(flags) = &mut diverged.data else {
+            panic!("diverged is bool")
+        };
+        flags[(run - 4) as usize] = true;
+        eha_store::write_parquet(&runs_file, &table, &meta).unwrap();
+
+        let all = parts(&chunks, &ranges);
+        let mut counts = StopCounts::new();
+        for part in &all {
+            counts.read(part, &rule).unwrap();
+        }
+        assert_eq!(counts.end(), 16);
+        let detectors = c.detectors().unwrap().names();
+        let mut seen_alarms = 0;
+        // Cuts inside chunks and at their ends.
+        for end in [3, 6, 8, 11, 16] {
+            let out = dir.path().join(format!("cut{end}"));
+            std::fs::create_dir(&out).unwrap();
+            assemble(&all, 0..16, end, &out, &c, &detectors, &expected.metadata).unwrap();
+            let rows = read_summary(&out.join("summary.parquet")).unwrap();
+            let row = rows
+                .iter()
+                .find(|r| {
+                    r.detector == rule.detector
+                        && r.gamma.to_bits() == rule.gamma.to_bits()
+                        && r.n_c == rule.n_c
+                })
+                .unwrap();
+            let tally = counts.tally(end);
+            assert_eq!(
+                (tally.runs, tally.counted, tally.false_alarms),
+                (end, row.runs, row.fa_runs),
+                "cut at {end}"
+            );
+            assert_eq!(row.runs + row.diverged, end);
+            seen_alarms = seen_alarms.max(row.fa_runs);
+            // The cut gives the files of a campaign of `end` runs.
+            let (a, b) = (0..end, end..16);
+            let fresh = fixture(&[a, b]);
+            let alone = dir.path().join(format!("alone{end}"));
+            std::fs::create_dir(&alone).unwrap();
+            let mut first = parts(&fresh.chunks, &[0..end]);
+            // Runs file with the same diverged run, so both sides hold the same rows.
+            if end > run {
+                let (t, m) = eha_store::read_parquet(&first[0].runs).unwrap();
+                let mut t = t;
+                let ColumnData::Bool(flags) = &mut t
+                    .columns
+                    .iter_mut()
+                    .find(|c| c.name == "diverged")
+                    .unwrap()
+                    .data
+                else {
+                    panic!()
+                };
+                flags[run as usize] = true;
+                let edited = dir.path().join(format!("edited{end}.parquet"));
+                eha_store::write_parquet(&edited, &t, &m).unwrap();
+                first[0].runs = edited;
+            }
+            assemble(
+                &first,
+                0..end,
+                end,
+                &alone,
+                &c,
+                &detectors,
+                &expected.metadata,
+            )
+            .unwrap();
+            for file in crate::folder::RESULTS {
+                let read = |d: &Path| eha_store::read_parquet(&d.join(file)).unwrap();
+                assert_eq!(read(&out), read(&alone), "{file} cut at {end}");
+            }
+        }
+        assert!(
+            seen_alarms > 0,
+            "some counted false alarm at the rule's threshold"
+        );
+        let d = counts.decision(&rule, 16).unwrap();
+        assert_eq!(d.runs, d.looks.last().unwrap().runs);
+        assert_eq!(d.diverged, u64::from(d.runs > run), "run {run} diverged");
+        assert_eq!(d.counted + d.diverged, d.runs);
+    }
+
+    #[test]
+    fn a_part_that_does_not_continue_the_counts_or_lacks_the_rules_scores_is_refused() {
+        // `_dir` keeps the folder until the end of the test.
+        let Fixture {
+            dir: _dir, chunks, ..
+        } = fixture(&[0..4, 4..8]);
+        let rule = |gamma: f64| StopRule {
+            detector: DetectorName::new("pi").unwrap(),
+            gamma,
+            n_c: 1,
+            question: Question::FalseAlarmTarget(0.5),
+            first_look: 4,
+        };
+        let mut counts = StopCounts::new();
+        let err = counts
+            .read(&parts(&chunks, &[4..8])[0], &rule(1.0))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("run 4 where run 0 was expected"), "{err}");
+        let mut counts = StopCounts::new();
+        let err = counts
+            .read(&parts(&chunks, &[0..4])[0], &rule(3.0))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("has 0 scores of `pi` at gamma = 3"), "{err}");
+    }
+
+    #[test]
+    fn the_decision_reads_back_from_stop_toml() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(read_decision(dir.path()).unwrap(), None);
+        let rule = StopRule {
+            detector: DetectorName::new("pi").unwrap(),
+            gamma: 1.0,
+            n_c: 1,
+            question: Question::RelativeWidth(0.5),
+            first_look: 4,
+        };
+        let tally = |runs| Tally {
+            runs,
+            counted: runs - 1,
+            false_alarms: runs / 2,
+        };
+        let d = rule
+            .decision(64, rule.looks_made(64, 64, tally))
+            .expect("the last look is reached");
+        write_decision(dir.path(), &d).unwrap();
+        assert_eq!(read_decision(dir.path()).unwrap(), Some(d));
+        std::fs::write(dir.path().join(STOP_FILE), "outcome = 3").unwrap();
+        let err = read_decision(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("stop.toml"), "{err}");
+    }
+}
