@@ -160,6 +160,7 @@ pub fn read_decision(folder: &Path) -> Result<Option<Decision>> {
 }
 
 #[cfg(test)]
+#[allow(clippy::single_range_in_vec_init)] // lists of ranges, some of one
 mod tests {
     use super::*;
     use crate::assemble::assemble;
