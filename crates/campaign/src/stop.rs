@@ -398,6 +398,46 @@ mod tests {
         }
     }
 
+    /// The share of `sequences` simulated campaigns (Bernoulli runs of known probability
+    /// `p`, seeded) in which some look's interval at `confidence` misses `p`.
+    fn share_missed(r: &StopRule, runs: u64, p: f64, confidence: f64, sequences: u64) -> f64 {
+        use rand::{RngExt, SeedableRng};
+        let looks = r.looks(runs);
+        let mut missed = 0;
+        for seq in 0..sequences {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seq);
+            let (mut n, mut k) = (0, 0);
+            let mut miss = false;
+            for &at in &looks {
+                while n < at {
+                    k += u64::from(rng.random_bool(p));
+                    n += 1;
+                }
+                let (_, lo, hi) = clopper_pearson(k, n, confidence).unwrap();
+                miss |= p < lo || p > hi;
+            }
+            missed += u64::from(miss);
+        }
+        missed as f64 / sequences as f64
+    }
+
+    #[test]
+    fn the_looks_hold_together_at_95_percent_where_plain_95_percent_looks_do_not() {
+        // A known answer: runs that false-alarm with probability 1 %, looked at 7 times
+        // (100 to 6 400 runs). The Bonferroni-corrected intervals miss p at some look in at
+        // most 5 % of campaigns (Clopper-Pearson is conservative: fewer); plain 95 %
+        // intervals at every look miss it more often, which is why the correction is there.
+        let r = rule(Question::FalseAlarmTarget(0.01), 100);
+        let (runs, p, sequences) = (6400, 0.01, 4000);
+        assert_eq!(r.looks(runs).len(), 7);
+        // Three binomial standard errors of a 5 % share over `sequences`.
+        let margin = 3.0 * (0.05f64 * 0.95 / sequences as f64).sqrt();
+        let corrected = share_missed(&r, runs, p, r.confidence(runs), sequences);
+        let plain = share_missed(&r, runs, p, 0.95, sequences);
+        assert!(corrected <= 0.05 + margin, "corrected: {corrected}");
+        assert!(plain > 0.05 + margin, "plain: {plain}");
+    }
+
     #[test]
     fn looks_double_from_the_first_and_end_at_the_maximum() {
         let r = rule(Question::FalseAlarmTarget(0.01), 1000);
