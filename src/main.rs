@@ -61,6 +61,10 @@ enum Command {
         /// False-alarm target for the tuned thresholds of a campaign report.
         #[arg(long, default_value_t = 0.01)]
         max_false_alarm: f64,
+        /// An output folder of `eha-mc rare` whose estimate a campaign report draws beside
+        /// the plain ones (fa_reach.svg); repeat for several.
+        #[arg(long, value_name = "RARE_DIR")]
+        rare: Vec<PathBuf>,
     },
     /// Estimate a false-alarm probability per fault-free run far below plain Monte Carlo's
     /// reach: importance sampling with a cross-entropy-adapted proposal.
@@ -183,7 +187,8 @@ fn try_main(cli: Cli) -> Result<()> {
             dir,
             out,
             max_false_alarm,
-        } => report::report(&dir, out.as_deref(), max_false_alarm),
+            rare,
+        } => report::report(&dir, out.as_deref(), max_false_alarm, &rare),
     }
 }
 
@@ -195,7 +200,7 @@ fn summary(dir: &Path) -> Result<()> {
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
     let rows = eha_results::read_summary(&folder.join("summary.parquet"))?;
     campaign::print_summary(&campaign, &rows);
-    Ok(())
+    campaign::print_decision_of(&folder)
 }
 
 /// The folder of a campaign's results (see [`eha_results::results_folder`]), saying on stderr

@@ -33,7 +33,7 @@ const FILES: [&str; 4] = [
 /// The `rare` command's options.
 #[derive(clap::Args)]
 pub struct Options {
-    /// The detector, by the name the results use (`pi`, `fo`).
+    /// The detector, by the name the results use (a built-in such as `pi`, or a user detector).
     #[arg(long)]
     pub detector: String,
     /// The threshold: a false alarm is `|F_hat| > gamma * bound` confirmed over n_c samples.
@@ -262,7 +262,7 @@ fn print(
          hits",
         e.ess, e.runs, e.hit_ess, e.hits
     );
-    if e.hits > 0 && e.hit_ess < 30.0 {
+    if e.hits > 0 && e.hit_ess < eha_rare::ce::HIT_ESS_WARNING {
         println!(
             "warning: the hits' effective sample size is {:.1}: a few heavy weights carry the \
              estimate and its interval is likely too narrow; rerun with more --runs-per-level \
@@ -386,7 +386,8 @@ fn plain_estimate(dir: &Path, problem: &FalseAlarm) -> Result<Plain> {
 }
 
 fn print_plain(plain: &Plain, outcome: &Outcome<RunFacts>) {
-    let (lo, hi) = eha_rare::clopper_pearson95(plain.hits, plain.runs);
+    let (_, lo, hi) = eha_campaign::clopper_pearson(plain.hits, plain.runs, 0.95)
+        .expect("a plain campaign with counted runs");
     let p = plain.hits as f64 / plain.runs as f64;
     println!(
         "plain Monte Carlo ({}): {} of {} fault-free runs false-alarm: {p:.4e} \

@@ -1,12 +1,13 @@
 //! The report of a campaign: trade-off figures, headline numbers and what drives false alarms,
 //! drawn from eha-results' [`Analysis`] of its folder.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use eha_campaign::{INTERVAL_METHOD, PERCENTILE_METHOD, SummaryRow};
 use eha_report::{Band, Bar, Marker, Plot, Series, bar_plot, histogram, line_plot};
 use eha_results::Analysis;
+use eha_results::rare::RareSummary;
 use eha_results::schema::runs::SAMPLED;
 use eha_sim::DetectorName;
 
@@ -33,8 +34,15 @@ fn latency_colors(d: usize) -> [usize; 3] {
 /// Each detector with its threshold of one kind (tuned, or the paper's), if it has one.
 type Picked<'a> = [(DetectorName, Option<&'a SummaryRow>)];
 
-pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> Result<String> {
+pub fn write(
+    dir: &Path,
+    out: &Path,
+    max_false_alarm: f64,
+    rare: &[(PathBuf, RareSummary)],
+    regenerate: &str,
+) -> Result<String> {
     let analysis = Analysis::of(dir, max_false_alarm)?;
+    let rare = rare_estimates(&analysis, rare)?;
     let (tuned, paper) = (
         pick(&analysis.detectors, &analysis.tuned),
         pick(&analysis.detectors, &analysis.paper),
@@ -48,7 +56,7 @@ pub fn write(dir: &Path, out: &Path, max_false_alarm: f64, regenerate: &str) -> 
     detectors_table(&mut page, &analysis)?;
     by_fault_kind(&mut page, &analysis);
     curve_figures(&mut page, out, &analysis, &paper)?;
-    false_alarm_reach_figure(&mut page, out, &analysis, &[])?;
+    false_alarm_reach_figure(&mut page, out, &analysis, &rare)?;
     latency_histogram(&mut page, out, &analysis, &tuned)?;
     drivers_figure(&mut page, out, &analysis)?;
     page.line("## Settings\n");
@@ -86,7 +94,9 @@ fn header(page: &mut Page, analysis: &Analysis, regenerate: &str) {
          engaged, {} diverged (counted apart); {:.1} h of fault-free operation. Regenerate with \
          `{regenerate}`.
 ",
-        campaign.runs,
+        // The runs the results hold: a campaign its stopping rule stopped holds fewer than
+        // its `runs`, the most it would have run.
+        first.runs + first.diverged,
         campaign.spec.duration_s,
         campaign.plant.name(),
         campaign.seed,
@@ -153,10 +163,56 @@ fn headline(page: &mut Page, tuned: &Picked, paper: &Picked, max_false_alarm: f6
 /// A rare-event estimate of P(false alarm) at one threshold, drawn beside the plain ones.
 pub struct RareEstimate {
     pub detector: DetectorName,
-    pub gamma: f64,
-    pub n_c: u32,
-    /// `(estimate, low, high)`, the 95 % interval.
-    pub interval: Interval,
+    /// The folder it was read from, for the caption.
+    pub dir: PathBuf,
+    pub summary: RareSummary,
+}
+
+/// The factor on gamma at which a rare-event estimate is drawn, so that it stands beside a
+/// plain estimate at the same gamma instead of on it.
+const RARE_OFFSET: f64 = 1.015;
+
+/// The estimates of `rare` the figure can draw: each of a detector the campaign scores, at
+/// the `n_c` the figure shows; any other is refused, naming its folder.
+fn rare_estimates(
+    analysis: &Analysis,
+    rare: &[(PathBuf, RareSummary)],
+) -> Result<Vec<RareEstimate>> {
+    let n_c = analysis.campaign.grid.confirmations[0];
+    rare.iter()
+        .map(|(dir, summary)| {
+            let Some(det) = analysis
+                .detectors
+                .iter()
+                .find(|d| d.as_str() == summary.detector)
+            else {
+                anyhow::bail!(
+                    "--rare {}: its detector `{}` is not one of this campaign's ({})",
+                    dir.display(),
+                    summary.detector,
+                    analysis
+                        .detectors
+                        .iter()
+                        .map(|d| d.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+            };
+            if summary.n_c != n_c {
+                anyhow::bail!(
+                    "--rare {}: an estimate at n_c = {}, but the report draws P(false alarm) \
+                     at n_c = {n_c} (the campaign's first confirmation count)",
+                    dir.display(),
+                    summary.n_c
+                );
+            }
+            Ok(RareEstimate {
+                detector: det.clone(),
+                dir: dir.clone(),
+                summary: summary.clone(),
+            })
+        })
+        .collect()
 }
 
 /// P(false alarm) against gamma on a log axis, down to what the runs can show: each plain
@@ -176,7 +232,9 @@ fn false_alarm_reach_figure(
     };
     let lowest_rare = rare
         .iter()
-        .map(|r| r.interval.1)
+        .filter(|r| r.summary.reached)
+        .filter_map(|r| r.summary.interval)
+        .map(|(lo, hi)| if lo > 0.0 { lo } else { hi })
         .filter(|v| *v > 0.0)
         .fold(f64::INFINITY, f64::min);
     let floor = (reach / 10.0).min(lowest_rare / 3.0);
@@ -204,20 +262,26 @@ fn false_alarm_reach_figure(
         });
         for (i, r) in rare
             .iter()
-            .filter(|r| r.detector == *det && r.n_c == n_c)
+            .filter(|r| r.detector == *det && r.summary.reached)
+            .filter_map(|r| Some((r.summary.gamma, r.summary.p, r.summary.interval?)))
             .enumerate()
         {
-            let (p, lo, hi) = r.interval;
+            let (gamma, p, (lo, hi)) = r;
             series.push(Series {
                 markers: true,
                 ..Series::line(
                     if i == 0 {
-                        format!("{}, rare-event estimate", label(det))
+                        format!("{}, rare-event estimate (per fault-free run)", label(det))
                     } else {
                         String::new()
                     },
-                    vec![(r.gamma, lo.max(floor)), (r.gamma, p), (r.gamma, hi)],
-                    d,
+                    // Drawn 1.5 % right of its gamma, beside a plain estimate at the same one.
+                    {
+                        let at = gamma * RARE_OFFSET;
+                        vec![(at, lo.max(floor)), (at, p.max(floor)), (at, hi)]
+                    },
+                    // The detector's colour family, a lighter shade than its plain curve.
+                    latency_colors(d)[1],
                 )
             });
         }
@@ -237,7 +301,7 @@ fn false_alarm_reach_figure(
         x_log: true,
         y_log: true,
         y_range: Some((floor, 1.0)),
-        legend: eha_report::LegendPosition::LowerLeft,
+        legend: eha_report::LegendPosition::UpperRight,
         ..Plot::new(
             "False alarms, down to the estimators' reach",
             "gamma (multiple of the bound K_MAX |y| + F_0MAX)",
@@ -249,7 +313,15 @@ fn false_alarm_reach_figure(
     let rare_note = if rare.is_empty() {
         " No rare-event estimate was given (`report --rare DIR`, from `eha-mc rare`).".to_owned()
     } else {
-        " Rare-event estimates: a point and its 95 % interval as a vertical bar.".to_owned()
+        let mut note = " Rare-event estimates (`eha-mc rare`, cross-entropy importance \
+            sampling, normal 95 % interval as a vertical bar, drawn just right of its gamma) are **per \
+            fault-free run**, where \
+            the plain ones are per run of the fault mix:"
+            .to_owned();
+        for r in rare {
+            note.push_str(&rare_caption(r, &analysis.campaign.spec.name));
+        }
+        note
     };
     page.figure(
         file,
@@ -261,6 +333,43 @@ fn false_alarm_reach_figure(
         ),
     );
     Ok(())
+}
+
+/// One rare-event estimate as the figure's caption states it, with what it warns of.
+fn rare_caption(r: &RareEstimate, campaign: &str) -> String {
+    let s = &r.summary;
+    let estimate = match s.interval {
+        Some((lo, hi)) => format!("P = {:.3e} [{lo:.3e}, {hi:.3e}]", s.p),
+        None => "no final-stage run false-alarmed: no interval, not drawn".to_owned(),
+    };
+    let mut warnings = Vec::new();
+    if !s.reached {
+        warnings.push("its levels stalled below gamma, so it is not drawn".to_owned());
+    }
+    if s.interval.is_some() && s.hit_ess < eha_rare::ce::HIT_ESS_WARNING {
+        warnings.push(format!(
+            "hit_ess {:.1}, below {}: the interval is not to be trusted",
+            s.hit_ess,
+            eha_rare::ce::HIT_ESS_WARNING
+        ));
+    }
+    let of_box = if s.campaign == campaign {
+        String::new()
+    } else {
+        format!(" of campaign `{}`'s box", s.campaign)
+    };
+    format!(
+        " `{}` at gamma = {}: {estimate}, {} runs{of_box} (`{}`){}.",
+        s.detector,
+        s.gamma,
+        s.total_runs,
+        r.dir.display(),
+        if warnings.is_empty() {
+            String::new()
+        } else {
+            format!("; **warned**: {}", warnings.join(", "))
+        }
+    )
 }
 
 /// What each detector is: its order, memory, noise gain and how far it is from the eq. 10
@@ -466,6 +575,15 @@ fn curve_figures(page: &mut Page, out: &Path, analysis: &Analysis, paper: &Picke
         ),
     ];
     for (file, caption, plot) in &figures {
+        // A campaign without fault runs (rare-validation.toml) has no missed detections or
+        // latencies: the page says so instead of drawing an empty figure.
+        if plot.series.iter().all(|s| s.points.is_empty()) {
+            page.line(format!(
+                "*No `{file}`: nothing to draw (no fault engaged in any run, or none was \
+                 detected).*\n"
+            ));
+            continue;
+        }
         line_plot(&out.join(file), plot).with_context(|| format!("drawing {file}"))?;
         page.figure(file, caption);
     }

@@ -64,6 +64,11 @@ use rayon::prelude::*;
 use crate::RareError;
 
 /// The interval method, as the outputs name it.
+/// Below this effective sample size of the hits' weights an estimate is warned of: a few
+/// heavy weights carry it, and the sample variance its interval rests on is itself badly
+/// estimated, usually too small (docs/rare.md: at 1.3 one run carried 87 % of an estimate).
+pub const HIT_ESS_WARNING: f64 = 30.0;
+
 pub const INTERVAL_METHOD: &str = "normal (CLT) 95 % interval on the importance-sampling mean, \
      sample variance of the weighted indicators, floored at 0; none without a hit";
 

@@ -62,6 +62,7 @@ pub mod rare;
 mod read;
 pub mod schema;
 mod shards;
+mod stopping;
 pub mod tables;
 
 pub use analysis::{Analysis, KindRow, TunedScore, spearman};
@@ -71,6 +72,7 @@ pub use folder::{CampaignFolder, Existing, Opened, RESULTS};
 pub use lock::FolderLock;
 pub use read::{ResultFile, read_summary};
 pub use shards::{Merged, holds_parts, merge_shards, results_folder, shard_folders};
+pub use stopping::{STOP_FILE, StopCounts, read_decision, write_decision};
 
 /// The test campaign and its records, shared by the unit tests of several modules.
 #[cfg(test)]

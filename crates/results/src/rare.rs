@@ -249,3 +249,61 @@ mod tests {
         summary.validate().unwrap();
     }
 }
+
+/// A rare-event estimate read back from a folder of `eha-mc rare`, as a report draws it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RareSummary {
+    pub detector: String,
+    pub gamma: f64,
+    pub n_c: u32,
+    /// P(false alarm) per fault-free run.
+    pub p: f64,
+    /// Its 95 % interval; `None` without a hit.
+    pub interval: Option<(f64, f64)>,
+    pub hit_ess: f64,
+    pub reached: bool,
+    pub total_runs: u64,
+    /// The campaign's name (footer `eha_mc.campaign`), to say which box it is of.
+    pub campaign: String,
+}
+
+/// Read `DIR/rare_summary.parquet`.
+pub fn read_rare_summary(dir: &std::path::Path) -> crate::error::Result<RareSummary> {
+    let path = dir.join("rare_summary.parquet");
+    if !path.exists() {
+        return Err(crate::ResultsError::Folder {
+            folder: dir.to_owned(),
+            message: format!(
+                "{} holds no rare_summary.parquet: give the output folder of `eha-mc rare`",
+                dir.display()
+            ),
+        });
+    }
+    let file = crate::ResultFile::read(&path)?;
+    let one = |name: &str, n: usize| {
+        if n == 1 {
+            Ok(())
+        } else {
+            Err(crate::ResultsError::Column {
+                file: path.display().to_string(),
+                column: name.to_owned(),
+                problem: format!("{n} rows, not the one row of an estimate"),
+            })
+        }
+    };
+    let detector = file.strs(&c::DETECTOR)?;
+    one(c::DETECTOR.name(), detector.len())?;
+    let first = |v: Vec<Option<f64>>| v[0];
+    let (lo, hi) = (first(file.f64s(&c::LO)?), first(file.f64s(&c::HI)?));
+    Ok(RareSummary {
+        detector: detector[0].clone().unwrap_or_default(),
+        gamma: file.f64s_full(&c::GAMMA)?[0],
+        n_c: file.u64s(&c::N_C)?[0] as u32,
+        p: file.f64s_full(&c::P)?[0],
+        interval: lo.zip(hi),
+        hit_ess: file.f64s_full(&c::HIT_ESS)?[0],
+        reached: file.bools(&c::REACHED)?[0].unwrap_or(false),
+        total_runs: file.u64s(&c::TOTAL_RUNS)?[0],
+        campaign: file.meta("eha_mc.campaign").unwrap_or("").to_owned(),
+    })
+}
