@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
 # Regenerate the committed reports: reports/paper (the paper's run) and reports/robustness
-# (the shipped robustness campaign, about a minute on 2 cores). Results go to out/ (ignored).
+# (the shipped robustness campaign, with a rare-event estimate at the recommended threshold;
+# about four minutes on 2 cores). Results go to out/ (ignored).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 run() { cargo run --release --quiet -- "$@"; }
 run simulate campaigns/paper.toml --out out/paper
 run report out/paper --out reports/paper
 run campaign campaigns/robustness.toml --out out/robustness --force
-run report out/robustness --out reports/robustness --max-false-alarm 0.01
+run rare campaigns/robustness.toml --detector eq10_reduced --gamma 1 --runs-per-level 1000 \
+    --final-runs 10000 --seed 11 --out out/robustness-rare-eq10r --force
+run report out/robustness --out reports/robustness --max-false-alarm 0.01 \
+    --rare out/robustness-rare-eq10r

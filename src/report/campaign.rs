@@ -31,6 +31,15 @@ fn latency_colors(d: usize) -> [usize; 3] {
     }
 }
 
+/// The colour of a detector's rare-event estimates: a lighter shade of its curve's for the
+/// first two detectors, black for the others (whose palette has no second shade).
+fn rare_color(d: usize) -> usize {
+    match d {
+        0 | 1 => latency_colors(d)[1],
+        _ => 7,
+    }
+}
+
 /// Each detector with its threshold of one kind (tuned, or the paper's), if it has one.
 type Picked<'a> = [(DetectorName, Option<&'a SummaryRow>)];
 
@@ -280,8 +289,7 @@ fn false_alarm_reach_figure(
                         let at = gamma * RARE_OFFSET;
                         vec![(at, lo.max(floor)), (at, p.max(floor)), (at, hi)]
                     },
-                    // The detector's colour family, a lighter shade than its plain curve.
-                    latency_colors(d)[1],
+                    rare_color(d),
                 )
             });
         }
