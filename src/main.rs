@@ -12,6 +12,7 @@ mod rare;
 mod report;
 mod simulate;
 mod tune;
+mod worst;
 
 #[derive(Parser)]
 #[command(name = "eha-mc", version, about, propagate_version = true)]
@@ -73,6 +74,19 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         opts: rare::Options,
+    },
+    /// Search a campaign's box for the scenario that maximises a detector's fault-free peak
+    /// ratio (or its detection latency for a fault kind), and write it so that `simulate`
+    /// replays it.
+    WorstCase {
+        /// Campaign file: the box searched is the support of its randomised quantities.
+        campaign: PathBuf,
+        /// Output folder; receives worst_history.parquet, worst.toml (the worst case as a
+        /// one-run campaign) and campaign.toml.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        opts: worst::Options,
     },
     /// Pick, per detector, the smallest threshold that meets a false-alarm target.
     Tune {
@@ -166,6 +180,11 @@ fn try_main(cli: Cli) -> Result<()> {
             out,
             opts,
         } => rare::rare(&campaign, &out, &opts),
+        Command::WorstCase {
+            campaign,
+            out,
+            opts,
+        } => worst::worst_case(&campaign, &out, &opts),
         Command::Summary { dir } => summary(&dir),
         Command::Tune {
             dir,

@@ -14,6 +14,7 @@
 //!   shards first after checking that they belong together.
 //! - [`Analysis`]: what a campaign report says, as data.
 //! - [`rare`]: the tables of a rare-event estimate (`eha-mc rare`).
+//! - [`worst`]: the table of a worst-case search (`eha-mc worst-case`).
 //!
 //! Parquet is eha-store's business: no polars type appears here.
 //!
@@ -63,6 +64,7 @@ mod read;
 pub mod schema;
 mod shards;
 pub mod tables;
+pub mod worst;
 
 pub use analysis::{Analysis, KindRow, TunedScore, spearman};
 pub use assemble::{Part, assemble};

@@ -325,6 +325,8 @@ impl PerQuantity {
     }
 }
 
+pub mod worst;
+
 /// The files of `eha-mc rare`: `rare_runs.parquet` (one row per run), `rare_levels.parquet`
 /// (one row per stage, with the proposal its runs were drawn from) and `rare_summary.parquet`
 /// (one row: the estimate).
@@ -653,6 +655,7 @@ mod tests {
             ),
             rare_levels_columns(&["truth.b", "load.f_0"]),
             rare_summary_columns(&["truth.b", "load.f_0"]),
+            worst::history_columns(&["truth.b", "load.f_0", "fault.jam.lock"]),
         ] {
             let mut names: Vec<&str> = list.iter().map(ColumnSpec::name).collect();
             let n = names.len();
