@@ -22,6 +22,8 @@ use eha_campaign::{Campaign, CampaignSpec, Dist, Param};
 use eha_plant::{Fault, FaultKind};
 use eha_sim::{BATCH, Detectors, Grid, Scenario, run_batch};
 use rayon::prelude::*;
+#[cfg(test)]
+use std::path::Path;
 
 use crate::space::{Axis, Domain, Quantity};
 use crate::{Objective, WorstError};
@@ -347,5 +349,218 @@ fn fix(spec: &mut CampaignSpec, key: &str, value: f64) {
         "fault.friction.multiplier" => spec.fault.friction.multiplier = p,
         "fault.force.force" => spec.fault.force.force = p,
         _ => unreachable!("no campaign quantity is drawn under {key}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Settings, search};
+
+    /// Short reduced-plant runs over a box of every kind of axis, with every fault kind.
+    const SMALL: &str = r#"
+        name = "small"
+        seed = 11
+        runs = 10
+        duration_s = 3.0
+        [simulation]
+        plant = "reduced"
+        [load]
+        f_0 = { dist = "uniform", min = -60.0, max = 60.0 }
+        [command]
+        amplitude = { dist = "uniform", min = 0.05, max = 0.2 }
+        period = { dist = "choice", values = [1.0, 2.0] }
+        [sensor]
+        sigma_y = { dist = "log_uniform", min = 1e-5, max = 1e-4 }
+        [truth]
+        m = { dist = "normal", mean = 100.0, sd = 5.0, min = 80.0 }
+        [fault]
+        onset_s = { dist = "uniform", min = 0.5, max = 2.0 }
+        duration_s = 0.5
+        [fault.mix]
+        none = 1.0
+        jam = 1.0
+        friction = 0.0
+        force = 1.0
+        [fault.jam]
+        lock_at_onset = 0.5
+        position = { dist = "uniform", min = 0.02, max = 0.15 }
+        vibration = { dist = "uniform", min = 0.0, max = 0.015 }
+        [decision]
+        gammas = [1.0, 2.0]
+    "#;
+
+    fn campaign() -> Campaign {
+        Campaign::parse(SMALL, Path::new("small.toml")).unwrap()
+    }
+
+    fn small_search(problem: &WorstCase) -> crate::Outcome<RunFacts> {
+        let settings = Settings {
+            evaluations: 60,
+            particles: 20,
+            seed: 3,
+        };
+        search(problem, &settings).unwrap()
+    }
+
+    /// The worst case's replay file, read back as `simulate` reads it: its run 0 is the worst
+    /// scenario, and simulating it gives the worst value bit for bit.
+    fn assert_replays(problem: &WorstCase) {
+        let outcome = small_search(problem);
+        let worst = outcome.worst();
+        let text = problem.replay(&worst.facts.values).unwrap().resolved_toml();
+        let replay = Campaign::parse(&text, Path::new("worst.toml")).unwrap();
+        let scenario = replay.scenario(0);
+        assert_eq!(scenario, problem.scenario(&worst.facts.values));
+        let outcome = eha_sim::run(&scenario, &replay.detectors().unwrap(), &replay.grid, None);
+        let det = &outcome.detectors[problem.detector];
+        let value = match problem.target {
+            Target::PeakRatio => det.peak_ratio.unwrap(),
+            Target::Latency { gamma, n_c, .. } => {
+                let s = det
+                    .scores
+                    .iter()
+                    .find(|s| s.gamma == gamma && s.n_c == n_c)
+                    .unwrap();
+                s.latency.unwrap_or(scenario.duration)
+            }
+        };
+        assert_eq!(
+            value.to_bits(),
+            worst.value.to_bits(),
+            "{:?}",
+            problem.target
+        );
+        // Every evaluated value lies inside its quantity's support.
+        for e in &outcome_values(problem) {
+            for (q, v) in problem.domain.quantities.iter().zip(e) {
+                let (lo, hi) = q.axis.range();
+                assert!((lo..=hi).contains(v), "{}: {v}", q.name);
+            }
+        }
+    }
+
+    fn outcome_values(problem: &WorstCase) -> Vec<Vec<f64>> {
+        small_search(problem)
+            .history
+            .into_iter()
+            .map(|e| e.facts.values)
+            .collect()
+    }
+
+    #[test]
+    fn the_worst_peak_ratio_replays_from_its_file() {
+        let problem = WorstCase::new(campaign(), "pi", Target::PeakRatio, Noise::Fixed).unwrap();
+        let names: Vec<&str> = problem
+            .domain
+            .quantities
+            .iter()
+            .map(|q| q.name.as_str())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "truth.m",
+                "load.f_0",
+                "command.amplitude",
+                "command.period",
+                "sensor.sigma_y"
+            ]
+        );
+        // The normal reaches 4 sd above its mean, its truncation below.
+        assert_eq!(
+            problem.domain.quantities[0].axis,
+            Axis::Linear {
+                lo: 80.0,
+                hi: 120.0
+            }
+        );
+        assert_replays(&problem);
+    }
+
+    #[test]
+    fn the_worst_latency_replays_from_its_file_with_the_faults_own_quantities() {
+        let jam = Target::Latency {
+            kind: "jam",
+            gamma: 1.0,
+            n_c: 1,
+        };
+        let problem = WorstCase::new(campaign(), "fo", jam, Noise::Fixed).unwrap();
+        let names: Vec<&str> = problem
+            .domain
+            .quantities
+            .iter()
+            .map(|q| q.name.as_str())
+            .collect();
+        assert_eq!(
+            &names[5..],
+            [
+                "fault.onset_s",
+                "fault.jam.lock",
+                "fault.jam.position",
+                "fault.jam.vibration"
+            ]
+        );
+        assert_replays(&problem);
+        let force = Target::Latency {
+            kind: "force",
+            gamma: 2.0,
+            n_c: 1,
+        };
+        assert_replays(&WorstCase::new(campaign(), "pi", force, Noise::Off).unwrap());
+    }
+
+    #[test]
+    fn noise_off_is_silent_and_fixed_noise_is_common_to_every_candidate() {
+        let off = WorstCase::new(campaign(), "pi", Target::PeakRatio, Noise::Off).unwrap();
+        assert!(
+            off.domain
+                .quantities
+                .iter()
+                .all(|q| q.key != "sensor.sigma_y")
+        );
+        let values = vec![100.0, 0.0, 0.1, 1.0];
+        assert_eq!(off.scenario(&values).sigma_y, 0.0);
+        assert_replays(&off);
+        let fixed = WorstCase::new(campaign(), "pi", Target::PeakRatio, Noise::Fixed).unwrap();
+        let seeds: Vec<u64> = small_search(&fixed)
+            .history
+            .iter()
+            .map(|e| e.facts.noise_seed)
+            .collect();
+        assert!(
+            seeds
+                .iter()
+                .all(|s| *s == campaign().scenario(0).noise_seed)
+        );
+    }
+
+    #[test]
+    fn what_cannot_be_searched_is_refused_by_name() {
+        let err = |c: Campaign, det: &str, t: Target| {
+            WorstCase::new(c, det, t, Noise::Fixed)
+                .unwrap_err()
+                .to_string()
+        };
+        let e = err(campaign(), "kalman", Target::PeakRatio);
+        assert!(
+            e.contains("--detector kalman") && e.contains("pi, fo"),
+            "{e}"
+        );
+        let friction = Target::Latency {
+            kind: "friction",
+            gamma: 1.0,
+            n_c: 1,
+        };
+        assert!(err(campaign(), "pi", friction).contains("fault.mix.friction = 0"));
+        let zero = Target::Latency {
+            kind: "jam",
+            gamma: 0.0,
+            n_c: 1,
+        };
+        assert!(err(campaign(), "pi", zero).contains("--gamma 0"));
+        let no_free = SMALL.replace("none = 1.0", "none = 0.0");
+        let c = Campaign::parse(&no_free, Path::new("small.toml")).unwrap();
+        assert!(err(c, "pi", Target::PeakRatio).contains("fault.mix.none = 0"));
     }
 }

@@ -1,0 +1,167 @@
+//! `eha-mc worst-case`: its files, the replay of the worst case by `simulate`, thread
+//! independence, and bad input refused without leaving anything behind.
+
+mod common;
+
+use std::path::Path;
+
+use common::{eha_mc, ok};
+use eha_results::schema::{mismatch, worst};
+use eha_store::{ColumnData, read_parquet};
+
+/// Short full-plant runs over a box of uniform, normal, log-uniform and choice axes.
+const CAMPAIGN: &str = r#"
+name = "worst-small"
+seed = 5
+runs = 10
+duration_s = 3.0
+[load]
+k_aero = { dist = "uniform", min = 2.0, max = 5.0 }
+f_0 = { dist = "uniform", min = -60.0, max = 60.0 }
+[command]
+amplitude = { dist = "uniform", min = 0.05, max = 0.2 }
+period = { dist = "choice", values = [1.0, 2.0] }
+[sensor]
+sigma_y = { dist = "log_uniform", min = 1e-5, max = 1e-4 }
+[truth]
+b = { dist = "normal", mean = 1.0e9, sd = 1.5e8, min = 0.6e9, max = 1.4e9 }
+[fault.mix]
+none = 1.0
+jam = 1.0
+"#;
+
+const NAMES: [&str; 6] = [
+    "truth.b",
+    "load.k_aero",
+    "load.f_0",
+    "command.amplitude",
+    "command.period",
+    "sensor.sigma_y",
+];
+
+fn write_campaign(dir: &Path) -> String {
+    let path = dir.join("worst-small.toml");
+    std::fs::write(&path, CAMPAIGN).unwrap();
+    path.to_str().unwrap().to_owned()
+}
+
+fn worst_case(campaign: &str, out: &Path, extra: &[&str], threads: usize) -> std::process::Output {
+    let mut args = vec!["worst-case", campaign, "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    // Defaults of these tests, where `extra` does not give the option.
+    for (option, value) in [
+        ("--evaluations", "60"),
+        ("--particles", "20"),
+        ("--detector", "pi"),
+    ] {
+        if !extra.contains(&option) {
+            args.extend([option, value]);
+        }
+    }
+    eha_mc(&args, Some(threads))
+}
+
+/// The number after `prefix` on the line that starts with it.
+fn number_after(text: &str, prefix: &str) -> f64 {
+    let line = text
+        .lines()
+        .find_map(|l| l.trim_start().strip_prefix(prefix))
+        .unwrap_or_else(|| panic!("no line `{prefix}` in\n{text}"));
+    line.split_whitespace().next().unwrap().parse().unwrap()
+}
+
+#[test]
+fn the_worst_case_replays_through_simulate_and_its_history_is_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = write_campaign(dir.path());
+    let out = dir.path().join("worst");
+    let printed = ok(worst_case(&campaign, &out, &[], 2));
+    let value = number_after(&printed, "worst value");
+
+    let replayed = ok(eha_mc(
+        &[
+            "simulate",
+            out.join("worst.toml").to_str().unwrap(),
+            "--out",
+            dir.path().join("replay").to_str().unwrap(),
+        ],
+        None,
+    ));
+    let peak = number_after(&replayed, "pi   fault-free peak ratio");
+    assert_eq!(format!("{peak:.3}"), format!("{value:.3}"), "{replayed}");
+    assert!(replayed.contains("no fault engaged"), "{replayed}");
+
+    let (table, meta) = read_parquet(&out.join("worst_history.parquet")).unwrap();
+    assert_eq!(mismatch(&worst::history_columns(&NAMES), &table), None);
+    let values = match &table.column("value").unwrap().data {
+        ColumnData::F64(v) => v.clone(),
+        other => panic!("{}", other.type_name()),
+    };
+    assert_eq!(values.len(), 60);
+    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(
+        max.to_bits(),
+        value.to_bits(),
+        "the printed value is the history's largest"
+    );
+    let ColumnData::Bool(flags) = &table.column("worst").unwrap().data else {
+        panic!("worst is bool")
+    };
+    assert_eq!(flags.iter().filter(|f| **f).count(), 1);
+    for name in NAMES {
+        let column = format!("u_{}", name.replace('.', "_"));
+        let ColumnData::F64(u) = &table.column(&column).unwrap().data else {
+            panic!("{column} is f64")
+        };
+        assert!(
+            u.iter().all(|u| (0.0..=1.0).contains(u)),
+            "{column} leaves the box"
+        );
+    }
+    assert!(
+        meta.iter()
+            .any(|(k, v)| k == "eha_mc.noise" && v.contains("common random"))
+    );
+
+    // One thread gives the same history, bit for bit.
+    let again = dir.path().join("again");
+    ok(worst_case(&campaign, &again, &[], 1));
+    let (other, _) = read_parquet(&again.join("worst_history.parquet")).unwrap();
+    assert_eq!(table, other);
+}
+
+#[test]
+fn bad_input_is_refused_and_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = write_campaign(dir.path());
+    let out = dir.path().join("never");
+    for (extra, says) in [
+        (&["--detector", "kalman"][..], "--detector kalman"),
+        (&["--objective", "latency"][..], "needs --fault"),
+        (&["--gamma", "1.0"][..], "belong to `--objective latency`"),
+        (&["--particles", "80"][..], "fewer than one generation"),
+        (
+            &["--objective", "latency", "--fault", "force", "--gamma", "1"][..],
+            "fault.mix.force = 0",
+        ),
+    ] {
+        let run = worst_case(&campaign, &out, extra, 1);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{extra:?} was accepted");
+        assert!(stderr.contains(says), "{extra:?}: {stderr}");
+        assert!(!out.exists(), "{extra:?} left {}", out.display());
+    }
+    // A folder of something else is not written into; an earlier search needs --force.
+    let other = dir.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), "mine").unwrap();
+    let run = worst_case(&campaign, &other, &[], 1);
+    assert!(!run.status.success());
+    assert!(String::from_utf8_lossy(&run.stderr).contains("notes.txt"));
+    assert_eq!(std::fs::read_dir(&other).unwrap().count(), 1);
+    let done = dir.path().join("done");
+    ok(worst_case(&campaign, &done, &[], 1));
+    let run = worst_case(&campaign, &done, &[], 1);
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--force"));
+    ok(worst_case(&campaign, &done, &["--force"], 1));
+}
