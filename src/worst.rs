@@ -70,8 +70,9 @@ pub struct Options {
     /// objective, same noise): the yardstick a search must beat.
     #[arg(long, value_name = "N")]
     pub random: Option<u64>,
-    /// Seed of the swarm (or the random points) and of the fixed noise realisation (default:
-    /// the campaign's).
+    /// Seed of the swarm (or of the random points); default the campaign's. The fixed noise
+    /// realisation is the campaign's run 0's whatever this seed, so searches and random
+    /// points of any seed see the same noise.
     #[arg(long)]
     pub seed: Option<u64>,
     /// Sensor noise: `fixed` (common random numbers, the default) or `off`.
@@ -83,10 +84,8 @@ pub struct Options {
 }
 
 pub fn worst_case(path: &Path, out: &Path, opts: &Options) -> Result<()> {
-    let mut campaign = Campaign::load(path)?;
+    let campaign = Campaign::load(path)?;
     let seed = opts.seed.unwrap_or(campaign.seed);
-    campaign.seed = seed;
-    campaign.spec.seed = seed;
     let target = target(opts)?;
     let noise_mode = match opts.noise {
         NoiseArg::Fixed => Noise::Fixed,

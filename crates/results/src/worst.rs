@@ -47,8 +47,8 @@ pub fn objective(problem: &WorstCase) -> String {
 pub fn noise(problem: &WorstCase) -> &'static str {
     match problem.noise {
         eha_worst::eha::Noise::Fixed => {
-            "common random numbers: every candidate has the sensor-noise realisation of run 0 \
-             (noise seed from the campaign seed), sigma_y a coordinate"
+            "common random numbers: every candidate has the sensor-noise realisation of the \
+             campaign's run 0 (its noise seed from the campaign's seed), sigma_y a coordinate"
         }
         eha_worst::eha::Noise::Off => "off: sigma_y = 0",
     }
