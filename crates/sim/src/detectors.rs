@@ -52,12 +52,6 @@ impl DetectorName {
         &self.0
     }
 
-    /// [`DetectorName::as_str`] under the name `eha-rare` calls (it was written against the
-    /// fixed `DetectorId`s before free names landed); to go when it moves to `as_str`.
-    pub fn name(&self) -> &str {
-        self.as_str()
-    }
-
     /// The built-in design of this name, if it is one.
     pub fn builtin(&self) -> Option<&'static Builtin> {
         Builtin::find(self.as_str())
@@ -294,11 +288,6 @@ impl Detectors {
     /// The detector names in order.
     pub fn names(&self) -> Vec<DetectorName> {
         self.list.iter().map(|(name, _)| name.clone()).collect()
-    }
-
-    /// [`Detectors::names`] under the name `eha-rare` calls (see [`DetectorName::name`]).
-    pub fn ids(&self) -> Vec<&DetectorName> {
-        self.list.iter().map(|(name, _)| name).collect()
     }
 
     /// What a report says of each detector, designed on `nominal` at `t_s` with `settings`:
