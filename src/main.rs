@@ -232,6 +232,40 @@ fn results_folder(dir: &Path) -> Result<PathBuf> {
     Ok(folder)
 }
 
+/// OUT must be absent, empty, or hold only `files` (an earlier `thing`, for instance "search")
+/// and `--force` be given; `needs` names what is written (for instance "a worst-case search").
+fn check_output_folder(
+    out: &Path,
+    force: bool,
+    files: &[&str],
+    thing: &str,
+    needs: &str,
+) -> Result<()> {
+    use anyhow::{Context, bail};
+    if !out.exists() {
+        return Ok(());
+    }
+    let entries: Vec<String> = std::fs::read_dir(out)
+        .with_context(|| format!("cannot read output folder {}", out.display()))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    if entries.is_empty() {
+        return Ok(());
+    }
+    match entries.iter().find(|e| !files.contains(&e.as_str())) {
+        Some(other) => bail!(
+            "{} holds other files (e.g. `{other}`); {needs} needs an empty folder",
+            out.display()
+        ),
+        None if force => Ok(()),
+        None => bail!(
+            "{} holds an earlier {thing}; pass --force to replace it, or choose another --out",
+            out.display()
+        ),
+    }
+}
+
 /// Create `out` if needed, run `write` into it, and if that fails remove the folder again
 /// when it was ours (results are written atomically, so it holds nothing of this run).
 fn with_output_folder(out: &Path, write: impl FnOnce() -> Result<()>) -> Result<()> {

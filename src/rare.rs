@@ -93,7 +93,7 @@ pub fn rare(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         .as_deref()
         .map(|dir| plain_estimate(dir, &problem))
         .transpose()?;
-    check_output(out, opts.force)?;
+    crate::check_output_folder(out, opts.force, &FILES, "estimate", "a rare-event estimate")?;
     settings.check()?;
 
     eprintln!(
@@ -140,37 +140,6 @@ pub fn rare(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     }
     println!("results in {}", out.display());
     Ok(())
-}
-
-/// OUT must be absent, empty, or hold an earlier estimate and `--force` be given.
-fn check_output(out: &Path, force: bool) -> Result<()> {
-    if !out.exists() {
-        return Ok(());
-    }
-    let entries: Vec<String> = std::fs::read_dir(out)
-        .with_context(|| format!("cannot read output folder {}", out.display()))?
-        .filter_map(|e| e.ok())
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .collect();
-    if entries.is_empty() {
-        return Ok(());
-    }
-    let ours = entries.iter().all(|e| FILES.contains(&e.as_str()));
-    match (ours, force) {
-        (true, true) => Ok(()),
-        (true, false) => bail!(
-            "{} holds an earlier estimate; pass --force to replace it, or choose another --out",
-            out.display()
-        ),
-        (false, _) => bail!(
-            "{} holds other files (e.g. `{}`); a rare-event estimate needs an empty folder",
-            out.display(),
-            entries
-                .iter()
-                .find(|e| !FILES.contains(&e.as_str()))
-                .expect("one")
-        ),
-    }
 }
 
 /// Write the files into a temporary folder inside `out`, then move them into place,

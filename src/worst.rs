@@ -106,7 +106,7 @@ pub fn worst_case(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         "{}: every quantity of the box is fixed; there is nothing to search",
         path.display()
     );
-    check_output(out, opts.force)?;
+    crate::check_output_folder(out, opts.force, &FILES, "search", "a worst-case search")?;
 
     let method = match opts.random {
         Some(n) => {
@@ -171,32 +171,6 @@ fn target(opts: &Options) -> Result<Target> {
                 n_c: opts.n_c.unwrap_or(1),
             })
         }
-    }
-}
-
-/// OUT must be absent, empty, or hold an earlier search and `--force` be given.
-fn check_output(out: &Path, force: bool) -> Result<()> {
-    if !out.exists() {
-        return Ok(());
-    }
-    let entries: Vec<String> = std::fs::read_dir(out)
-        .with_context(|| format!("cannot read output folder {}", out.display()))?
-        .filter_map(|e| e.ok())
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .collect();
-    if entries.is_empty() {
-        return Ok(());
-    }
-    match entries.iter().find(|e| !FILES.contains(&e.as_str())) {
-        Some(other) => bail!(
-            "{} holds other files (e.g. `{other}`); a worst-case search needs an empty folder",
-            out.display()
-        ),
-        None if force => Ok(()),
-        None => bail!(
-            "{} holds an earlier search; pass --force to replace it, or choose another --out",
-            out.display()
-        ),
     }
 }
 

@@ -90,6 +90,20 @@ fn the_worst_case_replays_through_simulate_and_its_history_is_whole() {
     let peak = number_after(&replayed, "pi   fault-free peak ratio");
     assert_eq!(format!("{peak:.3}"), format!("{value:.3}"), "{replayed}");
     assert!(replayed.contains("no fault engaged"), "{replayed}");
+    // Bit for bit: the replay's trace gives the peak ratio, the largest |F_hat| / bound over
+    // its samples (every sample of a fault-free run counts), and the printed worst value is
+    // the search's to the last bit (Rust prints the shortest decimal that reads back).
+    let (trace, _) = read_parquet(&dir.path().join("replay").join("trace.parquet")).unwrap();
+    let column = |name: &str| match &trace.column(name).unwrap().data {
+        ColumnData::F64(v) => v.clone(),
+        other => panic!("{name}: {}", other.type_name()),
+    };
+    let replay_peak = column("f_hat_pi")
+        .iter()
+        .zip(column("bound"))
+        .map(|(f, b)| f.abs() / b)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(replay_peak.to_bits(), value.to_bits(), "{replay_peak} vs {value}");
 
     let (table, meta) = read_parquet(&out.join("worst_history.parquet")).unwrap();
     assert_eq!(mismatch(&worst::history_columns(&NAMES), &table), None);

@@ -413,6 +413,17 @@ impl Campaign {
             .collect()
     }
 
+    /// The campaign file's key of a quantity drawn under `key` (as
+    /// [`Campaign::fault_free_quantities`] and [`Campaign::scenario_with`] name it): `truth.b`
+    /// for a truth parameter's `b`, the key itself for the others (`load.f_0`).
+    pub fn file_key(key: &str) -> String {
+        if key.contains('.') {
+            key.to_owned()
+        } else {
+            format!("truth.{key}")
+        }
+    }
+
     /// The weight of fault-free runs in the fault mix, relative to the mix's total.
     pub fn fault_free_share(&self) -> f64 {
         self.fault_weights[0] / self.fault_weights.iter().sum::<f64>()

@@ -122,11 +122,7 @@ impl FalseAlarm {
             .into_iter()
             .map(|(key, dist)| Quantity {
                 key,
-                name: if key.contains('.') {
-                    key.to_owned()
-                } else {
-                    format!("truth.{key}")
-                },
+                name: Campaign::file_key(key),
                 dist: dist.clone(),
                 tilted: space::is_tilted(dist),
             })

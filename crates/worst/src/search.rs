@@ -269,6 +269,13 @@ mod tests {
                 },
             )
             .unwrap();
+            assert!(
+                outcome
+                    .history
+                    .iter()
+                    .all(|e| e.point.iter().all(|u| (0.0..=1.0).contains(u))),
+                "seed {seed} left the box"
+            );
             let worst = outcome.worst();
             let near = worst
                 .point

@@ -11,7 +11,7 @@
 //! Fixed values are not coordinates. The same idea as `eha_rare::space`, which maps each
 //! quantity from a standard normal for importance sampling; a search needs a bounded box.
 
-use eha_campaign::Dist;
+use eha_campaign::{Campaign, Dist};
 
 /// How far an untruncated side of a normal reaches, in standard deviations.
 pub const NORMAL_REACH_SD: f64 = 4.0;
@@ -35,11 +35,15 @@ impl Axis {
             Dist::Uniform { min, max } => Some(Axis::Linear { lo: *min, hi: *max }),
             Dist::LogUniform { min, max } => Some(Axis::Log { lo: *min, hi: *max }),
             Dist::Normal { sd, .. } if *sd == 0.0 => None,
-            Dist::Normal { mean, sd, min, max } => {
+            Dist::Normal { mean, sd, .. } => {
+                // The support (the truncation window, infinite where there is none), cut to
+                // the reach.
+                let (lo, hi) = dist.support();
                 let reach = NORMAL_REACH_SD * sd;
-                let lo = min.map_or(mean - reach, |m| m.max(mean - reach));
-                let hi = max.map_or(mean + reach, |m| m.min(mean + reach));
-                Some(Axis::Linear { lo, hi })
+                Some(Axis::Linear {
+                    lo: lo.max(mean - reach),
+                    hi: hi.min(mean + reach),
+                })
             }
             Dist::Choice { values, weights } => {
                 let mut kept: Vec<f64> = values
@@ -103,12 +107,11 @@ pub struct Quantity {
 
 impl Quantity {
     pub fn new(key: &'static str, axis: Axis) -> Self {
-        let name = if key.contains('.') {
-            key.to_owned()
-        } else {
-            format!("truth.{key}")
-        };
-        Self { key, name, axis }
+        Self {
+            key,
+            name: Campaign::file_key(key),
+            axis,
+        }
     }
 }
 
