@@ -150,3 +150,94 @@ fn bad_input_is_refused_and_leaves_nothing() {
         assert!(!out.exists(), "{args:?} left {}", out.display());
     }
 }
+
+#[test]
+fn a_campaign_report_draws_a_rare_estimate_beside_the_plain_ones_and_refuses_what_it_cannot() {
+    let dir = tempfile::tempdir().unwrap();
+    // Every run fault-free, as the estimate is per fault-free run; the report then has no
+    // missed-detection or latency figure and says so.
+    let text = CAMPAIGN
+        .replace("jam = 1.0", "jam = 0.0")
+        .replace("runs = 10", "runs = 40");
+    let campaign = write_campaign(dir.path(), &text);
+    let plain = dir.path().join("plain");
+    ok(eha_mc(
+        &["campaign", &campaign, "--out", plain.to_str().unwrap()],
+        None,
+    ));
+    let est = dir.path().join("est");
+    let args = ["--detector", "pi", "--gamma", "1.0", "--seed", "3"];
+    ok(rare(&campaign, &est, &args, 1));
+    let (summary, _) = read_parquet(&est.join("rare_summary.parquet")).unwrap();
+    let p = f64s(&summary.column("p_false_alarm").unwrap().data)[0];
+
+    let report = dir.path().join("report");
+    let arg = |p: &Path| p.to_str().unwrap().to_owned();
+    ok(eha_mc(
+        &[
+            "report",
+            &arg(&plain),
+            "--out",
+            &arg(&report),
+            "--rare",
+            &arg(&est),
+        ],
+        None,
+    ));
+    let page = std::fs::read_to_string(report.join("report.md")).unwrap();
+    assert!(report.join("fa_reach.svg").exists());
+    assert!(
+        page.contains("**per fault-free run**") && page.contains(&format!("P = {p:.3e}")),
+        "{page}"
+    );
+    assert!(
+        page.contains("*No `md_vs_gamma.svg`: nothing to draw"),
+        "{page}"
+    );
+    assert!(
+        page.contains(&format!("--rare {}", est.display())),
+        "the regenerate line"
+    );
+
+    // Refused before anything is drawn: not an estimate's folder, a detector the campaign
+    // does not score, and a simulation's report.
+    let fo_only = dir.path().join("fo_only");
+    let fo_text = text.replace("[sensor]", "[detectors]\nbuiltin = [\"fo\"]\n[sensor]");
+    let fo_campaign = dir.path().join("fo.toml");
+    std::fs::write(&fo_campaign, fo_text).unwrap();
+    ok(eha_mc(
+        &["campaign", &arg(&fo_campaign), "--out", &arg(&fo_only)],
+        None,
+    ));
+    let trace = dir.path().join("trace");
+    ok(eha_mc(
+        &["simulate", &campaign, "--out", &arg(&trace)],
+        None,
+    ));
+    for (folder, rare_dir, message) in [
+        (&plain, &plain, "holds no rare_summary.parquet"),
+        (
+            &fo_only,
+            &est,
+            "its detector `pi` is not one of this campaign's (fo)",
+        ),
+        (&trace, &est, "is a simulation"),
+    ] {
+        let out = dir.path().join("refused");
+        let res = eha_mc(
+            &[
+                "report",
+                &arg(folder),
+                "--out",
+                &arg(&out),
+                "--rare",
+                &arg(rare_dir),
+            ],
+            None,
+        );
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert!(!res.status.success(), "{message}: accepted");
+        assert!(stderr.contains(message), "{message}: {stderr}");
+        assert!(!out.exists(), "{message}: left {}", out.display());
+    }
+}

@@ -8,7 +8,12 @@ use anyhow::{Result, bail};
 mod campaign;
 mod trace;
 
-pub fn report(dir: &Path, out: Option<&Path>, max_false_alarm: f64) -> Result<()> {
+pub fn report(
+    dir: &Path,
+    out: Option<&Path>,
+    max_false_alarm: f64,
+    rare: &[std::path::PathBuf],
+) -> Result<()> {
     let out = out.map_or_else(|| dir.join("report"), Path::to_owned);
     let merged;
     let dir = if eha_results::holds_parts(dir) {
@@ -27,6 +32,17 @@ pub fn report(dir: &Path, out: Option<&Path>, max_false_alarm: f64) -> Result<()
             dir.display()
         );
     };
+    if matches!(kind, Kind::Trace) && !rare.is_empty() {
+        bail!(
+            "--rare draws rare-event estimates in a campaign's report; {} is a simulation",
+            dir.display()
+        );
+    }
+    // Read before anything is drawn, so that a bad folder is refused first.
+    let rare = rare
+        .iter()
+        .map(|d| Ok((d.clone(), eha_results::rare::read_rare_summary(d)?)))
+        .collect::<Result<Vec<_>>>()?;
     // Everything is drawn into a fresh folder beside the target, then swapped in, so a
     // failure leaves the previous report (or none) and never half of one.
     let parent = out
@@ -39,9 +55,12 @@ pub fn report(dir: &Path, out: Option<&Path>, max_false_alarm: f64) -> Result<()
         .tempdir_in(parent)?;
     let regenerate = match kind {
         Kind::Campaign => format!(
-            "cargo run --release -- report {} --out {} --max-false-alarm {max_false_alarm}",
+            "cargo run --release -- report {} --out {} --max-false-alarm {max_false_alarm}{}",
             dir.display(),
-            out.display()
+            out.display(),
+            rare.iter()
+                .map(|(d, _)| format!(" --rare {}", d.display()))
+                .collect::<String>()
         ),
         Kind::Trace => format!(
             "cargo run --release -- report {} --out {}",
@@ -50,7 +69,9 @@ pub fn report(dir: &Path, out: Option<&Path>, max_false_alarm: f64) -> Result<()
         ),
     };
     let page = match kind {
-        Kind::Campaign => campaign::write(dir, staging.path(), max_false_alarm, &regenerate)?,
+        Kind::Campaign => {
+            campaign::write(dir, staging.path(), max_false_alarm, &rare, &regenerate)?
+        }
         Kind::Trace => trace::write(dir, staging.path(), &regenerate)?,
     };
     eha_store::write_file_atomic(&staging.path().join("report.md"), page.as_bytes())?;
