@@ -103,7 +103,11 @@ fn the_worst_case_replays_through_simulate_and_its_history_is_whole() {
         .zip(column("bound"))
         .map(|(f, b)| f.abs() / b)
         .fold(f64::NEG_INFINITY, f64::max);
-    assert_eq!(replay_peak.to_bits(), value.to_bits(), "{replay_peak} vs {value}");
+    assert_eq!(
+        replay_peak.to_bits(),
+        value.to_bits(),
+        "{replay_peak} vs {value}"
+    );
 
     let (table, meta) = read_parquet(&out.join("worst_history.parquet")).unwrap();
     assert_eq!(mismatch(&worst::history_columns(&NAMES), &table), None);

@@ -255,7 +255,7 @@ mod tests {
     #[test]
     fn the_swarm_finds_a_planted_interior_optimum_within_2000_evaluations() {
         // argmin's swarm clamps particles to the box and keeps their velocity: a coordinate
-        // whose best lies on a face can stay there (README, "Worst-case search"). Measured
+        // whose best lies on a face can stay there (README, `worst-case`). Measured
         // over seeds 0-5 with the default settings: 4 of 6 find the peak, the others keep one
         // coordinate on a face. The test holds the search to that.
         let problem = interior();
