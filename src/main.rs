@@ -12,6 +12,7 @@ mod rare;
 mod report;
 mod simulate;
 mod tune;
+mod worst;
 
 #[derive(Parser)]
 #[command(name = "eha-mc", version, about, propagate_version = true)]
@@ -77,6 +78,19 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         opts: rare::Options,
+    },
+    /// Search a campaign's box for the scenario that maximises a detector's fault-free peak
+    /// ratio (or its detection latency for a fault kind), and write it so that `simulate`
+    /// replays it.
+    WorstCase {
+        /// Campaign file: the box searched is the support of its randomised quantities.
+        campaign: PathBuf,
+        /// Output folder; receives worst_history.parquet, worst.toml (the worst case as a
+        /// one-run campaign) and campaign.toml.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        opts: worst::Options,
     },
     /// Pick, per detector, the smallest threshold that meets a false-alarm target.
     Tune {
@@ -170,6 +184,11 @@ fn try_main(cli: Cli) -> Result<()> {
             out,
             opts,
         } => rare::rare(&campaign, &out, &opts),
+        Command::WorstCase {
+            campaign,
+            out,
+            opts,
+        } => worst::worst_case(&campaign, &out, &opts),
         Command::Summary { dir } => summary(&dir),
         Command::Tune {
             dir,
@@ -216,6 +235,40 @@ fn results_folder(dir: &Path) -> Result<PathBuf> {
         eprintln!("merged {} shards into {}{again}", m.shards, dir.display());
     }
     Ok(folder)
+}
+
+/// OUT must be absent, empty, or hold only `files` (an earlier `thing`, for instance "search")
+/// and `--force` be given; `needs` names what is written (for instance "a worst-case search").
+fn check_output_folder(
+    out: &Path,
+    force: bool,
+    files: &[&str],
+    thing: &str,
+    needs: &str,
+) -> Result<()> {
+    use anyhow::{Context, bail};
+    if !out.exists() {
+        return Ok(());
+    }
+    let entries: Vec<String> = std::fs::read_dir(out)
+        .with_context(|| format!("cannot read output folder {}", out.display()))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    if entries.is_empty() {
+        return Ok(());
+    }
+    match entries.iter().find(|e| !files.contains(&e.as_str())) {
+        Some(other) => bail!(
+            "{} holds other files (e.g. `{other}`); {needs} needs an empty folder",
+            out.display()
+        ),
+        None if force => Ok(()),
+        None => bail!(
+            "{} holds an earlier {thing}; pass --force to replace it, or choose another --out",
+            out.display()
+        ),
+    }
 }
 
 /// Create `out` if needed, run `write` into it, and if that fails remove the folder again

@@ -14,6 +14,7 @@
 //!   shards first after checking that they belong together.
 //! - [`Analysis`]: what a campaign report says, as data.
 //! - [`rare`]: the tables of a rare-event estimate (`eha-mc rare`).
+//! - [`worst`]: the table of a worst-case search (`eha-mc worst-case`).
 //!
 //! Parquet is eha-store's business: no polars type appears here.
 //!
@@ -64,6 +65,7 @@ pub mod schema;
 mod shards;
 mod stopping;
 pub mod tables;
+pub mod worst;
 
 pub use analysis::{Analysis, KindRow, TunedScore, spearman};
 pub use assemble::{Part, assemble};
