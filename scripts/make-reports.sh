@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate the committed reports: reports/paper (the paper's run) and reports/robustness
-# (the shipped robustness campaign, with a rare-event estimate at the recommended threshold;
-# about four minutes on 2 cores). Results go to out/ (ignored).
+# (the shipped robustness campaign, with a rare-event estimate at the recommended threshold and
+# a worst-case search per detector; a few minutes on 2 cores). Results go to out/
+# (ignored).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 run() { cargo run --release --quiet -- "$@"; }
@@ -10,5 +11,11 @@ run report out/paper --out reports/paper
 run campaign campaigns/robustness.toml --out out/robustness --force
 run rare campaigns/robustness.toml --detector eq10_reduced --gamma 1 --runs-per-level 1000 \
     --final-runs 10000 --seed 11 --out out/robustness-rare-eq10r --force
+worst=()
+for detector in pi fo eq10_reduced eq10_full; do
+    run worst-case campaigns/robustness.toml --detector "$detector" \
+        --out "out/robustness-worst-$detector" --force
+    worst+=(--worst "out/robustness-worst-$detector")
+done
 run report out/robustness --out reports/robustness --max-false-alarm 0.01 \
-    --rare out/robustness-rare-eq10r
+    --rare out/robustness-rare-eq10r "${worst[@]}"

@@ -66,6 +66,10 @@ enum Command {
         /// the plain ones (fa_reach.svg); repeat for several.
         #[arg(long, value_name = "RARE_DIR")]
         rare: Vec<PathBuf>,
+        /// An output folder of `eha-mc worst-case` whose worst case a campaign report shows
+        /// against the campaign's own runs; repeat for several.
+        #[arg(long, value_name = "WORST_DIR")]
+        worst: Vec<PathBuf>,
     },
     /// Estimate a false-alarm probability per fault-free run far below plain Monte Carlo's
     /// reach: importance sampling with a cross-entropy-adapted proposal.
@@ -207,7 +211,8 @@ fn try_main(cli: Cli) -> Result<()> {
             out,
             max_false_alarm,
             rare,
-        } => report::report(&dir, out.as_deref(), max_false_alarm, &rare),
+            worst,
+        } => report::report(&dir, out.as_deref(), max_false_alarm, &rare, &worst),
     }
 }
 

@@ -120,7 +120,7 @@ pub fn worst_case(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         ),
     };
     eprintln!(
-        "searching {} for the largest {}; {} coordinates",
+        "searching {} for the scenario that maximises {}; {} coordinates",
         path.display(),
         objective(&problem),
         problem.domain.dim()

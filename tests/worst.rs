@@ -183,3 +183,101 @@ fn bad_input_is_refused_and_leaves_nothing() {
     assert!(String::from_utf8_lossy(&run.stderr).contains("--force"));
     ok(worst_case(&campaign, &done, &["--force"], 1));
 }
+
+#[test]
+fn a_campaign_report_shows_worst_cases_against_the_campaigns_own_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = write_campaign(dir.path());
+    let arg = |p: &Path| p.to_str().unwrap().to_owned();
+    let plain = dir.path().join("plain");
+    ok(eha_mc(
+        &["campaign", &campaign, "--out", &arg(&plain)],
+        None,
+    ));
+    let search = dir.path().join("search");
+    ok(worst_case(&campaign, &search, &[], 1));
+    let (history, _) = read_parquet(&search.join("worst_history.parquet")).unwrap();
+    let ColumnData::F64(values) = &history.column("value").unwrap().data else {
+        panic!("value is f64");
+    };
+    let best = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    // The largest fault-free peak ratio among the campaign's own runs, from runs.parquet.
+    let (runs, _) = read_parquet(&plain.join("runs.parquet")).unwrap();
+    let col = |name: &str| &runs.column(name).unwrap().data;
+    let (ColumnData::OptF64(peak), ColumnData::OptF64(engaged)) =
+        (col("peak_ratio_pi"), col("engaged_s"))
+    else {
+        panic!("optional f64 columns");
+    };
+    let sampled = (0..peak.len())
+        .filter(|&i| engaged[i].is_none())
+        .filter_map(|i| peak[i])
+        .fold(f64::NEG_INFINITY, f64::max);
+
+    let report = dir.path().join("report");
+    ok(eha_mc(
+        &[
+            "report",
+            &arg(&plain),
+            "--out",
+            &arg(&report),
+            "--worst",
+            &arg(&search),
+        ],
+        None,
+    ));
+    let page = std::fs::read_to_string(report.join("report.md")).unwrap();
+    let row = page
+        .lines()
+        .find(|l| l.starts_with("| `pi` | peak-ratio |"))
+        .unwrap_or_else(|| panic!("no worst-case row in:\n{page}"));
+    assert!(row.contains(&format!("**{best:.4}**")), "{row}");
+    assert!(row.contains(&format!("| {sampled:.4} (run ")), "{row}");
+    assert!(page.contains("`truth.b` = "), "the worst scenario's values");
+    assert!(page.contains(&format!("--worst {}", search.display())));
+
+    // Refused before anything is drawn: not a search's folder; a detector the campaign does
+    // not score; a simulation's report.
+    let fo_campaign = dir.path().join("fo.toml");
+    std::fs::write(
+        &fo_campaign,
+        CAMPAIGN.replace("[sensor]", "[detectors]\nbuiltin = [\"fo\"]\n[sensor]"),
+    )
+    .unwrap();
+    let fo_only = dir.path().join("fo_only");
+    ok(eha_mc(
+        &["campaign", &arg(&fo_campaign), "--out", &arg(&fo_only)],
+        None,
+    ));
+    let trace = dir.path().join("trace");
+    ok(eha_mc(
+        &["simulate", &campaign, "--out", &arg(&trace)],
+        None,
+    ));
+    for (folder, worst_dir, message) in [
+        (&plain, &plain, "no worst_history.parquet"),
+        (
+            &fo_only,
+            &search,
+            "its detector `pi` is not one of this campaign's (fo)",
+        ),
+        (&trace, &search, "is a simulation"),
+    ] {
+        let out = dir.path().join("refused");
+        let res = eha_mc(
+            &[
+                "report",
+                &arg(folder),
+                "--out",
+                &arg(&out),
+                "--worst",
+                &arg(worst_dir),
+            ],
+            None,
+        );
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert!(!res.status.success(), "{message}: accepted");
+        assert!(stderr.contains(message), "{message}: {stderr}");
+        assert!(!out.exists(), "{message}: left {}", out.display());
+    }
+}

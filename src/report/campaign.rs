@@ -9,6 +9,7 @@ use eha_report::{Band, Bar, Marker, Plot, Series, bar_plot, histogram, line_plot
 use eha_results::Analysis;
 use eha_results::rare::RareSummary;
 use eha_results::schema::runs::SAMPLED;
+use eha_results::worst::WorstSummary;
 use eha_sim::DetectorName;
 
 use super::{Page, fmt};
@@ -48,10 +49,26 @@ pub fn write(
     out: &Path,
     max_false_alarm: f64,
     rare: &[(PathBuf, RareSummary)],
+    worst: &[(PathBuf, WorstSummary)],
     regenerate: &str,
 ) -> Result<String> {
     let analysis = Analysis::of(dir, max_false_alarm)?;
     let rare = rare_estimates(&analysis, rare)?;
+    for (wdir, w) in worst {
+        if !analysis.detectors.iter().any(|d| d.as_str() == w.detector) {
+            anyhow::bail!(
+                "--worst {}: its detector `{}` is not one of this campaign's ({})",
+                wdir.display(),
+                w.detector,
+                analysis
+                    .detectors
+                    .iter()
+                    .map(|d| d.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
     let (tuned, paper) = (
         pick(&analysis.detectors, &analysis.tuned),
         pick(&analysis.detectors, &analysis.paper),
@@ -68,6 +85,7 @@ pub fn write(
     false_alarm_reach_figure(&mut page, out, &analysis, &rare)?;
     latency_histogram(&mut page, out, &analysis, &tuned)?;
     drivers_figure(&mut page, out, &analysis)?;
+    worst_cases(&mut page, &analysis, worst);
     page.line("## Settings\n");
     page.line(format!(
         "```toml\n{}```\n",
@@ -341,6 +359,91 @@ fn false_alarm_reach_figure(
         ),
     );
     Ok(())
+}
+
+/// The worst cases of `eha-mc worst-case` searches, each against the largest value the
+/// campaign's own runs reached.
+fn worst_cases(page: &mut Page, analysis: &Analysis, worst: &[(PathBuf, WorstSummary)]) {
+    if worst.is_empty() {
+        return;
+    }
+    page.line("## Worst cases\n");
+    page.line(
+        "Searched with `eha-mc worst-case` over the box of this campaign's randomised \
+         quantities (each folder's method and noise treatment below), against the largest \
+         value among this campaign's own runs. A peak ratio is the smallest `gamma` free of \
+         false alarms at `n_c = 1` in a fault-free run.\n",
+    );
+    let mut table = Vec::new();
+    for (dir, w) in worst {
+        let sampled = match w.objective_kind.as_str() {
+            "peak-ratio" => analysis
+                .detectors
+                .iter()
+                .position(|d| d.as_str() == w.detector)
+                .and_then(|i| analysis.peak_max[i])
+                .map_or("-".to_owned(), |m| {
+                    format!(
+                        "{} (run {}; {} fault-free runs)",
+                        fmt(Some(m.value), 4),
+                        m.run_id,
+                        m.of_runs
+                    )
+                }),
+            _ => "-".to_owned(),
+        };
+        table.push(vec![
+            format!("`{}`", w.detector),
+            w.objective_kind.clone(),
+            format!(
+                "{}, {} evaluations",
+                w.method.split(" (").next().unwrap_or(&w.method),
+                w.evaluations
+            ),
+            format!("**{}** (evaluation {})", fmt(Some(w.value), 4), w.at),
+            sampled,
+            format!("`{}`", dir.display()),
+        ]);
+    }
+    page.table(
+        &[
+            "detector",
+            "objective",
+            "search",
+            "worst found",
+            "largest in the campaign",
+            "folder",
+        ],
+        &table,
+    );
+    for (dir, w) in worst {
+        let values: Vec<String> = w
+            .scenario
+            .iter()
+            .map(|(k, v)| format!("`{k}` = {}", sig(*v)))
+            .collect();
+        page.line(format!(
+            "- `{}`, {}: {}. Worst scenario: {}. Search: {}; noise: {}. Replay: `eha-mc \
+             simulate {}/worst.toml --out REPLAY`.",
+            w.detector,
+            w.objective,
+            fmt(Some(w.value), 6),
+            values.join(", "),
+            w.method,
+            w.noise,
+            dir.display()
+        ));
+    }
+    page.line("");
+}
+
+/// A quantity's value to 4 significant digits, in exponent form outside 0.01 to 1e4.
+fn sig(v: f64) -> String {
+    if v != 0.0 && !(1e-2..1e4).contains(&v.abs()) {
+        format!("{v:.3e}")
+    } else {
+        format!("{}", (v * 1e4).round() / 1e4)
+    }
 }
 
 /// One rare-event estimate as the figure's caption states it, with what it warns of.

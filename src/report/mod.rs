@@ -13,6 +13,7 @@ pub fn report(
     out: Option<&Path>,
     max_false_alarm: f64,
     rare: &[std::path::PathBuf],
+    worst: &[std::path::PathBuf],
 ) -> Result<()> {
     let out = out.map_or_else(|| dir.join("report"), Path::to_owned);
     let merged;
@@ -38,10 +39,20 @@ pub fn report(
             dir.display()
         );
     }
+    if matches!(kind, Kind::Trace) && !worst.is_empty() {
+        bail!(
+            "--worst shows worst-case searches in a campaign's report; {} is a simulation",
+            dir.display()
+        );
+    }
     // Read before anything is drawn, so that a bad folder is refused first.
     let rare = rare
         .iter()
         .map(|d| Ok((d.clone(), eha_results::rare::read_rare_summary(d)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let worst = worst
+        .iter()
+        .map(|d| Ok((d.clone(), eha_results::worst::read_worst(d)?)))
         .collect::<Result<Vec<_>>>()?;
     // Everything is drawn into a fresh folder beside the target, then swapped in, so a
     // failure leaves the previous report (or none) and never half of one.
@@ -60,6 +71,11 @@ pub fn report(
             out.display(),
             rare.iter()
                 .map(|(d, _)| format!(" --rare {}", d.display()))
+                .chain(
+                    worst
+                        .iter()
+                        .map(|(d, _)| format!(" --worst {}", d.display()))
+                )
                 .collect::<String>()
         ),
         Kind::Trace => format!(
@@ -69,9 +85,14 @@ pub fn report(
         ),
     };
     let page = match kind {
-        Kind::Campaign => {
-            campaign::write(dir, staging.path(), max_false_alarm, &rare, &regenerate)?
-        }
+        Kind::Campaign => campaign::write(
+            dir,
+            staging.path(),
+            max_false_alarm,
+            &rare,
+            &worst,
+            &regenerate,
+        )?,
         Kind::Trace => trace::write(dir, staging.path(), &regenerate)?,
     };
     eha_store::write_file_atomic(&staging.path().join("report.md"), page.as_bytes())?;

@@ -40,6 +40,19 @@ pub struct Analysis {
     pub drivers: Vec<Vec<(String, f64)>>,
     /// Missed detections and latency per fault kind at the tuned thresholds.
     pub by_fault_kind: Vec<KindRow>,
+    /// Per detector, the largest fault-free peak ratio among the counted runs in which no
+    /// fault engaged, with its run id and the number of such runs: what sampling found, for a
+    /// worst-case search to be read against.
+    pub peak_max: Vec<Option<PeakMax>>,
+}
+
+/// The largest fault-free peak ratio of a campaign's runs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PeakMax {
+    pub value: f64,
+    pub run_id: u64,
+    /// Counted runs in which no fault engaged.
+    pub of_runs: u64,
 }
 
 /// One score of a run at a tuned threshold.
@@ -94,6 +107,7 @@ impl Analysis {
             })
             .collect();
         let drivers = drivers(dir, &detectors)?;
+        let peak_max = peak_max(dir, &detectors)?;
         let tuned_scores = scores_at(dir, &detectors, &tuned)?;
         let by_fault_kind = by_fault_kind(dir, &detectors, &tuned, &tuned_scores)?;
         Ok(Self {
@@ -107,6 +121,7 @@ impl Analysis {
             tuned_scores,
             drivers,
             by_fault_kind,
+            peak_max,
         })
     }
 
@@ -245,6 +260,36 @@ fn drivers(dir: &Path, detectors: &[DetectorName]) -> Result<Vec<Vec<(String, f6
                 }
             }
             Ok(out)
+        })
+        .collect()
+}
+
+/// Per detector, the largest fault-free peak ratio over the counted runs in which no fault
+/// engaged (those [`drivers`] ranks).
+fn peak_max(dir: &Path, detectors: &[DetectorName]) -> Result<Vec<Option<PeakMax>>> {
+    let runs = ResultFile::read(&dir.join("runs.parquet"))?;
+    let engaged = runs.f64s(&r::ENGAGED_S)?;
+    let diverged = runs.bools(&r::DIVERGED)?;
+    let ids = runs.u64s(&r::RUN_ID)?;
+    let keep: Vec<usize> = (0..engaged.len())
+        .filter(|&i| engaged[i].is_none() && diverged[i] == Some(false))
+        .collect();
+    detectors
+        .iter()
+        .map(|det| {
+            let peak = runs.f64s(&r::PEAK_RATIO.of(det.as_str()))?;
+            let best = keep.iter().filter_map(|&i| Some((peak[i]?, ids[i]))).fold(
+                None,
+                |acc: Option<(f64, u64)>, (v, id)| match acc {
+                    Some((b, _)) if b >= v => acc,
+                    _ => Some((v, id)),
+                },
+            );
+            Ok(best.map(|(value, run_id)| PeakMax {
+                value,
+                run_id,
+                of_runs: keep.len() as u64,
+            }))
         })
         .collect()
 }

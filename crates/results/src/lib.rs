@@ -67,7 +67,7 @@ mod stopping;
 pub mod tables;
 pub mod worst;
 
-pub use analysis::{Analysis, KindRow, TunedScore, spearman};
+pub use analysis::{Analysis, KindRow, PeakMax, TunedScore, spearman};
 pub use assemble::{Part, assemble};
 pub use error::ResultsError;
 pub use folder::{CampaignFolder, Existing, Opened, RESULTS};
