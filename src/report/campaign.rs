@@ -55,19 +55,7 @@ pub fn write(
     let analysis = Analysis::of(dir, max_false_alarm)?;
     let rare = rare_estimates(&analysis, rare)?;
     for (wdir, w) in worst {
-        if !analysis.detectors.iter().any(|d| d.as_str() == w.detector) {
-            anyhow::bail!(
-                "--worst {}: its detector `{}` is not one of this campaign's ({})",
-                wdir.display(),
-                w.detector,
-                analysis
-                    .detectors
-                    .iter()
-                    .map(|d| d.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-        }
+        scored(&analysis, &w.detector, "--worst", wdir)?;
     }
     let (tuned, paper) = (
         pick(&analysis.detectors, &analysis.tuned),
@@ -195,6 +183,32 @@ pub struct RareEstimate {
     pub summary: RareSummary,
 }
 
+/// The campaign's detector `name`, which the folder `dir` given to `option` is of; refused,
+/// naming both and the campaign's detectors, when the campaign does not score it.
+fn scored<'a>(
+    analysis: &'a Analysis,
+    name: &str,
+    option: &str,
+    dir: &Path,
+) -> Result<&'a DetectorName> {
+    analysis
+        .detectors
+        .iter()
+        .find(|d| d.as_str() == name)
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "{option} {}: its detector `{name}` is not one of this campaign's ({})",
+                dir.display(),
+                analysis
+                    .detectors
+                    .iter()
+                    .map(|d| d.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+}
+
 /// The factor on gamma at which a rare-event estimate is drawn, so that it stands beside a
 /// plain estimate at the same gamma instead of on it.
 const RARE_OFFSET: f64 = 1.015;
@@ -208,23 +222,7 @@ fn rare_estimates(
     let n_c = analysis.campaign.grid.confirmations[0];
     rare.iter()
         .map(|(dir, summary)| {
-            let Some(det) = analysis
-                .detectors
-                .iter()
-                .find(|d| d.as_str() == summary.detector)
-            else {
-                anyhow::bail!(
-                    "--rare {}: its detector `{}` is not one of this campaign's ({})",
-                    dir.display(),
-                    summary.detector,
-                    analysis
-                        .detectors
-                        .iter()
-                        .map(|d| d.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                );
-            };
+            let det = scored(analysis, &summary.detector, "--rare", dir)?;
             if summary.n_c != n_c {
                 anyhow::bail!(
                     "--rare {}: an estimate at n_c = {}, but the report draws P(false alarm) \
