@@ -146,6 +146,14 @@ impl Source {
 }
 
 fn main() -> ExitCode {
+    // A closed stdout (`eha-mc summary DIR | head`) ends the program by SIGPIPE, as it ends
+    // `cat`, instead of a panic in println!. Results are never written to stdout, so nothing
+    // is lost: a campaign's files are complete before it prints its table.
+    #[cfg(unix)]
+    // SAFETY: called first in main, before any thread exists; SIG_DFL is a valid action.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match try_main(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) if err.is::<campaign::Interrupted>() => {

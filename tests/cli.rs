@@ -166,3 +166,26 @@ fn run_id_beyond_the_campaign_is_refused() {
     assert!(String::from_utf8_lossy(&res.stderr).contains("--run 1"));
     assert!(!out.exists());
 }
+
+/// `eha-mc summary DIR | head`: a reader that has gone away ends the program quietly by
+/// SIGPIPE, as it ends `cat`, and not by a panic in println!. The pipe's read end is closed
+/// before the program starts, so its first line to stdout meets a closed pipe every time.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_ends_the_program_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    common::run_campaign(&common::small_campaign(dir.path()), &out, None);
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let res = std::process::Command::new(env!("CARGO_BIN_EXE_eha-mc"))
+        .args(["summary", out.to_str().unwrap()])
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(res.status.signal(), Some(13), "{:?}: {stderr}", res.status);
+}
