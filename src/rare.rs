@@ -246,12 +246,7 @@ fn print(
              before divergence"
         );
     }
-    let names: Vec<&str> = problem
-        .quantities
-        .iter()
-        .filter(|q| q.tilted)
-        .map(|q| q.name.as_str())
-        .collect();
+    let names = problem.keys(true);
     println!("final proposal in the standard-normal space (mean, sd):");
     for (j, name) in names.iter().enumerate() {
         println!(

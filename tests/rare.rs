@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{eha_mc, ok};
+use common::{eha_mc, ok, refused};
 use eha_store::{ColumnData, read_parquet};
 
 /// Short fault-free-capable runs where the PI observer's peak ratio spreads around 1.
@@ -224,20 +224,20 @@ fn a_campaign_report_draws_a_rare_estimate_beside_the_plain_ones_and_refuses_wha
         (&trace, &est, "is a simulation"),
     ] {
         let out = dir.path().join("refused");
-        let res = eha_mc(
-            &[
-                "report",
-                &arg(folder),
-                "--out",
-                &arg(&out),
-                "--rare",
-                &arg(rare_dir),
-            ],
-            None,
+        refused(
+            eha_mc(
+                &[
+                    "report",
+                    &arg(folder),
+                    "--out",
+                    &arg(&out),
+                    "--rare",
+                    &arg(rare_dir),
+                ],
+                None,
+            ),
+            &[message],
         );
-        let stderr = String::from_utf8_lossy(&res.stderr);
-        assert!(!res.status.success(), "{message}: accepted");
-        assert!(stderr.contains(message), "{message}: {stderr}");
         assert!(!out.exists(), "{message}: left {}", out.display());
     }
 }

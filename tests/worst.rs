@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{eha_mc, ok};
+use common::{eha_mc, ok, refused};
 use eha_results::schema::{mismatch, worst};
 use eha_store::{ColumnData, read_parquet};
 
@@ -264,20 +264,20 @@ fn a_campaign_report_shows_worst_cases_against_the_campaigns_own_runs() {
         (&trace, &search, "is a simulation"),
     ] {
         let out = dir.path().join("refused");
-        let res = eha_mc(
-            &[
-                "report",
-                &arg(folder),
-                "--out",
-                &arg(&out),
-                "--worst",
-                &arg(worst_dir),
-            ],
-            None,
+        refused(
+            eha_mc(
+                &[
+                    "report",
+                    &arg(folder),
+                    "--out",
+                    &arg(&out),
+                    "--worst",
+                    &arg(worst_dir),
+                ],
+                None,
+            ),
+            &[message],
         );
-        let stderr = String::from_utf8_lossy(&res.stderr);
-        assert!(!res.status.success(), "{message}: accepted");
-        assert!(stderr.contains(message), "{message}: {stderr}");
         assert!(!out.exists(), "{message}: left {}", out.display());
     }
 }

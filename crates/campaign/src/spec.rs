@@ -339,7 +339,7 @@ impl Default for DecisionSpec {
 }
 
 /// `[stop]`: the detector and threshold whose false-alarm probability is asked about, and
-/// exactly one question (`crate::stop`).
+/// exactly one question; [`StopRule`](crate::StopRule) is its rule.
 #[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct StopSpec {
@@ -356,7 +356,8 @@ pub struct StopSpec {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub relative_width: Option<f64>,
     /// Run count of the first look; looks follow at twice, four times, ... and at `runs`.
-    /// Default [`crate::stop::DEFAULT_FIRST_LOOK`] (the resolved campaign writes it out).
+    /// Default [`DEFAULT_FIRST_LOOK`](crate::DEFAULT_FIRST_LOOK) (the resolved campaign writes it
+    /// out).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub first_look: Option<u64>,
 }

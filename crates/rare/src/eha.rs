@@ -76,6 +76,16 @@ pub fn detector_index(detectors: &Detectors, name: &str) -> Option<usize> {
 }
 
 impl FalseAlarm {
+    /// The quantities' campaign keys (`truth.b`, `load.f_0`) in coordinate order: every one,
+    /// or with `tilted_only` those the proposal tilts.
+    pub fn keys(&self, tilted_only: bool) -> Vec<&str> {
+        self.quantities
+            .iter()
+            .filter(|q| q.tilted || !tilted_only)
+            .map(|q| q.name.as_str())
+            .collect()
+    }
+
     /// The event "a fault-free run of `campaign` false-alarms at (`detector`, `gamma`,
     /// `n_c`)", its runs scored down to `floor` (module docs). The campaign's seed keys the
     /// noise and the untilted quantities.
@@ -285,7 +295,7 @@ mod tests {
     fn values_follow_z_and_the_choice_stays_nominal() {
         let c = campaign(SMALL);
         let fa = FalseAlarm::new(c.clone(), "pi", 1.2, 1, 0.1).unwrap();
-        let names: Vec<&str> = fa.quantities.iter().map(|q| q.name.as_str()).collect();
+        let names = fa.keys(false);
         assert_eq!(
             names,
             [

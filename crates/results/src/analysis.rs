@@ -106,8 +106,9 @@ impl Analysis {
                     .cloned()
             })
             .collect();
-        let drivers = drivers(dir, &detectors)?;
-        let peak_max = peak_max(dir, &detectors)?;
+        let fault_free = FaultFree::read(dir)?;
+        let drivers = drivers(&fault_free, &detectors)?;
+        let peak_max = peak_max(&fault_free, &detectors)?;
         let tuned_scores = scores_at(dir, &detectors, &tuned)?;
         let by_fault_kind = by_fault_kind(dir, &detectors, &tuned, &tuned_scores)?;
         Ok(Self {
@@ -235,15 +236,29 @@ fn by_fault_kind(
     Ok(table)
 }
 
+/// `runs.parquet` and its counted runs in which no fault engaged (row indices), read once for
+/// both [`drivers`] and [`peak_max`].
+struct FaultFree {
+    runs: ResultFile,
+    keep: Vec<usize>,
+}
+
+impl FaultFree {
+    fn read(dir: &Path) -> Result<Self> {
+        let runs = ResultFile::read(&dir.join("runs.parquet"))?;
+        let engaged = runs.f64s(&r::ENGAGED_S)?;
+        let diverged = runs.bools(&r::DIVERGED)?;
+        let keep = (0..engaged.len())
+            .filter(|&i| engaged[i].is_none() && diverged[i] == Some(false))
+            .collect();
+        Ok(Self { runs, keep })
+    }
+}
+
 /// Per detector, the rank correlation of every varying sampled quantity with the fault-free
 /// peak ratio, over the counted runs in which no fault engaged.
-fn drivers(dir: &Path, detectors: &[DetectorName]) -> Result<Vec<Vec<(String, f64)>>> {
-    let runs = ResultFile::read(&dir.join("runs.parquet"))?;
-    let engaged = runs.f64s(&r::ENGAGED_S)?;
-    let diverged = runs.bools(&r::DIVERGED)?;
-    let keep: Vec<usize> = (0..engaged.len())
-        .filter(|&i| engaged[i].is_none() && diverged[i] == Some(false))
-        .collect();
+fn drivers(fault_free: &FaultFree, detectors: &[DetectorName]) -> Result<Vec<Vec<(String, f64)>>> {
+    let FaultFree { runs, keep } = fault_free;
     detectors
         .iter()
         .map(|det| {
@@ -266,14 +281,9 @@ fn drivers(dir: &Path, detectors: &[DetectorName]) -> Result<Vec<Vec<(String, f6
 
 /// Per detector, the largest fault-free peak ratio over the counted runs in which no fault
 /// engaged (those [`drivers`] ranks).
-fn peak_max(dir: &Path, detectors: &[DetectorName]) -> Result<Vec<Option<PeakMax>>> {
-    let runs = ResultFile::read(&dir.join("runs.parquet"))?;
-    let engaged = runs.f64s(&r::ENGAGED_S)?;
-    let diverged = runs.bools(&r::DIVERGED)?;
+fn peak_max(fault_free: &FaultFree, detectors: &[DetectorName]) -> Result<Vec<Option<PeakMax>>> {
+    let FaultFree { runs, keep } = fault_free;
     let ids = runs.u64s(&r::RUN_ID)?;
-    let keep: Vec<usize> = (0..engaged.len())
-        .filter(|&i| engaged[i].is_none() && diverged[i] == Some(false))
-        .collect();
     detectors
         .iter()
         .map(|det| {

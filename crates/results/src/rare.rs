@@ -26,15 +26,6 @@ pub fn rare_metadata(problem: &FalseAlarm) -> Metadata {
     meta
 }
 
-fn keys(problem: &FalseAlarm, tilted_only: bool) -> Vec<&str> {
-    problem
-        .quantities
-        .iter()
-        .filter(|q| q.tilted || !tilted_only)
-        .map(|q| q.name.as_str())
-        .collect()
-}
-
 /// `rare_runs.parquet`: one row per run, in run-id order.
 pub fn rare_runs_table(problem: &FalseAlarm, outcome: &Outcome<RunFacts>) -> Table {
     let points = &outcome.points;
@@ -54,13 +45,13 @@ pub fn rare_runs_table(problem: &FalseAlarm, outcome: &Outcome<RunFacts>) -> Tab
         ),
         c::FALSE_ALARM.column(points.iter().map(|p| p.score >= gamma).collect::<Vec<_>>()),
     ];
-    for (j, key) in keys(problem, true).iter().enumerate() {
+    for (j, key) in problem.keys(true).iter().enumerate() {
         columns.push(
             c::Z.of(key)
                 .column(points.iter().map(|p| p.z[j]).collect::<Vec<_>>()),
         );
     }
-    for (i, key) in keys(problem, false).iter().enumerate() {
+    for (i, key) in problem.keys(false).iter().enumerate() {
         columns.push(
             c::X.of(key)
                 .column(points.iter().map(|p| p.extra.values[i]).collect::<Vec<_>>()),
@@ -125,7 +116,7 @@ pub fn rare_levels_table(
         c::ELITE.column(elite),
         c::RHO.column(rho),
     ];
-    let tilted = keys(problem, true);
+    let tilted = problem.keys(true);
     for (j, key) in tilted.iter().enumerate() {
         columns.push(
             c::MEAN
@@ -184,7 +175,7 @@ pub fn rare_summary_table(
         c::METHOD.column(vec![ce::METHOD.to_owned()]),
         c::INTERVAL_METHOD.column(vec![ce::INTERVAL_METHOD.to_owned()]),
     ];
-    let tilted = keys(problem, true);
+    let tilted = problem.keys(true);
     let proposal = &outcome.proposal;
     for (j, key) in tilted.iter().enumerate() {
         columns.push(c::MEAN.of(key).column(vec![proposal.mean[j]]));
@@ -233,8 +224,8 @@ mod tests {
             problem.score(d)
         })
         .unwrap();
-        let all = keys(&problem, false);
-        let tilted = keys(&problem, true);
+        let all = problem.keys(false);
+        let tilted = problem.keys(true);
         assert_eq!(all, ["load.f_0", "command.amplitude", "command.period"]);
         let runs = rare_runs_table(&problem, &outcome);
         assert_eq!(mismatch(&rare_runs_columns(&all, &tilted), &runs), None);

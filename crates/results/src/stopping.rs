@@ -160,8 +160,8 @@ pub fn read_decision(folder: &Path) -> Result<Option<Decision>> {
 }
 
 #[cfg(test)]
-#[allow(clippy::single_range_in_vec_init)] // lists of ranges, some of one
 mod tests {
+    #![allow(clippy::single_range_in_vec_init)] // lists of ranges, some of one
     use super::*;
     use crate::assemble::assemble;
     use crate::chunks::chunk_files;

@@ -85,12 +85,7 @@ pub fn worst_history_table(problem: &WorstCase, outcome: &Outcome<RunFacts>) -> 
         c::BEST_SO_FAR.column(best_so_far),
         c::WORST.column((0..h.len()).map(|i| i == outcome.best).collect::<Vec<_>>()),
     ];
-    let names: Vec<&str> = problem
-        .domain
-        .quantities
-        .iter()
-        .map(|q| q.name.as_str())
-        .collect();
+    let names = problem.domain.names();
     for (j, name) in names.iter().enumerate() {
         columns.push(
             c::U.of(name)

@@ -451,12 +451,7 @@ mod tests {
     #[test]
     fn the_worst_peak_ratio_replays_from_its_file() {
         let problem = WorstCase::new(campaign(), "pi", Target::PeakRatio, Noise::Fixed).unwrap();
-        let names: Vec<&str> = problem
-            .domain
-            .quantities
-            .iter()
-            .map(|q| q.name.as_str())
-            .collect();
+        let names = problem.domain.names();
         assert_eq!(
             names,
             [
@@ -486,12 +481,7 @@ mod tests {
             n_c: 1,
         };
         let problem = WorstCase::new(campaign(), "fo", jam, Noise::Fixed).unwrap();
-        let names: Vec<&str> = problem
-            .domain
-            .quantities
-            .iter()
-            .map(|q| q.name.as_str())
-            .collect();
+        let names = problem.domain.names();
         assert_eq!(
             &names[5..],
             [

@@ -126,6 +126,11 @@ impl Domain {
         self.quantities.len()
     }
 
+    /// The quantities' campaign keys (`truth.b`, `load.f_0`), in coordinate order.
+    pub fn names(&self) -> Vec<&str> {
+        self.quantities.iter().map(|q| q.name.as_str()).collect()
+    }
+
     /// Every quantity's value at the point `u` of the unit box.
     pub fn values(&self, u: &[f64]) -> Vec<f64> {
         assert_eq!(u.len(), self.dim(), "one coordinate per quantity");
