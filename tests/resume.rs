@@ -39,6 +39,15 @@ fn long_campaign(dir: &Path) -> PathBuf {
     path
 }
 
+/// [`LONG`] with its quantities drawn from a scrambled Sobol sequence.
+fn long_sobol_campaign(dir: &Path) -> PathBuf {
+    let path = dir.join("long-sobol.toml");
+    let text = LONG.replacen("runs = 400\n", "runs = 400\nsampling = \"sobol\"\n", 1);
+    assert!(text.contains("sobol"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 fn start(file: &Path, out: &Path) -> Child {
     Command::new(env!("CARGO_BIN_EXE_eha-mc"))
         .args([
@@ -199,6 +208,26 @@ fn a_killed_campaign_resumes_to_the_uninterrupted_results() {
         said.contains("already holds this campaign's finished results"),
         "{said}"
     );
+}
+
+/// A quasi-random campaign's run is a function of (seed, run id) as a random one's is, so a
+/// killed one resumes to the uninterrupted results too.
+#[test]
+fn a_killed_sobol_campaign_resumes_to_the_uninterrupted_results() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = long_sobol_campaign(dir.path());
+    let out = dir.path().join("killed");
+    let mut child = start(&file, &out);
+    wait_for_chunks(&out, 3);
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let saved = runs_in_chunks(&out);
+    assert!((15..400).contains(&saved), "{saved} runs saved");
+    let said = resume(&file, &out);
+    assert!(said.contains("runs are already done"), "{said}");
+    let whole = dir.path().join("whole");
+    run_campaign(&file, &whole, Some(2));
+    assert_same_results(&whole, &out);
 }
 
 /// Send `signal` once two chunks are written; the campaign must stop cleanly after its chunk in

@@ -104,6 +104,32 @@ fn shards_merge_into_the_unsharded_results_row_for_row() {
     assert_same_results(&whole, &k8s);
 }
 
+/// A quasi-random campaign: three shards, one in chunks of 3 runs, merge into the unsharded
+/// results row for row (each run is its Sobol point whichever shard runs it).
+#[test]
+fn sobol_shards_merge_into_the_unsharded_results_row_for_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("small-sobol.toml");
+    let text = common::SMALL.replacen("runs = 24\n", "runs = 24\nsampling = \"sobol\"\n", 1);
+    assert!(text.contains("sobol"));
+    std::fs::write(&file, text).unwrap();
+    let whole = dir.path().join("whole");
+    run_campaign(&file, &whole, Some(2));
+    let sharded = dir.path().join("sharded");
+    for (i, extra) in [(0, None), (1, Some("3")), (2, None)] {
+        let spec = format!("{i}/3");
+        let mut args = vec!["--shard", spec.as_str()];
+        if let Some(n) = extra {
+            args.extend(["--chunk-runs", n]);
+        }
+        ok(shard(&file, &sharded, &args, &[]));
+    }
+    ok(eha_mc(&["summary", arg(&sharded)], None));
+    assert_same_results(&whole, &sharded);
+    let written = std::fs::read_to_string(whole.join("campaign.toml")).unwrap();
+    assert!(written.contains("sampling = \"sobol\""), "{written}");
+}
+
 #[test]
 fn shards_that_do_not_belong_together_are_not_merged() {
     let dir = tempfile::tempdir().unwrap();

@@ -11,9 +11,9 @@ use eha_sim::{DetectorName, DetectorSettings, Detectors, Grid, LoadBounds, Plant
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::dist::{Dist, check_weights, pick};
+use crate::dist::{Dist, check_weights, index_at, pick};
 use crate::error::ConfigError;
-use crate::spec::CampaignSpec;
+use crate::spec::{CampaignSpec, Sampling};
 use crate::stop::StopRule;
 
 /// Allowed range of each plant parameter: (name, lowest, highest). "Positive" is written as
@@ -64,6 +64,9 @@ pub struct Campaign {
     /// `runs` is then the most it runs.
     pub stop: Option<StopRule>,
     fault_weights: [f64; 4],
+    /// Under `sampling = "sobol"`, the keys of the quantities that are coordinates of the
+    /// Sobol points, coordinate `i` for key `i` ([`Campaign::sobol_keys`]); empty otherwise.
+    sobol_keys: Vec<&'static str>,
 }
 
 impl Campaign {
@@ -276,7 +279,7 @@ impl Campaign {
         // The resolved campaign records what `auto` and the default steps became.
         spec.simulation.integrator = integrator.name().into();
         spec.simulation.substeps = Some(integrator.steps());
-        let campaign = Self {
+        let mut campaign = Self {
             source: path.to_owned(),
             integrator,
             name: spec.name.clone(),
@@ -290,8 +293,22 @@ impl Campaign {
             bounds,
             stop,
             fault_weights: weights,
+            sobol_keys: Vec::new(),
             spec,
         };
+        if campaign.spec.sampling == Sampling::Sobol {
+            campaign.sobol_keys = campaign.drawn_keys();
+            if campaign.sobol_keys.len() > crate::qmc::DIMENSIONS as usize {
+                return Err(invalid(
+                    "sampling",
+                    format!(
+                        "{} randomised quantities, a Sobol point has at most {}",
+                        campaign.sobol_keys.len(),
+                        crate::qmc::DIMENSIONS
+                    ),
+                ));
+            }
+        }
         // The observer's Riccati equation must be solvable for these settings.
         campaign
             .detectors()
@@ -327,17 +344,75 @@ impl Campaign {
         toml::to_string(&self.spec).expect("a campaign spec always serialises")
     }
 
-    /// The scenario of run `run_id`: a function of (seed, run id) only. Each quantity draws
-    /// from its own generator (ChaCha8 keyed by the seed and the quantity's name, stream =
-    /// run id), so making one quantity random leaves every other draw unchanged.
+    /// The scenario of run `run_id`: a function of (seed, run id) only. With `sampling =
+    /// "random"` each quantity draws from its own generator (ChaCha8 keyed by the seed and the
+    /// quantity's name, stream = run id), so making one quantity random leaves every other
+    /// draw unchanged. With `sobol`, run `run_id` is point `run_id` of the campaign's
+    /// scrambled Sobol sequence ([`crate::qmc`]), one coordinate per randomised quantity
+    /// ([`Campaign::sobol_keys`]); the sensor noise stays random.
     pub fn scenario(&self, run_id: u64) -> Scenario {
         self.scenario_with(run_id, |key, dist| self.draw(run_id, key, dist))
     }
 
     /// Run `run_id`'s draw of the quantity drawn under `key` (as [`Campaign::scenario`] draws
-    /// it): its own ChaCha8 generator keyed by the seed and `key`, on stream = run id.
+    /// it): its own ChaCha8 generator keyed by the seed and `key`, on stream = run id; or,
+    /// under `sobol` sampling, the inverse distribution function at the run's Sobol
+    /// coordinate for `key`.
     pub fn draw(&self, run_id: u64, key: &str, dist: &Dist) -> f64 {
-        dist.sample(&mut self.rng(run_id, key))
+        match self.sobol_coordinate(run_id, key) {
+            Some(u) => dist.quantile(u),
+            None => dist.sample(&mut self.rng(run_id, key)),
+        }
+    }
+
+    /// Under `sobol` sampling, the keys of the quantities that are coordinates of the Sobol
+    /// points, in coordinate order ([`Campaign::drawn_keys`]); empty under `random`.
+    pub fn sobol_keys(&self) -> &[&'static str] {
+        &self.sobol_keys
+    }
+
+    /// Run `run_id`'s Sobol coordinate of `key`, if the campaign samples it quasi-randomly.
+    fn sobol_coordinate(&self, run_id: u64, key: &str) -> Option<f64> {
+        let dimension = self.sobol_keys.iter().position(|k| *k == key)?;
+        Some(crate::qmc::point(self.seed, run_id, dimension as u32))
+    }
+
+    /// Every quantity a run can draw that is not fixed, in a fixed order: the fault-free
+    /// ones ([`Campaign::fault_free_quantities`]), then the fault's: its kind (where the mix
+    /// has more than one), onset, duration, and each kind's own (where the mix draws that
+    /// kind). The coordinates of a Sobol point, in this order: the first, best-distributed
+    /// coordinates go to the quantities every run draws.
+    pub fn drawn_keys(&self) -> Vec<&'static str> {
+        let f = &self.spec.fault;
+        let w = |kind: usize| self.fault_weights[kind] > 0.0;
+        let random = |d: &Dist| !matches!(d, Dist::Fixed { .. });
+        let mut keys: Vec<&'static str> = self
+            .fault_free_quantities()
+            .into_iter()
+            .map(|(key, _)| key)
+            .collect();
+        if self.fault_weights.iter().filter(|x| **x > 0.0).count() > 1 {
+            keys.push("fault.kind");
+        }
+        let faulty = w(1) || w(2) || w(3);
+        let lock = f.jam.lock_at_onset;
+        let candidates = [
+            ("fault.onset_s", faulty && random(&f.onset_s.0)),
+            ("fault.duration_s", faulty && random(&f.duration_s.0)),
+            ("fault.jam.lock", w(1) && lock > 0.0 && lock < 1.0),
+            (
+                "fault.jam.position",
+                w(1) && lock < 1.0 && random(&f.jam.position.0),
+            ),
+            ("fault.jam.vibration", w(1) && random(&f.jam.vibration.0)),
+            (
+                "fault.friction.multiplier",
+                w(2) && random(&f.friction.multiplier.0),
+            ),
+            ("fault.force.force", w(3) && random(&f.force.force.0)),
+        ];
+        keys.extend(candidates.iter().filter(|(_, on)| *on).map(|(k, _)| *k));
+        keys
     }
 
     /// The scenario of run `run_id` with every distributed quantity's value given by
@@ -363,16 +438,22 @@ impl Campaign {
             period: draw("command.period", &s.command.period.0),
         };
         let f = &s.fault;
-        let kind = pick(
-            &mut self.rng(run_id, "fault.kind"),
-            Some(&self.fault_weights),
-            4,
-        );
+        let kind = match self.sobol_coordinate(run_id, "fault.kind") {
+            Some(u) => index_at(u, Some(&self.fault_weights), 4),
+            None => pick(
+                &mut self.rng(run_id, "fault.kind"),
+                Some(&self.fault_weights),
+                4,
+            ),
+        };
         let kind = match KINDS[kind] {
             "jam" => {
-                let at_onset = self
-                    .rng(run_id, "fault.jam.lock")
-                    .random_bool(f.jam.lock_at_onset);
+                let at_onset = match self.sobol_coordinate(run_id, "fault.jam.lock") {
+                    Some(u) => u < f.jam.lock_at_onset,
+                    None => self
+                        .rng(run_id, "fault.jam.lock")
+                        .random_bool(f.jam.lock_at_onset),
+                };
                 Some(FaultKind::Jam {
                     position: (!at_onset).then(|| draw("fault.jam.position", &f.jam.position.0)),
                     vibration: draw("fault.jam.vibration", &f.jam.vibration.0),

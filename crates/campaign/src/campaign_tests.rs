@@ -453,3 +453,102 @@ fn a_stop_table_resolves_with_its_first_look_and_reads_back() {
     );
     assert_eq!(parse(&copy).unwrap().stop, Some(rule));
 }
+
+/// `campaigns/robustness.toml`: a box of 14 quantities and a mix of every fault kind.
+const ROBUSTNESS: &str = include_str!("../../../campaigns/robustness.toml");
+
+fn sobol(text: &str) -> Campaign {
+    let text = text.replacen("\nruns = ", "\nsampling = \"sobol\"\nruns = ", 1);
+    assert!(text.contains("sobol"));
+    parse(&text).unwrap()
+}
+
+/// Under `sampling = "sobol"` the first 2^k runs put one value of every quantity in each of
+/// the 2^k cells of equal probability (random sampling leaves cells empty and doubles
+/// others), the fault mix follows its weights to within one run, and the resolved copy keeps
+/// the setting.
+#[test]
+fn sobol_sampling_stratifies_every_quantity_and_the_fault_mix() {
+    let c = sobol(ROBUSTNESS);
+    let keys = c.sobol_keys();
+    for key in [
+        "b",
+        "load.k_aero",
+        "load.f_0",
+        "command.amplitude",
+        "fault.kind",
+    ] {
+        assert!(keys.contains(&key), "{key} in {keys:?}");
+    }
+    let n = 256u64;
+    let scenarios: Vec<Scenario> = (0..n).map(|i| c.scenario(i)).collect();
+    let quantities = c.fault_free_quantities();
+    let continuous = |d: &Dist| !matches!(d, Dist::Choice { .. });
+    for (key, dist) in quantities.iter().filter(|(_, d)| continuous(d)) {
+        // The cell of a value: its probability level, through the inverse of the quantile.
+        let level = |x: f64| {
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if dist.quantile(mid) < x {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
+            }
+            lo
+        };
+        let mut seen = vec![0u32; n as usize];
+        for i in 0..n {
+            let cell = (level(c.draw(i, key, dist)) * n as f64) as usize;
+            seen[cell.min(n as usize - 1)] += 1;
+        }
+        let empty = seen.iter().filter(|c| **c == 0).count();
+        assert!(empty == 0, "{key}: {empty} of {n} cells empty");
+    }
+    let f = &c.spec.fault.mix;
+    let total = f.none + f.jam + f.friction + f.force;
+    let count = |want: Option<&str>| {
+        scenarios
+            .iter()
+            .filter(|s| {
+                let kind = s.fault.as_ref().map(|f| match f.kind {
+                    FaultKind::Jam { .. } => "jam",
+                    FaultKind::Friction { .. } => "friction",
+                    FaultKind::Force { .. } => "force",
+                });
+                kind == want
+            })
+            .count() as f64
+    };
+    for (kind, w) in [
+        (None, f.none),
+        (Some("jam"), f.jam),
+        (Some("friction"), f.friction),
+    ] {
+        let expected = w / total * n as f64;
+        assert!(
+            (count(kind) - expected).abs() <= 1.0,
+            "{kind:?}: {} vs {expected}",
+            count(kind)
+        );
+    }
+    let again = parse(&c.resolved_toml()).unwrap();
+    assert_eq!(again.scenario(77), c.scenario(77));
+    assert_eq!(again.sobol_keys(), c.sobol_keys());
+    // The default is not written, so folders of random campaigns keep their campaign.toml.
+    assert!(
+        !parse(ROBUSTNESS)
+            .unwrap()
+            .resolved_toml()
+            .contains("sampling")
+    );
+    assert!(parse(ROBUSTNESS).unwrap().sobol_keys().is_empty());
+}
+
+#[test]
+fn an_unknown_sampling_is_refused_by_name() {
+    let m =
+        message(&paper_with("", "").replacen("\nruns = ", "\nsampling = \"halton\"\nruns = ", 1));
+    assert!(m.contains("halton") && m.contains("sobol"), "{m}");
+}

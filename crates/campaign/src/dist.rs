@@ -186,6 +186,77 @@ impl Dist {
         }
     }
 
+    /// The inverse distribution function at `u` in `(0, 1)`: the value `x` with
+    /// `P(X <= x) = u` (for a `choice`, the value whose share of `[0, 1)` holds `u`). For `u`
+    /// uniform on `(0, 1)`, `x` has this distribution (the inverse transform), which is how a
+    /// quasi-random point becomes a campaign's draw.
+    pub fn quantile(&self, u: f64) -> f64 {
+        if u <= 0.5 {
+            self.quantile_tail(Tail::Lower(u))
+        } else {
+            self.quantile_tail(Tail::Upper(1.0 - u))
+        }
+    }
+
+    /// [`Dist::quantile`] from whichever tail probability is small, so that a value near the
+    /// upper end keeps its digits (`1 - u` would lose them where `u` is near 1).
+    pub fn quantile_tail(&self, tail: Tail) -> f64 {
+        use statrs::distribution::{ContinuousCDF, Normal};
+        let n = Normal::standard();
+        // Phi, with the infinities of an absent truncation bound.
+        let cdf = |s: f64| match s {
+            f64::NEG_INFINITY => 0.0,
+            f64::INFINITY => 1.0,
+            s => n.cdf(s),
+        };
+        match *self {
+            Dist::Fixed { value } => value,
+            Dist::Uniform { min, max } => match tail {
+                Tail::Lower(p) => min + (max - min) * p,
+                Tail::Upper(q) => max - (max - min) * q,
+            },
+            Dist::LogUniform { min, max } => {
+                let (a, b) = (min.ln(), max.ln());
+                let l = match tail {
+                    Tail::Lower(p) => a + (b - a) * p,
+                    Tail::Upper(q) => b - (b - a) * q,
+                };
+                l.exp().clamp(min, max)
+            }
+            Dist::Normal { mean, sd: 0.0, .. } => mean,
+            Dist::Normal { mean, sd, min, max } => {
+                let a = min.map_or(f64::NEG_INFINITY, |m| (m - mean) / sd);
+                let b = max.map_or(f64::INFINITY, |m| (m - mean) / sd);
+                let s = match tail {
+                    // Lower tail: Phi(s) = Phi(a) + p (Phi(b) - Phi(a)).
+                    Tail::Lower(p) => {
+                        let (pa, pb) = (cdf(a), cdf(b));
+                        n.inverse_cdf(pa + p * (pb - pa))
+                    }
+                    // Upper tail: Phi(-s) = Phi(-b) + q (Phi(-a) - Phi(-b)).
+                    Tail::Upper(q) => {
+                        let (qa, qb) = (cdf(-a), cdf(-b));
+                        -n.inverse_cdf(qb + q * (qa - qb))
+                    }
+                };
+                (mean + sd * s).clamp(
+                    min.unwrap_or(f64::NEG_INFINITY),
+                    max.unwrap_or(f64::INFINITY),
+                )
+            }
+            Dist::Choice {
+                ref values,
+                ref weights,
+            } => {
+                let u = match tail {
+                    Tail::Lower(p) => p,
+                    Tail::Upper(q) => 1.0 - q,
+                };
+                values[index_at(u, weights.as_deref(), values.len())]
+            }
+        }
+    }
+
     /// Draw one value. Fixed values draw nothing.
     pub fn sample(&self, rng: &mut impl Rng) -> f64 {
         match self {
@@ -222,6 +293,14 @@ impl Dist {
     }
 }
 
+/// A probability given from the tail where it is small: `Lower(p)` is `P(X <= x) = p`,
+/// `Upper(q)` is `P(X > x) = q` (see [`Dist::quantile_tail`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Tail {
+    Lower(f64),
+    Upper(f64),
+}
+
 /// Weights must be finite, non-negative, and not all zero.
 pub(crate) fn check_weights(w: &[f64], n: usize) -> Result<(), String> {
     if w.len() != n {
@@ -248,6 +327,24 @@ pub(crate) fn pick(rng: &mut impl Rng, weights: Option<&[f64]>, n: usize) -> usi
             return i;
         }
         u -= wi;
+    }
+    w.iter().rposition(|x| *x > 0.0).unwrap_or(0)
+}
+
+/// The index whose share of `[0, 1)` holds `u`, shares by `weights` (equal when `None`): the
+/// inverse of [`pick`]'s distribution function, for a quasi-random `u`. Indices of zero weight
+/// are never returned.
+pub(crate) fn index_at(u: f64, weights: Option<&[f64]>, n: usize) -> usize {
+    let Some(w) = weights else {
+        return ((u * n as f64) as usize).min(n - 1);
+    };
+    let total: f64 = w.iter().sum();
+    let mut t = u * total;
+    for (i, wi) in w.iter().enumerate() {
+        if t < *wi {
+            return i;
+        }
+        t -= wi;
     }
     w.iter().rposition(|x| *x > 0.0).unwrap_or(0)
 }
@@ -415,6 +512,66 @@ mod tests {
                 "{dist:?}: mean {m}, expected {mean}"
             );
             assert!(dist.check(-1e9, f64::INFINITY).is_ok(), "{dist:?}");
+        }
+    }
+
+    /// The inverse distribution function against closed forms, inside the support, and
+    /// increasing; the upper tail keeps its digits.
+    #[test]
+    fn quantile_inverts_the_distribution_function() {
+        let u = Dist::Uniform { min: 1.0, max: 3.0 };
+        assert_eq!(u.quantile(0.25), 1.5);
+        assert_eq!(u.quantile(0.75), 2.5);
+        let l = Dist::LogUniform {
+            min: 1e-5,
+            max: 1e-3,
+        };
+        assert!((l.quantile(0.5) - 1e-4).abs() < 1e-16);
+        let n = Dist::Normal {
+            mean: 5.0,
+            sd: 2.0,
+            min: None,
+            max: None,
+        };
+        // Phi(1) = 0.841344746...
+        assert!((n.quantile(0.841_344_746_068_543) - 7.0).abs() < 1e-8);
+        // Truncated at the mean: the median of the upper half is mean + sd Phi^-1(0.75).
+        let half = Dist::Normal {
+            mean: 5.0,
+            sd: 2.0,
+            min: Some(5.0),
+            max: None,
+        };
+        assert!((half.quantile(0.5) - (5.0 + 2.0 * 0.674_489_750_196_082)).abs() < 1e-8);
+        let c = Dist::Choice {
+            values: vec![10.0, 20.0, 30.0],
+            weights: Some(vec![1.0, 0.0, 3.0]),
+        };
+        assert_eq!(c.quantile(0.2), 10.0);
+        assert_eq!(c.quantile(0.26), 30.0, "a zero weight takes no share");
+        let equal = Dist::Choice {
+            values: vec![1.0, 2.0],
+            weights: None,
+        };
+        assert_eq!((equal.quantile(0.49), equal.quantile(0.51)), (1.0, 2.0));
+        assert_eq!(Dist::fixed(4.0).quantile(0.9), 4.0);
+        // Upper tail from its own probability: 1 - 1e-12 rounds, Upper(1e-12) does not.
+        let x = u.quantile_tail(Tail::Upper(1e-12));
+        assert!(x < 3.0 && (3.0 - x - 2e-12).abs() < 1e-15, "{x}");
+        let bench_b = Dist::Normal {
+            mean: 1e9,
+            sd: 1.5e8,
+            min: Some(0.6e9),
+            max: Some(1.4e9),
+        };
+        for d in [u, l, n, half, c, bench_b] {
+            let (lo, hi) = d.support();
+            let mut last = f64::NEG_INFINITY;
+            for k in 1..1000 {
+                let x = d.quantile(f64::from(k) / 1000.0);
+                assert!(x >= lo && x <= hi && x >= last, "{d:?} at {k}: {x}");
+                last = x;
+            }
         }
     }
 }

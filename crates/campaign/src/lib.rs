@@ -34,13 +34,14 @@ mod dist;
 mod engine;
 mod error;
 mod interval;
+pub mod qmc;
 mod shard;
 mod spec;
 mod stop;
 mod summary;
 
 pub use campaign::Campaign;
-pub use dist::{Dist, Param};
+pub use dist::{Dist, Param, Tail};
 pub use engine::{RunRecord, execute};
 pub use error::ConfigError;
 pub use interval::{
@@ -48,7 +49,7 @@ pub use interval::{
     runs_to_show_zero, wilson95,
 };
 pub use shard::{Shard, ShardError, ShardSource};
-pub use spec::{CampaignSpec, DetectorsSpec, StopSpec, UserDetectorSpec};
+pub use spec::{CampaignSpec, DetectorsSpec, Sampling, StopSpec, UserDetectorSpec};
 pub use stop::{
     DEFAULT_FIRST_LOOK, Decision, Look, Outcome, Question, STOP_INTERVAL_METHOD, StopRule, Tally,
 };

@@ -13,6 +13,10 @@ pub struct CampaignSpec {
     pub seed: u64,
     pub runs: u64,
     pub duration_s: f64,
+    /// How the randomised quantities are drawn: `random` (independent draws, the default) or
+    /// `sobol` (a scrambled Sobol sequence over them; `eha_campaign::qmc`).
+    #[serde(default, skip_serializing_if = "Sampling::is_random")]
+    pub sampling: Sampling,
     #[serde(default)]
     pub simulation: SimulationSpec,
     /// Nominal parameters (defaults: spec section 4). The detectors are designed on these.
@@ -37,6 +41,24 @@ pub struct CampaignSpec {
     /// answered, with `runs` the most (absent: a fixed run count).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stop: Option<StopSpec>,
+}
+
+/// How a campaign draws its randomised quantities (`sampling`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sampling {
+    /// Each quantity from its own generator, independently per run.
+    #[default]
+    Random,
+    /// Run `i` is point `i` of an Owen-scrambled Sobol sequence, one coordinate per
+    /// randomised quantity, mapped through the quantity's inverse distribution function.
+    Sobol,
+}
+
+impl Sampling {
+    pub fn is_random(&self) -> bool {
+        *self == Sampling::Random
+    }
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]

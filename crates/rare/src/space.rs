@@ -11,7 +11,7 @@
 //! The upper half (`z > 0`) is computed from the upper tail (`1 - Phi(z) = Phi(-z)`), where
 //! `1 - u` would lose the digits that place `x` near its upper end.
 
-use eha_campaign::Dist;
+use eha_campaign::{Dist, Tail};
 use statrs::distribution::{ContinuousCDF, Normal};
 
 fn std_normal() -> Normal {
@@ -32,48 +32,24 @@ pub fn is_tilted(dist: &Dist) -> bool {
 /// # Panics
 /// For a distribution that is not tilted.
 pub fn from_normal(dist: &Dist, z: f64) -> f64 {
-    let n = std_normal();
-    // (lower tail Phi(z), upper tail Phi(-z)), each exact where it is small.
-    let (lo, hi) = (n.cdf(z), n.cdf(-z));
-    match *dist {
-        Dist::Uniform { min, max } => {
-            if z <= 0.0 {
-                min + (max - min) * lo
-            } else {
-                max - (max - min) * hi
-            }
-        }
-        Dist::LogUniform { min, max } => {
-            let (a, b) = (min.ln(), max.ln());
-            let l = if z <= 0.0 {
-                a + (b - a) * lo
-            } else {
-                b - (b - a) * hi
-            };
-            l.exp().clamp(min, max)
-        }
-        Dist::Normal { mean, sd, min, max } if sd > 0.0 => {
-            if min.is_none() && max.is_none() {
-                return mean + sd * z;
-            }
-            let a = min.map_or(f64::NEG_INFINITY, |m| (m - mean) / sd);
-            let b = max.map_or(f64::INFINITY, |m| (m - mean) / sd);
-            let s = if z <= 0.0 {
-                // Lower tail: Phi(s) = Phi(a) + Phi(z) (Phi(b) - Phi(a)).
-                let (pa, pb) = (cdf(a), cdf(b));
-                n.inverse_cdf(pa + lo * (pb - pa))
-            } else {
-                // Upper tail: Phi(-s) = Phi(-b) + Phi(-z) (Phi(-a) - Phi(-b)).
-                let (qa, qb) = (cdf(-a), cdf(-b));
-                -n.inverse_cdf(qb + hi * (qa - qb))
-            };
-            (mean + sd * s).clamp(
-                min.unwrap_or(f64::NEG_INFINITY),
-                max.unwrap_or(f64::INFINITY),
-            )
-        }
-        _ => panic!("{dist:?} is not tilted"),
+    assert!(is_tilted(dist), "{dist:?} is not tilted");
+    if let Dist::Normal {
+        mean,
+        sd,
+        min: None,
+        max: None,
+    } = *dist
+    {
+        return mean + sd * z;
     }
+    let n = std_normal();
+    // Lower tail Phi(z) for z <= 0, upper tail Phi(-z) above, each exact where it is small.
+    let tail = if z <= 0.0 {
+        Tail::Lower(n.cdf(z))
+    } else {
+        Tail::Upper(n.cdf(-z))
+    };
+    dist.quantile_tail(tail)
 }
 
 /// `Phi^{-1}(F(x))`, the inverse of [`from_normal`].
