@@ -365,6 +365,11 @@ impl Campaign {
         }
     }
 
+    /// Run `run_id`'s sensor-noise seed (random under either sampling).
+    pub fn noise_seed(&self, run_id: u64) -> u64 {
+        self.rng(run_id, "noise").next_u64()
+    }
+
     /// Under `sobol` sampling, the keys of the quantities that are coordinates of the Sobol
     /// points, in coordinate order ([`Campaign::drawn_keys`]); empty under `random`.
     pub fn sobol_keys(&self) -> &[&'static str] {
@@ -485,7 +490,7 @@ impl Campaign {
             duration: s.duration_s,
             t_s: s.simulation.t_s,
             integrator: self.integrator,
-            noise_seed: self.rng(run_id, "noise").next_u64(),
+            noise_seed: self.noise_seed(run_id),
             bounds: self.bounds,
             t_grace: s.decision.t_grace_s,
         }

@@ -20,7 +20,7 @@
 
 use eha_campaign::{Campaign, CampaignSpec, Dist, Param};
 use eha_plant::{Fault, FaultKind};
-use eha_sim::{BATCH, Detectors, Grid, Scenario, run_batch};
+use eha_sim::{BATCH, Detectors, Grid, Outcome, Scenario, run_batch};
 use rayon::prelude::*;
 #[cfg(test)]
 use std::path::Path;
@@ -105,7 +105,7 @@ impl WorstCase {
             .fault_free_quantities()
             .into_iter()
             .filter(|(key, _)| !(noise == Noise::Off && *key == "sensor.sigma_y"))
-            .filter_map(|(key, dist)| Axis::of(dist).map(|axis| Quantity::new(key, axis)))
+            .filter_map(|(key, dist)| Quantity::of(key, dist))
             .collect();
         let grid = match &target {
             Target::PeakRatio => {
@@ -249,29 +249,13 @@ impl Objective for WorstCase {
     fn evaluate(&self, points: &[Vec<f64>]) -> Vec<(f64, RunFacts)> {
         let values: Vec<Vec<f64>> = points.iter().map(|u| self.domain.values(u)).collect();
         let scenarios: Vec<Scenario> = values.iter().map(|v| self.scenario(v)).collect();
-        // Equal batches, as few as BATCH allows: 40 candidates run as 2 batches of 20.
-        let batches = scenarios.len().div_ceil(BATCH).max(1);
-        let size = scenarios.len().div_ceil(batches).max(1);
-        let outcomes: Vec<_> = scenarios
-            .par_chunks(size)
-            .map(|chunk| run_batch(chunk, &self.detectors, &self.grid))
-            .collect::<Vec<_>>()
-            .into_iter()
-            .flatten()
-            .collect();
+        let outcomes = self.simulate(&scenarios);
         outcomes
             .into_iter()
             .zip(scenarios.iter().zip(values))
             .map(|(outcome, (scenario, values))| {
+                let value = self.value_of(&outcome, scenario, self.detector);
                 let det = &outcome.detectors[self.detector];
-                let value = match self.target {
-                    Target::PeakRatio => det.peak_ratio.unwrap_or(f64::NEG_INFINITY),
-                    Target::Latency { .. } => match det.scores[0].detected {
-                        None => f64::NEG_INFINITY,
-                        Some(true) => det.scores[0].latency.expect("a detection has a latency"),
-                        Some(false) => scenario.duration,
-                    },
-                };
                 let facts = RunFacts {
                     values,
                     noise_seed: scenario.noise_seed,
@@ -285,12 +269,49 @@ impl Objective for WorstCase {
     }
 }
 
+impl WorstCase {
+    /// Simulate every scenario in SIMD batches of up to [`BATCH`], the batches spread over
+    /// rayon's threads and collected in order.
+    pub fn simulate(&self, scenarios: &[Scenario]) -> Vec<Outcome> {
+        // Equal batches, as few as BATCH allows: 40 candidates run as 2 batches of 20.
+        let batches = scenarios.len().div_ceil(BATCH).max(1);
+        let size = scenarios.len().div_ceil(batches).max(1);
+        scenarios
+            .par_chunks(size)
+            .map(|chunk| run_batch(chunk, &self.detectors, &self.grid))
+            .collect::<Vec<_>>()
+            .into_iter()
+            .flatten()
+            .collect()
+    }
+
+    /// The objective's value of one simulated run for the detector at `detector` (an index
+    /// into the campaign's detectors): the fault-free peak ratio, or the latency (a miss: the
+    /// run's duration; `-inf` when no fault engaged).
+    pub fn value_of(&self, outcome: &Outcome, scenario: &Scenario, detector: usize) -> f64 {
+        let det = &outcome.detectors[detector];
+        match self.target {
+            Target::PeakRatio => det.peak_ratio.unwrap_or(f64::NEG_INFINITY),
+            Target::Latency { .. } => match det.scores[0].detected {
+                None => f64::NEG_INFINITY,
+                Some(true) => det.scores[0].latency.expect("a detection has a latency"),
+                Some(false) => scenario.duration,
+            },
+        }
+    }
+
+    /// The campaign's detectors, in the order of their outcomes.
+    pub fn detectors(&self) -> &Detectors {
+        &self.detectors
+    }
+}
+
 /// The coordinates of a fault of `kind`: onset, duration, and the kind's own.
 fn fault_quantities(spec: &CampaignSpec, kind: &str) -> Vec<Quantity> {
     let f = &spec.fault;
-    let mut dists: Vec<(&'static str, Option<Axis>)> = vec![
-        ("fault.onset_s", Axis::of(&f.onset_s.0)),
-        ("fault.duration_s", Axis::of(&f.duration_s.0)),
+    let mut quantities: Vec<Option<Quantity>> = vec![
+        Quantity::of("fault.onset_s", &f.onset_s.0),
+        Quantity::of("fault.duration_s", &f.duration_s.0),
     ];
     match kind {
         "jam" => {
@@ -299,23 +320,25 @@ fn fault_quantities(spec: &CampaignSpec, kind: &str) -> Vec<Quantity> {
                 let both = Axis::Choice {
                     values: vec![0.0, 1.0],
                 };
-                dists.push(("fault.jam.lock", Some(both)));
+                // 1 (at onset) with probability p, as the campaign draws it.
+                let law = Dist::Choice {
+                    values: vec![0.0, 1.0],
+                    weights: Some(vec![1.0 - p, p]),
+                };
+                quantities.push(Some(Quantity::new("fault.jam.lock", both, law)));
             }
             if p < 1.0 {
-                dists.push(("fault.jam.position", Axis::of(&f.jam.position.0)));
+                quantities.push(Quantity::of("fault.jam.position", &f.jam.position.0));
             }
-            dists.push(("fault.jam.vibration", Axis::of(&f.jam.vibration.0)));
+            quantities.push(Quantity::of("fault.jam.vibration", &f.jam.vibration.0));
         }
-        "friction" => dists.push((
+        "friction" => quantities.push(Quantity::of(
             "fault.friction.multiplier",
-            Axis::of(&f.friction.multiplier.0),
+            &f.friction.multiplier.0,
         )),
-        _ => dists.push(("fault.force.force", Axis::of(&f.force.force.0))),
+        _ => quantities.push(Quantity::of("fault.force.force", &f.force.force.0)),
     }
-    dists
-        .into_iter()
-        .filter_map(|(key, axis)| axis.map(|a| Quantity::new(key, a)))
-        .collect()
+    quantities.into_iter().flatten().collect()
 }
 
 /// Fix the quantity drawn under `key` at `value` in a campaign spec.

@@ -103,14 +103,24 @@ pub struct Quantity {
     /// Its key in the campaign file (`truth.b`, `load.f_0`).
     pub name: String,
     pub axis: Axis,
+    /// Its distribution in the campaign (the jam's lock: 1 with the probability
+    /// `lock_at_onset`), for studies that sample the box by the campaign's law rather than
+    /// search it ([`Domain::quantiles`]).
+    pub dist: Dist,
 }
 
 impl Quantity {
-    pub fn new(key: &'static str, axis: Axis) -> Self {
+    /// The quantity of a distribution that is not fixed (`None` for a fixed one).
+    pub fn of(key: &'static str, dist: &Dist) -> Option<Self> {
+        Axis::of(dist).map(|axis| Self::new(key, axis, dist.clone()))
+    }
+
+    pub fn new(key: &'static str, axis: Axis, dist: Dist) -> Self {
         Self {
             key,
             name: Campaign::file_key(key),
             axis,
+            dist,
         }
     }
 }
@@ -138,6 +148,18 @@ impl Domain {
             .iter()
             .zip(u)
             .map(|(q, u)| q.axis.value(*u))
+            .collect()
+    }
+
+    /// Every quantity's value at the point `u` of the unit cube by its distribution: the
+    /// inverse distribution function of each coordinate ([`Dist::quantile`]), so that `u`
+    /// uniform gives the campaign's law (where [`Domain::values`] spans the support evenly).
+    pub fn quantiles(&self, u: &[f64]) -> Vec<f64> {
+        assert_eq!(u.len(), self.dim(), "one coordinate per quantity");
+        self.quantities
+            .iter()
+            .zip(u)
+            .map(|(q, u)| q.dist.quantile(*u))
             .collect()
     }
 
