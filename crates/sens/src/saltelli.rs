@@ -183,7 +183,7 @@ impl Design {
             .collect();
         let all: Vec<usize> = (0..rows.len()).collect();
         let point = estimate(&fa, &fb, &fab, &all);
-        if !(point.1 > 0.0) {
+        if point.1.is_nan() || point.1 <= 0.0 {
             return Err(SensError::Settings(format!(
                 "the output does not vary over the design (variance {}): every index is 0/0",
                 point.1
