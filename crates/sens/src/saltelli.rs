@@ -336,9 +336,9 @@ mod tests {
         let f = |u: &[f64]| u.iter().zip(c).map(|(u, c)| c * u).sum::<f64>();
         let got = run(&Design::new(1024, 4, 7).unwrap(), f);
         let sum: f64 = c.iter().map(|c| c * c).sum();
-        for i in 0..4 {
-            let want = c[i] * c[i] / sum;
-            let (s, t) = (got.factors[i].first, got.factors[i].total);
+        for (i, (c, factor)) in c.iter().zip(&got.factors).enumerate() {
+            let want = c * c / sum;
+            let (s, t) = (factor.first, factor.total);
             assert!(
                 (s.value - want).abs() < 0.01 && (t.value - want).abs() < 0.01,
                 "{i}: {s:?} {t:?}"
