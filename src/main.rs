@@ -10,6 +10,7 @@ use clap::{Args, Parser, Subcommand};
 mod campaign;
 mod rare;
 mod report;
+mod sensitivity;
 mod simulate;
 mod tune;
 mod worst;
@@ -70,6 +71,10 @@ enum Command {
         /// against the campaign's own runs; repeat for several.
         #[arg(long, value_name = "WORST_DIR")]
         worst: Vec<PathBuf>,
+        /// An output folder of `eha-mc sensitivity` whose Sobol indices a campaign report
+        /// shows beside the Spearman ranking; repeat for several.
+        #[arg(long, value_name = "SENSITIVITY_DIR")]
+        sensitivity: Vec<PathBuf>,
     },
     /// Estimate a false-alarm probability per fault-free run far below plain Monte Carlo's
     /// reach: importance sampling with a cross-entropy-adapted proposal.
@@ -95,6 +100,19 @@ enum Command {
         out: PathBuf,
         #[command(flatten)]
         opts: worst::Options,
+    },
+    /// First-order and total Sobol indices of detectors' fault-free peak ratio (or detection
+    /// latency) over a campaign's randomised quantities: Saltelli design on a scrambled Sobol
+    /// sequence, bootstrap intervals.
+    Sensitivity {
+        /// Campaign file: the factors are its randomised quantities, drawn by their laws.
+        campaign: PathBuf,
+        /// Output folder; receives sobol_indices.parquet, sobol_runs.parquet and
+        /// campaign.toml.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        opts: sensitivity::Options,
     },
     /// Pick, per detector, the smallest threshold that meets a false-alarm target.
     Tune {
@@ -201,6 +219,11 @@ fn try_main(cli: Cli) -> Result<()> {
             out,
             opts,
         } => worst::worst_case(&campaign, &out, &opts),
+        Command::Sensitivity {
+            campaign,
+            out,
+            opts,
+        } => sensitivity::sensitivity(&campaign, &out, &opts),
         Command::Summary { dir } => summary(&dir),
         Command::Tune {
             dir,
@@ -220,7 +243,15 @@ fn try_main(cli: Cli) -> Result<()> {
             max_false_alarm,
             rare,
             worst,
-        } => report::report(&dir, out.as_deref(), max_false_alarm, &rare, &worst),
+            sensitivity,
+        } => report::report(
+            &dir,
+            out.as_deref(),
+            max_false_alarm,
+            &rare,
+            &worst,
+            &sensitivity,
+        ),
     }
 }
 

@@ -146,9 +146,19 @@ pub fn worst_case(path: &Path, out: &Path, opts: &Options) -> Result<()> {
 
 /// The objective the options ask for, refusing options that do not belong to it.
 fn target(opts: &Options) -> Result<Target> {
-    match opts.objective {
+    target_of(opts.objective, opts.fault, opts.gamma, opts.n_c)
+}
+
+/// The objective of `--objective`, `--fault`, `--gamma`, `--n-c` (also `sensitivity`'s).
+pub fn target_of(
+    objective: ObjectiveArg,
+    fault: Option<FaultArg>,
+    gamma: Option<f64>,
+    n_c: Option<u32>,
+) -> Result<Target> {
+    match objective {
         ObjectiveArg::PeakRatio => {
-            if opts.fault.is_some() || opts.gamma.is_some() || opts.n_c.is_some() {
+            if fault.is_some() || gamma.is_some() || n_c.is_some() {
                 bail!(
                     "--fault, --gamma and --n-c belong to `--objective latency`; the peak ratio \
                      is a fault-free run's, at no threshold"
@@ -157,7 +167,7 @@ fn target(opts: &Options) -> Result<Target> {
             Ok(Target::PeakRatio)
         }
         ObjectiveArg::Latency => {
-            let (Some(fault), Some(gamma)) = (opts.fault, opts.gamma) else {
+            let (Some(fault), Some(gamma)) = (fault, gamma) else {
                 bail!("`--objective latency` needs --fault (jam, friction or force) and --gamma");
             };
             let kind = match fault {
@@ -168,7 +178,7 @@ fn target(opts: &Options) -> Result<Target> {
             Ok(Target::Latency {
                 kind,
                 gamma,
-                n_c: opts.n_c.unwrap_or(1),
+                n_c: n_c.unwrap_or(1),
             })
         }
     }

@@ -5,10 +5,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use eha_campaign::{INTERVAL_METHOD, PERCENTILE_METHOD, SummaryRow};
-use eha_report::{Band, Bar, Marker, Plot, Series, bar_plot, histogram, line_plot};
+use eha_report::{
+    Band, Bar, Marker, Plot, Series, bar_plot, histogram, interval_bar_plot, line_plot,
+};
 use eha_results::Analysis;
 use eha_results::rare::RareSummary;
 use eha_results::schema::runs::SAMPLED;
+use eha_results::sobol::SobolSummary;
 use eha_results::worst::WorstSummary;
 use eha_sim::DetectorName;
 
@@ -50,12 +53,18 @@ pub fn write(
     max_false_alarm: f64,
     rare: &[(PathBuf, RareSummary)],
     worst: &[(PathBuf, WorstSummary)],
+    sensitivity: &[(PathBuf, SobolSummary)],
     regenerate: &str,
 ) -> Result<String> {
     let analysis = Analysis::of(dir, max_false_alarm)?;
     let rare = rare_estimates(&analysis, rare)?;
     for (wdir, w) in worst {
         scored(&analysis, &w.detector, "--worst", wdir)?;
+    }
+    for (sdir, study) in sensitivity {
+        for (detector, _) in &study.detectors {
+            scored(&analysis, detector, "--sensitivity", sdir)?;
+        }
     }
     let (tuned, paper) = (
         pick(&analysis.detectors, &analysis.tuned),
@@ -73,6 +82,7 @@ pub fn write(
     false_alarm_reach_figure(&mut page, out, &analysis, &rare)?;
     latency_histogram(&mut page, out, &analysis, &tuned)?;
     drivers_figure(&mut page, out, &analysis)?;
+    sobol_indices(&mut page, out, sensitivity)?;
     worst_cases(&mut page, &analysis, worst);
     page.line("## Settings\n");
     page.line(format!(
@@ -776,6 +786,114 @@ fn drivers_figure(page: &mut Page, out: &Path, analysis: &Analysis) -> Result<()
         page.figure("drivers.svg", "Spearman rank correlation of each sampled quantity with the fault-free peak ratio |F_hat| / bound (the smallest gamma free of false alarms), over the runs without a fault; quantities that do not vary are left out");
     }
 
+    Ok(())
+}
+
+/// The smallest total index a factor needs for some detector to have a bar in a Sobol figure.
+const FIGURE_MIN_TOTAL: f64 = 0.01;
+
+/// The Sobol indices of `eha-mc sensitivity` studies: per study a figure of the total
+/// indices with their intervals, and a table of both indices.
+fn sobol_indices(page: &mut Page, out: &Path, studies: &[(PathBuf, SobolSummary)]) -> Result<()> {
+    if studies.is_empty() {
+        return Ok(());
+    }
+    page.line("## Variance-based sensitivity (Sobol indices)\n");
+    page.line(
+        "From `eha-mc sensitivity`: the share of an objective's variance over this campaign's \
+         box that each randomised quantity explains alone (first order, `S`) and with all its \
+         interactions (total, `ST`); `ST - S` is the interactions' share. Unlike the Spearman \
+         ranking above, the indices see effects that are not monotone and effects through \
+         interactions. Intervals: 95 % bootstrap over the design's base rows.\n",
+    );
+    for (k, (dir, study)) in studies.iter().enumerate() {
+        let factors: Vec<String> = study.detectors[0]
+            .1
+            .iter()
+            .map(|f| f.factor.clone())
+            .collect();
+        let names: Vec<&str> = study.detectors.iter().map(|(n, _)| n.as_str()).collect();
+        let find = |rows: &[eha_results::sobol::FactorRow], factor: &str| {
+            rows.iter().find(|r| r.factor == factor).cloned()
+        };
+        // The figure keeps the factors of some weight; the table lists them all.
+        let weighty: Vec<&String> = factors
+            .iter()
+            .filter(|f| {
+                study
+                    .detectors
+                    .iter()
+                    .any(|(_, rows)| find(rows, f).is_some_and(|r| r.total.0 >= FIGURE_MIN_TOTAL))
+            })
+            .collect();
+        let short = |f: &str| f.rsplit('.').next().unwrap_or(f).to_owned();
+        let bars: Vec<Bar> = weighty
+            .iter()
+            .map(|f| Bar {
+                category: short(f),
+                values: study
+                    .detectors
+                    .iter()
+                    .map(|(_, rows)| find(rows, f).map(|r| r.total.0))
+                    .collect(),
+            })
+            .collect();
+        let intervals: Vec<Vec<Option<(f64, f64)>>> = weighty
+            .iter()
+            .map(|f| {
+                study
+                    .detectors
+                    .iter()
+                    .map(|(_, rows)| find(rows, f).map(|r| (r.total.1, r.total.2)))
+                    .collect()
+            })
+            .collect();
+        let file = format!("sobol-{}.svg", k + 1);
+        interval_bar_plot(
+            &out.join(&file),
+            &format!("Total Sobol indices: {}", study.objective_kind),
+            "total index ST",
+            &names,
+            &bars,
+            &intervals,
+        )?;
+        page.figure(
+            &file,
+            &format!(
+                "Total Sobol index of each factor for {} (`{}`; {} base rows; sensor noise: {}), \
+                 with its 95 % bootstrap interval; factors whose total index is below {} for \
+                 every detector are left out of the figure (all are in the table)",
+                study.objective,
+                dir.display(),
+                study.base_rows,
+                study.noise.split(':').next().unwrap_or(&study.noise),
+                FIGURE_MIN_TOTAL
+            ),
+        );
+        let header: Vec<String> = std::iter::once("factor".to_owned())
+            .chain(names.iter().map(|n| format!("`{n}` S [95 %]")))
+            .chain(names.iter().map(|n| format!("`{n}` ST [95 %]")))
+            .collect();
+        let header: Vec<&str> = header.iter().map(String::as_str).collect();
+        let cell = |(v, lo, hi): (f64, f64, f64)| format!("{v:.3} [{lo:.3}, {hi:.3}]");
+        let rows: Vec<Vec<String>> = factors
+            .iter()
+            .map(|f| {
+                let per = |get: &dyn Fn(&eha_results::sobol::FactorRow) -> (f64, f64, f64)| {
+                    study
+                        .detectors
+                        .iter()
+                        .map(|(_, rows)| find(rows, f).map_or("-".to_owned(), |r| cell(get(&r))))
+                        .collect::<Vec<_>>()
+                };
+                std::iter::once(format!("`{f}`"))
+                    .chain(per(&|r| r.first))
+                    .chain(per(&|r| r.total))
+                    .collect()
+            })
+            .collect();
+        page.table(&header, &rows);
+    }
     Ok(())
 }
 

@@ -14,6 +14,7 @@ pub fn report(
     max_false_alarm: f64,
     rare: &[std::path::PathBuf],
     worst: &[std::path::PathBuf],
+    sensitivity: &[std::path::PathBuf],
 ) -> Result<()> {
     let out = out.map_or_else(|| dir.join("report"), Path::to_owned);
     let merged;
@@ -45,6 +46,12 @@ pub fn report(
             dir.display()
         );
     }
+    if matches!(kind, Kind::Trace) && !sensitivity.is_empty() {
+        bail!(
+            "--sensitivity shows Sobol indices in a campaign's report; {} is a simulation",
+            dir.display()
+        );
+    }
     // Read before anything is drawn, so that a bad folder is refused first.
     let rare = rare
         .iter()
@@ -53,6 +60,10 @@ pub fn report(
     let worst = worst
         .iter()
         .map(|d| Ok((d.clone(), eha_results::worst::read_worst(d)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let sensitivity = sensitivity
+        .iter()
+        .map(|d| Ok((d.clone(), eha_results::sobol::read_sobol(d)?)))
         .collect::<Result<Vec<_>>>()?;
     // Everything is drawn into a fresh folder beside the target, then swapped in, so a
     // failure leaves the previous report (or none) and never half of one.
@@ -76,6 +87,11 @@ pub fn report(
                         .iter()
                         .map(|(d, _)| format!(" --worst {}", d.display()))
                 )
+                .chain(
+                    sensitivity
+                        .iter()
+                        .map(|(d, _)| format!(" --sensitivity {}", d.display()))
+                )
                 .collect::<String>()
         ),
         Kind::Trace => format!(
@@ -91,6 +107,7 @@ pub fn report(
             max_false_alarm,
             &rare,
             &worst,
+            &sensitivity,
             &regenerate,
         )?,
         Kind::Trace => trace::write(dir, staging.path(), &regenerate)?,

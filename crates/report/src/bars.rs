@@ -22,8 +22,47 @@ pub fn bar_plot(
     groups: &[&str],
     bars: &[Bar],
 ) -> Result<(), ReportError> {
+    grouped_bars(path, title, y_label, groups, bars, None)
+}
+
+/// [`bar_plot`] with an interval drawn as a whisker on each bar: `intervals[c][g]` is the
+/// (low, high) of category `c`'s bar of group `g`.
+pub fn interval_bar_plot(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    groups: &[&str],
+    bars: &[Bar],
+    intervals: &[Vec<Option<(f64, f64)>>],
+) -> Result<(), ReportError> {
+    assert_eq!(
+        intervals.len(),
+        bars.len(),
+        "one row of intervals per category"
+    );
+    grouped_bars(path, title, y_label, groups, bars, Some(intervals))
+}
+
+fn grouped_bars(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    groups: &[&str],
+    bars: &[Bar],
+    intervals: Option<&[Vec<Option<(f64, f64)>>]>,
+) -> Result<(), ReportError> {
     let err = |e: &dyn std::fmt::Display| draw_error(path, e);
-    let values = bars.iter().flat_map(|b| b.values.iter().flatten().copied());
+    let ends = intervals
+        .into_iter()
+        .flatten()
+        .flatten()
+        .flatten()
+        .flat_map(|(lo, hi)| [*lo, *hi])
+        .filter(|v| v.is_finite());
+    let values = bars
+        .iter()
+        .flat_map(|b| b.values.iter().flatten().copied())
+        .chain(ends);
     let (lo, hi) = values.fold((0.0f64, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
     if bars.is_empty() {
         return Err(ReportError::Empty {
@@ -83,6 +122,24 @@ pub fn bar_plot(
             .map_err(|e| err(&e))?
             .label(*name)
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 18, y + 6)], color.filled()));
+    }
+    // Whiskers: a vertical line through the middle of each bar from its interval's low to
+    // its high end.
+    for (c, row) in intervals.into_iter().flatten().enumerate() {
+        for (g, interval) in row.iter().enumerate() {
+            let Some((lo, hi)) = interval.filter(|(lo, hi)| lo.is_finite() && hi.is_finite())
+            else {
+                continue;
+            };
+            let slot = (c * width + g) as i32;
+            let x = SegmentValue::CenterOf(slot);
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(x.clone(), lo), (x, hi)],
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(|e| err(&e))?;
+        }
     }
     crate::finish(path, chart, SeriesLabelPosition::UpperRight)
 }
@@ -176,6 +233,31 @@ mod tests {
         assert!(
             svg.matches("<rect").count() >= 1 + 3 + 2,
             "background, three bars, two keys"
+        );
+
+        // The same bars with whiskers: one more line per interval given, and the axis reaches
+        // the interval's top.
+        let lines = |svg: &str| {
+            svg.lines()
+                .filter(|l| l.contains("<polyline") && l.contains("stroke-width=\"2\""))
+                .count()
+        };
+        let intervals = vec![vec![Some((0.4, 1.5)), None], vec![Some((0.05, 0.2)), None]];
+        let whiskered = dir.path().join("w.svg");
+        interval_bar_plot(
+            &whiskered,
+            "indices",
+            "index",
+            &["pi", "fo"],
+            &bars,
+            &intervals,
+        )
+        .unwrap();
+        let with = std::fs::read_to_string(&whiskered).unwrap();
+        assert_eq!(lines(&with), lines(&svg) + 2, "two whiskers");
+        assert!(
+            crate::has_text(&with, "1.4") || crate::has_text(&with, "1.5"),
+            "axis to 1.5"
         );
 
         let path = dir.path().join("h.svg");

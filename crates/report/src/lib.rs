@@ -21,7 +21,7 @@
 mod bars;
 mod lines;
 
-pub use bars::{Bar, bar_plot, histogram};
+pub use bars::{Bar, bar_plot, histogram, interval_bar_plot};
 pub use lines::{Band, Marker, Plot, Series, Shade, decimate, line_plot};
 pub use plotters::chart::SeriesLabelPosition as LegendPosition;
 

@@ -15,6 +15,7 @@
 //! - [`Analysis`]: what a campaign report says, as data.
 //! - [`rare`]: the tables of a rare-event estimate (`eha-mc rare`).
 //! - [`worst`]: the table of a worst-case search (`eha-mc worst-case`).
+//! - [`sobol`]: the tables of a sensitivity study (`eha-mc sensitivity`).
 //!
 //! Parquet is eha-store's business: no polars type appears here.
 //!
@@ -63,6 +64,7 @@ pub mod rare;
 mod read;
 pub mod schema;
 mod shards;
+pub mod sobol;
 mod stopping;
 pub mod tables;
 pub mod worst;

@@ -325,6 +325,7 @@ impl PerQuantity {
     }
 }
 
+pub mod sobol;
 pub mod worst;
 
 /// The files of `eha-mc rare`: `rare_runs.parquet` (one row per run), `rare_levels.parquet`
@@ -656,6 +657,8 @@ mod tests {
             rare_levels_columns(&["truth.b", "load.f_0"]),
             rare_summary_columns(&["truth.b", "load.f_0"]),
             worst::history_columns(&["truth.b", "load.f_0", "fault.jam.lock"]),
+            sobol::indices_columns(),
+            sobol::runs_columns(&["truth.b", "load.f_0"], &["pi", "fo"]),
         ] {
             let mut names: Vec<&str> = list.iter().map(ColumnSpec::name).collect();
             let n = names.len();

@@ -10,7 +10,11 @@
 //!
 //! **Estimators**, with `V` the variance of `f` over the `2n` rows of `A` and `B`:
 //! - first order, `S_i = V_i / V`, `V_i = mean_j f(B)_j (f(A_B^i)_j - f(A)_j)` (Saltelli et
-//!   al. 2010, their eq. (b) of table 2);
+//!   al. 2010, their eq. (b) of table 2), with `f(B)` centred by the mean over `A` and `B`
+//!   (as SALib does): the centring leaves the expectation as it is (`f(A_B^i) - f(A)` has
+//!   mean zero) and removes the term `mean x (f(A_B^i) - f(A))` whose spread dominates where
+//!   the mean is large against the spread (the first-order generator's peak ratio: mean 62,
+//!   sd 21 on `robustness.toml`);
 //! - total, `ST_i = VT_i / V`, `VT_i = mean_j (f(A)_j - f(A_B^i)_j)^2 / 2` (Jansen 1999, their
 //!   eq. (f)), which the same paper recommends for the total index.
 //!
@@ -254,7 +258,11 @@ fn estimate(
         / (2.0 * m - 1.0);
     let (mut first, mut total) = (Vec::with_capacity(fab.len()), Vec::with_capacity(fab.len()));
     for f in fab {
-        let vi = pick.iter().map(|&j| fb[j] * (f[j] - fa[j])).sum::<f64>() / m;
+        let vi = pick
+            .iter()
+            .map(|&j| (fb[j] - mean) * (f[j] - fa[j]))
+            .sum::<f64>()
+            / m;
         let vt = pick.iter().map(|&j| (fa[j] - f[j]).powi(2)).sum::<f64>() / (2.0 * m);
         first.push(vi / variance);
         total.push(vt / variance);
@@ -325,6 +333,21 @@ mod tests {
                 );
                 assert!((f.value - s1[i]).abs() < 0.03 && (t.value - st[i]).abs() < 0.03);
             }
+        }
+    }
+
+    /// Adding a constant changes no index (the variance is the same, and the first-order
+    /// estimator centres its output): without the centring, `S_i` would move by
+    /// `1000 mean(f(A_B^i) - f(A)) / V`.
+    #[test]
+    fn an_offset_changes_no_index() {
+        let design = Design::new(512, 3, 4).unwrap();
+        let plain = run(&design, ishigami);
+        let shifted = run(&design, |u| ishigami(u) + 1000.0);
+        for (a, b) in plain.factors.iter().zip(&shifted.factors) {
+            assert!((a.first.value - b.first.value).abs() < 1e-6, "{a:?} {b:?}");
+            assert!((a.total.value - b.total.value).abs() < 1e-6, "{a:?} {b:?}");
+            assert!((a.first.hi - a.first.lo) - (b.first.hi - b.first.lo) < 1e-6);
         }
     }
 
