@@ -25,6 +25,9 @@ pub fn bar_plot(
     grouped_bars(path, title, y_label, groups, bars, None)
 }
 
+/// Per category, per group: a bar's (low, high) interval, if it has one.
+pub type Intervals = [Vec<Option<(f64, f64)>>];
+
 /// [`bar_plot`] with an interval drawn as a whisker on each bar: `intervals[c][g]` is the
 /// (low, high) of category `c`'s bar of group `g`.
 pub fn interval_bar_plot(
@@ -33,7 +36,7 @@ pub fn interval_bar_plot(
     y_label: &str,
     groups: &[&str],
     bars: &[Bar],
-    intervals: &[Vec<Option<(f64, f64)>>],
+    intervals: &Intervals,
 ) -> Result<(), ReportError> {
     assert_eq!(
         intervals.len(),
@@ -49,7 +52,7 @@ fn grouped_bars(
     y_label: &str,
     groups: &[&str],
     bars: &[Bar],
-    intervals: Option<&[Vec<Option<(f64, f64)>>]>,
+    intervals: Option<&Intervals>,
 ) -> Result<(), ReportError> {
     let err = |e: &dyn std::fmt::Display| draw_error(path, e);
     let ends = intervals
