@@ -53,19 +53,24 @@ pub fn objective(study: &Study) -> String {
     }
 }
 
+/// One row of `sobol_indices.parquet`: detector, factor, its indices, the detector's.
+type IndexRow<'a> = (
+    String,
+    String,
+    eha_sens::FactorIndices,
+    &'a eha_sens::Indices,
+);
+
 /// `sobol_indices.parquet`: one row per (detector, factor), detectors in the study's order.
 pub fn indices_table(study: &Study, outcome: &StudyOutcome) -> Table {
     let factors = study.factors();
-    let mut rows: Vec<(String, String, eha_sens::FactorIndices, &eha_sens::Indices)> = Vec::new();
+    let mut rows: Vec<IndexRow> = Vec::new();
     for ((name, _), ix) in study.detectors.iter().zip(&outcome.indices) {
         for (factor, f) in factors.iter().zip(&ix.factors) {
             rows.push((name.clone(), factor.clone(), *f, ix));
         }
     }
-    let f64s =
-        |get: &dyn Fn(&(String, String, eha_sens::FactorIndices, &eha_sens::Indices)) -> f64| {
-            rows.iter().map(get).collect::<Vec<f64>>()
-        };
+    let f64s = |get: &dyn Fn(&IndexRow) -> f64| rows.iter().map(get).collect::<Vec<f64>>();
     Table {
         columns: vec![
             c::DETECTOR.column(rows.iter().map(|r| r.0.clone()).collect::<Vec<_>>()),
