@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate the committed reports: reports/paper (the paper's run) and reports/robustness
-# (the shipped robustness campaign, with a rare-event estimate at the recommended threshold and
-# a worst-case search per detector; a few minutes on 2 cores). Results go to out/
+# (the shipped robustness campaign, with a rare-event estimate at the recommended threshold, a
+# worst-case search per detector, and Sobol indices of the peak ratio and of the PI observer's
+# friction-fault latency at its tuned threshold; about 5 minutes on 2 cores). Results go to out/
 # (ignored).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,5 +18,9 @@ for detector in pi fo eq10_reduced eq10_full; do
         --out "out/robustness-worst-$detector" --force
     worst+=(--worst "out/robustness-worst-$detector")
 done
+run sensitivity campaigns/robustness.toml --out out/robustness-sobol-peak --force
+run sensitivity campaigns/robustness.toml --objective latency --fault friction --gamma 1.5 \
+    --detector pi --out out/robustness-sobol-friction --force
 run report out/robustness --out reports/robustness --max-false-alarm 0.01 \
-    --rare out/robustness-rare-eq10r "${worst[@]}"
+    --rare out/robustness-rare-eq10r "${worst[@]}" \
+    --sensitivity out/robustness-sobol-peak --sensitivity out/robustness-sobol-friction
