@@ -57,14 +57,20 @@ fn a_study_writes_its_indices_and_runs_and_a_report_shows_them() {
     let campaign = write_campaign(dir.path());
     let out = dir.path().join("sens");
     let printed = ok(sensitivity(&campaign, &out, &[], 2));
-    assert!(printed.contains("Saltelli") && printed.contains("Jansen"), "{printed}");
+    assert!(
+        printed.contains("Saltelli") && printed.contains("Jansen"),
+        "{printed}"
+    );
     assert!(printed.contains("32 base rows, 5 factors"), "{printed}");
 
     let (runs, meta) = read_parquet(&out.join("sobol_runs.parquet")).unwrap();
     assert_eq!(runs.num_rows(), 32 * (5 + 2));
     let expected = sobol::runs_columns(&QUANTITIES, &["pi", "fo"]);
     assert_eq!(mismatch(&expected, &runs), None);
-    assert!(meta.iter().any(|(k, v)| k == "eha_mc.noise" && v.starts_with("a factor")));
+    assert!(
+        meta.iter()
+            .any(|(k, v)| k == "eha_mc.noise" && v.starts_with("a factor"))
+    );
     let (indices, _) = read_parquet(&out.join("sobol_indices.parquet")).unwrap();
     assert_eq!(mismatch(&sobol::indices_columns(), &indices), None);
     assert_eq!(indices.num_rows(), 2 * 5, "two detectors, five factors");
@@ -85,7 +91,16 @@ fn a_study_writes_its_indices_and_runs_and_a_report_shows_them() {
     let printed = ok(sensitivity(
         &campaign,
         &jam,
-        &["--objective", "latency", "--fault", "jam", "--gamma", "2", "--detector", "pi"],
+        &[
+            "--objective",
+            "latency",
+            "--fault",
+            "jam",
+            "--gamma",
+            "2",
+            "--detector",
+            "pi",
+        ],
         2,
     ));
     assert!(printed.contains("fault.onset_s"), "{printed}");
@@ -109,8 +124,14 @@ fn a_study_writes_its_indices_and_runs_and_a_report_shows_them() {
         None,
     ));
     let page = std::fs::read_to_string(report.join("report.md")).unwrap();
-    assert!(page.contains("## Variance-based sensitivity (Sobol indices)"), "{page}");
-    assert!(page.contains("sobol-1.svg") && page.contains("sobol-2.svg"), "{page}");
+    assert!(
+        page.contains("## Variance-based sensitivity (Sobol indices)"),
+        "{page}"
+    );
+    assert!(
+        page.contains("sobol-1.svg") && page.contains("sobol-2.svg"),
+        "{page}"
+    );
     assert!(page.contains("`load.f_0`"), "{page}");
     // A folder that is not a study is refused by name.
     refused(
@@ -136,9 +157,15 @@ fn bad_input_is_refused_and_leaves_nothing() {
     let out = dir.path().join("sens");
     for (extra, names) in [
         (vec!["--base", "100"], vec!["--base 100", "power of two"]),
-        (vec!["--detector", "nope"], vec!["--detector nope", "pi, fo"]),
+        (
+            vec!["--detector", "nope"],
+            vec!["--detector nope", "pi, fo"],
+        ),
         (vec!["--gamma", "2"], vec!["--objective latency"]),
-        (vec!["--objective", "latency", "--fault", "jam"], vec!["--gamma"]),
+        (
+            vec!["--objective", "latency", "--fault", "jam"],
+            vec!["--gamma"],
+        ),
         (vec!["--bootstrap", "10"], vec!["--bootstrap 10", "100"]),
         (
             vec!["--objective", "latency", "--fault", "force", "--gamma", "2"],
@@ -151,9 +178,15 @@ fn bad_input_is_refused_and_leaves_nothing() {
     // A folder of other files is not overwritten; an earlier study needs --force.
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
-    refused(sensitivity(&campaign, &out, &[], 1), &["holds other files", "notes.txt"]);
+    refused(
+        sensitivity(&campaign, &out, &[], 1),
+        &["holds other files", "notes.txt"],
+    );
     std::fs::remove_file(out.join("notes.txt")).unwrap();
     ok(sensitivity(&campaign, &out, &[], 1));
-    refused(sensitivity(&campaign, &out, &[], 1), &["earlier study", "--force"]);
+    refused(
+        sensitivity(&campaign, &out, &[], 1),
+        &["earlier study", "--force"],
+    );
     ok(sensitivity(&campaign, &out, &["--force"], 1));
 }
