@@ -14,7 +14,7 @@ use eha_campaign::Campaign;
 use eha_results::sobol::{METHOD, indices_table, objective, runs_table, sobol_metadata};
 use eha_sens::eha::{Noise, Study, StudyOutcome};
 
-use crate::worst::{FaultArg, ObjectiveArg, target_of};
+use crate::worst::{ObjectiveOptions, target};
 
 /// The files of a study, the indices (what a report reads) last.
 const FILES: [&str; 3] = [
@@ -40,18 +40,8 @@ pub struct Options {
     /// every detector of the campaign (one design serves them all).
     #[arg(long)]
     pub detector: Vec<String>,
-    /// Whose variance to split.
-    #[arg(long, value_enum, default_value = "peak-ratio")]
-    pub objective: ObjectiveArg,
-    /// The fault kind of a latency objective.
-    #[arg(long, value_enum)]
-    pub fault: Option<FaultArg>,
-    /// The threshold of a latency objective.
-    #[arg(long)]
-    pub gamma: Option<f64>,
-    /// The confirmation count of a latency objective, samples.
-    #[arg(long)]
-    pub n_c: Option<u32>,
+    #[command(flatten)]
+    pub objective: ObjectiveOptions,
     /// Base rows n of the design (a power of two): n (d + 2) runs for d factors.
     #[arg(long, default_value_t = 1024)]
     pub base: usize,
@@ -72,7 +62,7 @@ pub struct Options {
 pub fn sensitivity(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     let campaign = Campaign::load(path)?;
     let seed = opts.seed.unwrap_or(campaign.seed);
-    let target = target_of(opts.objective, opts.fault, opts.gamma, opts.n_c)?;
+    let target = target(&opts.objective)?;
     let noise = match opts.noise {
         NoiseArg::Factor => Noise::Factor,
         NoiseArg::Fixed => Noise::Fixed,

@@ -42,13 +42,10 @@ pub enum NoiseArg {
     Off,
 }
 
-/// The `worst-case` command's options.
-#[derive(clap::Args)]
-pub struct Options {
-    /// The detector, by the name the results use (`pi`, `fo`, `eq10_reduced`, ...).
-    #[arg(long)]
-    pub detector: String,
-    /// What to maximise.
+/// The objective of `worst-case` and `sensitivity`: a fault-free peak ratio, or a latency.
+#[derive(Clone, Copy, clap::Args)]
+pub struct ObjectiveOptions {
+    /// The objective: `peak-ratio` (fault-free) or `latency` (of --fault at --gamma, --n-c).
     #[arg(long, value_enum, default_value = "peak-ratio")]
     pub objective: ObjectiveArg,
     /// The fault kind of a latency objective.
@@ -60,6 +57,16 @@ pub struct Options {
     /// The confirmation count of a latency objective, samples.
     #[arg(long)]
     pub n_c: Option<u32>,
+}
+
+/// The `worst-case` command's options.
+#[derive(clap::Args)]
+pub struct Options {
+    /// The detector, by the name the results use (`pi`, `fo`, `eq10_reduced`, ...).
+    #[arg(long)]
+    pub detector: String,
+    #[command(flatten)]
+    pub objective: ObjectiveOptions,
     /// Most evaluations of the search (it uses the largest multiple of --particles).
     #[arg(long, default_value_t = Settings::default().evaluations)]
     pub evaluations: u64,
@@ -86,7 +93,7 @@ pub struct Options {
 pub fn worst_case(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     let campaign = Campaign::load(path)?;
     let seed = opts.seed.unwrap_or(campaign.seed);
-    let target = target(opts)?;
+    let target = target(&opts.objective)?;
     let noise_mode = match opts.noise {
         NoiseArg::Fixed => Noise::Fixed,
         NoiseArg::Off => Noise::Off,
@@ -145,17 +152,13 @@ pub fn worst_case(path: &Path, out: &Path, opts: &Options) -> Result<()> {
 }
 
 /// The objective the options ask for, refusing options that do not belong to it.
-fn target(opts: &Options) -> Result<Target> {
-    target_of(opts.objective, opts.fault, opts.gamma, opts.n_c)
-}
-
-/// The objective of `--objective`, `--fault`, `--gamma`, `--n-c` (also `sensitivity`'s).
-pub fn target_of(
-    objective: ObjectiveArg,
-    fault: Option<FaultArg>,
-    gamma: Option<f64>,
-    n_c: Option<u32>,
-) -> Result<Target> {
+pub fn target(opts: &ObjectiveOptions) -> Result<Target> {
+    let ObjectiveOptions {
+        objective,
+        fault,
+        gamma,
+        n_c,
+    } = *opts;
     match objective {
         ObjectiveArg::PeakRatio => {
             if fault.is_some() || gamma.is_some() || n_c.is_some() {
