@@ -61,6 +61,15 @@ pub struct Options {
     /// Adapt only the proposal's mean (by default its per-dimension scales too).
     #[arg(long)]
     pub mean_only: bool,
+    /// An output folder of `eha-mc worst-case` on the same box: one more chain of levels
+    /// starts at its worst scenario (each coordinate at most 3 sd from the nominal), and the
+    /// final stage draws from the mixture of the chains' proposals. Repeat for several.
+    #[arg(long, value_name = "WORST_DIR")]
+    pub start: Vec<std::path::PathBuf>,
+    /// The nominal distribution's share of the final mixture (defensive importance sampling:
+    /// every weight at most 1 / SHARE). Default 0.1 with --start, 0 without.
+    #[arg(long, value_name = "SHARE")]
+    pub defensive: Option<f64>,
     /// Compare with a plain campaign's results folder (`eha-mc campaign` on the same box):
     /// its fault-free runs' false alarms, with a Clopper-Pearson interval.
     #[arg(long, value_name = "DIR")]
@@ -78,6 +87,15 @@ pub fn rare(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     let floor = opts.score_floor.unwrap_or(opts.gamma / 4.0);
     let problem = FalseAlarm::new(campaign, &opts.detector, opts.gamma, opts.n_c, floor)
         .with_context(|| format!("{}", path.display()))?;
+    let starts = opts
+        .start
+        .iter()
+        .enumerate()
+        .map(|(i, dir)| start_of(dir, &problem, i + 1))
+        .collect::<Result<Vec<_>>>()?;
+    let defensive = opts
+        .defensive
+        .unwrap_or(if starts.is_empty() { 0.0 } else { 0.1 });
     let settings = Settings {
         runs_per_level: opts.runs_per_level,
         final_runs: opts.final_runs.unwrap_or(opts.runs_per_level),
@@ -85,6 +103,8 @@ pub fn rare(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         adapt_scale: !opts.mean_only,
         seed,
         batch: BATCH,
+        starts,
+        defensive,
         ..Settings::default()
     };
     // Refuse what can be refused before any run.
@@ -142,6 +162,50 @@ pub fn rare(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     Ok(())
 }
 
+/// How far a chain's start may lie from the nominal, in standard deviations of the
+/// standard-normal space: a worst case on a range's end maps to an infinite `z`.
+const START_REACH: f64 = 3.0;
+
+/// The start of a chain at the worst scenario of a `worst-case` folder.
+fn start_of(dir: &Path, problem: &FalseAlarm, chain: usize) -> Result<Vec<f64>> {
+    let worst = eha_results::worst::read_worst(dir)
+        .with_context(|| format!("--start {}", dir.display()))?;
+    let campaign = Campaign::load(&dir.join("campaign.toml"))
+        .with_context(|| format!("--start {}: no campaign.toml", dir.display()))?;
+    if campaign.name != problem.campaign().name {
+        eprintln!(
+            "warning: --start {} searched campaign `{}`, not `{}`: its worst case is a start \
+             on another box",
+            dir.display(),
+            campaign.name,
+            problem.campaign().name
+        );
+    }
+    let (start, missing) = problem.start_at(&worst.scenario, START_REACH);
+    if !missing.is_empty() {
+        eprintln!(
+            "note: --start {}: its worst case does not set {}; the chain starts at their \
+             nominal (z = 0)",
+            dir.display(),
+            missing.join(", ")
+        );
+    }
+    if start.iter().any(|z| !z.is_finite()) {
+        bail!(
+            "--start {}: its worst case lies outside this campaign's distributions",
+            dir.display()
+        );
+    }
+    eprintln!(
+        "chain {chain} starts at the worst case of {} ({} {} of detector {})",
+        dir.display(),
+        worst.objective_kind,
+        worst.value,
+        worst.detector
+    );
+    Ok(start)
+}
+
 /// Write the files into a temporary folder inside `out`, then move them into place,
 /// `rare_summary.parquet` last.
 fn write(
@@ -154,7 +218,7 @@ fn write(
         .prefix(".rare-")
         .tempdir_in(out)
         .with_context(|| format!("cannot write into {}", out.display()))?;
-    let meta = rare_metadata(problem);
+    let meta = rare_metadata(problem, settings);
     let t = tmp.path();
     eha_store::write_parquet(&t.join(FILES[0]), &rare_runs_table(problem, outcome), &meta)?;
     eha_store::write_parquet(
@@ -195,7 +259,10 @@ fn print(
         problem.gamma,
         problem.n_c
     );
-    println!("method: {}", ce::METHOD);
+    println!(
+        "method: {}",
+        ce::method(1 + settings.starts.len(), settings.defensive)
+    );
     println!("assumptions: {}", ce::ASSUMPTIONS);
     for (i, level) in outcome.levels.iter().enumerate() {
         println!(
@@ -210,10 +277,36 @@ fn print(
              estimate is unbiased but may rest on few hits"
         );
     }
-    println!(
-        "  final stage: {} runs from the adapted proposal, {} false alarms",
-        e.runs, e.hits
-    );
+    if outcome.mixture.components.len() == 1 {
+        println!(
+            "  final stage: {} runs from the adapted proposal, {} false alarms",
+            e.runs, e.hits
+        );
+    } else {
+        let last = outcome.levels.len() as u32;
+        let chains = 1 + settings.starts.len();
+        println!(
+            "  final stage: {} runs, {} false alarms, from a mixture of:",
+            e.runs, e.hits
+        );
+        for (k, (n, _)) in outcome.mixture.components.iter().enumerate() {
+            let hits = outcome
+                .points
+                .iter()
+                .filter(|p| {
+                    p.stage == last
+                        && p.score >= problem.gamma
+                        && outcome.mixture.component_of(p.run_id) == k
+                })
+                .count();
+            let what = if k < chains {
+                format!("chain {k}'s proposal")
+            } else {
+                "the nominal distribution (defensive)".to_owned()
+            };
+            println!("    {n} runs from {what}: {hits} false alarms");
+        }
+    }
     match e.interval {
         Some((lo, hi)) => println!(
             "P(false alarm) = {:.4e}  [95 %: {lo:.4e}, {hi:.4e}], standard error {:.3e} ({:.1} %)",
@@ -247,7 +340,14 @@ fn print(
         );
     }
     let names = problem.keys(true);
-    println!("final proposal in the standard-normal space (mean, sd):");
+    println!(
+        "{}final proposal in the standard-normal space (mean, sd):",
+        if settings.starts.is_empty() {
+            ""
+        } else {
+            "chain 0's "
+        }
+    );
     for (j, name) in names.iter().enumerate() {
         println!(
             "  {name:<22} {:+.3}  {:.3}",

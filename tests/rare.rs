@@ -109,6 +109,109 @@ fn an_estimate_writes_consistent_files_whatever_the_thread_count() {
     ok(rare(&campaign, &one, &forced, 1));
 }
 
+/// A second chain started at a worst-case search's worst scenario: the final stage is a
+/// mixture of both chains' proposals and the nominal (defensive share 0.1 by default), its
+/// rows in `rare_levels.parquet` say so, and the estimate is still the weighted mean of the
+/// final stage's false alarms. A folder that is not a search is refused.
+#[test]
+fn a_chain_starts_at_a_worst_case_and_the_final_stage_mixes_the_chains() {
+    let dir = tempfile::tempdir().unwrap();
+    let campaign = write_campaign(dir.path(), CAMPAIGN);
+    let worst = dir.path().join("worst");
+    ok(eha_mc(
+        &[
+            "worst-case",
+            &campaign,
+            "--detector",
+            "pi",
+            "--evaluations",
+            "40",
+            "--particles",
+            "20",
+            "--out",
+            worst.to_str().unwrap(),
+        ],
+        Some(2),
+    ));
+    let out = dir.path().join("mixed");
+    let args = [
+        "--detector",
+        "pi",
+        "--gamma",
+        "1.0",
+        "--seed",
+        "3",
+        "--final-runs",
+        "200",
+        "--start",
+        worst.to_str().unwrap(),
+    ];
+    let stdout = ok(rare(&campaign, &out, &args, 2));
+    assert!(stdout.contains("from a mixture of"), "{stdout}");
+    assert!(
+        stdout.contains("runs from the nominal distribution (defensive)"),
+        "{stdout}"
+    );
+    let (summary, _) = read_parquet(&out.join("rare_summary.parquet")).unwrap();
+    let (ColumnData::U32(chains), ColumnData::F64(defensive)) = (
+        &summary.column("chains").unwrap().data,
+        &summary.column("defensive").unwrap().data,
+    ) else {
+        panic!("chains and defensive columns");
+    };
+    assert_eq!((chains[0], defensive[0]), (2, 0.1));
+    let (levels, _) = read_parquet(&out.join("rare_levels.parquet")).unwrap();
+    let ColumnData::U32(chain) = &levels.column("chain").unwrap().data else {
+        panic!("chain column");
+    };
+    assert!(chain.contains(&1), "a level of chain 1: {chain:?}");
+    assert_eq!(
+        &chain[chain.len() - 3..],
+        &[0, 1, 2],
+        "final rows: chains 0, 1, nominal"
+    );
+    let share = match &levels.column("share").unwrap().data {
+        ColumnData::OptF64(v) => v.clone(),
+        other => panic!("share: {}", other.type_name()),
+    };
+    let shares: f64 = share.iter().flatten().sum();
+    assert!((shares - 1.0).abs() < 1e-12 && share[share.len() - 1] == Some(0.1));
+    // The estimate is the weighted mean over the final stage.
+    let (runs, _) = read_parquet(&out.join("rare_runs.parquet")).unwrap();
+    let col = |name: &str| &runs.column(name).unwrap().data;
+    let weight = f64s(col("weight"));
+    let (ColumnData::Bool(fin), ColumnData::Bool(fa)) = (col("final"), col("false_alarm")) else {
+        panic!("bool columns");
+    };
+    let p: f64 = (0..weight.len())
+        .filter(|&i| fin[i] && fa[i])
+        .map(|i| weight[i])
+        .sum::<f64>()
+        / 200.0;
+    let estimate = f64s(&summary.column("p_false_alarm").unwrap().data)[0];
+    assert!(
+        p > 0.0 && (estimate / p - 1.0).abs() < 1e-12,
+        "{estimate} vs {p}"
+    );
+    assert!(
+        (0..weight.len())
+            .filter(|&i| fin[i])
+            .all(|i| weight[i] <= 10.0 + 1e-9),
+        "the defensive share bounds every weight by 10"
+    );
+    // Not a search folder.
+    let bad = dir.path().join("bad");
+    let mut wrong = args.to_vec();
+    let last = wrong.len() - 1;
+    let campaign_dir = dir.path().to_str().unwrap().to_owned();
+    wrong[last] = &campaign_dir;
+    refused(
+        rare(&campaign, &bad, &wrong, 1),
+        &["--start", "worst_history.parquet"],
+    );
+    assert!(!bad.exists());
+}
+
 #[test]
 fn bad_input_is_refused_and_leaves_nothing() {
     let dir = tempfile::tempdir().unwrap();

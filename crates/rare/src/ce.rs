@@ -88,6 +88,25 @@ pub const ASSUMPTIONS: &str = "runs are independent given their draws; the senso
 /// any campaign quantity.
 const DRAW_KEY: u64 = 0x7261_7265_2d7a_0001;
 
+/// The estimator with `chains` chains and a `defensive` share, as the outputs name it: the
+/// plain [`METHOD`] for one chain without a defensive share.
+pub fn method(chains: usize, defensive: f64) -> String {
+    if chains <= 1 && defensive == 0.0 {
+        return METHOD.to_owned();
+    }
+    format!(
+        "{METHOD}; {chains} chains of levels (one from the nominal distribution, one from each \
+         start), the final stage drawn from the mixture of their proposals{} in fixed shares, \
+         each run weighted by the balance heuristic phi / sum_k share_k q_k (Veach & Guibas \
+         1995; Owen & Zhou 2000)",
+        if defensive > 0.0 {
+            format!(" and the nominal distribution (defensive share {defensive})")
+        } else {
+            String::new()
+        }
+    )
+}
+
 /// How the cross-entropy method runs.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
@@ -115,6 +134,14 @@ pub struct Settings {
     pub seed: u64,
     /// Runs scored together (the score function's batch).
     pub batch: usize,
+    /// Means (in the standard-normal space) of further chains: each adapts its own Gaussian
+    /// from `N(start, I)` as the first chain does from the nominal, and the final stage
+    /// draws from the mixture of every chain's proposal ([`Mixture`]). Empty: one chain.
+    pub starts: Vec<Vec<f64>>,
+    /// Share of the final mixture given to the nominal distribution itself (defensive
+    /// importance sampling, Hesterberg 1995): every weight is then at most `1 / defensive`.
+    /// 0: none.
+    pub defensive: f64,
 }
 
 impl Default for Settings {
@@ -130,6 +157,8 @@ impl Default for Settings {
             min_sd: 0.75,
             seed: 0,
             batch: 16,
+            starts: Vec::new(),
+            defensive: 0.0,
         }
     }
 }
@@ -163,6 +192,12 @@ impl Settings {
         }
         if self.batch == 0 {
             return bad("a batch holds at least one run");
+        }
+        if !(0.0..1.0).contains(&self.defensive) {
+            return bad("the defensive share must lie in [0, 1)");
+        }
+        if self.starts.iter().flatten().any(|z| !z.is_finite()) {
+            return bad("a chain's start must be finite");
         }
         Ok(())
     }
@@ -217,6 +252,108 @@ impl Proposal {
     }
 }
 
+/// What a stage draws its runs from: a draw per run id and the log likelihood ratio of a
+/// point.
+pub trait Sampler: Sync {
+    fn draw(&self, seed: u64, run_id: u64) -> Vec<f64>;
+    /// `ln(phi(z) / q(z))`.
+    fn log_weight(&self, z: &[f64]) -> f64;
+}
+
+impl Sampler for Proposal {
+    fn draw(&self, seed: u64, run_id: u64) -> Vec<f64> {
+        Proposal::draw(self, seed, run_id)
+    }
+    fn log_weight(&self, z: &[f64]) -> f64 {
+        Proposal::log_weight(self, z)
+    }
+}
+
+/// The final stage's proposal: Gaussians with their shares, `q = sum_k share_k q_k`. Its runs
+/// are allocated to the components in blocks of `count_k` runs (in run-id order from
+/// `first_id`), with `share_k = count_k / runs` exactly, and each run weighted by
+/// `phi / q` (the balance heuristic of multiple importance sampling, Veach & Guibas 1995;
+/// Owen & Zhou 2000): the weighted mean is then unbiased whatever the components, and a region
+/// any component samples is sampled.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mixture {
+    /// (runs, proposal) per component, in order.
+    pub components: Vec<(u64, Proposal)>,
+    pub first_id: u64,
+}
+
+impl Mixture {
+    /// `runs` runs from `first_id` shared out by `shares` (summing to 1; largest remainders).
+    pub fn new(shares: &[(f64, Proposal)], runs: u64, first_id: u64) -> Self {
+        let total: f64 = shares.iter().map(|(s, _)| s).sum();
+        let exact: Vec<f64> = shares
+            .iter()
+            .map(|(s, _)| s / total * runs as f64)
+            .collect();
+        let mut counts: Vec<u64> = exact.iter().map(|x| x.floor() as u64).collect();
+        let mut left = runs - counts.iter().sum::<u64>();
+        let mut order: Vec<usize> = (0..shares.len()).collect();
+        order.sort_by(|a, b| {
+            (exact[*b] - exact[*b].floor()).total_cmp(&(exact[*a] - exact[*a].floor()))
+        });
+        for k in order {
+            if left == 0 {
+                break;
+            }
+            counts[k] += 1;
+            left -= 1;
+        }
+        Self {
+            components: counts
+                .into_iter()
+                .zip(shares.iter().map(|(_, p)| p.clone()))
+                .collect(),
+            first_id,
+        }
+    }
+
+    pub fn runs(&self) -> u64 {
+        self.components.iter().map(|(n, _)| n).sum()
+    }
+
+    /// The component run `run_id` is drawn from.
+    pub fn component_of(&self, run_id: u64) -> usize {
+        let mut end = self.first_id;
+        for (k, (n, _)) in self.components.iter().enumerate() {
+            end += n;
+            if run_id < end {
+                return k;
+            }
+        }
+        self.components.len() - 1
+    }
+}
+
+impl Sampler for Mixture {
+    fn draw(&self, seed: u64, run_id: u64) -> Vec<f64> {
+        self.components[self.component_of(run_id)]
+            .1
+            .draw(seed, run_id)
+    }
+
+    /// `-ln(sum_k share_k q_k / phi)`; for one component exactly its own log weight.
+    fn log_weight(&self, z: &[f64]) -> f64 {
+        if let [(_, only)] = self.components.as_slice() {
+            return only.log_weight(z);
+        }
+        let runs = self.runs() as f64;
+        // ln(q_k / phi) = -log_weight_k; log-sum-exp over the components with shares.
+        let terms: Vec<f64> = self
+            .components
+            .iter()
+            .filter(|(n, _)| *n > 0)
+            .map(|(n, p)| (*n as f64 / runs).ln() - p.log_weight(z))
+            .collect();
+        let top = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        -(top + terms.iter().map(|t| (t - top).exp()).sum::<f64>().ln())
+    }
+}
+
 /// One run to score: its id and its point in the standard-normal space.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Draw {
@@ -256,6 +393,8 @@ pub struct Level {
     pub rho: f64,
     /// The proposal its runs were drawn from.
     pub drawn_from: Proposal,
+    /// The chain it belongs to (0: from the nominal; k: from `Settings::starts[k - 1]`).
+    pub chain: u32,
 }
 
 /// The importance-sampling estimate of `P(S >= gamma)` from one stage's runs.
@@ -283,9 +422,12 @@ pub struct Estimate {
 pub struct Outcome<T> {
     pub estimate: Estimate,
     pub levels: Vec<Level>,
-    /// The final stage's proposal.
+    /// The first chain's final proposal.
     pub proposal: Proposal,
-    /// The adaptive levels reached the target; if not, they stalled below it (`patience`)
+    /// The final stage's mixture: every chain's final proposal, and the nominal with the
+    /// defensive share; one component when there is one chain and no defensive share.
+    pub mixture: Mixture,
+    /// Every chain's adaptive levels reached the target; if not, one stalled below it (`patience`)
     /// and the final proposal is fitted to the highest level they reached. The estimate is
     /// unbiased either way, but may then rest on few hits.
     pub reached: bool,
@@ -304,7 +446,7 @@ impl<T> Outcome<T> {
 /// batches spread over rayon's threads and collected in run-id order. `score` returns one
 /// `(score, extra)` per draw, in order.
 pub fn sample_stage<T, F>(
-    proposal: &Proposal,
+    proposal: &dyn Sampler,
     seed: u64,
     stage: u32,
     ids: std::ops::Range<u64>,
@@ -417,70 +559,48 @@ where
             "the target level must be finite, got {gamma}"
         )));
     }
-    let mut proposal = Proposal::nominal(dim);
+    if let Some(bad) = settings.starts.iter().find(|s| s.len() != dim) {
+        return Err(RareError::Settings(format!(
+            "a chain's start has {} coordinates, the problem {dim}",
+            bad.len()
+        )));
+    }
     let mut points = Vec::new();
     let mut levels = Vec::new();
     let mut next_id = 0;
-    let n = settings.runs_per_level;
-    let rho_min = settings.min_elite as f64 / n as f64;
-    let mut rho = settings.rho.max(rho_min);
-    let (mut best, mut stalled) = (f64::NEG_INFINITY, 0);
-    let reached = loop {
-        let stage = levels.len() as u32;
-        if stage == settings.max_levels {
-            let reached = levels
-                .last()
-                .map_or(f64::NEG_INFINITY, |l: &Level| l.threshold);
-            return Err(RareError::NotReached {
-                levels: stage,
-                reached,
-                gamma,
-            });
-        }
-        let run = sample_stage(
-            &proposal,
-            settings.seed,
-            stage,
-            next_id..next_id + n,
-            settings.batch,
-            score,
-        );
-        next_id += n;
-        let threshold = level(&run, rho).min(gamma);
-        if threshold == f64::NEG_INFINITY {
-            return Err(RareError::NoSpread { stage, rho });
-        }
-        let elite: Vec<&Point<T>> = run.iter().filter(|p| p.score >= threshold).collect();
-        let refit = refit(&elite, dim, settings);
-        levels.push(Level {
-            threshold,
-            elite: elite.len() as u64,
-            rho,
-            drawn_from: proposal,
-        });
-        observe(levels.last().expect("just pushed"));
-        proposal = refit;
-        points.extend(run);
-        if threshold >= gamma {
-            break true;
-        }
-        // No rise: keep fewer runs (a higher quantile), and after `patience` levels at the
-        // fewest, stop adapting.
-        if threshold > best {
-            best = threshold;
-            stalled = 0;
-        } else if rho > rho_min {
-            rho = (0.5 * rho).max(rho_min);
-        } else {
-            stalled += 1;
-            if stalled >= settings.patience {
-                break false;
-            }
-        }
-    };
+    let mut finals = Vec::new();
+    let mut reached = true;
+    let starts = std::iter::once(vec![0.0; dim]).chain(settings.starts.iter().cloned());
+    for (chain, mean) in starts.enumerate() {
+        let start = Proposal {
+            mean,
+            sd: vec![1.0; dim],
+        };
+        let mut chain = Chain {
+            settings,
+            chain: chain as u32,
+            gamma,
+            next_id: &mut next_id,
+            levels: &mut levels,
+            points: &mut points,
+        };
+        let (proposal, chain_reached) = chain.adapt(start, dim, score, observe)?;
+        finals.push(proposal);
+        reached &= chain_reached;
+    }
+    // Every chain's proposal with an equal share, and the nominal with the defensive one.
+    let k = finals.len() as f64;
+    let mut shares: Vec<(f64, Proposal)> = finals
+        .iter()
+        .map(|p| ((1.0 - settings.defensive) / k, p.clone()))
+        .collect();
+    if settings.defensive > 0.0 {
+        shares.push((settings.defensive, Proposal::nominal(dim)));
+    }
+    let mixture = Mixture::new(&shares, settings.final_runs, next_id);
     let stage = levels.len() as u32;
     let last = sample_stage(
-        &proposal,
+        &mixture,
         settings.seed,
         stage,
         next_id..next_id + settings.final_runs,
@@ -492,10 +612,97 @@ where
     Ok(Outcome {
         estimate,
         levels,
-        proposal,
+        proposal: finals.swap_remove(0),
+        mixture,
         reached,
         points,
     })
+}
+
+/// One chain of adaptive levels, appending its levels and runs to the outcome's.
+struct Chain<'a, T> {
+    settings: &'a Settings,
+    chain: u32,
+    gamma: f64,
+    next_id: &'a mut u64,
+    levels: &'a mut Vec<Level>,
+    points: &'a mut Vec<Point<T>>,
+}
+
+impl<T: Send> Chain<'_, T> {
+    /// Adapt from `proposal` until a level reaches the target (`true`) or stalls (`false`).
+    fn adapt<F>(
+        &mut self,
+        mut proposal: Proposal,
+        dim: usize,
+        score: &F,
+        observe: &mut dyn FnMut(&Level),
+    ) -> Result<(Proposal, bool), RareError>
+    where
+        F: Fn(&[Draw]) -> Vec<(f64, T)> + Sync + ?Sized,
+    {
+        let (settings, gamma) = (self.settings, self.gamma);
+        let n = settings.runs_per_level;
+        let rho_min = settings.min_elite as f64 / n as f64;
+        let mut rho = settings.rho.max(rho_min);
+        let (mut best, mut stalled) = (f64::NEG_INFINITY, 0);
+        let first = self.levels.len();
+        loop {
+            let stage = self.levels.len() as u32;
+            if self.levels.len() - first == settings.max_levels as usize {
+                let reached = self
+                    .levels
+                    .last()
+                    .map_or(f64::NEG_INFINITY, |l: &Level| l.threshold);
+                return Err(RareError::NotReached {
+                    levels: settings.max_levels,
+                    reached,
+                    gamma,
+                });
+            }
+            let run = sample_stage(
+                &proposal,
+                settings.seed,
+                stage,
+                *self.next_id..*self.next_id + n,
+                settings.batch,
+                score,
+            );
+            *self.next_id += n;
+            let threshold = level(&run, rho).min(gamma);
+            if threshold == f64::NEG_INFINITY {
+                return Err(RareError::NoSpread { stage, rho });
+            }
+            let elite: Vec<&Point<T>> = run.iter().filter(|p| p.score >= threshold).collect();
+            let refit = refit(&elite, dim, settings);
+            self.levels.push(Level {
+                threshold,
+                elite: elite.len() as u64,
+                rho,
+                drawn_from: proposal,
+                chain: self.chain,
+            });
+            observe(self.levels.last().expect("just pushed"));
+            proposal = refit;
+            self.points.extend(run);
+            if threshold >= gamma {
+                return Ok((proposal, true));
+            }
+            // No rise: keep fewer runs (a higher quantile), and after `patience` levels at
+            // the fewest, stop adapting.
+            if threshold > best {
+                best = threshold;
+                stalled = 0;
+            } else if rho > rho_min {
+                rho = (0.5 * rho).max(rho_min);
+            } else {
+                stalled += 1;
+                if stalled >= settings.patience {
+                    return Ok((proposal, false));
+                }
+            }
+        }
+    }
 }
 
 /// The `(1 - rho)` quantile of the stage's scores: the `ceil((1 - rho) N)`-th smallest.

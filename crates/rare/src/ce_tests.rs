@@ -359,3 +359,104 @@ fn an_event_of_two_separate_regions_is_reached_by_widening() {
         );
     }
 }
+
+/// `P(Z_1 >= a or Z_2 >= b)`, two regions along different axes, the second a third of the
+/// total: the event of a box with two corners that false-alarm. With a second chain started
+/// at the second region the final mixture samples both from their own components; the
+/// estimate (balance-heuristic weights) is unbiased, both regions carry hits, and the
+/// defensive share bounds every weight. (One chain reaches this event too, by widening both
+/// coordinates to a standard deviation near 2; the chains matter where widening does not
+/// reach, which the EHA's corners show: README.)
+#[test]
+fn a_second_chain_brings_a_second_region_into_the_mixture() {
+    let n = Normal::standard();
+    let (pa, pb) = (1e-5, 5e-6);
+    let (a, b) = (-n.inverse_cdf(pa), -n.inverse_cdf(pb));
+    let truth = pa + pb - pa * pb;
+    let score = move |draws: &[Draw]| -> Vec<(f64, ())> {
+        draws
+            .iter()
+            .map(|d| ((d.z[0] - a).max(d.z[1] - b), ()))
+            .collect()
+    };
+    for seed in [3, 4] {
+        let s = Settings {
+            starts: vec![vec![0.0, b, 0.0]],
+            defensive: 0.05,
+            final_runs: 8000,
+            ..settings(2000, seed)
+        };
+        let out = cross_entropy(&s, 3, 0.0, &score).unwrap();
+        assert!(out.reached, "{:?}", out.levels);
+        assert_eq!(
+            out.mixture.components.len(),
+            3,
+            "two chains and the nominal"
+        );
+        assert_eq!(out.mixture.runs(), 8000);
+        assert!(out.levels.iter().any(|l| l.chain == 1));
+        check_close(&format!("two regions, seed {seed}"), &out.estimate, truth);
+        let last = out.levels.len() as u32;
+        let hits = |axis: usize, level: f64| {
+            out.points
+                .iter()
+                .filter(|q| q.stage == last && q.z[axis] >= level)
+                .count()
+        };
+        assert!(
+            hits(0, a) > 100 && hits(1, b) > 100,
+            "{} / {}",
+            hits(0, a),
+            hits(1, b)
+        );
+        // Defensive share 0.05: no weight above 1 / 0.05.
+        let top = out
+            .points
+            .iter()
+            .filter(|q| q.stage == last)
+            .map(Point::weight)
+            .fold(0.0, f64::max);
+        assert!(top <= 20.0 * (1.0 + 1e-12), "largest weight {top}");
+    }
+}
+
+/// The final stage's runs are shared out in blocks by the shares, exactly; with one
+/// component the mixture's weight is the component's own, bit for bit.
+#[test]
+fn a_mixture_shares_its_runs_and_weighs_by_the_balance_heuristic() {
+    let p = |m: f64| Proposal {
+        mean: vec![m, 0.0],
+        sd: vec![1.0, 0.8],
+    };
+    let m = Mixture::new(&[(0.45, p(1.0)), (0.45, p(-1.0)), (0.1, p(0.0))], 1001, 50);
+    let counts: Vec<u64> = m.components.iter().map(|(n, _)| *n).collect();
+    assert_eq!(counts.iter().sum::<u64>(), 1001);
+    assert!(
+        counts[0].abs_diff(450) <= 1 && counts[2].abs_diff(100) <= 1,
+        "{counts:?}"
+    );
+    assert_eq!((m.component_of(50), m.component_of(50 + counts[0])), (0, 1));
+    assert_eq!(m.component_of(1050), 2);
+    let z = [0.3, -0.7];
+    let q: f64 = m
+        .components
+        .iter()
+        .map(|(n, c)| *n as f64 / 1001.0 * (-c.log_weight(&z)).exp())
+        .sum();
+    assert!((Sampler::log_weight(&m, &z) + q.ln()).abs() < 1e-12);
+    let one = Mixture::new(&[(1.0, p(0.5))], 10, 0);
+    assert_eq!(Sampler::log_weight(&one, &z), p(0.5).log_weight(&z));
+    let bad = Settings {
+        defensive: 1.0,
+        ..Settings::default()
+    };
+    assert!(bad.check().is_err());
+    let short = Settings {
+        starts: vec![vec![1.0]],
+        ..settings(100, 1)
+    };
+    assert!(
+        cross_entropy(&short, 2, 1.0, &sum_score).is_err(),
+        "a start of the wrong size"
+    );
+}

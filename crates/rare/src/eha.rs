@@ -160,6 +160,28 @@ impl FalseAlarm {
         })
     }
 
+    /// A chain's start in the standard-normal space at a scenario given as (campaign key,
+    /// value) pairs (a worst case of `eha-mc worst-case`): each tilted quantity's `z` of its
+    /// value, limited to `+-reach` (a value at a range's end maps to an infinite `z`); a
+    /// quantity the scenario does not name starts at 0. Returns the start and the keys it
+    /// did not find.
+    pub fn start_at(&self, scenario: &[(String, f64)], reach: f64) -> (Vec<f64>, Vec<String>) {
+        let mut missing = Vec::new();
+        let start = self
+            .quantities
+            .iter()
+            .filter(|q| q.tilted)
+            .map(|q| match scenario.iter().find(|(k, _)| *k == q.name) {
+                Some((_, x)) => space::to_normal(&q.dist, *x).clamp(-reach, reach),
+                None => {
+                    missing.push(q.name.clone());
+                    0.0
+                }
+            })
+            .collect();
+        (start, missing)
+    }
+
     /// The dimension of the standard-normal space: the tilted quantities.
     pub fn dim(&self) -> usize {
         self.quantities.iter().filter(|q| q.tilted).count()

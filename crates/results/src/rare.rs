@@ -10,10 +10,13 @@ use crate::schema::rare as c;
 use crate::tables::metadata;
 
 /// The footer of the files: the campaign's, with the method and the event.
-pub fn rare_metadata(problem: &FalseAlarm) -> Metadata {
+pub fn rare_metadata(problem: &FalseAlarm, settings: &Settings) -> Metadata {
     let mut meta = metadata(problem.campaign());
     meta.retain(|(k, _)| k != "eha_mc.interval_method" && k != "eha_mc.percentile_method");
-    meta.push(("eha_mc.method".into(), ce::METHOD.into()));
+    meta.push((
+        "eha_mc.method".into(),
+        ce::method(1 + settings.starts.len(), settings.defensive),
+    ));
     meta.push(("eha_mc.assumptions".into(), ce::ASSUMPTIONS.into()));
     meta.push(("eha_mc.interval_method".into(), ce::INTERVAL_METHOD.into()));
     meta.push((
@@ -86,49 +89,100 @@ pub fn rare_runs_table(problem: &FalseAlarm, outcome: &Outcome<RunFacts>) -> Tab
     Table { columns }
 }
 
-/// `rare_levels.parquet`: one row per stage, the adaptive levels then the final stage, with
-/// the proposal its runs were drawn from.
+/// `rare_levels.parquet`: one row per adaptive level (every chain's, in order) with the
+/// proposal its runs were drawn from, then one row per component of the final mixture.
 pub fn rare_levels_table(
     problem: &FalseAlarm,
     outcome: &Outcome<RunFacts>,
     settings: &Settings,
 ) -> Table {
     let levels = &outcome.levels;
-    let rows = levels.len() + 1;
-    let proposal = |i: usize| {
-        levels
-            .get(i)
-            .map_or(&outcome.proposal, |level| &level.drawn_from)
-    };
-    let stage: Vec<u32> = (0..rows as u32).collect();
-    let mut threshold: Vec<f64> = levels.iter().map(|l| l.threshold).collect();
-    threshold.push(problem.gamma);
-    let mut runs = vec![settings.runs_per_level; levels.len()];
-    runs.push(outcome.estimate.runs);
-    let mut elite: Vec<u64> = levels.iter().map(|l| l.elite).collect();
-    elite.push(outcome.estimate.hits);
-    let mut rho: Vec<f64> = levels.iter().map(|l| l.rho).collect();
-    rho.push(outcome.estimate.hits as f64 / outcome.estimate.runs as f64);
+    let mixture = &outcome.mixture;
+    let last = levels.len() as u32;
+    let chains = 1 + settings.starts.len();
+    // Hits of the final stage, per component.
+    let mut hits = vec![0u64; mixture.components.len()];
+    for p in outcome.points.iter().filter(|p| p.stage == last) {
+        if p.score >= problem.gamma {
+            hits[mixture.component_of(p.run_id)] += 1;
+        }
+    }
+    let finals = mixture.components.iter().enumerate();
+    let proposals: Vec<&eha_rare::ce::Proposal> = levels
+        .iter()
+        .map(|l| &l.drawn_from)
+        .chain(mixture.components.iter().map(|(_, p)| p))
+        .collect();
+    let final_runs = mixture.runs() as f64;
     let mut columns = vec![
-        c::STAGE.column(stage),
-        c::THRESHOLD.column(threshold),
-        c::RUNS.column(runs),
-        c::ELITE.column(elite),
-        c::RHO.column(rho),
+        c::STAGE.column(
+            levels
+                .iter()
+                .enumerate()
+                .map(|(i, _)| i as u32)
+                .chain(mixture.components.iter().map(|_| last))
+                .collect::<Vec<_>>(),
+        ),
+        c::CHAIN.column(
+            levels
+                .iter()
+                .map(|l| l.chain)
+                .chain(finals.clone().map(|(k, _)| k.min(chains) as u32))
+                .collect::<Vec<_>>(),
+        ),
+        c::SHARE.column(
+            levels
+                .iter()
+                .map(|_| None)
+                .chain(
+                    finals
+                        .clone()
+                        .map(|(_, (n, _))| Some(*n as f64 / final_runs)),
+                )
+                .collect::<Vec<_>>(),
+        ),
+        c::THRESHOLD.column(
+            levels
+                .iter()
+                .map(|l| l.threshold)
+                .chain(finals.clone().map(|_| problem.gamma))
+                .collect::<Vec<_>>(),
+        ),
+        c::RUNS.column(
+            levels
+                .iter()
+                .map(|_| settings.runs_per_level)
+                .chain(finals.clone().map(|(_, (n, _))| *n))
+                .collect::<Vec<_>>(),
+        ),
+        c::ELITE.column(
+            levels
+                .iter()
+                .map(|l| l.elite)
+                .chain(hits.iter().copied())
+                .collect::<Vec<_>>(),
+        ),
+        c::RHO.column(
+            levels
+                .iter()
+                .map(|l| l.rho)
+                .chain(finals.map(|(k, (n, _))| hits[k] as f64 / (*n).max(1) as f64))
+                .collect::<Vec<_>>(),
+        ),
     ];
     let tilted = problem.keys(true);
     for (j, key) in tilted.iter().enumerate() {
         columns.push(
             c::MEAN
                 .of(key)
-                .column((0..rows).map(|i| proposal(i).mean[j]).collect::<Vec<_>>()),
+                .column(proposals.iter().map(|p| p.mean[j]).collect::<Vec<_>>()),
         );
     }
     for (j, key) in tilted.iter().enumerate() {
         columns.push(
             c::SD
                 .of(key)
-                .column((0..rows).map(|i| proposal(i).sd[j]).collect::<Vec<_>>()),
+                .column(proposals.iter().map(|p| p.sd[j]).collect::<Vec<_>>()),
         );
     }
     Table { columns }
@@ -172,7 +226,12 @@ pub fn rare_summary_table(
         c::RHO.column(vec![settings.rho]),
         c::RUNS_PER_LEVEL.column(vec![settings.runs_per_level]),
         c::ADAPT_SCALE.column(vec![settings.adapt_scale]),
-        c::METHOD.column(vec![ce::METHOD.to_owned()]),
+        c::CHAINS.column(vec![1 + settings.starts.len() as u32]),
+        c::DEFENSIVE.column(vec![settings.defensive]),
+        c::METHOD.column(vec![ce::method(
+            1 + settings.starts.len(),
+            settings.defensive,
+        )]),
         c::INTERVAL_METHOD.column(vec![ce::INTERVAL_METHOD.to_owned()]),
     ];
     let tilted = problem.keys(true);

@@ -388,6 +388,30 @@ pub mod rare {
         "the stage's level: its (1 - rho) score quantile, capped at gamma (gamma for the final stage)",
     );
     pub const RUNS: ColumnSpec = col("runs", U64, false, "runs of the stage");
+    pub const CHAIN: ColumnSpec = col(
+        "chain",
+        U32,
+        false,
+        "the chain of adaptive levels (0: from the nominal distribution; k: from the k-th --start); on a final-stage row, the chain whose proposal the component is, or the number of chains for the defensive component (the nominal distribution itself)",
+    );
+    pub const SHARE: ColumnSpec = col(
+        "share",
+        F64,
+        true,
+        "on a final-stage row, the component's share of the final mixture (its runs over the final runs); null on an adaptive level",
+    );
+    pub const CHAINS: ColumnSpec = col(
+        "chains",
+        U32,
+        false,
+        "chains of adaptive levels whose proposals make up the final mixture (1 + the --start folders)",
+    );
+    pub const DEFENSIVE: ColumnSpec = col(
+        "defensive",
+        F64,
+        false,
+        "the nominal distribution's share of the final mixture (defensive importance sampling; every weight is at most its inverse); 0: none",
+    );
     pub const ELITE: ColumnSpec = col(
         "elite",
         U64,
@@ -489,14 +513,15 @@ pub fn rare_runs_columns(quantities: &[&str], tilted: &[&str]) -> Vec<ColumnSpec
 /// The columns of `rare_levels.parquet`, in file order.
 pub fn rare_levels_columns(tilted: &[&str]) -> Vec<ColumnSpec> {
     use rare::*;
-    let mut columns = vec![STAGE, THRESHOLD, RUNS, ELITE, RHO];
+    let mut columns = vec![STAGE, CHAIN, SHARE, THRESHOLD, RUNS, ELITE, RHO];
     columns.extend(tilted.iter().map(|q| MEAN.of(q)));
     columns.extend(tilted.iter().map(|q| SD.of(q)));
     columns
 }
 
-/// The columns of `rare_summary.parquet`, in file order: the estimate, then the final
-/// proposal (mean and standard deviation per tilted quantity, as in `rare_levels.parquet`).
+/// The columns of `rare_summary.parquet`, in file order: the estimate, then the first chain's
+/// final proposal (mean and standard deviation per tilted quantity, as in
+/// `rare_levels.parquet`, whose final-stage rows hold every component of the mixture).
 pub fn rare_summary_columns(tilted: &[&str]) -> Vec<ColumnSpec> {
     use rare::*;
     let mut columns = vec![
@@ -520,6 +545,8 @@ pub fn rare_summary_columns(tilted: &[&str]) -> Vec<ColumnSpec> {
         RHO,
         RUNS_PER_LEVEL,
         ADAPT_SCALE,
+        CHAINS,
+        DEFENSIVE,
         METHOD,
         INTERVAL_METHOD,
     ];
