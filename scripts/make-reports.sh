@@ -10,14 +10,16 @@ run() { cargo run --release --quiet -- "$@"; }
 run simulate campaigns/paper.toml --out out/paper
 run report out/paper --out reports/paper
 run campaign campaigns/robustness.toml --out out/robustness --force
-run rare campaigns/robustness.toml --detector eq10_reduced --gamma 1 --runs-per-level 1000 \
-    --final-runs 10000 --seed 11 --out out/robustness-rare-eq10r --force
 worst=()
 for detector in pi fo eq10_reduced eq10_full; do
     run worst-case campaigns/robustness.toml --detector "$detector" \
         --out "out/robustness-worst-$detector" --force
     worst+=(--worst "out/robustness-worst-$detector")
 done
+# The rare-event estimate at the recommended threshold, with a second chain from the worst case.
+run rare campaigns/robustness.toml --detector eq10_reduced --gamma 1 --runs-per-level 1000 \
+    --final-runs 10000 --seed 11 --start out/robustness-worst-eq10_reduced \
+    --out out/robustness-rare-eq10r --force
 run sensitivity campaigns/robustness.toml --out out/robustness-sobol-peak --force
 run sensitivity campaigns/robustness.toml --objective latency --fault friction --gamma 1.5 \
     --detector pi --out out/robustness-sobol-friction --force
