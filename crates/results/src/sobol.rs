@@ -195,6 +195,9 @@ pub fn read_sobol(dir: &std::path::Path) -> crate::error::Result<SobolSummary> {
             _ => detectors.push((name, vec![row])),
         }
     }
+    if detectors.is_empty() {
+        return Err(not_ours("its sobol_indices.parquet holds no indices"));
+    }
     Ok(SobolSummary {
         objective_kind: meta("eha_mc.objective_kind")?,
         objective: meta("eha_mc.objective")?,
