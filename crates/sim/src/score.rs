@@ -445,10 +445,12 @@ pub struct Scorer {
 
 /// Every confirmed alarm at the same level `L`, that of the last `n_c` samples whatever the
 /// `n_c`, in a region of the kind `kind` (`Region::kind`): the alarms at the gammas up to
-/// `lo` on, those from `hi` up off. An estimate `lo * bound < |f_hat| <= hi * bound` (bound
+/// `lo` on, those above `hi` off. An estimate `lo * bound < |f_hat| <= hi * bound` (bound
 /// at zero or above) is at that level too, and changes nothing but counts (where alarms are
-/// false, false-alarm time at the gammas up to `lo`). `hi` infinite is the saturated scorer,
-/// every alarm on through a detection or a false alarm; otherwise a partial detection.
+/// false, false-alarm time at the gammas up to `lo`). `hi` is the grid's next gamma, or the
+/// lowest false-alarm gamma of the `n_c`s where that is below it and a counted sample could
+/// otherwise raise one (`Scorer::settle`). `hi` infinite is the saturated scorer, every alarm
+/// on through a detection or a false alarm; otherwise a partial one.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Settled {
     pub(crate) kind: (bool, bool),
@@ -627,9 +629,11 @@ impl Scorer {
 
     /// The band the scorer is settled in after a sample in `region`, if it is
     /// ([`Settled`]): every confirmed level is the sample's own, above 0. A partial band
-    /// needs every `n_c`'s false-alarm gamma at the band's top already (samples counted in it
-    /// can then not raise it), but inside the fault window of a scorer whose grace time
-    /// outlasts the windows (no window where alarms are false holds a sample of it).
+    /// ends at the lowest false-alarm gamma of the `n_c`s where that is below the band's
+    /// gamma (samples counted in it can then not raise one), and there is none if that is at
+    /// its bottom or below; but inside the fault window of a scorer whose grace time
+    /// outlasts the windows (no window where alarms are false holds a sample of it) the band
+    /// is whole.
     fn settle(&self, region: Region) -> Option<Settled> {
         let level = self.level;
         if level == 0 || self.confirmed.iter().any(|c| c.level != level) {
@@ -645,11 +649,20 @@ impl Scorer {
         let kind = region.kind();
         let partial = level < levels;
         let fault = kind.0;
-        if partial && !(fault && self.isolated) && self.confirmed.iter().any(|c| c.fa_gamma < hi) {
-            // Samples counted in the band would stand in the queues as the band's top
-            // (`apply_pending`), which could raise a false-alarm gamma below it.
-            return None;
-        }
+        // Samples counted in the band stand in the queues as the band's top
+        // (`apply_pending`), which must not raise a false-alarm gamma: the band ends at the
+        // lowest one if that is below its gamma. Samples up to it cannot raise any (their
+        // `rho` is at most their own critical gamma, below it); those above it go through
+        // `tally`, which finds the exact `rho`.
+        let hi = if partial && !(fault && self.isolated) {
+            let fa_min = self.confirmed.iter().fold(hi, |m, c| m.min(c.fa_gamma));
+            if fa_min <= lo {
+                return None;
+            }
+            fa_min
+        } else {
+            hi
+        };
         Some(Settled { kind, lo, hi })
     }
 
