@@ -255,6 +255,20 @@ impl Campaign {
                 "give at least one confirmation count, each >= 1 sample".into(),
             ));
         }
+        // Each grid point is one row of the summary, found again by its (gamma, n_c) when the
+        // results are assembled: a point given twice would be counted twice in one row.
+        if let Some(g) = repeated(&dec.gammas, |a, b| a.to_bits() == b.to_bits()) {
+            return Err(invalid(
+                "decision.gammas",
+                format!("gamma = {g} is given twice: give each threshold once"),
+            ));
+        }
+        if let Some(n) = repeated(&dec.confirmations, |a, b| a == b) {
+            return Err(invalid(
+                "decision.confirmations",
+                format!("n_c = {n} is given twice: give each confirmation count once"),
+            ));
+        }
         let grid = Grid {
             gammas: dec.gammas.clone(),
             confirmations: dec.confirmations.clone(),
@@ -774,6 +788,15 @@ fn truth_dists(spec: &CampaignSpec) -> Vec<(&'static str, Dist)> {
     .into_iter()
     .filter_map(|(k, v)| v.as_ref().map(|p| (k, p.0.clone())))
     .collect()
+}
+
+/// The first value of `values` that an earlier one equals.
+fn repeated<T: Copy>(values: &[T], same: impl Fn(T, T) -> bool) -> Option<T> {
+    values
+        .iter()
+        .enumerate()
+        .find(|&(i, &v)| values[..i].iter().any(|&w| same(v, w)))
+        .map(|(_, &v)| v)
 }
 
 #[cfg(test)]

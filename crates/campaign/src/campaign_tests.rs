@@ -109,6 +109,17 @@ fn bad_files_name_the_file_and_the_key() {
             "confirmations = [0]",
             "decision.confirmations",
         ),
+        // A point given twice was counted twice in one summary row, and not in the other.
+        (
+            "gammas = [1.0, 1.5, 2.0, 3.0]",
+            "gammas = [1.0, 1.5, 1.0, 3.0]",
+            "gamma = 1 is given twice",
+        ),
+        (
+            "confirmations = [1, 10]",
+            "confirmations = [1, 10, 10]",
+            "n_c = 10 is given twice",
+        ),
         ("jam = 1.0", "jam = 0.0", "fault.mix"),
         (
             "f_0 = 25.0",

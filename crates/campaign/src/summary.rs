@@ -206,6 +206,29 @@ impl Summary {
         Some(d * self.points.len() + p)
     }
 
+    /// [`Summary::index_of`], trying first the index after `last`: rows read back in grid
+    /// order then cost one comparison each instead of a search of the grid.
+    pub fn index_after(
+        &self,
+        last: Option<usize>,
+        detector: &str,
+        gamma: f64,
+        n_c: u32,
+    ) -> Option<usize> {
+        let next = last.map_or(0, |i| (i + 1) % self.tallies.len().max(1));
+        let points = self.points.len();
+        if points > 0 && next < self.tallies.len() {
+            let (g, n) = self.points[next % points];
+            if g.to_bits() == gamma.to_bits()
+                && n == n_c
+                && &self.detectors[next / points] == detector
+            {
+                return Some(next);
+            }
+        }
+        self.index_of(detector, gamma, n_c)
+    }
+
     /// Runs counted so far (not diverged).
     pub fn runs(&self) -> u64 {
         self.runs
@@ -391,6 +414,37 @@ mod tests {
         assert!(whole.rows()[0].diverged > 0 && whole.rows()[0].fa_runs > 0);
         assert_eq!(facts.index_of("fo", gamma, n_c), None);
         assert_eq!(facts.index_of("pi", gamma + 1.0, n_c), None);
+    }
+
+    #[test]
+    fn index_after_is_index_of_whatever_the_last_index() {
+        let fo = DetectorName::new("fo").unwrap();
+        let grid = Grid {
+            gammas: vec![0.5, 1.0, 1.5, 2.0],
+            confirmations: vec![1, 5],
+        };
+        let s = Summary::new(&[pi(), fo], &grid);
+        let keys: Vec<(&str, f64, u32)> = ["pi", "fo"]
+            .into_iter()
+            .flat_map(|d| grid.points().map(move |(g, n)| (d, g, n)))
+            .chain([("pi", 3.0, 1), ("pi", 1.0, 2), ("eq10", 1.0, 1)])
+            .collect();
+        let lasts = (0..=s.tallies.len() + 1).map(Some).chain([None]);
+        for last in lasts {
+            for &(d, g, n) in &keys {
+                assert_eq!(
+                    s.index_after(last, d, g, n),
+                    s.index_of(d, g, n),
+                    "{last:?} {d} {g} {n}"
+                );
+            }
+        }
+        // In grid order every row is the one after the last.
+        let mut last = None;
+        for (i, &(d, g, n)) in keys[..2 * 8].iter().enumerate() {
+            assert_eq!(s.index_after(last, d, g, n), Some(i));
+            last = Some(i);
+        }
     }
 
     #[test]

@@ -98,82 +98,112 @@ pub fn assemble(
         ));
     }
 
-    let mut scores_out = ParquetStream::create(&out.join("scores.parquet"), meta.clone())?;
-    for part in parts {
-        for piece in read_parquet_pieces(&part.scores, PIECE_ROWS)? {
-            let piece = ResultFile::from_table(piece?, &part.scores);
-            let run_id = piece.u64s(&s::RUN_ID)?;
-            let detector = piece.strs(&s::DETECTOR)?;
-            let (gamma, n_c) = (piece.f64s_full(&s::GAMMA)?, piece.u64s(&s::N_C)?);
-            let false_alarm = piece.bools(&s::FALSE_ALARM)?;
-            let episodes = piece.u64s(&s::FA_EPISODES)?;
-            let detected = piece.bools(&s::DETECTED)?;
-            let latency = piece.f64s(&s::LATENCY_S)?;
-            // Scores come in run-id order: those past the cut are the piece's tail.
-            let keep = run_id
-                .iter()
-                .position(|&id| id >= end)
-                .unwrap_or(run_id.len());
-            if let Some(&late) = run_id[keep..].iter().find(|&&id| id < end) {
-                return Err(ResultsError::parts(
-                    &part.scores,
-                    format!(
-                        "{}: scores of run {late} after those of run {}; a part's scores are \
-                         out of run-id order",
-                        part.scores.display(),
-                        run_id[keep]
-                    ),
-                ));
-            }
-            for i in 0..run_id.len() {
-                if !ids.contains(&run_id[i]) {
-                    return Err(ResultsError::parts(
-                        &part.scores,
-                        format!(
-                            "{}: scores of run {}, outside the campaign's runs {}..{}",
-                            part.scores.display(),
-                            run_id[i],
-                            ids.start,
-                            ids.end
-                        ),
-                    ));
-                }
-                if i >= keep || diverged.contains(&run_id[i]) {
-                    continue;
-                }
-                let name = detector[i].as_deref().unwrap_or("");
-                let index = u32::try_from(n_c[i])
-                    .ok()
-                    .and_then(|n_c| summary.index_of(name, gamma[i], n_c))
-                    .ok_or_else(|| {
-                        ResultsError::parts(
-                            &part.scores,
-                            format!(
-                                "{}: detector `{name}` at gamma = {}, n_c = {} is not in the \
-                                 campaign's grid",
-                                part.scores.display(),
-                                gamma[i],
-                                n_c[i]
-                            ),
-                        )
-                    })?;
-                summary.add_score(
-                    index,
-                    &ScoreFacts {
-                        false_alarm: false_alarm[i] == Some(true),
-                        fa_episodes: u32::try_from(episodes[i]).unwrap_or(u32::MAX),
-                        detected: detected[i],
-                        latency: latency[i],
-                    },
-                );
-            }
-            if keep > 0 || run_id.is_empty() {
-                let mut table = piece.table;
-                table.truncate(keep);
+    // The scores are most of the rows: a thread of its own encodes and writes them while
+    // this one decodes the next piece and adds it to the summary (the cores are otherwise
+    // idle here, after the runs), in the same order, so the file is the same.
+    let scores_out = ParquetStream::create(&out.join("scores.parquet"), meta.clone())?;
+    let (written, read) = std::thread::scope(|scope| {
+        let (to_writer, pieces) = std::sync::mpsc::sync_channel::<eha_store::Table>(2);
+        let writer = scope.spawn(move || -> Result<ParquetStream> {
+            let mut scores_out = scores_out;
+            for table in pieces {
                 scores_out.write(&table)?;
             }
-        }
-    }
+            Ok(scores_out)
+        });
+        let read = (|| -> Result<()> {
+            // The grid point of the last row: rows come in grid order, so the next is most
+            // often the one after it.
+            let mut last = None;
+            for part in parts {
+                for piece in read_parquet_pieces(&part.scores, PIECE_ROWS)? {
+                    let piece = ResultFile::from_table(piece?, &part.scores);
+                    let run_id = piece.u64s(&s::RUN_ID)?;
+                    let detector = piece.strs(&s::DETECTOR)?;
+                    let (gamma, n_c) = (piece.f64s_full(&s::GAMMA)?, piece.u64s(&s::N_C)?);
+                    let false_alarm = piece.bools(&s::FALSE_ALARM)?;
+                    let episodes = piece.u64s(&s::FA_EPISODES)?;
+                    let detected = piece.bools(&s::DETECTED)?;
+                    let latency = piece.f64s(&s::LATENCY_S)?;
+                    // Scores come in run-id order: those past the cut are the piece's tail.
+                    let keep = run_id
+                        .iter()
+                        .position(|&id| id >= end)
+                        .unwrap_or(run_id.len());
+                    if let Some(&late) = run_id[keep..].iter().find(|&&id| id < end) {
+                        return Err(ResultsError::parts(
+                            &part.scores,
+                            format!(
+                                "{}: scores of run {late} after those of run {}; a part's scores are \
+                                 out of run-id order",
+                                part.scores.display(),
+                                run_id[keep]
+                            ),
+                        ));
+                    }
+                    for i in 0..run_id.len() {
+                        if !ids.contains(&run_id[i]) {
+                            return Err(ResultsError::parts(
+                                &part.scores,
+                                format!(
+                                    "{}: scores of run {}, outside the campaign's runs {}..{}",
+                                    part.scores.display(),
+                                    run_id[i],
+                                    ids.start,
+                                    ids.end
+                                ),
+                            ));
+                        }
+                        if i >= keep || diverged.contains(&run_id[i]) {
+                            continue;
+                        }
+                        let name = detector[i].as_deref().unwrap_or("");
+                        let index = u32::try_from(n_c[i])
+                            .ok()
+                            .and_then(|n_c| summary.index_after(last, name, gamma[i], n_c))
+                            .ok_or_else(|| {
+                                ResultsError::parts(
+                                    &part.scores,
+                                    format!(
+                                        "{}: detector `{name}` at gamma = {}, n_c = {} is not in the \
+                                         campaign's grid",
+                                        part.scores.display(),
+                                        gamma[i],
+                                        n_c[i]
+                                    ),
+                                )
+                            })?;
+                        last = Some(index);
+                        summary.add_score(
+                            index,
+                            &ScoreFacts {
+                                false_alarm: false_alarm[i] == Some(true),
+                                fa_episodes: u32::try_from(episodes[i]).unwrap_or(u32::MAX),
+                                detected: detected[i],
+                                latency: latency[i],
+                            },
+                        );
+                    }
+                    if keep > 0 || run_id.is_empty() {
+                        let mut table = piece.table;
+                        table.truncate(keep);
+                        if to_writer.send(table).is_err() {
+                            return Ok(()); // the writer failed; its error is returned below
+                        }
+                    }
+                }
+            }
+            Ok(())
+        })();
+        drop(to_writer);
+        let written = writer
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        (written, read)
+    });
+    // A failed read drops the stream unfinished, so no half-written file is left.
+    read?;
+    let scores_out = written?;
     runs_out.finish()?;
     scores_out.finish()?;
     let rows = summary.rows();
