@@ -221,7 +221,7 @@ impl Summary {
             let (g, n) = self.points[next % points];
             if g.to_bits() == gamma.to_bits()
                 && n == n_c
-                && &self.detectors[next / points] == detector
+                && self.detectors[next / points] == detector
             {
                 return Some(next);
             }
