@@ -103,7 +103,7 @@ pub fn assemble(
     // idle here, after the runs), in the same order, so the file is the same.
     let scores_out = ParquetStream::create(&out.join("scores.parquet"), meta.clone())?;
     let (written, read) = std::thread::scope(|scope| {
-        let (to_writer, pieces) = std::sync::mpsc::sync_channel::<eha_store::Table>(2);
+        let (to_writer, pieces) = std::sync::mpsc::sync_channel::<eha_store::Table>(1);
         let writer = scope.spawn(move || -> Result<ParquetStream> {
             let mut scores_out = scores_out;
             for table in pieces {
