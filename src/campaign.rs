@@ -233,11 +233,13 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     }
     let first = &rows[0];
     println!(
-        "{} runs ({} diverged) in {wall:.1} s: {:.0} runs/s on {} threads; results in {}",
+        "{} runs ({} diverged) in {wall:.1} s: {:.0} runs/s on {} threads with {} lanes; results \
+         in {}",
         first.runs + first.diverged,
         first.diverged,
         ran as f64 / wall,
         rayon::current_num_threads(),
+        eha_simd::Isa::detect(),
         folder.path().display()
     );
     Ok(())

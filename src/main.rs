@@ -172,7 +172,14 @@ fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    match try_main(Cli::parse()) {
+    let cli = Cli::parse();
+    // A cap on the lanes' instruction set that cannot be honoured is refused before any
+    // work, rather than ignored.
+    if let Err(why) = eha_simd::Isa::from_env() {
+        eprintln!("error: {why}");
+        return ExitCode::FAILURE;
+    }
+    match try_main(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) if err.is::<campaign::Interrupted>() => {
             eprintln!("{}", message(&err));

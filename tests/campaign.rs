@@ -86,6 +86,53 @@ confirmations = [1, 10]
 /// The lanes give the same rows on 1 thread in batches of 32 as on 2 threads in chunks of
 /// 24 runs (so each batch of lanes holds other runs), for both integrators of the lanes, and
 /// the one-run reference path (`simulate --from`) gives the same scores as the lanes.
+/// `EHA_MC_ISA` caps the lanes' instruction set: every set this machine runs gives the same
+/// files, and a value that is not one, or one the machine lacks, is refused before any work.
+#[test]
+fn results_do_not_depend_on_the_instruction_set_and_a_bad_one_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = small_campaign(dir.path());
+    let widest = dir.path().join("widest");
+    run_campaign(&file, &widest, None);
+    let with_isa = |isa: &str, out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_eha-mc"))
+            .args(["campaign", file.to_str().unwrap(), "--out"])
+            .arg(out)
+            .env("EHA_MC_ISA", isa)
+            .output()
+            .unwrap()
+    };
+    for isa in eha_simd::Isa::all_here() {
+        let name = format!("{isa:?}").to_ascii_lowercase();
+        let out = dir.path().join(&name);
+        let text = ok(with_isa(&name, &out));
+        assert!(
+            text.contains(&format!("with {isa} lanes")),
+            "{name}: {text}"
+        );
+        for file in ["runs.parquet", "scores.parquet", "summary.parquet"] {
+            let a = std::fs::read(widest.join(file)).unwrap();
+            let b = std::fs::read(out.join(file)).unwrap();
+            assert!(a == b, "{file} differs under EHA_MC_ISA={name}");
+        }
+    }
+    let mut bad = vec!["sse9".to_owned()];
+    bad.extend(
+        [eha_simd::Isa::Avx2, eha_simd::Isa::Avx512]
+            .into_iter()
+            .filter(|isa| !isa.runs_here())
+            .map(|isa| format!("{isa:?}").to_ascii_lowercase()),
+    );
+    for isa in bad {
+        let out = dir.path().join(format!("bad-{isa}"));
+        let refused = with_isa(&isa, &out);
+        let err = String::from_utf8_lossy(&refused.stderr);
+        assert!(!refused.status.success(), "{isa}: {err}");
+        assert!(err.contains("EHA_MC_ISA") && err.contains(&isa), "{err}");
+        assert!(!out.exists(), "{isa}: output written");
+    }
+}
+
 #[test]
 fn lane_runs_do_not_depend_on_the_thread_count_or_the_batching() {
     for integrator in ["lawson", "rk4"] {

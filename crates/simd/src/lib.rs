@@ -57,15 +57,63 @@ pub enum Isa {
     Portable,
 }
 
+/// The environment variable that caps the instruction set [`Isa::detect`] picks:
+/// `avx512`, `avx2` or `portable`. For checking that results do not depend on it, and for
+/// tools that decode only some instructions (valgrind knows neither AVX-512 nor every AVX2
+/// form the compiler emits; under `portable` it counts the lanes' instructions).
+pub const ISA_VARIABLE: &str = "EHA_MC_ISA";
+
 impl Isa {
-    /// The widest this machine runs.
+    /// The widest this machine runs, at most [`ISA_VARIABLE`]'s if that is set to one this
+    /// machine runs ([`Isa::from_env`] tells the other cases; a program checks it first).
     pub fn detect() -> Self {
-        if Isa::Avx512.runs_here() {
-            Isa::Avx512
-        } else if Isa::Avx2.runs_here() {
-            Isa::Avx2
-        } else {
-            Isa::Portable
+        // Read once: lane types are built per batch of runs.
+        static DETECTED: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+        *DETECTED.get_or_init(|| {
+            let cap = Isa::from_env().ok().flatten().unwrap_or(Isa::Avx512);
+            [Isa::Avx512, Isa::Avx2, Isa::Portable]
+                .into_iter()
+                .find(|isa| isa.width() <= cap.width() && isa.runs_here())
+                .unwrap_or(Isa::Portable)
+        })
+    }
+
+    /// The instruction set [`ISA_VARIABLE`] names, if it is set; an error naming the
+    /// variable for a value that is not one, or one this machine does not run.
+    pub fn from_env() -> Result<Option<Self>, String> {
+        let Some(value) = std::env::var_os(ISA_VARIABLE) else {
+            return Ok(None);
+        };
+        let isa = value.to_str().and_then(Isa::parse).ok_or_else(|| {
+            format!(
+                "{ISA_VARIABLE} = {value:?} is not an instruction set: give avx512, avx2 or \
+                     portable (or unset it for the widest this machine runs)"
+            )
+        })?;
+        if !isa.runs_here() {
+            return Err(format!(
+                "{ISA_VARIABLE} = {value:?}, but this machine does not run {isa:?}"
+            ));
+        }
+        Ok(Some(isa))
+    }
+
+    /// `avx512`, `avx2` or `portable` (any case).
+    pub fn parse(name: &str) -> Option<Self> {
+        match name.to_ascii_lowercase().as_str() {
+            "avx512" => Some(Isa::Avx512),
+            "avx2" => Some(Isa::Avx2),
+            "portable" => Some(Isa::Portable),
+            _ => None,
+        }
+    }
+
+    /// An order of the instruction sets, each running the narrower ones' code.
+    fn width(self) -> u8 {
+        match self {
+            Isa::Portable => 0,
+            Isa::Avx2 => 1,
+            Isa::Avx512 => 2,
         }
     }
 
@@ -113,6 +161,16 @@ impl Isa {
             Some(here) => here.run(kernel),
             None => panic!("this machine does not run {self:?}"),
         }
+    }
+}
+
+impl std::fmt::Display for Isa {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Isa::Avx512 => "AVX-512",
+            Isa::Avx2 => "AVX2",
+            Isa::Portable => "portable",
+        })
     }
 }
 
@@ -203,6 +261,21 @@ mod tests {
         for isa in here {
             assert_eq!(isa.run(Which), isa);
         }
+    }
+
+    #[test]
+    fn instruction_sets_are_named_as_the_variable_takes_them() {
+        for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
+            let name = format!("{isa:?}").to_ascii_lowercase();
+            assert_eq!(Isa::parse(&name), Some(isa));
+            assert_eq!(Isa::parse(&name.to_ascii_uppercase()), Some(isa));
+        }
+        for bad in ["", "sse2", "avx", "avx-512"] {
+            assert_eq!(Isa::parse(bad), None, "{bad}");
+        }
+        // The widest first: a cap picks the widest at or below it.
+        assert!(Isa::Portable.width() < Isa::Avx2.width());
+        assert!(Isa::Avx2.width() < Isa::Avx512.width());
     }
 
     #[test]
