@@ -111,90 +111,7 @@ pub fn assemble(
             }
             Ok(scores_out)
         });
-        let read = (|| -> Result<()> {
-            // The grid point of the last row: rows come in grid order, so the next is most
-            // often the one after it.
-            let mut last = None;
-            for part in parts {
-                for piece in read_parquet_pieces(&part.scores, PIECE_ROWS)? {
-                    let piece = ResultFile::from_table(piece?, &part.scores);
-                    let run_id = piece.u64s(&s::RUN_ID)?;
-                    let detector = piece.strs(&s::DETECTOR)?;
-                    let (gamma, n_c) = (piece.f64s_full(&s::GAMMA)?, piece.u64s(&s::N_C)?);
-                    let false_alarm = piece.bools(&s::FALSE_ALARM)?;
-                    let episodes = piece.u64s(&s::FA_EPISODES)?;
-                    let detected = piece.bools(&s::DETECTED)?;
-                    let latency = piece.f64s(&s::LATENCY_S)?;
-                    // Scores come in run-id order: those past the cut are the piece's tail.
-                    let keep = run_id
-                        .iter()
-                        .position(|&id| id >= end)
-                        .unwrap_or(run_id.len());
-                    if let Some(&late) = run_id[keep..].iter().find(|&&id| id < end) {
-                        return Err(ResultsError::parts(
-                            &part.scores,
-                            format!(
-                                "{}: scores of run {late} after those of run {}; a part's scores are \
-                                 out of run-id order",
-                                part.scores.display(),
-                                run_id[keep]
-                            ),
-                        ));
-                    }
-                    for i in 0..run_id.len() {
-                        if !ids.contains(&run_id[i]) {
-                            return Err(ResultsError::parts(
-                                &part.scores,
-                                format!(
-                                    "{}: scores of run {}, outside the campaign's runs {}..{}",
-                                    part.scores.display(),
-                                    run_id[i],
-                                    ids.start,
-                                    ids.end
-                                ),
-                            ));
-                        }
-                        if i >= keep || diverged.contains(&run_id[i]) {
-                            continue;
-                        }
-                        let name = detector[i].as_deref().unwrap_or("");
-                        let index = u32::try_from(n_c[i])
-                            .ok()
-                            .and_then(|n_c| summary.index_after(last, name, gamma[i], n_c))
-                            .ok_or_else(|| {
-                                ResultsError::parts(
-                                    &part.scores,
-                                    format!(
-                                        "{}: detector `{name}` at gamma = {}, n_c = {} is not in the \
-                                         campaign's grid",
-                                        part.scores.display(),
-                                        gamma[i],
-                                        n_c[i]
-                                    ),
-                                )
-                            })?;
-                        last = Some(index);
-                        summary.add_score(
-                            index,
-                            &ScoreFacts {
-                                false_alarm: false_alarm[i] == Some(true),
-                                fa_episodes: u32::try_from(episodes[i]).unwrap_or(u32::MAX),
-                                detected: detected[i],
-                                latency: latency[i],
-                            },
-                        );
-                    }
-                    if keep > 0 || run_id.is_empty() {
-                        let mut table = piece.table;
-                        table.truncate(keep);
-                        if to_writer.send(table).is_err() {
-                            return Ok(()); // the writer failed; its error is returned below
-                        }
-                    }
-                }
-            }
-            Ok(())
-        })();
+        let read = add_scores(parts, ids.clone(), end, &diverged, &mut summary, &to_writer);
         drop(to_writer);
         let written = writer
             .join()
@@ -213,4 +130,99 @@ pub fn assemble(
         meta,
     )?;
     Ok(rows)
+}
+
+/// Read the scores of `parts` piece by piece, add each kept row (of a run in `ids` before
+/// `end`, not diverged) to `summary`, and hand each piece, cut at `end`, to the writer
+/// thread. Stops quietly when the writer has hung up: it failed, and says why itself.
+fn add_scores(
+    parts: &[Part],
+    ids: Range<u64>,
+    end: u64,
+    diverged: &HashSet<u64>,
+    summary: &mut Summary,
+    to_writer: &std::sync::mpsc::SyncSender<eha_store::Table>,
+) -> Result<()> {
+    // The grid point of the last row: rows come in grid order, so the next is most
+    // often the one after it.
+    let mut last = None;
+    for part in parts {
+        for piece in read_parquet_pieces(&part.scores, PIECE_ROWS)? {
+            let piece = ResultFile::from_table(piece?, &part.scores);
+            let run_id = piece.u64s(&s::RUN_ID)?;
+            let detector = piece.strs(&s::DETECTOR)?;
+            let (gamma, n_c) = (piece.f64s_full(&s::GAMMA)?, piece.u64s(&s::N_C)?);
+            let false_alarm = piece.bools(&s::FALSE_ALARM)?;
+            let episodes = piece.u64s(&s::FA_EPISODES)?;
+            let detected = piece.bools(&s::DETECTED)?;
+            let latency = piece.f64s(&s::LATENCY_S)?;
+            // Scores come in run-id order: those past the cut are the piece's tail.
+            let keep = run_id
+                .iter()
+                .position(|&id| id >= end)
+                .unwrap_or(run_id.len());
+            if let Some(&late) = run_id[keep..].iter().find(|&&id| id < end) {
+                return Err(ResultsError::parts(
+                    &part.scores,
+                    format!(
+                        "{}: scores of run {late} after those of run {}; a part's scores are \
+                         out of run-id order",
+                        part.scores.display(),
+                        run_id[keep]
+                    ),
+                ));
+            }
+            for i in 0..run_id.len() {
+                if !ids.contains(&run_id[i]) {
+                    return Err(ResultsError::parts(
+                        &part.scores,
+                        format!(
+                            "{}: scores of run {}, outside the campaign's runs {}..{}",
+                            part.scores.display(),
+                            run_id[i],
+                            ids.start,
+                            ids.end
+                        ),
+                    ));
+                }
+                if i >= keep || diverged.contains(&run_id[i]) {
+                    continue;
+                }
+                let name = detector[i].as_deref().unwrap_or("");
+                let index = u32::try_from(n_c[i])
+                    .ok()
+                    .and_then(|n_c| summary.index_after(last, name, gamma[i], n_c))
+                    .ok_or_else(|| {
+                        ResultsError::parts(
+                            &part.scores,
+                            format!(
+                                "{}: detector `{name}` at gamma = {}, n_c = {} is not in the \
+                                 campaign's grid",
+                                part.scores.display(),
+                                gamma[i],
+                                n_c[i]
+                            ),
+                        )
+                    })?;
+                last = Some(index);
+                summary.add_score(
+                    index,
+                    &ScoreFacts {
+                        false_alarm: false_alarm[i] == Some(true),
+                        fa_episodes: u32::try_from(episodes[i]).unwrap_or(u32::MAX),
+                        detected: detected[i],
+                        latency: latency[i],
+                    },
+                );
+            }
+            if keep > 0 || run_id.is_empty() {
+                let mut table = piece.table;
+                table.truncate(keep);
+                if to_writer.send(table).is_err() {
+                    return Ok(()); // the writer failed; its error is returned below
+                }
+            }
+        }
+    }
+    Ok(())
 }
