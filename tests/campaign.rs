@@ -8,7 +8,7 @@ use std::process::Command;
 
 use eha_store::ColumnData;
 
-use common::{SMALL, eha_mc, ok, read, rows_of, run_campaign, small_campaign};
+use common::{SMALL, eha_mc, ok, read, refused, rows_of, run_campaign, small_campaign};
 
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
@@ -125,10 +125,7 @@ fn results_do_not_depend_on_the_instruction_set_and_a_bad_one_is_refused() {
     );
     for isa in bad {
         let out = dir.path().join(format!("bad-{isa}"));
-        let refused = with_isa(&isa, &out);
-        let err = String::from_utf8_lossy(&refused.stderr);
-        assert!(!refused.status.success(), "{isa}: {err}");
-        assert!(err.contains("EHA_MC_ISA") && err.contains(&isa), "{err}");
+        refused(with_isa(&isa, &out), &["EHA_MC_ISA", &isa]);
         assert!(!out.exists(), "{isa}: output written");
     }
 }
