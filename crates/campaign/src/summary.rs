@@ -1,5 +1,15 @@
 //! Campaign summary per detector and threshold (spec section 9), accumulated run by run in
-//! fixed memory: counts, and latencies in an HdrHistogram.
+//! bounded memory: counts, and latencies kept exactly up to [`EXACT_LATENCIES`] per threshold,
+//! in an HdrHistogram beyond.
+//!
+//! Why both: an HdrHistogram of 3 significant digits over 1 us to 1000 s is 86 KB whether it
+//! holds one latency or a million, allocated per detector and grid point. A fine threshold
+//! grid (1 000 gammas, 3 confirmation counts, 2 detectors: 6 000 histograms) then needed
+//! 1.15 GB for a campaign of 1 000 runs, and each record was a cache miss into it. Most
+//! campaigns detect a few hundred faults per point: their latencies fit in a vector of a few
+//! KB, sorted once for the percentiles, which are then exact. A point's vector is turned into
+//! a histogram once it would outgrow one, so memory per point stays under the histogram's and
+//! does not grow with the number of runs.
 
 use eha_sim::{DetectorName, Grid};
 use hdrhistogram::Histogram;
@@ -10,7 +20,11 @@ use crate::interval::wilson95;
 /// How `fa_lo`/`fa_hi` and `md_lo`/`md_hi` are computed (recorded in the results).
 pub const INTERVAL_METHOD: &str = "Wilson score interval, 95 %, two-sided";
 /// How the latency percentiles are computed (recorded in the results).
-pub const PERCENTILE_METHOD: &str = "nearest rank over detected fault runs, HdrHistogram at 3 significant digits (never below the true value, at most 0.1 % above)";
+pub const PERCENTILE_METHOD: &str = "nearest rank over detected fault runs: exact for up to 16 384 detections per threshold, beyond that from an HdrHistogram at 3 significant digits (never below the true value, at most 0.1 % above)";
+
+/// Latencies per detector and grid point kept exactly (a vector of `u32`, 64 KB at most,
+/// below the 86 KB of the histogram it becomes beyond); [`PERCENTILE_METHOD`] says so.
+pub const EXACT_LATENCIES: usize = 16_384;
 
 /// Latencies are recorded in microseconds, from 1 us to 1000 s (longer ones count as 1000 s
 /// in the percentiles; the maximum is kept exactly).
@@ -110,8 +124,69 @@ struct Tally {
     fa_runs: u64,
     missed: u64,
     fa_episodes: u64,
-    latency: Histogram<u32>,
+    latency: Latencies,
     latency_max: f64,
+}
+
+/// One point's latencies in [`LATENCY_UNIT`]s: exact up to [`EXACT_LATENCIES`] of them, then
+/// in an HdrHistogram (module docs).
+#[derive(Clone, Debug)]
+enum Latencies {
+    Exact(Vec<u32>),
+    Histogram(Box<Histogram<u32>>),
+}
+
+impl Latencies {
+    /// A histogram over 1 us to 1000 s at 3 significant digits.
+    fn histogram() -> Box<Histogram<u32>> {
+        Box::new(
+            Histogram::new_with_bounds(1, 1_000_000_000, 3)
+                .expect("static histogram bounds are valid"),
+        )
+    }
+
+    /// Take in a latency of `units` (at least 1).
+    fn record(&mut self, units: u64) {
+        match self {
+            Latencies::Exact(values) if values.len() < EXACT_LATENCIES => {
+                // Saturated at the histogram's top, as the histogram does.
+                values.push(units.min(1_000_000_000) as u32);
+            }
+            Latencies::Exact(values) => {
+                let mut histogram = Self::histogram();
+                for &v in values.iter() {
+                    histogram.saturating_record(u64::from(v));
+                }
+                histogram.saturating_record(units);
+                *self = Latencies::Histogram(histogram);
+            }
+            Latencies::Histogram(histogram) => histogram.saturating_record(units),
+        }
+    }
+
+    fn is_empty(&self) -> bool {
+        match self {
+            Latencies::Exact(values) => values.is_empty(),
+            Latencies::Histogram(histogram) => histogram.is_empty(),
+        }
+    }
+
+    /// The values at the quantiles `qs` by nearest rank (the `ceil(q n)`-th smallest, at
+    /// least the first), as HdrHistogram ranks them; exact while the values are kept.
+    fn at_quantiles<const N: usize>(&self, qs: [f64; N]) -> [u64; N] {
+        match self {
+            Latencies::Exact(values) => {
+                let mut sorted = values.clone();
+                sorted.sort_unstable();
+                let n = sorted.len();
+                qs.map(|q| {
+                    let rank = ((q.min(1.0) * n as f64).ceil() as usize).clamp(1, n);
+                    u64::from(sorted[rank - 1])
+                })
+            }
+            Latencies::Histogram(histogram) => qs.map(|q| histogram.value_at_quantile(q)),
+        }
+    }
 }
 
 /// Accumulates run records into per-(detector, threshold) summaries.
@@ -130,13 +205,11 @@ pub struct Summary {
 impl Summary {
     pub fn new(detectors: &[DetectorName], grid: &Grid) -> Self {
         let points: Vec<_> = grid.points().collect();
-        let histogram = Histogram::new_with_bounds(1, 1_000_000_000, 3)
-            .expect("static histogram bounds are valid");
         let tally = Tally {
             fa_runs: 0,
             missed: 0,
             fa_episodes: 0,
-            latency: histogram,
+            latency: Latencies::Exact(Vec::new()),
             latency_max: 0.0,
         };
         Self {
@@ -190,7 +263,7 @@ impl Summary {
         }
         if let Some(latency) = score.latency {
             let units = (latency / LATENCY_UNIT).round().max(1.0) as u64;
-            tally.latency.saturating_record(units);
+            tally.latency.record(units);
             tally.latency_max = tally.latency_max.max(latency);
         }
     }
@@ -246,8 +319,11 @@ impl Summary {
             for (p, &(gamma, n_c)) in self.points.iter().enumerate() {
                 let t = &self.tallies[d * self.points.len() + p];
                 let latency = (!t.latency.is_empty()).then(|| {
-                    let at = |q| t.latency.value_at_quantile(q) as f64 * LATENCY_UNIT;
-                    [at(0.5), at(0.95), at(0.99), t.latency_max]
+                    let [p50, p95, p99] = t
+                        .latency
+                        .at_quantiles([0.5, 0.95, 0.99])
+                        .map(|units| units as f64 * LATENCY_UNIT);
+                    [p50, p95, p99, t.latency_max]
                 });
                 rows.push(SummaryRow {
                     detector: detector.clone(),
@@ -339,15 +415,69 @@ mod tests {
         assert_eq!(row.fa, wilson95(9, 200));
         assert_eq!(row.md, wilson95(10, 110));
         let [p50, p95, p99, max] = row.latency.unwrap();
-        // Nearest rank over 1..=100 ms: 50, 95, 99 ms; within HdrHistogram's 0.1 %.
+        // Nearest rank over 1..=100 ms: 50, 95, 99 ms, exactly (to the microsecond's
+        // rounding) while a point holds fewer than `EXACT_LATENCIES`.
         for (got, want) in [(p50, 0.050), (p95, 0.095), (p99, 0.099), (max, 0.100)] {
-            assert!((got - want).abs() <= 1e-3 * want, "{got} vs {want}");
+            assert!((got - want).abs() <= 1e-12, "{got} vs {want}");
         }
         assert!(
             (row.healthy_hours - 100.0).abs() < 1e-9,
             "200 runs of half an hour"
         );
         assert!((row.fa_per_hour().unwrap() - 0.18).abs() < 1e-12);
+    }
+
+    #[test]
+    fn percentiles_are_the_nearest_rank_exactly_then_within_the_histograms_resolution() {
+        // xorshift64: latencies of 1 ms to 10 s in microseconds, with repeats.
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut draw = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            1_000 + (x % 10_000) * (1 + x % 1_000)
+        };
+        let qs = [0.0, 0.001, 0.5, 0.95, 0.99, 1.0];
+        for n in [
+            1,
+            2,
+            3,
+            20,
+            99,
+            1_000,
+            EXACT_LATENCIES,
+            EXACT_LATENCIES + 1,
+            40_000,
+        ] {
+            let values: Vec<u64> = (0..n).map(|_| draw()).collect();
+            let mut kept = Latencies::Exact(Vec::new());
+            for &v in &values {
+                kept.record(v);
+            }
+            assert_eq!(
+                matches!(kept, Latencies::Exact(_)),
+                n <= EXACT_LATENCIES,
+                "kept exactly up to the limit, n = {n}"
+            );
+            let mut sorted = values.clone();
+            sorted.sort_unstable();
+            let got = kept.at_quantiles(qs);
+            for (q, got) in qs.into_iter().zip(got) {
+                // The `ceil(q n)`-th smallest, at least the first.
+                let want = sorted[((q * n as f64).ceil() as usize).clamp(1, n) - 1];
+                if n <= EXACT_LATENCIES {
+                    assert_eq!(got, want, "q {q}, n {n}");
+                } else {
+                    // HdrHistogram: never below, at most 0.1 % above (its smallest value
+                    // reported as the lowest equivalent at q = 0).
+                    let near = got.abs_diff(want) as f64 <= 1e-3 * want as f64;
+                    assert!(
+                        near && (got >= want || q == 0.0),
+                        "q {q}, n {n}: {got} vs {want}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
