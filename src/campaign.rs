@@ -50,9 +50,26 @@ pub struct Options {
     /// told their index (JOB_COMPLETION_INDEX).
     #[arg(long, value_name = "N")]
     pub shards: Option<u64>,
-    /// Runs per chunk file: a kill loses at most the chunk in progress.
-    #[arg(long, default_value_t = 512)]
-    pub chunk_runs: u64,
+    /// Runs per chunk file: a kill loses at most the chunk in progress. Default 512, or
+    /// fewer (not below 64) where a run has many score rows, so that a chunk holds at most
+    /// 262 144 of them.
+    #[arg(long)]
+    pub chunk_runs: Option<u64>,
+}
+
+/// Score rows a chunk holds at most by default ([`default_chunk_runs`]).
+const CHUNK_SCORE_ROWS: u64 = 1 << 18;
+
+/// Runs per chunk without `--chunk-runs`: 512, or fewer for runs of `rows` score rows each
+/// (detectors times grid points), so that a chunk holds at most [`CHUNK_SCORE_ROWS`], but at
+/// least 64 (two batches of lanes per thread on two cores). A chunk's runs are in memory
+/// up to three times over while they run, wait and are written (`eha_campaign::execute`),
+/// and a chunk's scores again when the results are assembled: with chunks of 512 runs a
+/// 1 000-gamma grid at three confirmation counts and two detectors (6 000 score rows a run)
+/// needed 1.2 GB, with 64 runs 0.24 GB (`benches/README.md`). The rows written do not depend
+/// on the chunks (tested); the row groups of `scores.parquet` can.
+pub fn default_chunk_runs(rows: u64) -> u64 {
+    (CHUNK_SCORE_ROWS / rows.max(1)).clamp(64, 512)
 }
 
 /// The campaign stopped on SIGINT or SIGTERM; its finished chunks are saved. `main` exits
@@ -84,9 +101,11 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     let detectors = campaign
         .detectors()
         .with_context(|| format!("{}: detectors", path.display()))?;
-    if opts.chunk_runs == 0 {
-        bail!("--chunk-runs 0: a chunk holds at least 1 run");
-    }
+    let chunk_runs = match opts.chunk_runs {
+        Some(0) => bail!("--chunk-runs 0: a chunk holds at least 1 run"),
+        Some(n) => n,
+        None => default_chunk_runs((detectors.names().len() * campaign.grid.len()) as u64),
+    };
     let shard = shard_of(opts)?;
     let (folder, ids) = match shard {
         Some((s, source)) => {
@@ -159,7 +178,7 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
                 &campaign,
                 &detectors,
                 gap,
-                opts.chunk_runs,
+                chunk_runs,
                 |chunk| -> Result<()> {
                     folder.write_chunk(chunk)?;
                     progress.inc(chunk.len() as u64);
@@ -462,4 +481,22 @@ pub fn print_summary(campaign: &Campaign, rows: &[SummaryRow]) {
         eha_campaign::PER_HOUR_ASSUMPTION
     );
     println!("intervals: {}", eha_campaign::INTERVAL_METHOD);
+}
+
+#[cfg(test)]
+mod chunk_tests {
+    use super::default_chunk_runs;
+
+    #[test]
+    fn chunks_hold_512_runs_or_at_most_262_144_score_rows_and_never_below_64() {
+        // bench.toml (2 detectors, 8 points), tune.toml (2 x 225), a 1 000-gamma grid at three
+        // confirmation counts (2 x 3 000), and one wider still.
+        assert_eq!(default_chunk_runs(16), 512);
+        assert_eq!(default_chunk_runs(450), 512);
+        assert_eq!(default_chunk_runs(600), 436);
+        assert_eq!(default_chunk_runs(1_000), 262);
+        assert_eq!(default_chunk_runs(6_000), 64);
+        assert_eq!(default_chunk_runs(1_000_000), 64);
+        assert_eq!(default_chunk_runs(0), 512);
+    }
 }
