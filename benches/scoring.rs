@@ -4,9 +4,14 @@
 //!
 //! The feed is the paper's run through the PI observer with a measurement noise of 50 um rms
 //! (the bench campaign's middle), so that the estimate crosses the low thresholds now and
-//! then while healthy, as a campaign's does, besides the detection of the jam. Each
-//! iteration scores one sample; at the end of the run the scores of every point are taken
-//! (so their cost is in the figure) and the run starts again.
+//! then while healthy, as a campaign's does, besides the detection of the jam. The `_noisy`
+//! variants take 600 um rms, six times `tune.toml`'s largest: a stress feed whose estimate
+//! wanders across the low gammas at most samples, so that few of them rest or stay within one
+//! band and many go through `Scorer::tally`, the case a fine grid makes common (the scoring
+//! lanes sent under 1.3 % of `bench.toml`'s samples there, about 9 % of `tune.toml`'s and
+//! 26 % of a 1 000-gamma grid's on `tune.toml`'s runs). Each iteration scores one sample; at
+//! the end of the run the scores of every point are taken (so their cost is in the figure)
+//! and the run starts again.
 
 mod common;
 
@@ -17,8 +22,9 @@ use eha_detect::Detector;
 use eha_plant::{ClosedLoop, FullPlant, Integrator};
 use eha_sim::{DetectorSettings, Detectors, Grid, PlantKind, Region, Scenario, Scorer};
 
-/// `(t, F_hat, bound, region)` per sample of the paper's run, with noisy measurements.
-fn feed(s: &Scenario) -> Vec<(f64, f64, f64, Region)> {
+/// `(t, F_hat, bound, region)` per sample of the paper's run, with measurements of noise
+/// `sigma` (m rms).
+fn feed(s: &Scenario, sigma: f64) -> Vec<(f64, f64, f64, Region)> {
     let detectors = Detectors::design(&s.params, &DetectorSettings::default(), s.t_s)
         .expect("the paper's detectors");
     let (_, mut pi) = detectors
@@ -36,7 +42,7 @@ fn feed(s: &Scenario) -> Vec<(f64, f64, f64, Region)> {
         s.t_s,
         Integrator::RK4.steps(),
     );
-    // A fixed stream of roughly normal noise (a sum of uniforms), 50 um rms.
+    // A fixed stream of roughly normal noise (a sum of uniforms, of variance 1).
     let mut state = 0x2545_f491_4f6c_dd1du64;
     let mut uniform = move || {
         state ^= state << 13;
@@ -47,7 +53,7 @@ fn feed(s: &Scenario) -> Vec<(f64, f64, f64, Region)> {
     let n = s.samples() as usize;
     let mut scored = Vec::with_capacity(n);
     for k in 0..n {
-        let noise = 5e-5 * (0..12).map(|_| uniform()).sum::<f64>();
+        let noise = sigma * (0..12).map(|_| uniform()).sum::<f64>();
         let (t, y, u) = (sim.time(), sim.position() + noise, sim.reference());
         scored.push((
             t,
@@ -99,14 +105,18 @@ fn grids() -> Vec<(&'static str, Grid)> {
 
 fn scoring(c: &mut Criterion) {
     let s = black_box(Scenario::paper(PlantKind::Full));
-    let scored = feed(&s);
+    let feeds = [("", feed(&s, 5e-5)), ("_noisy", feed(&s, 6e-4))];
     let mut group = c.benchmark_group("scoring");
     group.throughput(Throughput::Elements(1));
-    for (name, grid) in grids() {
+    for ((name, grid), (noise, scored)) in grids()
+        .into_iter()
+        .flat_map(|g| feeds.iter().map(move |f| (g.clone(), f)))
+    {
         let grid = black_box(grid);
+        let name = format!("{name}{noise}");
         let mut scorer = Scorer::new(&grid, s.t_s);
         let mut k = 0;
-        group.bench_function(name, |b| {
+        group.bench_function(&name, |b| {
             b.iter(|| {
                 if k == scored.len() {
                     black_box(scorer.scores());
