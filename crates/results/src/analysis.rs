@@ -159,7 +159,7 @@ fn scores_at(
         let piece = ResultFile::from_table(piece?, &path);
         let (run, det, gamma, n_c) = (
             piece.u64s(&s::RUN_ID)?,
-            piece.strs(&s::DETECTOR)?,
+            piece.texts(&s::DETECTOR)?,
             piece.f64s_full(&s::GAMMA)?,
             piece.u64s(&s::N_C)?,
         );
@@ -167,7 +167,7 @@ fn scores_at(
         for (t, (d, row)) in detectors.iter().zip(tuned).enumerate() {
             let Some(r) = row else { continue };
             for i in 0..run.len() {
-                if det[i].as_deref() == Some(d.as_str())
+                if det.get(i) == Some(d.as_str())
                     && gamma[i] == r.gamma
                     && n_c[i] == u64::from(r.n_c)
                 {

@@ -150,7 +150,7 @@ fn add_scores(
         for piece in read_parquet_pieces(&part.scores, PIECE_ROWS)? {
             let piece = ResultFile::from_table(piece?, &part.scores);
             let run_id = piece.u64s(&s::RUN_ID)?;
-            let detector = piece.strs(&s::DETECTOR)?;
+            let detector = piece.texts(&s::DETECTOR)?;
             let (gamma, n_c) = (piece.f64s_full(&s::GAMMA)?, piece.u64s(&s::N_C)?);
             let false_alarm = piece.bools(&s::FALSE_ALARM)?;
             let episodes = piece.u64s(&s::FA_EPISODES)?;
@@ -188,7 +188,7 @@ fn add_scores(
                 if i >= keep || diverged.contains(&run_id[i]) {
                     continue;
                 }
-                let name = detector[i].as_deref().unwrap_or("");
+                let name = detector.get(i).unwrap_or("");
                 let index = u32::try_from(n_c[i])
                     .ok()
                     .and_then(|n_c| summary.index_after(last, name, gamma[i], n_c))

@@ -74,7 +74,7 @@ pub use assemble::{Part, assemble};
 pub use error::ResultsError;
 pub use folder::{CampaignFolder, Existing, Opened, RESULTS};
 pub use lock::FolderLock;
-pub use read::{ResultFile, read_summary};
+pub use read::{ResultFile, Texts, read_summary};
 pub use shards::{Merged, holds_parts, merge_shards, results_folder, shard_folders};
 pub use stopping::{STOP_FILE, StopCounts, read_decision, write_decision};
 

@@ -18,6 +18,26 @@ pub struct ResultFile {
     name: String,
 }
 
+/// A text column of a [`ResultFile`], borrowed ([`ResultFile::texts`]).
+#[derive(Clone, Copy, Debug)]
+pub enum Texts<'a> {
+    Full(&'a [String]),
+    Opt(&'a [Option<String>]),
+}
+
+impl<'a> Texts<'a> {
+    /// Row `i`'s text, `None` for a null.
+    ///
+    /// # Panics
+    /// With `i` past the column's end.
+    pub fn get(&self, i: usize) -> Option<&'a str> {
+        match self {
+            Texts::Full(v) => Some(v[i].as_str()),
+            Texts::Opt(v) => v[i].as_deref(),
+        }
+    }
+}
+
 impl ResultFile {
     pub fn read(path: &Path) -> Result<Self> {
         let (table, metadata) = eha_store::read_parquet(path)?;
@@ -85,6 +105,16 @@ impl ResultFile {
             ColumnData::Bool(v) => Ok(v.iter().copied().map(Some).collect()),
             ColumnData::OptBool(v) => Ok(v.clone()),
             other => Err(self.wrong_kind(column, other, "bool")),
+        }
+    }
+
+    /// A text column, borrowed: [`Texts::get`] reads a row without copying it (the
+    /// assembly reads a detector name per score row).
+    pub fn texts(&self, column: &ColumnSpec) -> Result<Texts<'_>> {
+        match self.data(column)? {
+            ColumnData::Str(v) => Ok(Texts::Full(v)),
+            ColumnData::OptStr(v) => Ok(Texts::Opt(v)),
+            other => Err(self.wrong_kind(column, other, "text")),
         }
     }
 

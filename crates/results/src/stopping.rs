@@ -83,11 +83,11 @@ impl StopCounts {
         for piece in read_parquet_pieces(&part.scores, PIECE_ROWS)? {
             let piece = ResultFile::from_table(piece?, &part.scores);
             let run_id = piece.u64s(&s::RUN_ID)?;
-            let detector = piece.strs(&s::DETECTOR)?;
+            let detector = piece.texts(&s::DETECTOR)?;
             let (gamma, n_c) = (piece.f64s_full(&s::GAMMA)?, piece.u64s(&s::N_C)?);
             let false_alarm = piece.bools(&s::FALSE_ALARM)?;
             for i in 0..run_id.len() {
-                let at_rule = detector[i].as_deref() == Some(rule.detector.as_str())
+                let at_rule = detector.get(i) == Some(rule.detector.as_str())
                     && gamma[i].to_bits() == rule.gamma.to_bits()
                     && n_c[i] == u64::from(rule.n_c);
                 if !at_rule {
