@@ -2,14 +2,14 @@
 //! bounded memory: counts, and latencies kept exactly up to [`EXACT_LATENCIES`] per threshold,
 //! in an HdrHistogram beyond.
 //!
-//! Why both: an HdrHistogram of 3 significant digits over 1 us to 1000 s is 86 KB whether it
-//! holds one latency or a million, allocated per detector and grid point. A fine threshold
-//! grid (1 000 gammas, 3 confirmation counts, 2 detectors: 6 000 histograms) then needed
-//! 1.15 GB for a campaign of 1 000 runs, and each record was a cache miss into it. Most
-//! campaigns detect a few hundred faults per point: their latencies fit in a vector of a few
-//! KB, sorted once for the percentiles, which are then exact. A point's vector is turned into
-//! a histogram once it would outgrow one, so memory per point stays under the histogram's and
-//! does not grow with the number of runs.
+//! Why both: an HdrHistogram of 3 significant digits over 1 us to 1000 s is 86 KB of counts
+//! whether it holds one latency or a million, one per detector and grid point. A fine
+//! threshold grid (1 000 gammas, 3 confirmation counts, 2 detectors: 6 000 histograms) had
+//! half a gigabyte of them, of which the pages its latencies touched took about 90 MB, and
+//! each record was a cache miss. Most campaigns detect a few hundred faults per point: their
+//! latencies fit in a vector of a few KB, sorted once for the percentiles, which are then
+//! exact. A point's vector is turned into a histogram once it would outgrow one, so memory
+//! per point stays under the histogram's and does not grow with the number of runs.
 
 use eha_sim::{DetectorName, Grid};
 use hdrhistogram::Histogram;
