@@ -66,8 +66,8 @@ const CHUNK_SCORE_ROWS: u64 = 1 << 18;
 /// up to three times over while they run, wait and are written (`eha_campaign::execute`),
 /// and a chunk's scores again when the results are assembled: with chunks of 512 runs a
 /// 1 000-gamma grid at three confirmation counts and two detectors (6 000 score rows a run)
-/// needed 1.2 GB, with 64 runs 0.24 GB (`benches/README.md`). The rows written do not depend
-/// on the chunks (tested); the row groups of `scores.parquet` can.
+/// needed 1.2 GB, with 64 runs 0.24 GB (`benches/README.md`). The files written do not depend
+/// on the chunks (tested, byte for byte).
 pub fn default_chunk_runs(rows: u64) -> u64 {
     (CHUNK_SCORE_ROWS / rows.max(1)).clamp(64, 512)
 }

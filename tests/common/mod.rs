@@ -116,7 +116,7 @@ pub fn read_with_metadata(path: &Path) -> (Table, Metadata) {
 }
 
 /// The three result files of two campaign folders hold the same rows, in the same order, with
-/// the same metadata.
+/// the same metadata, and are the same bytes.
 pub fn assert_same_results(expected: &Path, got: &Path) {
     for file in ["runs.parquet", "scores.parquet", "summary.parquet"] {
         let (a, b) = (
@@ -132,6 +132,14 @@ pub fn assert_same_results(expected: &Path, got: &Path) {
             got.display()
         );
         assert_eq!(a.1, b.1, "{file}: metadata");
+        // Row groups are full but the last whatever the batches (`eha_store::ParquetStream`):
+        // the same rows make the same file.
+        assert!(
+            std::fs::read(expected.join(file)).unwrap() == std::fs::read(got.join(file)).unwrap(),
+            "{file}: the same rows and metadata, but other bytes in {} and {}",
+            expected.display(),
+            got.display()
+        );
     }
 }
 

@@ -5,7 +5,6 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use polars_core::frame::chunk_df_for_writing;
 use polars_core::prelude::{Column as PlColumn, DataFrame, PolarsError, PolarsResult, Schema};
 use polars_io::prelude::{BatchedWriter, KeyValueMetadata, ParquetCompression, ParquetWriter};
 
@@ -26,10 +25,21 @@ const ROW_GROUP_ROWS: usize = 128 * 1024;
 /// count.
 const ROW_GROUP_BYTES: usize = 16 << 20;
 
-/// Rows per row group for rows of `frame`'s width: [`ROW_GROUP_BYTES`] worth, between 4 096
-/// and [`ROW_GROUP_ROWS`].
-fn group_rows(frame: &DataFrame) -> usize {
-    let per_row = frame.estimated_size() / frame.height().max(1);
+/// Rows per row group for rows of the columns `schema` (name and kind, [`schema_of`]):
+/// [`ROW_GROUP_BYTES`] worth, between 4 096 and [`ROW_GROUP_ROWS`]. From the kinds alone (a
+/// text as its 16-byte view in memory, whatever its length), not from a batch's measured size,
+/// so that the groups, and with them the file's bytes, do not depend on how the rows came in
+/// batches.
+fn group_rows(schema: &[(String, &'static str)]) -> usize {
+    let per_row: usize = schema
+        .iter()
+        .map(|(_, kind)| match *kind {
+            "bool" | "Option<bool>" => 1,
+            "u32" => 4,
+            "String" | "Option<String>" => 16,
+            _ => 8,
+        })
+        .sum();
     (ROW_GROUP_BYTES / per_row.max(1)).clamp(4096, ROW_GROUP_ROWS)
 }
 
@@ -62,7 +72,7 @@ pub struct ParquetStream {
     schema: Option<Vec<(String, &'static str)>>,
     /// Batches not yet written, fewer than `group_rows` rows.
     pending: Option<DataFrame>,
-    /// Rows per row group, fixed by the first batch ([`group_rows`]).
+    /// Rows per row group, fixed by the columns ([`group_rows`]).
     group_rows: usize,
     rows: u64,
     failed: bool,
@@ -118,8 +128,8 @@ impl ParquetStream {
             None => self.schema = Some(schema_of(batch)),
         }
         let frame = to_frame(batch).map_err(|e| self.encode_error(e))?;
-        if first && frame.height() > 0 {
-            self.group_rows = group_rows(&frame);
+        if first {
+            self.group_rows = group_rows(self.schema.as_deref().unwrap_or_default());
         }
         match &mut self.pending {
             Some(pending) => {
@@ -130,12 +140,13 @@ impl ParquetStream {
             None => self.pending = Some(frame),
         }
         self.rows += batch.num_rows() as u64;
-        if self
-            .pending
-            .as_ref()
-            .is_some_and(|p| p.height() >= self.group_rows)
-        {
-            self.flush()?;
+        while let Some(pending) = self.pending.take_if(|p| p.height() >= self.group_rows) {
+            // A group of exactly `group_rows` rows, the rest left pending: where the groups
+            // end does not depend on how the rows came in batches.
+            let rest = pending.height() - self.group_rows;
+            let group = pending.slice(0, self.group_rows);
+            self.pending = (rest > 0).then(|| pending.slice(self.group_rows as i64, rest));
+            self.write_group(group)?;
         }
         Ok(())
     }
@@ -175,12 +186,17 @@ impl ParquetStream {
         Ok(self.rows)
     }
 
-    /// Writes the pending batches as row groups, opening the Parquet writer on first use.
+    /// Writes what is pending (fewer than `group_rows` rows) as the last row group.
     fn flush(&mut self) -> Result<(), StoreError> {
-        let Some(mut frame) = self.pending.take() else {
-            return Ok(());
-        };
-        let result = self.write_frame(&mut frame);
+        match self.pending.take() {
+            Some(frame) => self.write_group(frame),
+            None => Ok(()),
+        }
+    }
+
+    /// Writes `frame` as one row group, opening the Parquet writer on first use.
+    fn write_group(&mut self, frame: DataFrame) -> Result<(), StoreError> {
+        let result = self.write_frame(frame);
         if result.is_err() {
             // The writer may have written part of a row group: nothing after it can be trusted.
             self.failed = true;
@@ -188,15 +204,16 @@ impl ParquetStream {
         result.map_err(|e| self.encode_error(e))
     }
 
-    fn write_frame(&mut self, frame: &mut DataFrame) -> PolarsResult<()> {
+    fn write_frame(&mut self, mut frame: DataFrame) -> PolarsResult<()> {
         let mut writer = match self.writer.take() {
             Some(writer) => writer,
             None => self.open_writer(frame.schema())?,
         };
-        // polars' chunking helper cannot take an empty frame, and there is nothing to write.
+        // The writer makes a row group of each chunk: one chunk, one group. An empty frame
+        // (a stream of empty batches) writes none.
         if frame.height() > 0 {
-            let row_groups = chunk_df_for_writing(frame, self.group_rows)?;
-            writer.write_batch(&row_groups)?;
+            frame.rechunk_mut_par();
+            writer.write_batch(&frame)?;
         }
         self.writer = Some(writer);
         Ok(())
@@ -343,9 +360,15 @@ mod tests {
     }
 
     fn row_groups(path: &Path) -> usize {
+        group_sizes(path).len()
+    }
+
+    /// Rows of each row group of the file at `path`.
+    fn group_sizes(path: &Path) -> Vec<usize> {
         use polars_io::prelude::{ParquetReader, SerReader};
         let mut reader = ParquetReader::new(File::open(path).unwrap());
-        reader.get_metadata().unwrap().row_groups.len()
+        let metadata = reader.get_metadata().unwrap();
+        metadata.row_groups.iter().map(|g| g.num_rows()).collect()
     }
 
     #[test]
@@ -456,11 +479,44 @@ mod tests {
             assert!(pending < ROW_GROUP_ROWS, "memory must stay bounded");
         }
         assert_eq!(stream.finish().unwrap(), batch_rows * batches);
-        // 300 000 rows: two full groups of 132 000 as the threshold is crossed, then the rest.
-        assert_eq!(row_groups(&path), 3);
+        // 300 000 rows: two full groups, then the rest.
+        assert_eq!(
+            group_sizes(&path),
+            [ROW_GROUP_ROWS, ROW_GROUP_ROWS, 300_000 - 2 * ROW_GROUP_ROWS]
+        );
         let (table, _) = read_parquet(&path).unwrap();
         let expected: Vec<u64> = (0..batch_rows * batches).collect();
         assert_eq!(table.columns[0].data, ColumnData::U64(expected));
+    }
+
+    #[test]
+    fn the_bytes_do_not_depend_on_how_the_rows_came_in_batches() {
+        // 300 000 rows of every kind (texts and nulls among them), written in batches of
+        // three different sizes: the same row groups, the same file.
+        let dir = tempfile::tempdir().unwrap();
+        let rows = 300_000;
+        let write = |name: &str, batch: u32| {
+            let path = dir.path().join(name);
+            let mut stream = ParquetStream::create(&path, Metadata::new()).unwrap();
+            for first in (0..rows).step_by(batch as usize) {
+                stream
+                    .write(&every_kind(first, batch.min(rows - first)))
+                    .unwrap();
+            }
+            stream.finish().unwrap();
+            (std::fs::read(&path).unwrap(), group_sizes(&path))
+        };
+        let (one, groups) = write("one.parquet", rows);
+        assert!(groups.len() > 1, "{groups:?}");
+        assert!(
+            groups[..groups.len() - 1].iter().all(|&g| g == groups[0]),
+            "{groups:?}"
+        );
+        for (name, batch) in [("small.parquet", 999), ("odd.parquet", 70_001)] {
+            let (bytes, sizes) = write(name, batch);
+            assert_eq!(sizes, groups, "batches of {batch}");
+            assert!(bytes == one, "batches of {batch}: other bytes");
+        }
     }
 
     #[test]
