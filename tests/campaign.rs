@@ -110,11 +110,8 @@ fn results_do_not_depend_on_the_instruction_set_and_a_bad_one_is_refused() {
             text.contains(&format!("with {isa} lanes")),
             "{name}: {text}"
         );
-        for file in ["runs.parquet", "scores.parquet", "summary.parquet"] {
-            let a = std::fs::read(widest.join(file)).unwrap();
-            let b = std::fs::read(out.join(file)).unwrap();
-            assert!(a == b, "{file} differs under EHA_MC_ISA={name}");
-        }
+        // The same rows, metadata and bytes.
+        common::assert_same_results(&widest, &out);
     }
     let mut bad = vec!["sse9".to_owned()];
     bad.extend(
