@@ -683,12 +683,15 @@ fn lawson_takes_the_load(spec: &CampaignSpec) -> Result<(), String> {
     }
     let half = 0.5 * params.l;
     let reach = k_max * half.powf(a_lo).max(half.powf(a_hi));
-    let linear = load.form == "restoring" && (a_lo, a_hi) == (1.0, 1.0);
+    // With `alpha = 1` the linear part carries the restoring load, and an eq. 19 load with
+    // the exact sign beyond the bound (`FullPlant::lawson_tangent`): none in the remainder.
+    let exact_sign = load.form == "restoring" || load.v_s <= 0.0;
+    let linear = exact_sign && (a_lo, a_hi) == (1.0, 1.0);
     if !linear && reach > LAWSON_REMAINDER_FORCE {
         return Err(format!(
             "a load of up to {reach:.0} N at the stroke's end (K_aero (L/2)^alpha) in Lawson \
-             RK4's remainder, above the {LAWSON_REMAINDER_FORCE} N it resolves (the \
-             restoring form with `load.alpha = 1` has none there)"
+             RK4's remainder, above the {LAWSON_REMAINDER_FORCE} N it resolves (with \
+             `load.alpha = 1` and no `load.v_s` there is none: the linear part carries it)"
         ));
     }
     if load.form == "restoring" || load.v_s <= 0.0 {

@@ -177,17 +177,28 @@ fn integrator_is_chosen_or_refused_with_a_reason() {
     assert_eq!(integrator(&smooth), Integrator::Lawson { steps: 2 });
     let restoring = paper_with("v_s = 0.0", "v_s = 1e-5\nform = \"restoring\"");
     assert_eq!(integrator(&restoring), Integrator::Lawson { steps: 2 });
-    // A hinge load: the restoring form with alpha = 1 is in the linear part, eq. 19 is not.
+    // A hinge load with alpha = 1: the restoring form is in the linear part, and so is eq.
+    // 19's with the exact sign (its tangent with the sign of `v`); with `alpha != 1` or a
+    // smoothed sign it stays in the remainder, too large for it.
     let hinge = paper_with("k_aero = 4.0", "k_aero = 3e4\nform = \"restoring\"");
     assert_eq!(integrator(&hinge), Integrator::Lawson { steps: 2 });
     let hinge_auto =
         paper_with("k_aero = 4.0", "k_aero = 3e4").replace(line, "integrator = \"auto\"");
     let hinge_auto = hinge_auto.replace("substeps = 2 ", "# ");
-    assert_eq!(integrator(&hinge_auto), Integrator::Rk4 { substeps: 16 });
+    assert_eq!(integrator(&hinge_auto), Integrator::Lawson { steps: 2 });
+    let curved = hinge_auto.replace("alpha = 1.0", "alpha = 1.05");
+    assert_ne!(curved, hinge_auto);
+    assert_eq!(integrator(&curved), Integrator::Rk4 { substeps: 16 });
+    let smoothed = hinge_auto.replace("v_s = 0.0", "v_s = 0.5");
+    assert_ne!(smoothed, hinge_auto);
+    assert_eq!(integrator(&smoothed), Integrator::Rk4 { substeps: 16 });
 
     let refused = [
         (paper_with("v_s = 0.0", "v_s = 1e-5"), "load.v_s = 0.00001"),
-        (paper_with("k_aero = 4.0", "k_aero = 3e4"), "remainder"),
+        (
+            paper_with("k_aero = 4.0", "k_aero = 3e4").replacen("alpha = 1.0", "alpha = 1.05", 1),
+            "remainder",
+        ),
         (
             paper_with("plant = \"full\"", "plant = \"reduced\""),
             "reduced",
@@ -323,8 +334,9 @@ fn mutated_files_never_panic() {
 }
 
 /// `auto`'s table: Lawson where its load form is and `K_aero` stays within what it was
-/// measured accurate for, RK4 at 16 substeps elsewhere (hinge loads, other load forms, the
-/// reduced plant); a campaign file resolves through it.
+/// measured accurate for (any size with `alpha = 1` and the exact sign or the restoring form),
+/// RK4 at 16 substeps elsewhere (hinge loads with `alpha != 1` or a smoothed sign), RK4 at 3
+/// for the reduced plant; a campaign file resolves through it.
 #[test]
 fn auto_follows_its_table() {
     let reach = |plant, lawson_load| Reach { plant, lawson_load };
@@ -335,16 +347,23 @@ fn auto_follows_its_table() {
     assert_eq!(auto(reach(PlantKind::Reduced, true)), reduced);
     assert_eq!(auto(reach(PlantKind::Reduced, false)), reduced);
     // The load's size decides through `lawson_takes_the_load`: 100 N at the stroke's end is
-    // 400 N/m with the paper's form (alpha = 1, L/2 = 0.25 m).
+    // 428 N/m with alpha = 1.05 (L/2 = 0.25 m); with alpha = 1 and the exact sign the linear
+    // part carries a load of any size (`FullPlant::lawson_tangent`).
     let bench = with_auto(include_str!("../../../campaigns/bench.toml"));
     let k_aero = "k_aero = { dist = \"uniform\", min = 2.0, max = 5.0 }";
-    let at = |k: &str| {
-        let text = bench.replace(k_aero, &format!("k_aero = {k}"));
+    let at = |k: &str, alpha: &str| {
+        let text = bench.replace(k_aero, &format!("k_aero = {k}")).replacen(
+            "alpha = 1.0",
+            &format!("alpha = {alpha}"),
+            1,
+        );
         assert_ne!(text, bench);
         parse(&text).unwrap().scenario(0).integrator
     };
-    assert_eq!(at("400.0"), Integrator::LAWSON);
-    assert_eq!(at("401.0"), Integrator::RK4);
+    assert_eq!(at("428.0", "1.05"), Integrator::LAWSON);
+    assert_eq!(at("430.0", "1.05"), Integrator::RK4);
+    assert_eq!(at("400.0", "1.0"), Integrator::LAWSON);
+    assert_eq!(at("401.0", "1.0"), Integrator::LAWSON);
     let restoring = |text: &str| text.replacen("[load]", "[load]\nform = \"restoring\"", 1);
     assert_eq!(
         parse(&restoring(&bench.replace(k_aero, "k_aero = 5e4")))
@@ -355,7 +374,7 @@ fn auto_follows_its_table() {
     );
     let hinge = hinge_campaign();
     let integrator = parse(&hinge).unwrap().scenario(0).integrator;
-    assert_eq!(integrator, Integrator::RK4);
+    assert_eq!(integrator, Integrator::LAWSON);
 }
 
 /// `campaigns/bench.toml` with a realistic hinge load (issue 14) and `auto`.

@@ -202,13 +202,14 @@ pub(crate) fn load_stiffness(co: &FullCoefficients, c: f64) -> f64 {
     co.k_aero_over_m * co.alpha * x_sq.sqrt().max(1e-3).powf(co.alpha - 1.0)
 }
 
-/// The table point at `c` for `effect`, prefilter time constant `tau`, step `h` and sample
-/// period `t_s`; `None`
+/// The table point at `c` for `effect` and steps from a `v` of `sign` (`+-1` where the linear
+/// part carries eq. 19's tangent, [`crate::FullPlant::lawson_tangent`]; 0 elsewhere),
+/// prefilter time constant `tau`, step `h` and sample period `t_s`; `None`
 /// when `L` (or `L + I/tau`) is singular, where `z_p` has no closed form of this kind (no
 /// physical plant: `det L = c_r S c D / M`).
 pub(crate) fn point(
     co: &FullCoefficients,
-    effect: &Effect,
+    (effect, sign): (&Effect, f64),
     tau: f64,
     c: f64,
     h: f64,
@@ -217,6 +218,9 @@ pub(crate) fn point(
     let (damping, _) = co.effect_terms(effect);
     let k_x = if effect.locked {
         0.0
+    } else if sign != 0.0 {
+        // Eq. 19's tangent for steps of that sign of `v` (`FullPlant::lawson_tangent`).
+        sign * co.k_aero_over_m
     } else {
         load_stiffness(co, c)
     };
@@ -287,6 +291,9 @@ pub(crate) struct Table {
     pub(crate) c0: f64,
     pub(crate) inv_dc: f64,
     effect: Effect,
+    /// The sign of `v` its steps start from where `L` carries eq. 19's tangent, else 0
+    /// ([`point`]).
+    sign: f64,
     /// Boxed: a table holds 128 points and a run visits a few dozen of them.
     points: Vec<Option<Box<Point>>>,
     /// A point was asked for and is singular.
@@ -294,8 +301,9 @@ pub(crate) struct Table {
 }
 
 impl Table {
-    /// [`TABLE_POINTS`] points over the span, for `effect` (not locked).
-    pub(crate) fn new(co: &FullCoefficients, effect: Effect, half_stroke: f64) -> Self {
+    /// [`TABLE_POINTS`] points over the span, for `effect` (not locked) and steps from a `v`
+    /// of `sign` ([`point`]).
+    pub(crate) fn new(co: &FullCoefficients, effect: Effect, half_stroke: f64, sign: f64) -> Self {
         let n = TABLE_POINTS;
         let c0 = inv_capacity(co, 0.0);
         let c1 = inv_capacity(co, TABLE_SPAN * half_stroke);
@@ -303,6 +311,7 @@ impl Table {
             c0,
             inv_dc: (n - 1) as f64 / (c1 - c0),
             effect,
+            sign,
             points: vec![None; n],
             singular: vec![false; n],
         }
@@ -314,9 +323,15 @@ impl Table {
             c0: c,
             inv_dc: 0.0,
             effect,
+            sign: 0.0,
             points: vec![None],
             singular: vec![false],
         }
+    }
+
+    /// The effect the table is for.
+    pub(crate) fn effect(&self) -> Effect {
+        self.effect
     }
 
     /// Index of the last point, as a float (the clamp of [`nearest`]).
@@ -338,7 +353,7 @@ impl Table {
             } else {
                 self.c0 + k as f64 / self.inv_dc
             };
-            self.points[k] = point(co, &self.effect, tau, c, h, t_s).map(Box::new);
+            self.points[k] = point(co, (&self.effect, self.sign), tau, c, h, t_s).map(Box::new);
             self.singular[k] = self.points[k].is_none();
         }
         self.points[k].as_deref()
@@ -681,7 +696,7 @@ mod tests {
         };
         let x_c = 0.1;
         let c = inv_capacity(&co, 0.0);
-        let pt = point(&co, &Effect::NONE, 0.3, c, 5e-4, 1e-3).expect("regular");
+        let pt = point(&co, (&Effect::NONE, 0.0), 0.3, c, 5e-4, 1e-3).expect("regular");
         let (_, constant) = co.effect_terms(&Effect::NONE);
         let zp: [f64; 4] = std::array::from_fn(|r| pt[F_QC + r] * constant + pt[F_Q0 + r] * x_c);
         // At rest the rod sits where the pressure balances F_0, near the command.
@@ -717,7 +732,7 @@ mod tests {
         };
         let (h, tau) = (5e-4, 0.3);
         let c = inv_capacity(&co, 0.0);
-        let pt = point(&co, &Effect::NONE, tau, c, h, 2.0 * h).expect("regular");
+        let pt = point(&co, (&Effect::NONE, 0.0), tau, c, h, 2.0 * h).expect("regular");
         let (damping, constant) = co.effect_terms(&Effect::NONE);
         let l = linear(&co, c, damping, false, 0.0);
         let (x_r0, x_c) = (0.05, 0.2);
@@ -808,6 +823,16 @@ mod tests {
             w_xr: 0.0,
             ..coefficients()
         };
-        assert!(point(&co, &Effect::NONE, 0.3, inv_capacity(&co, 0.0), 5e-4, 1e-3).is_none());
+        assert!(
+            point(
+                &co,
+                (&Effect::NONE, 0.0),
+                0.3,
+                inv_capacity(&co, 0.0),
+                5e-4,
+                1e-3
+            )
+            .is_none()
+        );
     }
 }

@@ -81,19 +81,38 @@ impl FullPlant {
     /// load explicitly: a smaller `v_s` makes it a stiff damping the step does not resolve
     /// (`docs/engine.md`, "Loads in the lanes"); use RK4 there. And the load the remainder
     /// carries, `K_aero (L/2)^alpha` at the stroke's end, at most [`LAWSON_REMAINDER_FORCE`],
-    /// except for the restoring form with `alpha = 1`, which the linear part carries whole: a
-    /// hinge-sized load in the remainder (eq. 19, or the restoring form's departure from its
-    /// tangent with `alpha != 1`) is more than its quadrature through the fast pair's ringing
-    /// resolves (measured: margins 0.2-0.8 on 40 s runs with 1e4-5e4 N/m).
+    /// except where `alpha = 1` and the linear part carries the load whole: the restoring form,
+    /// and eq. 19 with the exact sign past that size ([`FullPlant::lawson_tangent`]). A
+    /// hinge-sized load in the remainder (eq. 19 before its tangent went into the linear part,
+    /// or either form's departure from its tangent with `alpha != 1`) is more than its
+    /// quadrature through the fast pair's ringing resolves (measured: margins 0.2-0.8 on 40 s
+    /// runs with 1e4-5e4 N/m).
     pub fn fits_lawson(&self, t_s: f64) -> bool {
         let l = &self.load;
-        let reach = l.k_aero.abs() * self.load.magnitude(self.half_stroke());
+        let reach = self.load_reach();
         let smooth = l.form == LoadForm::Eq19 && l.v_s > 0.0;
         let stiffness = reach * t_s / (self.params.m * l.v_s);
-        let linear = l.form == LoadForm::Restoring && l.alpha == 1.0;
+        let linear = (l.form == LoadForm::Restoring && l.alpha == 1.0) || self.lawson_tangent();
         self.fits_lanes()
             && (!smooth || stiffness <= LAWSON_SMOOTH_STIFFNESS)
             && (linear || reach <= LAWSON_REMAINDER_FORCE)
+    }
+
+    /// The load's size at the stroke's end beside `F_0`, `|K_aero| (L/2)^alpha` (N).
+    fn load_reach(&self) -> f64 {
+        self.load.k_aero.abs() * self.load.magnitude(self.half_stroke())
+    }
+
+    /// Lawson RK4's linear part carries this eq. 19 load's tangent with the sign of `v`,
+    /// `K_aero sgn(v_0)` for a step that starts at `v_0` (a table per sign; a step across
+    /// `v = 0` goes to the fallback as before): the load is then linear in the state over
+    /// every step the Lawson step takes, and its remainder holds none of it, as with the
+    /// restoring form. Only where the load would be too large for the remainder
+    /// ([`LAWSON_REMAINDER_FORCE`]), so that smaller loads keep their results bit for bit, and
+    /// only with `alpha = 1` and the exact sign, where the tangent is the load.
+    pub fn lawson_tangent(&self) -> bool {
+        let l = &self.load;
+        self.coef.paper() && self.load_reach() > LAWSON_REMAINDER_FORCE && l.k_aero.is_finite()
     }
 
     /// The load is the paper's, `alpha = 1` with the exact sign in eq. 19, which the lanes
@@ -108,10 +127,11 @@ impl FullPlant {
 pub const LAWSON_SMOOTH_STIFFNESS: f64 = 0.05;
 
 /// The largest load at the stroke's end, `K_aero (L/2)^alpha` in N, that
-/// [`FullPlant::fits_lawson`] takes in the Lawson remainder (all loads but the restoring
-/// form with `alpha = 1`): the paper's load bound `F_0MAX`, 80 times the paper's campaigns'
-/// largest (5 N/m at 0.25 m); hinge loads of 1e4-5e4 N/m miss the tolerances, and sizes in
-/// between were not measured.
+/// [`FullPlant::fits_lawson`] takes in the Lawson remainder (all loads but those with
+/// `alpha = 1` whose tangent the linear part carries: the restoring form, and eq. 19 with the
+/// exact sign beyond this size, [`FullPlant::lawson_tangent`]): the paper's load bound
+/// `F_0MAX`, 80 times the paper's campaigns' largest (5 N/m at 0.25 m); hinge loads of
+/// 1e4-5e4 N/m in the remainder miss the tolerances, and sizes in between were not measured.
 pub const LAWSON_REMAINDER_FORCE: f64 = 100.0;
 
 /// Which loads a version of [`FullCoefficients::aero`] (and of the code over it) takes: the

@@ -63,6 +63,8 @@ pub(super) struct Coefficients<const L: usize> {
     pub(super) a_sq: [f64; L],
     pub(super) two_a_b: [f64; L],
     pub(super) half_stroke: [f64; L],
+    /// The Lawson tables carry eq. 19's tangent ([`FullPlant::lawson_tangent`]).
+    pub(super) tangent: [bool; L],
 }
 
 impl<const L: usize> Coefficients<L> {
@@ -87,6 +89,7 @@ impl<const L: usize> Coefficients<L> {
             a_sq: [c.a_sq; L],
             two_a_b: [c.two_a_b; L],
             half_stroke: [plant.half_stroke(); L],
+            tangent: [plant.lawson_tangent(); L],
         }
     }
 
@@ -110,6 +113,7 @@ impl<const L: usize> Coefficients<L> {
         self.a_sq[i] = c.a_sq;
         self.two_a_b[i] = c.two_a_b;
         self.half_stroke[i] = plant.half_stroke();
+        self.tangent[i] = plant.lawson_tangent();
     }
 
     #[inline(always)]

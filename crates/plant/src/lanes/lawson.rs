@@ -70,13 +70,21 @@ enum Which {
     Lock = 2,
 }
 
-/// One lane's tables: free, with its friction fault engaged, and locked at its jam.
+/// One lane's tables: free, with its friction fault engaged, and locked at its jam; where
+/// the linear part carries eq. 19's tangent ([`crate::FullPlant::lawson_tangent`]), the first
+/// two are for steps from `v > 0` (or `v = 0`, which every step leaves through the fallback)
+/// and `negative` holds their versions for steps from `v < 0`, made when first used.
 #[derive(Clone, Debug)]
 struct Tables {
     free: Table,
     friction: Option<Table>,
     lock: Option<Table>,
+    negative: [Option<Table>; 2],
 }
+
+/// Keys of the tables for steps from `v < 0` are this far past the others' (three kinds of
+/// table, [`Which`], of [`TABLE_POINTS`] points each).
+const NEGATIVE_KEYS: f64 = (3 * TABLE_POINTS) as f64;
 
 /// The Lawson part of [`FullLanes`]: tables, the lanes' current points, and the fallback's
 /// prefilter decays.
@@ -86,6 +94,9 @@ pub(super) struct LawsonLanes<const L: usize> {
     which: [Which; L],
     /// `which * TABLE_POINTS`, the first key of the lane's table.
     base: [f64; L],
+    /// All ones where the lane's linear part carries eq. 19's tangent, whose sign is that of
+    /// `v` at the step's start: a step from `v < 0` reads the table for that sign.
+    signed: [u64; L],
     /// Each lane's current point, field by field.
     cur: Box<[[f64; L]; STRIDE]>,
     /// The point in `cur`: `which * TABLE_POINTS + k` (a float, as the search computes it),
@@ -125,6 +136,7 @@ impl<const L: usize> LawsonLanes<L> {
             tables: Vec::with_capacity(L),
             which: [Which::Free; L],
             base: [0.0; L],
+            signed: [0; L],
             cur: Box::new([[0.0; L]; STRIDE]),
             key: [f64::NAN; L],
             c0: [0.0; L],
@@ -158,11 +170,15 @@ impl<const L: usize> FullLanes<L> {
         let half_stroke = self.coef.half_stroke[i];
         let hf = self.h / f64::from(FINE_STEPS);
         let pf = self.prefilter[i];
+        let tangent = self.coef.tangent[i];
+        let sign = if tangent { 1.0 } else { 0.0 };
         let law = self.lawson.as_mut().expect("Lawson lanes");
+        law.signed[i] = u64::from(tangent).wrapping_neg();
         let tables = Tables {
-            free: Table::new(&co, Effect::NONE, half_stroke),
+            free: Table::new(&co, Effect::NONE, half_stroke, sign),
             friction: None,
             lock: None,
+            negative: [None, None],
         };
         // Lanes are set up once each, in order (`FullLanes::with_isa`).
         assert_eq!(law.tables.len(), i, "lanes set up out of order");
@@ -179,6 +195,7 @@ impl<const L: usize> FullLanes<L> {
     pub(super) fn lawson_select(&mut self, i: usize, effect: &Effect) {
         let co = self.coef.get(i);
         let (x, half_stroke) = (self.x[i], self.coef.half_stroke[i]);
+        let sign = if self.coef.tangent[i] { 1.0 } else { 0.0 };
         let law = self.lawson.as_mut().expect("Lawson lanes");
         let tables = &mut law.tables[i];
         let (which, table) = if effect.locked {
@@ -188,7 +205,7 @@ impl<const L: usize> FullLanes<L> {
         } else if effect.friction != 1.0 {
             let friction = tables
                 .friction
-                .get_or_insert_with(|| Table::new(&co, *effect, half_stroke));
+                .get_or_insert_with(|| Table::new(&co, *effect, half_stroke, sign));
             (Which::Friction, &*friction)
         } else {
             // A force fault changes only the constant term: the free table serves.
@@ -315,10 +332,13 @@ impl<const L: usize> FullLanes<L> {
             r0[i] = capacity_reciprocal(&co, self.x[i]);
             let c = co.two_a_b * r0[i];
             let k = nearest(c, law.c0[i], law.inv_dc[i], law.last[i]);
-            // Keys of small-step points are even, of whole-sample ones odd.
+            // Keys of small-step points are even, of whole-sample ones odd; those of the
+            // tables for steps from `v < 0` past the others.
             let big = !law.ring[i];
             let odd = f64::from_bits(1.0f64.to_bits() & big);
-            let key = (law.base[i] + k).mul_add(2.0, odd);
+            let negative = law.signed[i] & u64::from(self.v[i] < 0.0).wrapping_neg();
+            let base = law.base[i] + pick(negative, NEGATIVE_KEYS, 0.0);
+            let key = (base + k).mul_add(2.0, odd);
             ks[i] = pick(u64::from(keep_quiet).wrapping_neg() & big, law.key[i], key);
             // NaN keys (none yet) never compare equal; a refill skips them.
             changed |= ks[i] != law.key[i];
@@ -342,13 +362,25 @@ impl<const L: usize> FullLanes<L> {
             }
             let co = self.coef.get(i);
             let tau = self.prefilter[i].tau_r;
+            let half_stroke = self.coef.half_stroke[i];
             let key = ks[i] as usize;
             let (k, big) = ((key / 2) % TABLE_POINTS, key % 2 == 1);
+            let negative = key / 2 >= 3 * TABLE_POINTS;
             let tables = &mut law.tables[i];
-            let table = match law.which[i] {
-                Which::Free => &mut tables.free,
-                Which::Friction => tables.friction.as_mut().expect("selected"),
-                Which::Lock => tables.lock.as_mut().expect("selected"),
+            let table = match (law.which[i], negative) {
+                (Which::Free, false) => &mut tables.free,
+                (Which::Friction, false) => tables.friction.as_mut().expect("selected"),
+                // A locked rod has no load term in `L` (and rests at `v = +0`).
+                (Which::Lock, _) => tables.lock.as_mut().expect("selected"),
+                (which, true) => {
+                    let positive = match which {
+                        Which::Free => &tables.free,
+                        _ => tables.friction.as_ref().expect("selected"),
+                    };
+                    let effect = positive.effect();
+                    tables.negative[which as usize]
+                        .get_or_insert_with(|| Table::new(&co, effect, half_stroke, -1.0))
+                }
             };
             match table.get(&co, tau, (h, t_s), k) {
                 Some(point) => {

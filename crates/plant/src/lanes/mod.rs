@@ -191,9 +191,13 @@ impl<const L: usize> FullLanes<L> {
             damping: [0.0; L],
             constant: [0.0; L],
             flipped: [false; L],
-            load: runs
-                .iter()
-                .fold(0, |f, r| f | r.plant.coefficients().load_flags()),
+            // A load whose tangent the Lawson tables carry needs the version of the step
+            // that subtracts it from the load (`residual`); its bits are those of the paper's.
+            load: runs.iter().fold(0, |f, r| {
+                let tangent =
+                    r.plant.lawson_tangent() && matches!(integrator, Integrator::Lawson { .. });
+                f | r.plant.coefficients().load_flags() | if tangent { load::GENERAL } else { 0 }
+            }),
             start: Start {
                 x: [0.0; L],
                 v: [0.0; L],

@@ -326,6 +326,26 @@ fn lawson_meets_the_tolerances() {
     assert!(one_step_misses, "1 step per sample is not enough");
 }
 
+/// An eq. 19 hinge load with `alpha = 1` (the reference run `hinge_release`: 33 257 N/m,
+/// rest under the load and releases from it, a jam) under Lawson RK4 with the load's tangent
+/// for the sign of `v` in the linear part (`FullPlant::lawson_tangent`): within the
+/// tolerances against RK4 at 256 substeps (7.9e-11 m, 7.1e-6 of the peak pressure; with the
+/// load left in the remainder, as before, 1.5e-8 m: over).
+#[test]
+fn lawson_with_the_signed_tangent_meets_the_tolerances_on_a_hinge_load() {
+    use crate::reference_runs::{errors, hinge_release, lawson_trajectory, trajectory};
+    let run = hinge_release();
+    assert!(run.plant.lawson_tangent() && run.plant.fits_lawson(T_S));
+    let samples = 40_000;
+    let fine = trajectory(&run, T_S, 256, samples).expect("stable");
+    let e = errors(
+        &lawson_trajectory(&run, T_S, 2, samples).expect("stable"),
+        &fine,
+    );
+    eprintln!("hinge_release, Lawson 2: {e:?}");
+    assert!(e.meet_tolerances(), "{e:?}");
+}
+
 #[test]
 fn every_load_fits_the_lanes_and_lawson_refuses_a_stiff_smoothed_sign() {
     let plant = |load| FullPlant::new(Params::default(), load);
@@ -355,9 +375,24 @@ fn every_load_fits_the_lanes_and_lawson_refuses_a_stiff_smoothed_sign() {
     // (75 N at the end) at v_s = 1 cm/s is 0.075, at 2 cm/s 0.0375.
     assert!(!plant(smooth(1e-2, 300.0)).fits_lawson(T_S));
     assert!(plant(smooth(2e-2, 300.0)).fits_lawson(T_S));
-    // Hinge loads in eq. 19: 1.25e4 N at the end, not in the remainder, whatever the sign.
+    // Hinge loads in eq. 19: 1.25e4 N at the end, not in the remainder. With the exact sign
+    // and alpha = 1 the linear part carries the load's tangent for the sign of `v` (from 100 N
+    // at the end on: smaller loads keep their tables); smoothed or curved, it stays out.
     assert!(!plant(smooth(5.0, 5e4)).fits_lawson(T_S));
-    assert!(!plant(smooth(0.0, 5e4)).fits_lawson(T_S));
+    assert!(plant(smooth(0.0, 5e4)).fits_lawson(T_S));
+    assert!(plant(smooth(0.0, 5e4)).lawson_tangent());
+    assert!(
+        !plant(smooth(0.0, 400.0)).lawson_tangent(),
+        "100 N at the end"
+    );
+    assert!(plant(smooth(0.0, 401.0)).lawson_tangent());
+    assert!(!plant(AeroLoad::default()).lawson_tangent());
+    let curved_eq19 = AeroLoad {
+        alpha: 1.1,
+        ..smooth(0.0, 5e4)
+    };
+    assert!(!plant(curved_eq19).fits_lawson(T_S));
+    assert!(!plant(curved_eq19).lawson_tangent());
     assert!(plant(smooth(1.0, 5e4)).fits_lanes());
     // The restoring form: any stiffness with alpha = 1; curved, up to 100 N at the end.
     let curved = |k_aero, alpha| AeroLoad {
