@@ -15,13 +15,18 @@
 //! position and pressure error with their run and time, the margins (tolerance / error),
 //! the runs over half a tolerance and over a tolerance, and the ids of the runs over.
 //! Successive `rk4:N` schemes with doubling `N` also print the observed order
-//! (`log2` of the ratio of their worst errors).
+//! (`log2` of the ratio of their worst errors). `--compensated` keeps the reference's (and the
+//! check's) rod position as a compensated sum (`ClosedLoop::with_compensated_position`, full
+//! plant): the reference where a rod creeps at the edge of rest, where a plain sum's `v`
+//! stops at a floor that grows as the step shrinks (`docs/accuracy.md`, "Hinge loads over 200
+//! runs").
 
 use std::path::Path;
 
 use eha_campaign::Campaign;
 use eha_plant::reference_runs::{
-    Errors, POSITION_TOLERANCE, PRESSURE_TOLERANCE, Trajectory, errors, integrated,
+    Errors, POSITION_TOLERANCE, PRESSURE_TOLERANCE, Trajectory, compensated_trajectory, errors,
+    integrated,
 };
 use eha_plant::{FullPlant, Integrator, LaneRun};
 use eha_sim::{PlantKind, Scenario};
@@ -60,6 +65,20 @@ impl Scheme {
 }
 
 /// Run `s` under `integrator`, or why not (a divergence, or Lawson on a plant it does not take).
+/// The reference: RK4 at `substeps`, with a compensated position if asked (full plant).
+fn reference_of(s: &Scenario, substeps: u32, compensated: bool) -> Result<Trajectory, String> {
+    if !compensated || s.plant == PlantKind::Reduced {
+        return simulate(s, Integrator::Rk4 { substeps });
+    }
+    let run = LaneRun {
+        plant: FullPlant::new(s.params, s.load),
+        command: s.command,
+        prefilter: s.prefilter,
+        fault: s.fault,
+    };
+    compensated_trajectory(&run, s.t_s, substeps, s.samples() as usize).map_err(|d| d.to_string())
+}
+
 fn simulate(s: &Scenario, integrator: Integrator) -> Result<Trajectory, String> {
     let run = LaneRun {
         plant: FullPlant::new(s.params, s.load),
@@ -142,7 +161,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let path = args.first().ok_or(
         "usage: accuracy CAMPAIGN.toml [--runs N] [--first F] [--schemes auto,rk4:16,...] \
-         [--reference N] [--check M]",
+         [--reference N] [--check M] [--compensated]",
     )?;
     let flag = |name: &str| {
         args.iter()
@@ -154,6 +173,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let first: u64 = flag("--first").map_or(Ok(0), str::parse)?;
     let reference: u32 = flag("--reference").map_or(Ok(256), str::parse)?;
     let check: u32 = flag("--check").map_or(Ok(512), str::parse)?;
+    let compensated = args.iter().any(|a| a == "--compensated");
     let schemes: Vec<Scheme> = flag("--schemes")
         .unwrap_or("auto")
         .split(',')
@@ -167,12 +187,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .par_iter()
         .map(|&id| {
             let s = campaign.scenario(id);
-            let fine = match simulate(
-                &s,
-                Integrator::Rk4 {
-                    substeps: reference,
-                },
-            ) {
+            let fine = match reference_of(&s, reference, compensated) {
                 Ok(fine) => fine,
                 Err(why) => {
                     let why = format!("reference: {why}");
@@ -180,7 +195,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
             };
             let own = if check > 0 {
-                simulate(&s, Integrator::Rk4 { substeps: check }).map(|c| errors(&fine, &c))
+                reference_of(&s, check, compensated).map(|c| errors(&fine, &c))
             } else {
                 Err("not checked".into())
             };
@@ -193,10 +208,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let s0 = campaign.scenario(first);
     println!(
-        "{} runs of {path} (ids {first}..{}), {:?} plant, against RK4 at {reference} substeps",
+        "{} runs of {path} (ids {first}..{}), {:?} plant, against RK4 at {reference} substeps{}",
         ids.len(),
         first + runs,
-        s0.plant
+        s0.plant,
+        if compensated {
+            ", position compensated"
+        } else {
+            ""
+        }
     );
     if check > 0 {
         let own: Vec<_> = per_run.iter().map(|(id, e, _)| (*id, e.clone())).collect();

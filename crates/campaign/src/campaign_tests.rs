@@ -582,3 +582,40 @@ fn an_unknown_sampling_is_refused_by_name() {
         message(&paper_with("", "").replacen("\nruns = ", "\nsampling = \"halton\"\nruns = ", 1));
     assert!(m.contains("halton") && m.contains("sobol"), "{m}");
 }
+
+/// Run 160 of the hinge-load campaign: the rod rests at the edge of rest where eq. 19's load
+/// helps it (`x < 0`, `v` decaying to zero from below) until a command edge at 20 s. Plain RK4
+/// stops its `v` at a floor of about `ulp(x) / h`, which grows as the step shrinks and delays
+/// the departure, so that halving its step does not converge there; with the position kept as
+/// a compensated sum it does, and Lawson (`auto`), whose `v` has no floor, meets the
+/// tolerances against that reference (`docs/accuracy.md`, "Hinge loads over 200 runs").
+#[test]
+fn at_the_edge_of_rest_the_compensated_reference_converges_and_lawson_meets_it() {
+    use eha_plant::reference_runs::{compensated_trajectory, errors, integrated, trajectory};
+    use eha_plant::{FullPlant, LaneRun};
+    let campaign = parse(&hinge_campaign()).unwrap();
+    let s = campaign.scenario(160);
+    assert_eq!(s.integrator, Integrator::LAWSON);
+    let run = LaneRun {
+        plant: FullPlant::new(s.params, s.load),
+        command: s.command,
+        prefilter: s.prefilter,
+        fault: s.fault,
+    };
+    // Up to 21 s: the departure at 20 s and what follows.
+    let samples = 21_000;
+    let plain = |n| trajectory(&run, s.t_s, n, samples).unwrap();
+    let compensated = |n| compensated_trajectory(&run, s.t_s, n, samples).unwrap();
+    let plain_halving = errors(&plain(128), &plain(256));
+    let compensated_halving = errors(&compensated(128), &compensated(256));
+    assert!(!plain_halving.meet_tolerances(), "{plain_halving:?}");
+    assert!(
+        compensated_halving.dx < 1e-9 && compensated_halving.meet_tolerances(),
+        "{compensated_halving:?}"
+    );
+    let lawson = integrated(&run, false, s.integrator, s.t_s, samples).unwrap();
+    let e = errors(&lawson, &compensated(256));
+    assert!(e.meet_tolerances(), "{e:?}");
+    let rk4 = errors(&plain(16), &compensated(256));
+    assert!(!rk4.meet_tolerances(), "plain RK4 16 misses here: {rk4:?}");
+}

@@ -48,7 +48,7 @@ use crate::events::{
 use crate::fault::{Effect, Fault, Phase};
 use crate::model::Plant;
 use crate::params::holds_at_rest;
-use crate::rk4::{Rates, Stages, rk4_step_flips};
+use crate::rk4::{Rates, Stages, rk4_step_flips, rk4_step_increment};
 
 /// Why a run stopped being physical.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -113,6 +113,9 @@ pub struct ClosedLoop<P, const N: usize> {
     /// What the steps are compiled for: the widest this machine runs (all give the same
     /// results; the vector ones have fused multiply-add instructions).
     isa: Here,
+    /// The low part of a compensated position, `None` in the product's loop
+    /// ([`ClosedLoop::with_compensated_position`]).
+    x_lo: Option<f64>,
 }
 
 impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
@@ -147,9 +150,21 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
             decay_half: prefilter.decay(0.5 * h),
             decay_full: prefilter.decay(h),
             isa: Here::detect(),
+            x_lo: None,
         };
         sim.update_fault(0.0);
         sim
+    }
+
+    /// This loop with its plain RK4 steps keeping the rod position as a compensated sum (the
+    /// rounding of each step's update carried into the next), for references only: where a
+    /// rod creeps at the edge of rest, `v h` falls below the rounding of `x` and a plain sum
+    /// stops moving the rod, so that `v` no longer decays but stays at a floor of about
+    /// `ulp(x) / h`, which grows as the step shrinks (`docs/accuracy.md`, "Hinge loads over
+    /// 200 runs"). The steps with events are as in the plain loop.
+    pub fn with_compensated_position(mut self) -> Self {
+        self.x_lo = Some(0.0);
+        self
     }
 
     /// Integrate from `t_k` to `t_{k+1}`.
@@ -175,7 +190,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
         for i in 0..u64::from(self.substeps) {
             let t_end = (first + i + 1) as f64 * self.h;
             if quiet {
-                let (z0, x_r0) = (self.z, self.x_r);
+                let (z0, x_r0, lo0) = (self.z, self.x_r, self.x_lo);
                 let effect = self.held_effect();
                 let flips = self.rk4(x_c, &effect);
                 if effect.locked {
@@ -184,7 +199,7 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
                 // The rod may have come to rest or been freed inside: the substep again, with
                 // that instant located.
                 if turned(effect.locked, self.stuck, || self.rests(), flips, z0[1]) {
-                    (self.z, self.x_r) = (z0, x_r0);
+                    (self.z, self.x_r, self.x_lo) = (z0, x_r0, lo0);
                     self.eventful(x_c, first + i);
                 }
             } else {
@@ -233,7 +248,19 @@ impl<P: Plant<N>, const N: usize> ClosedLoop<P, N> {
             plant: &self.plant,
             effect,
         };
-        let (z, x_r, flips) = rk4_step_flips(&f, self.z.into(), stages, self.h);
+        let (z, x_r, flips) = match self.x_lo {
+            None => rk4_step_flips(&f, self.z.into(), stages, self.h),
+            Some(lo) => {
+                let (mut z, x_r, flips, lost) =
+                    rk4_step_increment(&f, self.z.into(), stages, self.h);
+                // Two-sum of the new position and everything rounding has left out so far.
+                let carry = lost + lo;
+                let hi = z[0] + carry;
+                self.x_lo = Some(carry - (hi - z[0]));
+                z[0] = hi;
+                (z, x_r, flips)
+            }
+        };
         self.z = SVector::from(z);
         self.x_r = x_r;
         flips

@@ -286,6 +286,26 @@ pub fn trajectory(
     loop_trajectory(sim, samples)
 }
 
+/// [`trajectory`] with the rod position kept as a compensated sum
+/// ([`ClosedLoop::with_compensated_position`]): the reference where a rod creeps at the edge of
+/// rest.
+pub fn compensated_trajectory(
+    run: &LaneRun,
+    t_s: f64,
+    substeps: u32,
+    samples: usize,
+) -> Result<Trajectory, Divergence> {
+    let sim = ClosedLoop::new(
+        run.plant,
+        run.command,
+        run.prefilter,
+        run.fault,
+        t_s,
+        substeps,
+    );
+    loop_trajectory(sim.with_compensated_position(), samples)
+}
+
 /// The trajectory of a closed loop of any plant over `samples` samples from its current
 /// state, or its divergence; `p` is empty for a plant without a pressure (the reduced one).
 pub fn loop_trajectory<P: Plant<N>, const N: usize>(

@@ -66,6 +66,20 @@ pub(crate) fn rk4_step_flips<const N: usize>(
     stages: Stages,
     h: f64,
 ) -> ([f64; N], f64, bool) {
+    let (z1, x_r, flips, _) = rk4_step_increment(f, z, stages, h);
+    (z1, x_r, flips)
+}
+
+/// [`rk4_step_flips`], and what rounding left out of the new position: `x_0 + increment -
+/// x_1` with the step's increment exact to rounding, for a reference that keeps the position
+/// as a compensated sum ([`crate::ClosedLoop::with_compensated_position`]).
+#[inline(always)]
+pub(crate) fn rk4_step_increment<const N: usize>(
+    f: &impl Rates<N>,
+    z: [f64; N],
+    stages: Stages,
+    h: f64,
+) -> ([f64; N], f64, bool, f64) {
     use std::array::from_fn;
     let half = 0.5 * h;
     let k1 = f.at(z, stages.start);
@@ -76,10 +90,12 @@ pub(crate) fn rk4_step_flips<const N: usize>(
     let y4 = from_fn(|j| k3[j].mul_add(h, z[j]));
     let k4 = f.at(y4, stages.end);
     let sixth = h / 6.0;
-    let z1: [f64; N] =
-        from_fn(|j| ((k2[j] + k3[j]).mul_add(2.0, k1[j]) + k4[j]).mul_add(sixth, z[j]));
+    let sums: [f64; N] = from_fn(|j| (k2[j] + k3[j]).mul_add(2.0, k1[j]) + k4[j]);
+    let z1: [f64; N] = from_fn(|j| sums[j].mul_add(sixth, z[j]));
     let v0 = z[1];
     let flips = (v0 != 0.0)
         & ((v0 * y2[1] <= 0.0) | (v0 * y3[1] <= 0.0) | (v0 * y4[1] <= 0.0) | (v0 * z1[1] <= 0.0));
-    (z1, stages.end, flips)
+    // `z0 - z1` is exact (Sterbenz) for a step that moves the position by less than itself.
+    let lost = sums[0].mul_add(sixth, z[0] - z1[0]);
+    (z1, stages.end, flips, lost)
 }
