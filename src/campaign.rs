@@ -453,7 +453,8 @@ pub fn print_summary(campaign: &Campaign, rows: &[SummaryRow]) {
         "FA/h",
         "P/h <="
     );
-    for r in rows {
+    let shown = printed_rows(rows);
+    for r in shown.iter().map(|&i| &rows[i]) {
         let per_hour = match (r.fa, hours) {
             (Some((_, _, hi)), Some(t)) if t > 0.0 => {
                 format!("{:.2e}", eha_campaign::per_hour_from_per_run(hi, t))
@@ -481,6 +482,117 @@ pub fn print_summary(campaign: &Campaign, rows: &[SummaryRow]) {
         eha_campaign::PER_HOUR_ASSUMPTION
     );
     println!("intervals: {}", eha_campaign::INTERVAL_METHOD);
+    if shown.len() < rows.len() {
+        println!(
+            "{} of {} rows shown (at most {PRINTED_PER_GROUP} gammas per detector and n_c, the \
+             lowest and the highest among them); every row is in summary.parquet",
+            shown.len(),
+            rows.len()
+        );
+    }
+}
+
+/// Rows of the summary printed in full: every one up to this many.
+const PRINTED_ROWS: usize = 200;
+/// Beyond [`PRINTED_ROWS`], gammas printed per detector and confirmation count.
+const PRINTED_PER_GROUP: usize = 12;
+
+/// The indices of the summary rows the console shows, in order: all of a summary of up to
+/// [`PRINTED_ROWS`] rows; of a larger one (a fine threshold grid: 6 000 rows for 1 000
+/// gammas at three confirmation counts and two detectors), per detector and confirmation
+/// count [`PRINTED_PER_GROUP`] gammas evenly spread over its rows, the first and the last
+/// among them. `summary.parquet` has every row.
+fn printed_rows(rows: &[SummaryRow]) -> Vec<usize> {
+    if rows.len() <= PRINTED_ROWS {
+        return (0..rows.len()).collect();
+    }
+    let mut groups: Vec<((&str, u32), Vec<usize>)> = Vec::new();
+    for (i, r) in rows.iter().enumerate() {
+        let key = (r.detector.as_str(), r.n_c);
+        match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, members)) => members.push(i),
+            None => groups.push((key, vec![i])),
+        }
+    }
+    let mut shown: Vec<usize> = groups
+        .iter()
+        .flat_map(|(_, members)| {
+            let n = members.len();
+            let picks = PRINTED_PER_GROUP.min(n);
+            // Evenly spread ranks, from the first to the last.
+            (0..picks).map(move |j| {
+                let rank = if picks == 1 {
+                    0
+                } else {
+                    j * (n - 1) / (picks - 1)
+                };
+                members[rank]
+            })
+        })
+        .collect();
+    shown.sort_unstable();
+    shown.dedup();
+    shown
+}
+
+#[cfg(test)]
+mod print_tests {
+    use super::{PRINTED_PER_GROUP, PRINTED_ROWS, printed_rows};
+    use eha_campaign::SummaryRow;
+    use eha_sim::DetectorName;
+
+    fn row(detector: &str, gamma: f64, n_c: u32) -> SummaryRow {
+        SummaryRow {
+            detector: DetectorName::new(detector).unwrap(),
+            gamma,
+            n_c,
+            runs: 10,
+            fault_runs: 5,
+            diverged: 0,
+            fa_runs: 0,
+            fa: None,
+            missed: 0,
+            md: None,
+            latency: None,
+            fa_episodes: 0,
+            healthy_hours: 0.1,
+        }
+    }
+
+    #[test]
+    fn a_long_summary_prints_a_spread_of_gammas_per_detector_and_n_c() {
+        // Grid order: per detector, gamma by gamma, each at every n_c.
+        let grid = |gammas: usize| -> Vec<SummaryRow> {
+            ["pi", "fo"]
+                .iter()
+                .flat_map(|d| {
+                    (0..gammas).flat_map(move |g| [1, 10].map(|n| row(d, 0.5 + g as f64, n)))
+                })
+                .collect()
+        };
+        let short = grid(PRINTED_ROWS / 4);
+        assert_eq!(printed_rows(&short), (0..short.len()).collect::<Vec<_>>());
+        let long = grid(1_000);
+        let shown = printed_rows(&long);
+        assert_eq!(shown.len(), 4 * PRINTED_PER_GROUP);
+        assert!(
+            shown.windows(2).all(|w| w[0] < w[1]),
+            "in the summary's order"
+        );
+        for d in ["pi", "fo"] {
+            for n in [1, 10] {
+                let gammas: Vec<f64> = shown
+                    .iter()
+                    .map(|&i| &long[i])
+                    .filter(|r| r.detector.as_str() == d && r.n_c == n)
+                    .map(|r| r.gamma)
+                    .collect();
+                assert_eq!(gammas.len(), PRINTED_PER_GROUP, "{d} {n}");
+                assert_eq!(gammas[0], 0.5, "the lowest");
+                assert_eq!(*gammas.last().unwrap(), 999.5, "the highest");
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -93,8 +93,14 @@ fn mixed_load_runs() -> Vec<LaneRun> {
     let mut runs = mixed_runs();
     for (i, run) in runs.iter_mut().enumerate() {
         let base = run.plant.load;
-        let load = match i % 6 {
+        let load = match i % 7 {
             0 => base,
+            // A hinge load in eq. 19: the signed tangent in Lawson's tables.
+            6 => AeroLoad {
+                k_aero: 3e4,
+                f_0: 400.0,
+                ..base
+            },
             1 => AeroLoad { alpha: 0.9, ..base },
             2 => AeroLoad {
                 alpha: 1.1,
