@@ -46,7 +46,11 @@
 //! 6e4 N/m hinge), but the quadrature of a large remainder through the ringing `e^{L h}` is
 //! not accurate enough for hinge loads, so the linear part carries the restoring load's
 //! tangent at the table point (`load_stiffness`; exact for `alpha = 1`) and the remainder only
-//! its departure from it. A smoothed sign acts near `v = 0` as a damping
+//! its departure from it. Eq. 19 with `alpha = 1` and the exact sign is linear too over every
+//! step the Lawson step keeps (`sgn(v)` that of the start: a stage across zero goes to the
+//! fallback), so for a hinge-sized one ([`crate::FullPlant::lawson_tangent`]) the linear part
+//! carries `K_aero sgn(v_0)`, from a table per sign of `v` ([`point`]'s `sign`), and the
+//! remainder holds none of it. A smoothed sign acts near `v = 0` as a damping
 //! `K_aero |x|^alpha / (M v_s)`, which a small `v_s` makes stiff:
 //! [`crate::FullPlant::fits_lawson`] bounds it (`docs/engine.md`, "Loads in the lanes").
 //!
