@@ -95,12 +95,6 @@ fn mixed_load_runs() -> Vec<LaneRun> {
         let base = run.plant.load;
         let load = match i % 7 {
             0 => base,
-            // A hinge load in eq. 19: the signed tangent in Lawson's tables.
-            6 => AeroLoad {
-                k_aero: 3e4,
-                f_0: 400.0,
-                ..base
-            },
             1 => AeroLoad { alpha: 0.9, ..base },
             2 => AeroLoad {
                 alpha: 1.1,
@@ -119,7 +113,13 @@ fn mixed_load_runs() -> Vec<LaneRun> {
                 form: LoadForm::Restoring,
                 ..base
             },
-            _ => AeroLoad { v_s: 2e-3, ..base },
+            5 => AeroLoad { v_s: 2e-3, ..base },
+            // A hinge load in eq. 19: the signed tangent in Lawson's tables.
+            _ => AeroLoad {
+                k_aero: 3e4,
+                f_0: 400.0,
+                ..base
+            },
         };
         run.plant = FullPlant::new(run.plant.params, load);
     }
