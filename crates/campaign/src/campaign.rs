@@ -579,11 +579,16 @@ struct AutoRow {
 /// - Lawson (2 RK4 steps while ringing, midpoint otherwise), the fastest, where it takes the
 ///   load. The bound on the load in its remainder is what makes it accurate: its position
 ///   error grows in proportion to `K_aero`, 7.9e-10 m at 500 N/m and 7.7e-9 m at 5 000 N/m
-///   with the paper's form, where the pressure misses (1.2e-4 of the peak), so eq. 19 hinge
-///   loads go to RK4; the restoring form's tangent is in Lawson's linear part, so restoring
-///   hinge loads with `alpha = 1` meet the tolerances under Lawson (margin 2.7 on pressure).
-/// - RK4 at 16 substeps: the full plant with any load form and `K_aero` up to 5e4 N/m (hinge
-///   loads), margins of 4 or more on both.
+///   with the paper's form in the remainder, where the pressure misses (1.2e-4 of the peak).
+///   With `alpha = 1` the linear part carries the load instead: the restoring form's tangent
+///   (restoring hinge loads: margin 2.7 on pressure), and eq. 19's with the sign of `v` beyond
+///   100 N at the stroke's end (`FullPlant::lawson_tangent`; hinge loads: margin 1.6 on
+///   pressure over 16 runs, within the tolerances on 199 of 200 against the compensated
+///   reference, the last one a rod at the edge of rest where the problem has no unique
+///   solution).
+/// - RK4 at 16 substeps: the full plant with any other load (`alpha != 1` or a smoothed sign
+///   at hinge sizes, up to 5e4 N/m): position margin 1.5 over 100 hinge-load runs with
+///   `alpha` 0.9-1.1.
 /// - RK4 at 3 substeps for the reduced plant (non-stiff): position margin 7.2 over 100 runs of
 ///   the bench box, where 2 substeps leave 1.4; 66 at 4 substeps on hinge loads.
 const AUTO: [AutoRow; 3] = [
