@@ -102,8 +102,10 @@ fn with_load(runs: &[LaneRun], load: impl Fn(AeroLoad) -> AeroLoad) -> Vec<LaneR
 /// at 16 substeps and with Lawson RK4 at 2 steps, on the plant's eleven reference runs (the
 /// paper's and ten of `bench.toml`'s kinds) repeated to fill the lanes; and with Lawson RK4
 /// the same runs under the loads of other forms (`_alpha`: `alpha` 1.1; `_smooth`: `alpha` 1.1
-/// and `v_s` 5 mm/s; `_restoring`: the restoring form, `K_aero` 3e4 N/m, a hinge), the
-/// lanes' general load path, and RK4 with `alpha` 1.1. Throughput is in lane-samples:
+/// and `v_s` 5 mm/s; `_restoring`: the restoring form, `K_aero` 3e4 N/m, a hinge; `_hinge`:
+/// eq. 19 with `K_aero` 3e4 N/m, whose tangent with the sign of `v` the tables carry), the
+/// lanes' general load path, and RK4 with `alpha` 1.1 and with the eq. 19 hinge (what `auto`
+/// picked for it before). Throughput is in lane-samples:
 /// criterion's time per element is the cost of one run's sample, to set against
 /// `full_plant_sample`.
 fn lanes(c: &mut Criterion) {
@@ -125,6 +127,7 @@ fn lanes(c: &mut Criterion) {
         form: LoadForm::Restoring,
         ..l
     };
+    let hinge = |l| AeroLoad { k_aero: 3e4, ..l };
     let s = paper(PlantKind::Full);
     let mut group = c.benchmark_group("step");
     group.throughput(Throughput::Elements(LANES as u64));
@@ -159,6 +162,16 @@ fn lanes(c: &mut Criterion) {
             format!("full_lanes_lawson_restoring_sample_x{LANES}"),
             lawson,
             with_load(&runs, restoring),
+        ),
+        (
+            format!("full_lanes_hinge_sample_x{LANES}"),
+            Integrator::RK4,
+            with_load(&runs, hinge),
+        ),
+        (
+            format!("full_lanes_lawson_hinge_sample_x{LANES}"),
+            lawson,
+            with_load(&runs, hinge),
         ),
     ] {
         let start = FullLanes::<LANES>::new(black_box(&runs), s.t_s, integrator);
