@@ -275,15 +275,19 @@ pub fn trajectory(
     substeps: u32,
     samples: usize,
 ) -> Result<Trajectory, Divergence> {
-    let sim = ClosedLoop::new(
+    loop_trajectory(closed_loop(run, t_s, substeps), samples)
+}
+
+/// `run`'s closed loop at rest, sampled every `t_s` with `substeps` RK4 steps per sample.
+fn closed_loop(run: &LaneRun, t_s: f64, substeps: u32) -> ClosedLoop<FullPlant, 4> {
+    ClosedLoop::new(
         run.plant,
         run.command,
         run.prefilter,
         run.fault,
         t_s,
         substeps,
-    );
-    loop_trajectory(sim, samples)
+    )
 }
 
 /// [`trajectory`] with the rod position kept as a compensated sum
@@ -295,15 +299,8 @@ pub fn compensated_trajectory(
     substeps: u32,
     samples: usize,
 ) -> Result<Trajectory, Divergence> {
-    let sim = ClosedLoop::new(
-        run.plant,
-        run.command,
-        run.prefilter,
-        run.fault,
-        t_s,
-        substeps,
-    );
-    loop_trajectory(sim.with_compensated_position(), samples)
+    let sim = closed_loop(run, t_s, substeps).with_compensated_position();
+    loop_trajectory(sim, samples)
 }
 
 /// The trajectory of a closed loop of any plant over `samples` samples from its current

@@ -170,10 +170,9 @@ impl<const L: usize> FullLanes<L> {
         let half_stroke = self.coef.half_stroke[i];
         let hf = self.h / f64::from(FINE_STEPS);
         let pf = self.prefilter[i];
-        let tangent = self.coef.tangent[i];
-        let sign = if tangent { 1.0 } else { 0.0 };
+        let sign = self.table_sign(i);
         let law = self.lawson.as_mut().expect("Lawson lanes");
-        law.signed[i] = u64::from(tangent).wrapping_neg();
+        law.signed[i] = u64::from(self.coef.tangent[i]).wrapping_neg();
         let tables = Tables {
             free: Table::new(&co, Effect::NONE, half_stroke, sign),
             friction: None,
@@ -190,12 +189,18 @@ impl<const L: usize> FullLanes<L> {
         law.adaptive = self.substeps > 1;
     }
 
+    /// The sign of `v` lane `i`'s free and friction tables are for: `+1` where they carry eq.
+    /// 19's tangent (the negative set is made apart, [`Tables`]), 0 elsewhere.
+    fn table_sign(&self, i: usize) -> f64 {
+        if self.coef.tangent[i] { 1.0 } else { 0.0 }
+    }
+
     /// Lane `i` integrates under `effect` from now, with its rod at `x`: pick (or build) the
     /// table, and drop the current point.
     pub(super) fn lawson_select(&mut self, i: usize, effect: &Effect) {
         let co = self.coef.get(i);
         let (x, half_stroke) = (self.x[i], self.coef.half_stroke[i]);
-        let sign = if self.coef.tangent[i] { 1.0 } else { 0.0 };
+        let sign = self.table_sign(i);
         let law = self.lawson.as_mut().expect("Lawson lanes");
         let tables = &mut law.tables[i];
         let (which, table) = if effect.locked {
