@@ -400,6 +400,7 @@ pub(crate) fn capacity_reciprocal(co: &FullCoefficients, x: f64) -> f64 {
 struct Start {
     c_k: f64,
     load0: f64,
+    near: Near,
     y0: [f64; 4],
     zph: [f64; 4],
     zp1: [f64; 4],
@@ -407,7 +408,7 @@ struct Start {
 
 /// [`Start`] of a step from `z`, for [`step`] and [`midpoint`] alike.
 #[inline(always)]
-fn start<const LOAD: u8>(
+fn start<const LOAD: u8, const NEAR: bool>(
     t: &impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
@@ -416,7 +417,8 @@ fn start<const LOAD: u8>(
     (decay_half, decay_full): (f64, f64),
     constant: f64,
 ) -> Start {
-    let load0 = residual::<LOAD>(co, t(F_KX), z[0], z[1]);
+    let near = Near::new::<LOAD, NEAR>(co, z[0]);
+    let load0 = residual_with::<LOAD>(co, t(F_KX), near.m0, z[0], z[1]);
     let cst = constant - load0;
     let dd = x_r0 - x_c;
     let (ddh, ddf) = (dd * decay_half, dd * decay_full);
@@ -434,6 +436,7 @@ fn start<const LOAD: u8>(
     Start {
         c_k: t(F_C),
         load0,
+        near,
         y0,
         zph,
         zp1,
@@ -447,28 +450,32 @@ struct HalfStage {
     a: [f64; 4],
     y2: [f64; 4],
     k2: (f64, f64),
+    /// `y2` is beyond the span of [`Near`].
+    far: bool,
 }
 
 /// [`HalfStage`] of a step from `z`.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn half_stage<const LOAD: u8>(
+fn half_stage<const LOAD: u8, const NEAR: bool>(
     eh: impl Fn(usize, usize) -> f64,
     co: &FullCoefficients,
     (c_k, k_x, r0, load0): (f64, f64, f64, f64),
+    near: &Near,
     z: [f64; 4],
     y0: [f64; 4],
     zph: [f64; 4],
     half: f64,
 ) -> HalfStage {
-    let k1 = remainder::<LOAD>(co, (c_k, k_x), r0, z, load0, z[1]);
+    let (k1, _) = remainder::<LOAD, NEAR>(co, (c_k, k_x), r0, z, load0, z[1], near);
     let a = mv(&eh, y0);
     let b1 = ap2(&eh, k1);
     let mut y2 = [0.0; 4];
     for r in 0..4 {
         y2[r] = b1[r].mul_add(half, a[r]) + zph[r];
     }
-    let k2 = remainder::<LOAD>(co, (c_k, k_x), r0, y2, load0, z[1]);
-    HalfStage { k1, a, y2, k2 }
+    let (k2, far) = remainder::<LOAD, NEAR>(co, (c_k, k_x), r0, y2, load0, z[1], near);
+    HalfStage { k1, a, y2, k2, far }
 }
 
 /// One Lawson RK4 step of length `h` of one run from `z`, reading its table point through
@@ -484,7 +491,7 @@ fn half_stage<const LOAD: u8>(
 /// rounding, on every machine), so that it gives the same bits in any lane and build.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) fn step<const LOAD: u8>(
+pub(crate) fn step<const LOAD: u8, const NEAR: bool>(
     t: impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
@@ -494,33 +501,39 @@ pub(crate) fn step<const LOAD: u8>(
     decays: (f64, f64),
     constant: f64,
     (h, half, sixth): (f64, f64, f64),
-) -> ([f64; 4], bool) {
+) -> ([f64; 4], bool, bool) {
     let Start {
         c_k,
         load0,
+        near,
         y0,
         zph,
         zp1,
-    } = start::<LOAD>(&t, co, z, x_r0, x_c, decays, constant);
+    } = start::<LOAD, NEAR>(&t, co, z, x_r0, x_c, decays, constant);
     let k_x = t(F_KX);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
-    let HalfStage { k1, a, y2, k2 } =
-        half_stage::<LOAD>(eh, co, (c_k, k_x, r0, load0), z, y0, zph, half);
+    let HalfStage {
+        k1,
+        a,
+        y2,
+        k2,
+        far: far2,
+    } = half_stage::<LOAD, NEAR>(eh, co, (c_k, k_x, r0, load0), &near, z, y0, zph, half);
     let y3 = [
         a[0] + zph[0],
         k2.0.mul_add(half, a[1]) + zph[1],
         k2.1.mul_add(half, a[2]) + zph[2],
         a[3] + zph[3],
     ];
-    let k3 = remainder::<LOAD>(co, (c_k, k_x), r0, y3, load0, z[1]);
+    let (k3, far3) = remainder::<LOAD, NEAR>(co, (c_k, k_x), r0, y3, load0, z[1], &near);
     let ey = mv(e, y0);
     let b3 = ap2(eh, k3);
     let mut y4 = [0.0; 4];
     for r in 0..4 {
         y4[r] = b3[r].mul_add(h, ey[r]) + zp1[r];
     }
-    let k4 = remainder::<LOAD>(co, (c_k, k_x), r0, y4, load0, z[1]);
+    let (k4, far4) = remainder::<LOAD, NEAR>(co, (c_k, k_x), r0, y4, load0, z[1], &near);
     let s1 = ap2(e, k1);
     let s23 = ap2(eh, (k2.0 + k3.0, k2.1 + k3.1));
     let k4 = [0.0, k4.0, k4.1, 0.0];
@@ -534,7 +547,8 @@ pub(crate) fn step<const LOAD: u8>(
         | crosses_zero(v0, y3[1])
         | crosses_zero(v0, y4[1])
         | crosses_zero(v0, z1[1]);
-    sign_only::<LOAD>(co, v0, z1, flip)
+    let (z1, flip) = sign_only::<LOAD>(co, v0, z1, flip);
+    (z1, flip, far2 | far3 | far4)
 }
 
 /// One Lawson midpoint step (the exponential midpoint rule, order 2) of length `h`, with
@@ -544,7 +558,7 @@ pub(crate) fn step<const LOAD: u8>(
 /// where the remainder is small and smooth (module docs). The sign test as in [`step`].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(crate) fn midpoint<const LOAD: u8>(
+pub(crate) fn midpoint<const LOAD: u8, const NEAR: bool>(
     t: impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
@@ -554,18 +568,19 @@ pub(crate) fn midpoint<const LOAD: u8>(
     decays: (f64, f64),
     constant: f64,
     (h, half): (f64, f64),
-) -> ([f64; 4], bool) {
+) -> ([f64; 4], bool, bool) {
     let Start {
         c_k,
         load0,
+        near,
         y0,
         zph,
         zp1,
-    } = start::<LOAD>(&t, co, z, x_r0, x_c, decays, constant);
+    } = start::<LOAD, NEAR>(&t, co, z, x_r0, x_c, decays, constant);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
-    let HalfStage { y2, k2, .. } =
-        half_stage::<LOAD>(eh, co, (c_k, t(F_KX), r0, load0), z, y0, zph, half);
+    let HalfStage { y2, k2, far, .. } =
+        half_stage::<LOAD, NEAR>(eh, co, (c_k, t(F_KX), r0, load0), &near, z, y0, zph, half);
     let ey = mv(e, y0);
     let b2 = ap2(eh, k2);
     let mut z1 = [0.0; 4];
@@ -574,7 +589,8 @@ pub(crate) fn midpoint<const LOAD: u8>(
     }
     let v0 = z[1];
     let flip = crosses_zero(v0, y2[1]) | crosses_zero(v0, z1[1]);
-    sign_only::<LOAD>(co, v0, z1, flip)
+    let (z1, flip) = sign_only::<LOAD>(co, v0, z1, flip);
+    (z1, flip, far)
 }
 
 /// A step's end `z1` and whether it is to be redone for a sign change of `v` (`flip`), for
@@ -604,29 +620,102 @@ pub(crate) fn sign_differs(v: f64, u: f64) -> bool {
 /// the reciprocal `r0` at the step's start: only `v'` and `p'` have one. A function, not a
 /// closure in [`step`]: a closure is compiled without the instruction set of the function it
 /// is written in, so its `mul_add` would be a library call (closures here only index).
+/// With `NEAR`, the load's `|x|^alpha` is `near`'s linearisation, and the second value says
+/// that `z` is beyond its span; without, the exact one, and `false`.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn remainder<const LOAD: u8>(
+fn remainder<const LOAD: u8, const NEAR: bool>(
     co: &FullCoefficients,
     (c_k, k_x): (f64, f64),
     r0: f64,
     z: [f64; 4],
     load0: f64,
     v0: f64,
-) -> (f64, f64) {
+    near: &Near,
+) -> ((f64, f64), bool) {
     let dc = co.two_a_b.mul_add(reciprocal_near(co, r0, z[0]), -c_k);
     let flow = co.d.mul_add(z[3], (-co.s).mul_add(z[1], -(co.k_l * z[2])));
     // Within `V_REST` of zero the load keeps the start's sign (a smoothed sign's load there
     // is below `K_aero |x|^alpha V_REST / (M v_s)`: nothing).
     let v = if z[1].abs() <= V_REST { v0 } else { z[1] };
-    (load0 - residual::<LOAD>(co, k_x, z[0], v), dc * flow)
+    let (magnitude, far) = if NEAR {
+        near.at(co, z[0])
+    } else {
+        (co.magnitude::<LOAD>(z[0]), false)
+    };
+    let load = residual_with::<LOAD>(co, k_x, magnitude, z[0], v);
+    ((load0 - load, dc * flow), far)
+}
+
+/// Stages within this fraction of `|x_0|` of the step's start `x_0` take `|x|^alpha`
+/// linearised about it ([`Near`]).
+pub(crate) const NEAR_SPAN: f64 = 1.0 / 16.0;
+
+/// `|x|^alpha` about a step's start `x_0`, for its stages: `m_0 + alpha (m_0/|x_0|) (|x| -
+/// |x_0|)` with `m_0 = |x_0|^alpha` from the one `pow` at the start, where a stage's `x` is
+/// within [`NEAR_SPAN`] `|x_0|` of `x_0` (so on its side of zero); a stage beyond is `far`,
+/// and the lanes do the step again with the exact `|x|^alpha` at every stage. One `pow` per
+/// step instead of two (the midpoint step) or four (RK4): `pow` was half the plant's cost
+/// under `alpha != 1`.
+///
+/// Why it is accurate: the linearisation's error is the load's curvature term,
+/// `|alpha (alpha - 1)| / 2 |xi|^(alpha - 2) d^2` for a stage at `d` from `x_0`, at most
+/// `|alpha (alpha - 1)| / 2 (15/16)^(alpha - 2) / 256` of `m_0` at the span's edge and
+/// `1e-7` of it for a rod at 0.1 m moving 0.3 m/s over a midpoint step of 1 ms. That is an
+/// error of order `h^2` in a stage, which keeps the steps' order in the load's part (the
+/// midpoint rule's own error in the load's part is of that order with the same curvature)
+/// and, with the loads the Lawson steps take (up to [`crate::LAWSON_REMAINDER_FORCE`] at the
+/// stroke's end), is far below the tolerances: `docs/accuracy.md` has the campaigns' runs
+/// against the converged reference with and without it. With `alpha = 1` the magnitude is
+/// `|x|` exactly, as without.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Near {
+    x0: f64,
+    ax0: f64,
+    m0: f64,
+    slope: f64,
+}
+
+impl Near {
+    /// About `x0`, with the exact `|x0|^alpha` (its one `pow`); the slope only with `NEAR`.
+    #[inline(always)]
+    fn new<const LOAD: u8, const NEAR: bool>(co: &FullCoefficients, x0: f64) -> Self {
+        let m0 = co.magnitude::<LOAD>(x0);
+        let ax0 = x0.abs();
+        let slope = if NEAR {
+            let slope = co.alpha * m0 / ax0;
+            // At `x0 = 0` every stage but one at 0 is far.
+            if ax0 > 0.0 { slope } else { 0.0 }
+        } else {
+            0.0
+        };
+        Self { x0, ax0, m0, slope }
+    }
+
+    /// `|x|^alpha` linearised about the start, and whether `x` is beyond the span (never
+    /// with `alpha = 1`, where it is `|x|`). Selects, no branch.
+    #[inline(always)]
+    fn at(&self, co: &FullCoefficients, x: f64) -> (f64, bool) {
+        let within = (x - self.x0).abs() <= NEAR_SPAN * self.ax0;
+        let linear = self.slope.mul_add(x.abs() - self.ax0, self.m0);
+        let exact = co.alpha == 1.0;
+        let magnitude = if exact { x.abs() } else { linear };
+        (magnitude, !(within | exact))
+    }
 }
 
 /// The load's term of `v'` over `-1` beyond the part the linear part carries, `k_x x`
-/// ([`load_stiffness`]): the load's part of the remainder. A select, so that with `k_x = 0`
-/// (eq. 19) it is the load's own bits.
+/// ([`load_stiffness`]), with `|x|^alpha` given as `magnitude`: the load's part of the
+/// remainder. A select, so that with `k_x = 0` (eq. 19) it is the load's own bits.
 #[inline(always)]
-fn residual<const LOAD: u8>(co: &FullCoefficients, k_x: f64, x: f64, v: f64) -> f64 {
-    let load = co.aero::<LOAD>(x, v);
+fn residual_with<const LOAD: u8>(
+    co: &FullCoefficients,
+    k_x: f64,
+    magnitude: f64,
+    x: f64,
+    v: f64,
+) -> f64 {
+    let load = co.aero_with::<LOAD>(magnitude, x, v);
     if LOAD == 0 {
         return load;
     }
@@ -683,6 +772,7 @@ fn ap2(m: impl Fn(usize, usize) -> f64, k: (f64, f64)) -> [f64; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::load;
     use crate::params::{AeroLoad, Params};
 
     fn coefficients() -> FullCoefficients {
@@ -762,7 +852,7 @@ mod tests {
         }
         let r0 = capacity_reciprocal(&co, z0[0]);
         let t = |i| pt[i];
-        let (rk4, _) = step::<0>(
+        let (rk4, _, _) = step::<0, false>(
             t,
             &co,
             z0,
@@ -773,7 +863,8 @@ mod tests {
             constant,
             (h, 0.5 * h, h / 6.0),
         );
-        let (mid, _) = midpoint::<0>(t, &co, z0, r0, x_r0, x_c, decays, constant, (h, 0.5 * h));
+        let (mid, _, _) =
+            midpoint::<0, false>(t, &co, z0, r0, x_r0, x_c, decays, constant, (h, 0.5 * h));
         for (name, got) in [("Lawson RK4", rk4), ("Lawson midpoint", mid)] {
             for r in 0..4 {
                 assert!(
@@ -838,5 +929,148 @@ mod tests {
             )
             .is_none()
         );
+    }
+
+    /// [`Near`]: within its span the linearised `|x|^alpha` is within the curvature bound of
+    /// its docs (`|alpha (alpha - 1)| / 2 (15/16)^(alpha - 2) (d/x_0)^2` of `|x_0|^alpha`, with
+    /// room for rounding) and not `far`; beyond it, or across zero, `far`; with `alpha = 1`
+    /// exactly `|x|` and never far; at a start of 0 every stage but 0 far. The error also
+    /// falls as `d^2` (a wrong slope would leave it at `d`).
+    #[test]
+    fn near_linearises_within_its_span_and_marks_the_rest_far() {
+        let with = |alpha: f64| {
+            FullCoefficients::new(
+                &Params::default(),
+                &AeroLoad {
+                    alpha,
+                    ..AeroLoad::default()
+                },
+            )
+        };
+        for alpha in [0.5, 0.9, 1.1, 2.0] {
+            let co = with(alpha);
+            for x0 in [0.2, 0.1, -0.003, 1e-6, -1e-9] {
+                let near = Near::new::<{ load::ALL }, true>(&co, x0);
+                assert_eq!(near.m0, co.magnitude::<{ load::ALL }>(x0));
+                let mut errors = Vec::new();
+                for u in [
+                    1e-4,
+                    -1e-4,
+                    1e-3,
+                    -1e-3,
+                    1.0 / 32.0,
+                    -1.0 / 32.0,
+                    0.0624,
+                    -0.0624,
+                ] {
+                    let x = x0 + u * x0.abs();
+                    let (m, far) = near.at(&co, x);
+                    let exact = eha_simd::math::pow(x.abs(), alpha);
+                    let bound = (alpha * (alpha - 1.0)).abs() / 2.0
+                        * (15.0f64 / 16.0).powf(alpha - 2.0)
+                        * u
+                        * u
+                        * near.m0;
+                    let err = (m - exact).abs();
+                    assert!(!far, "alpha {alpha}, x0 {x0}, u {u}");
+                    assert!(
+                        err <= bound * 1.01 + 4.0 * f64::EPSILON * exact,
+                        "alpha {alpha}, x0 {x0}, u {u}: {err:e} > {bound:e}"
+                    );
+                    errors.push(err / near.m0);
+                }
+                // Ten times closer, a hundred times smaller (u = 1e-3 against 1e-4, when the
+                // error is not rounding).
+                if errors[2] > 1e-13 {
+                    assert!(
+                        errors[0] < errors[2] / 50.0,
+                        "alpha {alpha}, x0 {x0}: {errors:?}"
+                    );
+                }
+                for u in [0.0626, -0.0626, -2.0, 0.5] {
+                    let (_, far) = near.at(&co, x0 + u * x0.abs());
+                    assert!(far, "alpha {alpha}, x0 {x0}, u {u}");
+                }
+            }
+            let zero = Near::new::<{ load::ALL }, true>(&co, 0.0);
+            assert_eq!(zero.at(&co, 0.0), (0.0, false));
+            assert!(zero.at(&co, 1e-12).1 && zero.at(&co, -1e-3).1);
+        }
+        let one = with(1.0);
+        for x0 in [0.1, -0.05, 0.0] {
+            let near = Near::new::<{ load::ALL }, true>(&one, x0);
+            for x in [0.1, 0.1 + 1e-4, -0.07, 0.0, 1e-9] {
+                assert_eq!(near.at(&one, x), (x.abs(), false), "x0 {x0}, x {x}");
+            }
+        }
+    }
+
+    /// The steps with `NEAR` against the exact `|x|^alpha` at every stage (a curved load of
+    /// 300 N/m^0.9, the rod moving at 0.3 m/s): from 0.1 m they agree within the curvature
+    /// bound (a wrong slope, tried at 1.001 times, is off by more) and say nothing is far;
+    /// from 1e-6 m the stages cross zero, the linearised step
+    /// is off the exact one, and both steps say so (`far`): the lanes then keep the exact one.
+    #[test]
+    fn near_steps_agree_with_the_exact_ones_within_the_span_and_say_far_beyond() {
+        let co = FullCoefficients::new(
+            &Params::default(),
+            &AeroLoad {
+                k_aero: 300.0,
+                alpha: 0.9,
+                ..AeroLoad::default()
+            },
+        );
+        let (h, tau): (f64, f64) = (1e-3, 0.3);
+        let (_, constant) = co.effect_terms(&Effect::NONE);
+        let decays = ((-0.5 * h / tau).exp(), (-h / tau).exp());
+        let stepped = |x0: f64| {
+            let z0 = [x0, 0.3, 2e5, 300.0];
+            let c = inv_capacity(&co, x0);
+            let pt = point(&co, (&Effect::NONE, 0.0), tau, c, h, h).expect("regular");
+            let t = |i| pt[i];
+            let r0 = capacity_reciprocal(&co, x0);
+            let (x_r0, x_c) = (x0 + 0.01, 0.2);
+            let all = (h, 0.5 * h, h / 6.0);
+            let mid = (h, 0.5 * h);
+            const ALL: u8 = load::ALL;
+            [
+                (
+                    step::<ALL, true>(t, &co, z0, r0, x_r0, x_c, decays, constant, all),
+                    step::<ALL, false>(t, &co, z0, r0, x_r0, x_c, decays, constant, all),
+                ),
+                (
+                    midpoint::<ALL, true>(t, &co, z0, r0, x_r0, x_c, decays, constant, mid),
+                    midpoint::<ALL, false>(t, &co, z0, r0, x_r0, x_c, decays, constant, mid),
+                ),
+            ]
+        };
+        // The curvature bound on `v'` (`Near`'s docs) for stages up to `|v| h` from the start,
+        // over a step: `v` within `h` of it, `x` within `h^2`.
+        let (alpha, x0, v0) = (0.9f64, 0.1f64, 0.3f64);
+        let u = v0 * h / x0;
+        let bound = co.k_aero_over_m * (alpha * (alpha - 1.0)).abs() / 2.0
+            * (15.0f64 / 16.0).powf(alpha - 2.0)
+            * u
+            * u
+            * x0.powf(alpha);
+        for (near, exact) in stepped(x0) {
+            assert!(!near.2 && !exact.2);
+            let (dx, dv) = (
+                (near.0[0] - exact.0[0]).abs(),
+                (near.0[1] - exact.0[1]).abs(),
+            );
+            assert!(
+                dv <= bound * h,
+                "{dv:e} > {:e}: {near:?} against {exact:?}",
+                bound * h
+            );
+            assert!(dx <= bound * h * h, "{dx:e}: {near:?} against {exact:?}");
+            assert!((near.0[2] - exact.0[2]).abs() <= 1e-6 * exact.0[2].abs());
+        }
+        for (near, exact) in stepped(1e-6) {
+            assert!(near.2, "far");
+            assert!(!exact.2, "the exact step is never far");
+            assert!(near.0[1] != exact.0[1], "{near:?} against {exact:?}");
+        }
     }
 }

@@ -280,8 +280,16 @@ impl FullCoefficients {
     /// ([`eha_simd::math`]).
     #[inline(always)]
     pub fn aero<const LOAD: u8>(&self, x: f64, v: f64) -> f64 {
+        self.aero_with::<LOAD>(self.magnitude::<LOAD>(x), x, v)
+    }
+
+    /// [`FullCoefficients::aero`] with `|x|^alpha` given as `magnitude` (unused by the paper's
+    /// load, `LOAD = 0`): the Lawson steps' stages pass one linearised about the step's start
+    /// (`lawson.rs`, `Near`); `aero` passes the exact one, so that the two agree bit for bit
+    /// where the magnitudes do.
+    #[inline(always)]
+    pub(crate) fn aero_with<const LOAD: u8>(&self, magnitude: f64, x: f64, v: f64) -> f64 {
         let signed = if LOAD != 0 {
-            let magnitude = self.magnitude::<LOAD>(x);
             self.k_aero_over_m * magnitude.copysign(x)
         } else {
             self.k_aero_over_m * x
@@ -322,7 +330,7 @@ impl FullCoefficients {
 
     /// `|x|^alpha`, computed only in the versions that take `alpha != 1` ([`load::POW`]).
     #[inline(always)]
-    fn magnitude<const LOAD: u8>(&self, x: f64) -> f64 {
+    pub(crate) fn magnitude<const LOAD: u8>(&self, x: f64) -> f64 {
         if LOAD & load::POW == 0 {
             return x.abs();
         }

@@ -242,11 +242,11 @@ impl<const L: usize> FullLanes<L> {
             let due = n_end >= self.faults.next_transition;
             let r0 = self.lawson_points(false);
             let mut redo = match self.load {
-                0 => self.lawson_pass::<true, 0>(x_c, &r0),
-                load::GENERAL => self.lawson_pass::<true, { load::GENERAL }>(x_c, &r0),
-                F_POW => self.lawson_pass::<true, F_POW>(x_c, &r0),
-                F_TANH => self.lawson_pass::<true, F_TANH>(x_c, &r0),
-                _ => self.lawson_pass::<true, { load::ALL }>(x_c, &r0),
+                0 => self.lawson_pass::<true, 0, false>(x_c, &r0),
+                load::GENERAL => self.lawson_pass::<true, { load::GENERAL }, false>(x_c, &r0),
+                F_POW => self.lawson_pass::<true, F_POW, true>(x_c, &r0),
+                F_TANH => self.lawson_pass::<true, F_TANH, false>(x_c, &r0),
+                _ => self.lawson_pass::<true, { load::ALL }, true>(x_c, &r0),
             };
             if any_ring {
                 redo = self.lawson_restore(true);
@@ -267,11 +267,11 @@ impl<const L: usize> FullLanes<L> {
                 let due = n_end >= self.faults.next_transition;
                 let r0 = self.lawson_points(true);
                 let mut redo = match self.load {
-                    0 => self.lawson_pass::<false, 0>(x_c, &r0),
-                    load::GENERAL => self.lawson_pass::<false, { load::GENERAL }>(x_c, &r0),
-                    F_POW => self.lawson_pass::<false, F_POW>(x_c, &r0),
-                    F_TANH => self.lawson_pass::<false, F_TANH>(x_c, &r0),
-                    _ => self.lawson_pass::<false, { load::ALL }>(x_c, &r0),
+                    0 => self.lawson_pass::<false, 0, false>(x_c, &r0),
+                    load::GENERAL => self.lawson_pass::<false, { load::GENERAL }, false>(x_c, &r0),
+                    F_POW => self.lawson_pass::<false, F_POW, true>(x_c, &r0),
+                    F_TANH => self.lawson_pass::<false, F_TANH, false>(x_c, &r0),
+                    _ => self.lawson_pass::<false, { load::ALL }, true>(x_c, &r0),
                 };
                 if !all_ring {
                     redo = self.lawson_restore(false);
@@ -409,9 +409,13 @@ impl<const L: usize> FullLanes<L> {
     /// (`QUIET`) the midpoint step of `T_s`, otherwise the RK4 step of `h`; some lane's step is
     /// to be done again. The lanes the pass is not for are put back by
     /// [`Self::lawson_restore`]. One loop for all lanes and one scheme per pass: a choice of
-    /// step length or scheme per lane inside the loop kept it from vectorising.
+    /// step length or scheme per lane inside the loop kept it from vectorising. With `NEAR`
+    /// (loads with `alpha != 1`) the stages take `|x|^alpha` linearised about the step's start
+    /// (`lawson.rs`, `Near`), and a lane whose stages went beyond its span has its step done
+    /// again with the exact one ([`Self::lawson_exact`]): which way a lane goes depends on it
+    /// alone.
     #[inline(always)]
-    fn lawson_pass<const QUIET: bool, const LOAD: u8>(
+    fn lawson_pass<const QUIET: bool, const LOAD: u8, const NEAR: bool>(
         &mut self,
         x_cs: &[f64; L],
         r0: &[f64; L],
@@ -427,10 +431,12 @@ impl<const L: usize> FullLanes<L> {
         // alias the lanes' state for all the compiler knows, and the loop would not vectorise;
         // for the same reason the decays are copies, not references into `law`.
         let mut redo = [false; L];
+        let mut far = [0; L];
         let fine_only = law.fine_only;
         let stuck = self.faults.stuck;
         let cur: &[[f64; L]; STRIDE] = &law.cur;
         let mut any = false;
+        let mut any_far = 0;
         for i in 0..L {
             let co = self.coef.get(i);
             let z = [self.x[i], self.v[i], self.p[i], self.w[i]];
@@ -446,10 +452,20 @@ impl<const L: usize> FullLanes<L> {
             let decays = (decay_half[i], decay_full[i]);
             let t = |f: usize| cur[f][i];
             let (x_r, constant) = (self.x_r[i], self.constant[i]);
-            let (z1, flip) = if QUIET {
-                lawson::midpoint::<LOAD>(t, &co, z, r0[i], x_r, x_c, decays, constant, (h, half))
+            let (z1, flip, beyond) = if QUIET {
+                lawson::midpoint::<LOAD, NEAR>(
+                    t,
+                    &co,
+                    z,
+                    r0[i],
+                    x_r,
+                    x_c,
+                    decays,
+                    constant,
+                    (h, half),
+                )
             } else {
-                lawson::step::<LOAD>(
+                lawson::step::<LOAD, NEAR>(
                     t,
                     &co,
                     z,
@@ -464,8 +480,14 @@ impl<const L: usize> FullLanes<L> {
             // A locked lane's `L` keeps `v` at zero; the sign test needs no exception.
             redo[i] = flip | fine_only[i];
             any |= redo[i];
+            far[i] = u64::from(beyond).wrapping_neg();
+            any_far |= far[i];
             [self.x[i], self.v[i], self.p[i], self.w[i]] = z1;
             self.x_r[i] = (self.x_r[i] - x_c).mul_add(decays.1, x_c);
+        }
+        if NEAR && any_far != 0 {
+            self.lawson_exact::<QUIET, LOAD>(x_cs, r0, &far, &mut redo);
+            any = redo.iter().any(|&r| r);
         }
         // A rod the load held at rest and no longer holds is freed inside the step: tested
         // after the loop, and only when some lane is stuck (the stick bound of a general load
@@ -479,8 +501,72 @@ impl<const L: usize> FullLanes<L> {
                 any |= freed;
             }
         }
-        law.redo = redo;
+        self.lawson.as_mut().expect("Lawson lanes").redo = redo;
         any
+    }
+
+    /// The pass's step again from each lane's start with the exact `|x|^alpha` at every stage,
+    /// kept in the lanes `far` marks (all ones) and dropped in the others; their `redo` set
+    /// anew. A loop of its own after the pass's, so
+    /// that both vectorise; only in a pass where some lane's rod came within 16 times a
+    /// stage's travel of zero.
+    #[inline(always)]
+    fn lawson_exact<const QUIET: bool, const LOAD: u8>(
+        &mut self,
+        x_cs: &[f64; L],
+        r0: &[f64; L],
+        far: &[u64; L],
+        redo: &mut [bool; L],
+    ) {
+        let law = self.lawson.as_ref().expect("Lawson lanes");
+        let (decay_half, decay_full, h) = if QUIET {
+            (law.big_half, law.big_full, self.t_s)
+        } else {
+            (self.decay_half, self.decay_full, self.h)
+        };
+        let (half, sixth) = (0.5 * h, h / 6.0);
+        let fine_only = law.fine_only;
+        let cur: &[[f64; L]; STRIDE] = &law.cur;
+        let s = &self.start;
+        for i in 0..L {
+            let co = self.coef.get(i);
+            let z = [s.x[i], s.v[i], s.p[i], s.w[i]];
+            let decays = (decay_half[i], decay_full[i]);
+            let t = |f: usize| cur[f][i];
+            let (x_r, x_c, constant) = (s.x_r[i], x_cs[i], self.constant[i]);
+            let (z1, flip, _) = if QUIET {
+                lawson::midpoint::<LOAD, false>(
+                    t,
+                    &co,
+                    z,
+                    r0[i],
+                    x_r,
+                    x_c,
+                    decays,
+                    constant,
+                    (h, half),
+                )
+            } else {
+                lawson::step::<LOAD, false>(
+                    t,
+                    &co,
+                    z,
+                    r0[i],
+                    x_r,
+                    x_c,
+                    decays,
+                    constant,
+                    (h, half, sixth),
+                )
+            };
+            let m = far[i];
+            self.x[i] = pick(m, z1[0], self.x[i]);
+            self.v[i] = pick(m, z1[1], self.v[i]);
+            self.p[i] = pick(m, z1[2], self.p[i]);
+            self.w[i] = pick(m, z1[3], self.w[i]);
+            let again = flip | fine_only[i];
+            redo[i] = if m != 0 { again } else { redo[i] };
+        }
     }
 
     /// After a pass that was not theirs, the lanes that `ringing` (or, if not, the quiet ones)

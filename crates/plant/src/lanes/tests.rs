@@ -332,6 +332,40 @@ fn lawson_meets_the_tolerances() {
     assert!(one_step_misses, "1 step per sample is not enough");
 }
 
+/// Loads with `alpha != 1` under Lawson RK4 take `|x|^alpha` linearised about each step's
+/// start (`lawson.rs`, `Near`). The bench-like reference runs with a curved eq. 19 load of
+/// 300 N/m (`alpha` 0.9 and 1.1 in turn: up to 86 N at the stroke's end, which the Lawson
+/// steps still take, 60 to 100 times the shipped campaigns' loads) are within the tolerances
+/// against RK4 at 128 substeps with its position compensated, with a margin of 2.
+#[test]
+fn lawson_with_a_curved_load_meets_the_tolerances() {
+    use crate::reference_runs::{compensated_trajectory, errors, lawson_trajectory};
+    let samples = 40_000;
+    let mut worst = (0.0f64, 0.0f64);
+    for (i, named) in bench_like_runs().into_iter().enumerate() {
+        let load = AeroLoad {
+            k_aero: 300.0,
+            alpha: if i % 2 == 0 { 0.9 } else { 1.1 },
+            ..named.run.plant.load
+        };
+        let run = LaneRun {
+            plant: FullPlant::new(named.run.plant.params, load),
+            ..named.run
+        };
+        assert!(run.plant.fits_lawson(T_S), "{}", named.name);
+        let fine = compensated_trajectory(&run, T_S, 128, samples).expect("stable");
+        let e = errors(
+            &lawson_trajectory(&run, T_S, 2, samples).expect("stable"),
+            &fine,
+        );
+        eprintln!("{} (alpha {}): {e:?}", named.name, load.alpha);
+        worst = (worst.0.max(e.dx), worst.1.max(e.dp));
+    }
+    eprintln!("worst: {worst:?}");
+    let (dx, dp) = worst;
+    assert!(dx < 1e-8 / 2.0 && dp < 1e-4 / 2.0, "worst {worst:?}");
+}
+
 /// An eq. 19 hinge load with `alpha = 1` (the reference run `hinge_release`: 33 257 N/m,
 /// rest under the load and releases from it, a jam) under Lawson RK4 with the load's tangent
 /// for the sign of `v` in the linear part (`FullPlant::lawson_tangent`): within the
