@@ -336,7 +336,13 @@ fn lawson_meets_the_tolerances() {
 /// start (`lawson.rs`, `Near`). The bench-like reference runs with a curved eq. 19 load of
 /// 300 N/m (`alpha` 0.9 and 1.1 in turn: up to 86 N at the stroke's end, which the Lawson
 /// steps still take, 60 to 100 times the shipped campaigns' loads) are within the tolerances
-/// against RK4 at 128 substeps with its position compensated, with a margin of 2.
+/// against RK4 at 128 substeps with its position compensated, with a margin of 2 (measured:
+/// 1.09e-9 m, 4.6e-5 of the peak pressure). The same without the exact redo of far stages
+/// (tried): those runs never start a step close enough to zero for the linearisation's slope,
+/// `alpha |x_0|^(alpha - 1)`, to matter. The redo is for those that do: one step from 1e-9 m
+/// linearised is off the exact one by 1.0e-9 m and 1.9e-6 m/s at this load, from 1e-12 m by
+/// 2.5e-9 m (`near_steps_agree_with_the_exact_ones_within_the_span_and_say_far_beyond`, with
+/// a print).
 #[test]
 fn lawson_with_a_curved_load_meets_the_tolerances() {
     use crate::reference_runs::{compensated_trajectory, errors, lawson_trajectory};
