@@ -20,6 +20,10 @@
 //! - `load_0`, the aero load at the step's start, is frozen into `b`: a constant part left in
 //!   the remainder would bias the rest state and let `v` chatter about 0.
 //! - A jammed rod has a fixed `c`: its `L` is built at the lock's own `c` (one point).
+//! - With `alpha != 1`, `|x|^alpha` is computed once per step, at its start; the stages take
+//!   it linearised about there ([`Near`]), an error of the order the steps already make in the
+//!   load's part, and a step whose stages leave `1/16` of `|x_0|` is done again with the exact
+//!   one at every stage (a `pow` is some 70 operations: it was half the plant's cost).
 //!
 //! **Steps.** One step of `T_s` is accurate except while the fast pair rings (its 4-6 rad
 //! per sample are then more than the step's quadrature of the remainder resolves: up to 3.1
@@ -662,12 +666,14 @@ pub(crate) const NEAR_SPAN: f64 = 1.0 / 16.0;
 /// `|alpha (alpha - 1)| / 2 |xi|^(alpha - 2) d^2` for a stage at `d` from `x_0`, at most
 /// `|alpha (alpha - 1)| / 2 (15/16)^(alpha - 2) / 256` of `m_0` at the span's edge and
 /// `1e-7` of it for a rod at 0.1 m moving 0.3 m/s over a midpoint step of 1 ms. That is an
-/// error of order `h^2` in a stage, which keeps the steps' order in the load's part (the
-/// midpoint rule's own error in the load's part is of that order with the same curvature)
-/// and, with the loads the Lawson steps take (up to [`crate::LAWSON_REMAINDER_FORCE`] at the
-/// stroke's end), is far below the tolerances: `docs/accuracy.md` has the campaigns' runs
-/// against the converged reference with and without it. With `alpha = 1` the magnitude is
-/// `|x|` exactly, as without.
+/// error of order `h^2` in a stage: the midpoint step keeps its order 2 (its own error in the
+/// load's part is of that order, with the same curvature); the ringing RK4 steps drop to
+/// order 2 in the load's part only, whose curvature term is some 1e-7 of a load that is at
+/// most [`crate::LAWSON_REMAINDER_FORCE`] at the stroke's end. Measured against the converged
+/// reference (`docs/accuracy.md`, "One `pow` per Lawson step"): `robustness.toml`'s worst
+/// errors over 100 runs are the same to three digits, and a curved load of 200-300 N/m moves
+/// the worst position error by 2 %. With `alpha = 1` the magnitude is `|x|` exactly, as
+/// without.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Near {
     x0: f64,
