@@ -23,7 +23,7 @@
 //! - With `alpha != 1`, `|x|^alpha` is computed once per step, at its start; the stages take
 //!   it linearised about there ([`Near`]), an error of the order the steps already make in the
 //!   load's part, and a step whose stages leave `1/16` of `|x_0|` is done again with the exact
-//!   one at every stage (a `pow` is some 70 operations: it was half the plant's cost).
+//!   one at every stage (a `pow` is some 70 operations, more than the rest of a stage).
 //!
 //! **Steps.** One step of `T_s` is accurate except while the fast pair rings (its 4-6 rad
 //! per sample are then more than the step's quadrature of the remainder resolves: up to 3.1
@@ -659,8 +659,8 @@ pub(crate) const NEAR_SPAN: f64 = 1.0 / 16.0;
 /// |x_0|)` with `m_0 = |x_0|^alpha` from the one `pow` at the start, where a stage's `x` is
 /// within [`NEAR_SPAN`] `|x_0|` of `x_0` (so on its side of zero); a stage beyond is `far`,
 /// and the lanes do the step again with the exact `|x|^alpha` at every stage. One `pow` per
-/// step instead of two (the midpoint step) or four (RK4): `pow` was half the plant's cost
-/// under `alpha != 1`.
+/// step instead of two (the midpoint step) or four (RK4); the linearisation is a few
+/// operations of the ~70 of a `pow`.
 ///
 /// Why it is accurate: the linearisation's error is the load's curvature term,
 /// `|alpha (alpha - 1)| / 2 |xi|^(alpha - 2) d^2` for a stage at `d` from `x_0`, at most

@@ -507,9 +507,9 @@ impl<const L: usize> FullLanes<L> {
 
     /// The pass's step again from each lane's start with the exact `|x|^alpha` at every stage,
     /// kept in the lanes `far` marks (all ones) and dropped in the others; their `redo` set
-    /// anew. A loop of its own after the pass's, so
-    /// that both vectorise; only in a pass where some lane's rod came within 16 times a
-    /// stage's travel of zero.
+    /// anew. A loop of its own after the pass's, so that both vectorise; only in a pass where
+    /// some lane's rod came within 16 times a stage's travel of zero (3.9 % of the passes of
+    /// `robustness.toml`'s 32 lanes, `benches/README.md`).
     #[inline(always)]
     fn lawson_exact<const QUIET: bool, const LOAD: u8>(
         &mut self,
