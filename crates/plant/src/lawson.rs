@@ -412,16 +412,17 @@ struct Start {
 
 /// [`Start`] of a step from `z`, for [`step`] and [`midpoint`] alike.
 #[inline(always)]
-fn start<const LOAD: u8, const NEAR: bool>(
+#[allow(clippy::too_many_arguments)]
+fn start<const LOAD: u8>(
     t: &impl Fn(usize) -> f64,
     co: &FullCoefficients,
     z: [f64; 4],
+    near: Near,
     x_r0: f64,
     x_c: f64,
     (decay_half, decay_full): (f64, f64),
     constant: f64,
 ) -> Start {
-    let near = Near::new::<LOAD, NEAR>(co, z[0]);
     let load0 = residual_with::<LOAD>(co, t(F_KX), near.m0, z[0], z[1]);
     let cst = constant - load0;
     let dd = x_r0 - x_c;
@@ -483,7 +484,8 @@ fn half_stage<const LOAD: u8, const NEAR: bool>(
 }
 
 /// One Lawson RK4 step of length `h` of one run from `z`, reading its table point through
-/// `t(field)` (module docs): `r0` the [`capacity_reciprocal`] at the start, the reference
+/// `t(field)` (module docs): `near` the start's [`Near`] (made with this `NEAR`; its
+/// `|x|^alpha` the exact one), `r0` the [`capacity_reciprocal`] at the start, the reference
 /// `x_r0` there, the command `x_c`, the prefilter's decays over `h/2` and `h`, and the
 /// constant term of `v'` (`-(F_0 + F_x)/M`, zero while locked), and the step `h` with
 /// `h/2` and `h/6` (given, not computed: a division per lane in the lanes' loop keeps the
@@ -498,7 +500,7 @@ fn half_stage<const LOAD: u8, const NEAR: bool>(
 pub(crate) fn step<const LOAD: u8, const NEAR: bool>(
     t: impl Fn(usize) -> f64,
     co: &FullCoefficients,
-    z: [f64; 4],
+    (z, near): ([f64; 4], Near),
     r0: f64,
     x_r0: f64,
     x_c: f64,
@@ -513,7 +515,7 @@ pub(crate) fn step<const LOAD: u8, const NEAR: bool>(
         y0,
         zph,
         zp1,
-    } = start::<LOAD, NEAR>(&t, co, z, x_r0, x_c, decays, constant);
+    } = start::<LOAD>(&t, co, z, near, x_r0, x_c, decays, constant);
     let k_x = t(F_KX);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
@@ -565,7 +567,7 @@ pub(crate) fn step<const LOAD: u8, const NEAR: bool>(
 pub(crate) fn midpoint<const LOAD: u8, const NEAR: bool>(
     t: impl Fn(usize) -> f64,
     co: &FullCoefficients,
-    z: [f64; 4],
+    (z, near): ([f64; 4], Near),
     r0: f64,
     x_r0: f64,
     x_c: f64,
@@ -580,7 +582,7 @@ pub(crate) fn midpoint<const LOAD: u8, const NEAR: bool>(
         y0,
         zph,
         zp1,
-    } = start::<LOAD, NEAR>(&t, co, z, x_r0, x_c, decays, constant);
+    } = start::<LOAD>(&t, co, z, near, x_r0, x_c, decays, constant);
     let eh = |r: usize, col: usize| t(F_EH + 4 * col + r);
     let e = |r: usize, col: usize| t(F_E + 4 * col + r);
     let HalfStage { y2, k2, far, .. } =
@@ -684,8 +686,11 @@ pub(crate) struct Near {
 
 impl Near {
     /// About `x0`, with the exact `|x0|^alpha` (its one `pow`); the slope only with `NEAR`.
+    /// The steps take it from their caller: the lanes compute it for every lane in a loop of
+    /// its own before the step's ([`Near::parts`]), where the `pow` does not lengthen the
+    /// step's loop (its temporaries spilled there).
     #[inline(always)]
-    fn new<const LOAD: u8, const NEAR: bool>(co: &FullCoefficients, x0: f64) -> Self {
+    pub(crate) fn new<const LOAD: u8, const NEAR: bool>(co: &FullCoefficients, x0: f64) -> Self {
         let m0 = co.magnitude::<LOAD>(x0);
         let ax0 = x0.abs();
         let slope = if NEAR {
@@ -696,6 +701,23 @@ impl Near {
             0.0
         };
         Self { x0, ax0, m0, slope }
+    }
+
+    /// `|x0|^alpha` and the slope, to keep per lane.
+    #[inline(always)]
+    pub(crate) fn parts(&self) -> (f64, f64) {
+        (self.m0, self.slope)
+    }
+
+    /// The `Near` of `x0` from its [`Near::parts`].
+    #[inline(always)]
+    pub(crate) fn from_parts(x0: f64, (m0, slope): (f64, f64)) -> Self {
+        Self {
+            x0,
+            ax0: x0.abs(),
+            m0,
+            slope,
+        }
     }
 
     /// `|x|^alpha` linearised about the start, and whether `x` is beyond the span (never
@@ -861,7 +883,7 @@ mod tests {
         let (rk4, _, _) = step::<0, false>(
             t,
             &co,
-            z0,
+            (z0, Near::new::<0, false>(&co, z0[0])),
             r0,
             x_r0,
             x_c,
@@ -869,8 +891,18 @@ mod tests {
             constant,
             (h, 0.5 * h, h / 6.0),
         );
-        let (mid, _, _) =
-            midpoint::<0, false>(t, &co, z0, r0, x_r0, x_c, decays, constant, (h, 0.5 * h));
+        let near = Near::new::<0, false>(&co, z0[0]);
+        let (mid, _, _) = midpoint::<0, false>(
+            t,
+            &co,
+            (z0, near),
+            r0,
+            x_r0,
+            x_c,
+            decays,
+            constant,
+            (h, 0.5 * h),
+        );
         for (name, got) in [("Lawson RK4", rk4), ("Lawson midpoint", mid)] {
             for r in 0..4 {
                 assert!(
@@ -1039,14 +1071,16 @@ mod tests {
             let all = (h, 0.5 * h, h / 6.0);
             let mid = (h, 0.5 * h);
             const ALL: u8 = load::ALL;
+            let near = (z0, Near::new::<ALL, true>(&co, x0));
+            let exact = (z0, Near::new::<ALL, false>(&co, x0));
             [
                 (
-                    step::<ALL, true>(t, &co, z0, r0, x_r0, x_c, decays, constant, all),
-                    step::<ALL, false>(t, &co, z0, r0, x_r0, x_c, decays, constant, all),
+                    step::<ALL, true>(t, &co, near, r0, x_r0, x_c, decays, constant, all),
+                    step::<ALL, false>(t, &co, exact, r0, x_r0, x_c, decays, constant, all),
                 ),
                 (
-                    midpoint::<ALL, true>(t, &co, z0, r0, x_r0, x_c, decays, constant, mid),
-                    midpoint::<ALL, false>(t, &co, z0, r0, x_r0, x_c, decays, constant, mid),
+                    midpoint::<ALL, true>(t, &co, near, r0, x_r0, x_c, decays, constant, mid),
+                    midpoint::<ALL, false>(t, &co, exact, r0, x_r0, x_c, decays, constant, mid),
                 ),
             ]
         };

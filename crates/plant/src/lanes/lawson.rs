@@ -39,7 +39,7 @@ use super::{F_POW, F_TANH, FullLanes};
 use crate::events::Substep;
 use crate::fault::Effect;
 use crate::lawson::{
-    self, F_B, F_BH, F_E, F_EH, FINE_STEPS, STRIDE, TABLE_POINTS, Table, capacity_reciprocal,
+    self, F_B, F_BH, F_E, F_EH, FINE_STEPS, Near, STRIDE, TABLE_POINTS, Table, capacity_reciprocal,
     inv_capacity, nearest,
 };
 use crate::model::load;
@@ -60,6 +60,22 @@ pub(crate) const RING_SAMPLES: u64 = 50;
 #[inline(always)]
 fn pick(m: u64, a: f64, b: f64) -> f64 {
     f64::from_bits(a.to_bits() & m | b.to_bits() & !m)
+}
+
+/// Lane `i`'s [`Near`] at `x0` from [`FullLanes::near_parts`], or made here where the load has
+/// no `pow`.
+#[inline(always)]
+fn near_of<const LOAD: u8, const NEAR: bool, const L: usize>(
+    co: &crate::FullCoefficients,
+    x0: f64,
+    parts: &[[f64; L]; 2],
+    i: usize,
+) -> Near {
+    if LOAD & load::POW != 0 {
+        Near::from_parts(x0, (parts[0][i], parts[1][i]))
+    } else {
+        Near::new::<LOAD, NEAR>(co, x0)
+    }
 }
 
 /// Which of a lane's tables its effect uses.
@@ -420,6 +436,7 @@ impl<const L: usize> FullLanes<L> {
         x_cs: &[f64; L],
         r0: &[f64; L],
     ) -> bool {
+        let parts = self.near_parts::<LOAD, NEAR>(&self.x);
         let law = self.lawson.as_mut().expect("Lawson lanes");
         let (decay_half, decay_full, h) = if QUIET {
             (law.big_half, law.big_full, self.t_s)
@@ -452,11 +469,12 @@ impl<const L: usize> FullLanes<L> {
             let decays = (decay_half[i], decay_full[i]);
             let t = |f: usize| cur[f][i];
             let (x_r, constant) = (self.x_r[i], self.constant[i]);
+            let near = near_of::<LOAD, NEAR, L>(&co, z[0], &parts, i);
             let (z1, flip, beyond) = if QUIET {
                 lawson::midpoint::<LOAD, NEAR>(
                     t,
                     &co,
-                    z,
+                    (z, near),
                     r0[i],
                     x_r,
                     x_c,
@@ -468,7 +486,7 @@ impl<const L: usize> FullLanes<L> {
                 lawson::step::<LOAD, NEAR>(
                     t,
                     &co,
-                    z,
+                    (z, near),
                     r0[i],
                     x_r,
                     x_c,
@@ -505,6 +523,22 @@ impl<const L: usize> FullLanes<L> {
         any
     }
 
+    /// Each lane's [`Near`] parts at `x` (its `|x|^alpha`, and with `NEAR` the slope) where the
+    /// load has `alpha != 1`: a loop of its own before the step's, so that the `pow` does not
+    /// lengthen that loop (inside it, its temporaries spilled: 381 instructions an iteration
+    /// against 225 with `alpha = 1`). Nothing otherwise ([`near_of`]).
+    #[inline(always)]
+    fn near_parts<const LOAD: u8, const NEAR: bool>(&self, x: &[f64; L]) -> [[f64; L]; 2] {
+        let mut parts = [[0.0; L]; 2];
+        if LOAD & load::POW != 0 {
+            for i in 0..L {
+                let co = self.coef.get(i);
+                (parts[0][i], parts[1][i]) = Near::new::<LOAD, NEAR>(&co, x[i]).parts();
+            }
+        }
+        parts
+    }
+
     /// The pass's step again from each lane's start with the exact `|x|^alpha` at every stage,
     /// kept in the lanes `far` marks (all ones) and dropped in the others; their `redo` set
     /// anew. A loop of its own after the pass's, so that both vectorise; only in a pass where
@@ -528,9 +562,11 @@ impl<const L: usize> FullLanes<L> {
         let fine_only = law.fine_only;
         let cur: &[[f64; L]; STRIDE] = &law.cur;
         let s = &self.start;
+        let parts = self.near_parts::<LOAD, false>(&s.x);
         for i in 0..L {
             let co = self.coef.get(i);
             let z = [s.x[i], s.v[i], s.p[i], s.w[i]];
+            let near = near_of::<LOAD, false, L>(&co, z[0], &parts, i);
             let decays = (decay_half[i], decay_full[i]);
             let t = |f: usize| cur[f][i];
             let (x_r, x_c, constant) = (s.x_r[i], x_cs[i], self.constant[i]);
@@ -538,7 +574,7 @@ impl<const L: usize> FullLanes<L> {
                 lawson::midpoint::<LOAD, false>(
                     t,
                     &co,
-                    z,
+                    (z, near),
                     r0[i],
                     x_r,
                     x_c,
@@ -550,7 +586,7 @@ impl<const L: usize> FullLanes<L> {
                 lawson::step::<LOAD, false>(
                     t,
                     &co,
-                    z,
+                    (z, near),
                     r0[i],
                     x_r,
                     x_c,
