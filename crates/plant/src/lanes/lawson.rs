@@ -78,6 +78,39 @@ fn near_of<const LOAD: u8, const NEAR: bool, const L: usize>(
     }
 }
 
+/// A quiet pass's (`QUIET`) midpoint step of `T_s` or a ringing pass's RK4 step of `h`, with
+/// the step lengths `(h, h/2, h/6)` of [`FullLanes::pass_steps`]. A function, not a closure:
+/// a closure is compiled without the kernel's instruction set (`lawson.rs`, `remainder`).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn lawson_step<const QUIET: bool, const LOAD: u8, const NEAR: bool>(
+    t: impl Fn(usize) -> f64,
+    co: &crate::FullCoefficients,
+    start: ([f64; 4], Near),
+    r0: f64,
+    x_r: f64,
+    x_c: f64,
+    decays: (f64, f64),
+    constant: f64,
+    (h, half, sixth): (f64, f64, f64),
+) -> ([f64; 4], bool, bool) {
+    if QUIET {
+        lawson::midpoint::<LOAD, NEAR>(t, co, start, r0, x_r, x_c, decays, constant, (h, half))
+    } else {
+        lawson::step::<LOAD, NEAR>(
+            t,
+            co,
+            start,
+            r0,
+            x_r,
+            x_c,
+            decays,
+            constant,
+            (h, half, sixth),
+        )
+    }
+}
+
 /// Which of a lane's tables its effect uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Which {
@@ -437,13 +470,8 @@ impl<const L: usize> FullLanes<L> {
         r0: &[f64; L],
     ) -> bool {
         let parts = self.near_parts::<LOAD, NEAR>(&self.x);
+        let (decay_half, decay_full, lengths) = self.pass_steps::<QUIET>();
         let law = self.lawson.as_mut().expect("Lawson lanes");
-        let (decay_half, decay_full, h) = if QUIET {
-            (law.big_half, law.big_full, self.t_s)
-        } else {
-            (self.decay_half, self.decay_full, self.h)
-        };
-        let (half, sixth) = (0.5 * h, h / 6.0);
         // Written here and copied out after the loop: a store through `law` inside it could
         // alias the lanes' state for all the compiler knows, and the loop would not vectorise;
         // for the same reason the decays are copies, not references into `law`.
@@ -470,31 +498,17 @@ impl<const L: usize> FullLanes<L> {
             let t = |f: usize| cur[f][i];
             let (x_r, constant) = (self.x_r[i], self.constant[i]);
             let near = near_of::<LOAD, NEAR, L>(&co, z[0], &parts, i);
-            let (z1, flip, beyond) = if QUIET {
-                lawson::midpoint::<LOAD, NEAR>(
-                    t,
-                    &co,
-                    (z, near),
-                    r0[i],
-                    x_r,
-                    x_c,
-                    decays,
-                    constant,
-                    (h, half),
-                )
-            } else {
-                lawson::step::<LOAD, NEAR>(
-                    t,
-                    &co,
-                    (z, near),
-                    r0[i],
-                    x_r,
-                    x_c,
-                    decays,
-                    constant,
-                    (h, half, sixth),
-                )
-            };
+            let (z1, flip, beyond) = lawson_step::<QUIET, LOAD, NEAR>(
+                t,
+                &co,
+                (z, near),
+                r0[i],
+                x_r,
+                x_c,
+                decays,
+                constant,
+                lengths,
+            );
             // A locked lane's `L` keeps `v` at zero; the sign test needs no exception.
             redo[i] = flip | fine_only[i];
             any |= redo[i];
@@ -521,6 +535,19 @@ impl<const L: usize> FullLanes<L> {
         }
         self.lawson.as_mut().expect("Lawson lanes").redo = redo;
         any
+    }
+
+    /// A pass's prefilter decays over half its step and a whole one, and its step lengths
+    /// `(h, h/2, h/6)`: a quiet pass's (`QUIET`) step is `T_s`, a ringing one's `h`.
+    #[inline(always)]
+    fn pass_steps<const QUIET: bool>(&self) -> ([f64; L], [f64; L], (f64, f64, f64)) {
+        let law = self.lawson.as_ref().expect("Lawson lanes");
+        let (decay_half, decay_full, h) = if QUIET {
+            (law.big_half, law.big_full, self.t_s)
+        } else {
+            (self.decay_half, self.decay_full, self.h)
+        };
+        (decay_half, decay_full, (h, 0.5 * h, h / 6.0))
     }
 
     /// Each lane's [`Near`] parts at `x` (its `|x|^alpha`, and with `NEAR` the slope) where the
@@ -552,13 +579,8 @@ impl<const L: usize> FullLanes<L> {
         far: &[u64; L],
         redo: &mut [bool; L],
     ) {
+        let (decay_half, decay_full, lengths) = self.pass_steps::<QUIET>();
         let law = self.lawson.as_ref().expect("Lawson lanes");
-        let (decay_half, decay_full, h) = if QUIET {
-            (law.big_half, law.big_full, self.t_s)
-        } else {
-            (self.decay_half, self.decay_full, self.h)
-        };
-        let (half, sixth) = (0.5 * h, h / 6.0);
         let fine_only = law.fine_only;
         let cur: &[[f64; L]; STRIDE] = &law.cur;
         let s = &self.start;
@@ -570,31 +592,17 @@ impl<const L: usize> FullLanes<L> {
             let decays = (decay_half[i], decay_full[i]);
             let t = |f: usize| cur[f][i];
             let (x_r, x_c, constant) = (s.x_r[i], x_cs[i], self.constant[i]);
-            let (z1, flip, _) = if QUIET {
-                lawson::midpoint::<LOAD, false>(
-                    t,
-                    &co,
-                    (z, near),
-                    r0[i],
-                    x_r,
-                    x_c,
-                    decays,
-                    constant,
-                    (h, half),
-                )
-            } else {
-                lawson::step::<LOAD, false>(
-                    t,
-                    &co,
-                    (z, near),
-                    r0[i],
-                    x_r,
-                    x_c,
-                    decays,
-                    constant,
-                    (h, half, sixth),
-                )
-            };
+            let (z1, flip, _) = lawson_step::<QUIET, LOAD, false>(
+                t,
+                &co,
+                (z, near),
+                r0[i],
+                x_r,
+                x_c,
+                decays,
+                constant,
+                lengths,
+            );
             let m = far[i];
             self.x[i] = pick(m, z1[0], self.x[i]);
             self.v[i] = pick(m, z1[1], self.v[i]);
