@@ -128,6 +128,29 @@ fn scoring(c: &mut Criterion) {
             });
         });
     }
+    // The noisy feed on `tune.toml`'s grid to 64 scorers in turn, a sample each, as the
+    // lanes once fed their scorers (32 lanes, two detectors): against one scorer fed alone,
+    // what a sample costs when the scorers' states and branches are not their own
+    // (`benches/README.md`, "Scorers in a stretch").
+    if let Some((name, grid)) = grids().into_iter().nth(1) {
+        let (_, scored) = &feeds[1];
+        let grid = black_box(grid);
+        let mut scorers: Vec<Scorer> = (0..64).map(|_| Scorer::new(&grid, s.t_s)).collect();
+        let mut next: Vec<usize> = (0..64).map(|j| j * 997 % scored.len()).collect();
+        let mut j = 0;
+        group.bench_function(format!("{name}_noisy_in_turns_of_64"), |b| {
+            b.iter(|| {
+                j = (j + 1) % 64;
+                if next[j] == scored.len() {
+                    black_box(scorers[j].scores());
+                    (scorers[j], next[j]) = (Scorer::new(&grid, s.t_s), 0);
+                }
+                let (t, f_hat, bound, region) = scored[next[j]];
+                next[j] += 1;
+                scorers[j].update(t, f_hat, bound, region);
+            });
+        });
+    }
     group.finish();
 }
 

@@ -532,6 +532,15 @@ impl Scorer {
         }
         let k = self.fed;
         self.fed += 1;
+        self.feed(k, t, f_hat, bound, region);
+    }
+
+    /// Take in the sample numbered `k` at `t`: all of [`Scorer::update`] but the peak ratio
+    /// and the engagement, which the lanes (module `lanes::scores`) keep themselves; for a
+    /// sample the lanes would have tested themselves, the same outcome as their test and
+    /// [`Scorer::tally`]: counted where settled, passed over at rest, tallied otherwise.
+    #[inline]
+    pub(crate) fn feed(&mut self, k: u64, t: f64, f_hat: f64, bound: f64, region: Region) {
         if let Some(settled) = self.settled
             && settled.kind == region.kind()
             && settled.holds(f_hat, bound)

@@ -20,7 +20,18 @@
 //!   the band between them (a sample within it is then only counted), the lowest threshold
 //!   elsewhere (a sample within it then changes nothing in a resting scorer);
 //! - the healthy samples and the samples a settled scorer only counts are counted as runs
-//!   ([`Runs`]), which change only where a lane's bit flips.
+//!   ([`Runs`]), which change only where a lane's bit flips;
+//! - a lane that fails the test is not handed to its scorer there and then: from that sample
+//!   on, its estimates are kept (with every lane's bound and time, as rows of at most
+//!   [`DEFER`] samples) and its scorer takes them in one after another, through
+//!   [`Scorer::feed`] (which counts, passes over or tallies each as the test here and
+//!   [`Scorer::tally`] would), when the rows are full, before a region changes or a lane
+//!   stops, and before the outcomes are read. Where the estimates wander across a fine grid a
+//!   lane fails the test at sample after sample; handed over one sample at a time, lane
+//!   after lane, the 64 scorers' states (a histogram and a difference array per `n_c`, 11 KiB
+//!   a scorer on `tune.toml`'s grid) and branches crowded one another out, and a tally cost
+//!   half as much again as with the scorer's state and branches its own. What each scorer is
+//!   fed, and in what order, is unchanged, so the results are.
 //!
 //! `docs/engine.md` has what these cost and saved.
 
@@ -116,6 +127,12 @@ struct Bank {
     /// every lane tests each estimate once for both.
     gamma: [f64; BATCH],
     gamma_hi: [f64; BATCH],
+    /// Bit `i`: lane `i`'s samples from row `first[i]` of the rows kept ([`Rows`]) on are
+    /// for its scorer to take in at the next [`ScoreLanes::flush`], not tested here.
+    deferred: u32,
+    first: [usize; BATCH],
+    /// The estimates of the rows kept, row by row.
+    f_hat: Vec<[f64; BATCH]>,
 }
 
 /// The kinds of region (`Region::kind`): where alarms are false, the fault window, the grace
@@ -208,7 +225,26 @@ pub(crate) struct ScoreLanes {
     /// once a run).
     engaged: u32,
     t_on: [f64; BATCH],
+    rows: Rows,
 }
+
+/// The samples kept since a lane's scorer was last handed its own ([`Bank::deferred`]): their
+/// number, the first one's number, the lanes live in them (the same in all), their times
+/// and bounds, row by row.
+#[derive(Clone, Debug)]
+struct Rows {
+    len: usize,
+    k0: u64,
+    live: u32,
+    t: [f64; DEFER],
+    bound: Vec<[f64; BATCH]>,
+}
+
+/// The most samples kept before the scorers take them in: a scorer that [`Scorer::tally`]
+/// would take in sample by sample, one lane after another, takes in each of its lane's
+/// samples since the first it had to in one go, its state and branches its own meanwhile
+/// (`benches/README.md`, "Scorers in a stretch").
+const DEFER: usize = 32;
 
 impl ScoreLanes {
     /// Scoring at every point of `grid` for each of `ids`, for the runs of `batch` (at most
@@ -236,6 +272,9 @@ impl ScoreLanes {
                     pending: Runs::NONE,
                     gamma: [scorer.gamma_min(); BATCH],
                     gamma_hi: [f64::INFINITY; BATCH],
+                    deferred: 0,
+                    first: [0; BATCH],
+                    f_hat: vec![[0.0; BATCH]; DEFER],
                 })
                 .collect(),
             gamma_min: scorer.gamma_min(),
@@ -254,6 +293,13 @@ impl ScoreLanes {
             healthy: Runs::NONE,
             engaged: 0,
             t_on: [f64::NAN; BATCH],
+            rows: Rows {
+                len: 0,
+                k0: 0,
+                live: 0,
+                t: [f64::NAN; DEFER],
+                bound: vec![[f64::NAN; BATCH]; DEFER],
+            },
         }
     }
 
@@ -299,6 +345,10 @@ impl ScoreLanes {
         if not_above(self.grace_end, t) {
             changed |= self.grace;
         }
+        // The rows kept are of one region per lane and one set of live lanes.
+        if self.rows.len > 0 && (changed != 0 || live != self.rows.live) {
+            self.flush();
+        }
         if changed != 0 {
             self.regions(t, phases, changed);
         }
@@ -308,7 +358,7 @@ impl ScoreLanes {
         self.engaged |= live & kinds[1];
         let is_false = is_false & live;
         self.healthy.count(k, is_false);
-        let gamma_min = self.gamma_min;
+        let mut deferred = 0;
         for (bank, f_hat) in self.banks.iter_mut().zip(estimates) {
             // The estimate may move the peak (it is not proved within the floor); it is above
             // the lane's threshold (`Bank::gamma`), and not above its upper one.
@@ -323,7 +373,7 @@ impl ScoreLanes {
             // Where the scorer is settled, within its band (a sample `Scorer::tally` would
             // only count: `Settled::holds`); elsewhere, not within the lowest threshold.
             let over = over & sounds | !sounds & !settled;
-            let counted = live & settled & over & under;
+            let counted = live & !bank.deferred & settled & over & under;
             bank.pending.count(k, counted);
             // The peak moves seldom: divide only in the lanes where it may.
             let mut moves = moves & is_false;
@@ -335,16 +385,53 @@ impl ScoreLanes {
             }
             // A settled scorer does not rest (some alarm is on): there `over | !rests` holds.
             let rests = bank.rests & !released | bank.rests_released & released;
-            let mut busy = live & !counted & (over | !rests);
+            let mut busy = live & !bank.deferred & !counted & (over | !rests);
             while busy != 0 {
                 let i = busy.trailing_zeros() as usize;
                 busy &= busy - 1;
                 bank.hand_over(i, k + 1);
-                let region = self.region[i];
-                bank.scorers[i].tally(k, t, f_hat[i], bound[i], region);
-                bank.read(i, self.kind[i], gamma_min);
+                bank.deferred |= 1 << i;
+                bank.first[i] = self.rows.len;
+            }
+            deferred |= bank.deferred;
+        }
+        if deferred != 0 {
+            let rows = &mut self.rows;
+            if rows.len == 0 {
+                (rows.k0, rows.live) = (k, live);
+            }
+            rows.t[rows.len] = t;
+            rows.bound[rows.len] = bound;
+            for (bank, f_hat) in self.banks.iter_mut().zip(estimates) {
+                bank.f_hat[rows.len] = *f_hat;
+            }
+            rows.len += 1;
+            if rows.len == DEFER {
+                self.flush();
             }
         }
+    }
+
+    /// Hand every deferred lane's scorer its samples kept ([`Bank::deferred`]), and take its
+    /// masks and thresholds anew.
+    #[inline(never)]
+    fn flush(&mut self) {
+        let rows = &self.rows;
+        for bank in &mut self.banks {
+            let mut lanes = bank.deferred;
+            bank.deferred = 0;
+            while lanes != 0 {
+                let i = lanes.trailing_zeros() as usize;
+                lanes &= lanes - 1;
+                let (scorer, region) = (&mut bank.scorers[i], self.region[i]);
+                for r in bank.first[i]..rows.len {
+                    let k = rows.k0 + r as u64;
+                    scorer.feed(k, rows.t[r], bank.f_hat[r][i], rows.bound[r][i], region);
+                }
+                bank.read(i, self.kind[i], self.gamma_min);
+            }
+        }
+        self.rows.len = 0;
     }
 
     /// Work out again the region of the lanes whose bit is set in `lanes`, from their
@@ -406,6 +493,9 @@ impl ScoreLanes {
 
     /// Lane `i`'s outcome per detector, as `Observer::finish` gives it.
     pub(crate) fn outcomes(&mut self, i: usize) -> Vec<DetectorOutcome> {
+        if self.rows.len > 0 {
+            self.flush();
+        }
         let healthy = self.healthy_samples(i);
         let t_on = (self.engaged >> i & 1 != 0).then_some(self.t_on[i]);
         let mut outcomes = Vec::with_capacity(self.banks.len());
