@@ -38,6 +38,7 @@
 //! with none at the lowest gamma has none, one at the highest has the highest.
 
 use std::cmp::Ordering;
+use std::sync::Arc;
 
 use eha_plant::Phase;
 
@@ -405,6 +406,59 @@ impl Confirmed {
     }
 }
 
+/// The grid's gammas in order (ties kept: a sample exceeds both or neither) and a table that
+/// finds a critical gamma's level ([`Levels::of`]) with a lookup and a comparison or two, in
+/// place of a binary search over the gammas whose steps each wait on the last (where the
+/// estimates wander between levels, no guess from the last sample's level saves it).
+/// Positive floats are ordered as their bits, so the table cuts the bits from the lowest gamma
+/// to the highest into at most `2^LEVEL_BUCKET_BITS` equal buckets and keeps, per bucket, the
+/// number of gammas below it.
+#[derive(Debug)]
+struct Levels {
+    sorted: Vec<f64>,
+    /// Bits of the lowest gamma, and the shift from bits above them to a bucket.
+    base: u64,
+    shift: u32,
+    /// Per bucket, the number of gammas whose bits are below its first.
+    starts: Vec<u32>,
+}
+
+/// The table's size: 4 096 buckets (16 KiB, one table for every scorer of the grid) give
+/// every pair of `tune.toml`'s gammas (0.05 apart at 3, 1.7 %) and of a 1 000-point grid
+/// log-spaced over 1-400 (1.2 %) buckets of their own, a bucket being 1/512 of a binade
+/// (0.14-0.27 %) on a grid that spans up to 2^9; gammas closer than a bucket share one and
+/// cost a comparison more each.
+const LEVEL_BUCKET_BITS: u32 = 12;
+
+impl Levels {
+    fn new(sorted: Vec<f64>) -> Self {
+        let base = sorted.first().map_or(0, |g| g.to_bits());
+        let span = sorted.last().map_or(0, |g| g.to_bits()) - base;
+        let shift = (u64::BITS - span.leading_zeros()).saturating_sub(LEVEL_BUCKET_BITS);
+        let starts = (0..=span >> shift)
+            .map(|j| sorted.partition_point(|g| g.to_bits() - base < j << shift) as u32)
+            .collect();
+        Self {
+            sorted,
+            base,
+            shift,
+            starts,
+        }
+    }
+
+    /// The number of the gammas at or below `g`, a float from the lowest gamma to the
+    /// highest (a critical gamma of [`Scorer::tally`]).
+    #[inline]
+    fn of(&self, g: f64) -> u32 {
+        debug_assert!(g >= self.sorted[0] && g <= self.sorted[self.sorted.len() - 1]);
+        let mut l = self.starts[((g.to_bits() - self.base) >> self.shift) as usize] as usize;
+        while self.sorted.get(l).is_some_and(|&x| x <= g) {
+            l += 1;
+        }
+        l as u32
+    }
+}
+
 /// Scores one detector's estimates at every point of a grid, sample by sample, at a cost per
 /// sample that does not depend on the number of gammas (module docs).
 #[derive(Clone, Debug)]
@@ -413,8 +467,9 @@ pub struct Scorer {
     /// The grid's points in order: (gamma's rank among the sorted gammas, index of its
     /// `n_c` in `confirmed`).
     points: Vec<(f64, u32, usize, usize)>,
-    /// The gammas, increasing (ties kept: a sample exceeds both or neither).
-    sorted: Vec<f64>,
+    /// The gammas, increasing, and where each critical gamma's level starts; one for all
+    /// the scorers of a grid.
+    levels: Arc<Levels>,
     gamma_min: f64,
     gamma_max: f64,
     confirmed: Vec<Confirmed>,
@@ -495,7 +550,7 @@ impl Scorer {
                 .iter()
                 .map(|&n_c| Confirmed::new(n_c, sorted.len()))
                 .collect(),
-            sorted,
+            levels: Arc::new(Levels::new(sorted)),
             next: 0,
             fed: 0,
             run_start: 0,
@@ -601,10 +656,10 @@ impl Scorer {
         let (g, level) = if !exceeds(a, self.gamma_min, bound) {
             (f64::NEG_INFINITY, 0)
         } else if exceeds(a, self.gamma_max, bound) {
-            (self.gamma_max, self.sorted.len() as u32)
+            (self.gamma_max, self.levels.sorted.len() as u32)
         } else {
             let g = critical(a, bound, self.gamma_min, self.gamma_max);
-            (g, self.level_of(g))
+            (g, self.levels.of(g))
         };
         self.level = level;
         if level == 0 {
@@ -624,18 +679,6 @@ impl Scorer {
         self.settled = self.settle(region);
     }
 
-    /// The number of the sorted gammas at or below `g`: those a sample of critical gamma
-    /// `g` exceeds. Starts from the last sample's, where it most often still is.
-    #[inline]
-    fn level_of(&self, g: f64) -> u32 {
-        let s = &self.sorted;
-        let l = (self.level as usize).min(s.len());
-        if (l == 0 || s[l - 1] <= g) && (l == s.len() || s[l] > g) {
-            return l as u32;
-        }
-        s.partition_point(|&x| x <= g) as u32
-    }
-
     /// The band the scorer is settled in after a sample in `region`, if it is
     /// ([`Settled`]): every confirmed level is the sample's own, above 0. A partial band
     /// ends at the lowest false-alarm gamma of the `n_c`s where that is below the band's
@@ -648,12 +691,13 @@ impl Scorer {
         if level == 0 || self.confirmed.iter().any(|c| c.level != level) {
             return None;
         }
-        let levels = self.sorted.len() as u32;
-        let lo = self.sorted[level as usize - 1];
+        let sorted = &self.levels.sorted;
+        let levels = sorted.len() as u32;
+        let lo = sorted[level as usize - 1];
         let hi = if level == levels {
             f64::INFINITY
         } else {
-            self.sorted[level as usize]
+            sorted[level as usize]
         };
         let kind = region.kind();
         let partial = level < levels;
@@ -788,7 +832,7 @@ impl Scorer {
     /// lanes, which feed the scorer only [`Scorer::tally`].
     pub(crate) fn scores_given(&self, t_on: Option<f64>) -> Vec<Score> {
         let engaged = t_on.is_some();
-        let levels = self.sorted.len();
+        let levels = self.levels.sorted.len();
         // Samples counted while settled where alarms are false are false-alarm time at the
         // band's level.
         let pending_false = match self.settled {

@@ -232,6 +232,49 @@ fn critical_gamma_is_the_last_float_above() {
     assert!(tried > 100_000 && far > 1000, "{tried} {far}");
 }
 
+/// The level table counts the gammas at or below a float as a binary search does, on grids
+/// with ties, with gammas closer than a bucket (many to a bucket), spanning 600 binades, of
+/// one gamma, and at the gammas themselves, their neighbours and floats between; a table
+/// one bucket off (tried: `starts` shifted by one) fails it.
+#[test]
+fn levels_are_the_binary_search() {
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let clustered: Vec<f64> = (0..300).map(|i| 1.0 + 1e-9 * f64::from(i)).collect();
+    let grids: Vec<Vec<f64>> = vec![
+        (0..51)
+            .map(|i| 0.5 + 0.05 * f64::from(i))
+            .chain([3.5, 10.0, 200.0])
+            .collect(),
+        vec![2.0, 1.0, 1.5, 1.0, 3.0, 3.0, 3.0],
+        clustered.iter().copied().chain([1.5, 7.0]).collect(),
+        vec![1e-300, 1e-5, 1.0, 1e5, 1e300],
+        vec![1.25],
+        (0..1000).map(|i| 0.5 * 1.006f64.powi(i)).collect(),
+    ];
+    let mut tried = 0u32;
+    for gammas in grids {
+        let mut sorted = gammas.clone();
+        sorted.sort_by(f64::total_cmp);
+        let levels = Levels::new(sorted.clone());
+        assert!(levels.starts.len() <= 1 << LEVEL_BUCKET_BITS);
+        let (lo, hi) = (sorted[0].to_bits(), sorted[sorted.len() - 1].to_bits());
+        let near = sorted.iter().flat_map(|g| {
+            let b = g.to_bits();
+            [b.saturating_sub(1), b, b + 1]
+        });
+        let random: Vec<u64> = (0..20_000)
+            .map(|_| lo + rng.bits() % (hi - lo + 1))
+            .collect();
+        for bits in near.chain(random).filter(|b| (lo..=hi).contains(b)) {
+            let g = f64::from_bits(bits);
+            let want = sorted.partition_point(|&x| x <= g) as u32;
+            assert_eq!(levels.of(g), want, "{g:e} on {gammas:?}");
+            tried += 1;
+        }
+    }
+    assert!(tried > 100_000, "{tried}");
+}
+
 /// xorshift64: the tests' reproducible randomness.
 struct Rng(u64);
 
