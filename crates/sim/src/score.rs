@@ -425,7 +425,7 @@ struct Levels {
 
 /// The table's size: 4 096 buckets (16 KiB, one table for every scorer of the grid) give
 /// every pair of `tune.toml`'s gammas (0.05 apart at 3, 1.7 %) and of a 1 000-point grid
-/// log-spaced over 1-400 (1.2 %) buckets of their own, a bucket being 1/512 of a binade
+/// log-spaced over 0.5-200 (1.2 %) buckets of their own, a bucket being 1/512 of a binade
 /// (0.14-0.27 %) on a grid that spans up to 2^9; gammas closer than a bucket share one and
 /// cost a comparison more each.
 const LEVEL_BUCKET_BITS: u32 = 12;
