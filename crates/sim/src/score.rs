@@ -175,12 +175,25 @@ pub(crate) fn not_above(a: f64, b: f64) -> bool {
 /// bound above zero, where the test holds up to one float and not beyond). Positive floats
 /// are ordered as their bits, so this is a bisection on the bits, started at the quotient
 /// `a / bound`, which is within an ulp or two of the answer wherever the product is normal
-/// (two or three products then); elsewhere the bisection finds it in at most 63 more.
+/// (five products then, none branched on); elsewhere the bisection finds it in at most 63
+/// more.
 #[inline]
 fn critical(a: f64, bound: f64, lo: f64, hi: f64) -> f64 {
     let above = |bits: u64| exceeds(a, f64::from_bits(bits), bound);
     let (mut lo, mut hi) = (lo.to_bits(), hi.to_bits());
     let guess = (a / bound).to_bits();
+    // Most often the answer is within two floats of the quotient, and so of the five floats
+    // from two below it to two above, the first is above and the last not: the answer is then
+    // the first plus the number of the three between that are above (the test holds up to the
+    // answer and not beyond). Five products and no branch on their outcomes, which are a coin
+    // toss where the estimates are noise.
+    if (guess >= lo + 2) & (guess + 2 <= hi) {
+        let between =
+            u64::from(above(guess - 1)) + u64::from(above(guess)) + u64::from(above(guess + 1));
+        if above(guess - 2) & !above(guess + 2) {
+            return f64::from_bits(guess - 2 + between);
+        }
+    }
     if guess > lo && guess < hi {
         // The answer is most often the guess or a neighbour: walk a step or two from it.
         if above(guess) {
@@ -338,6 +351,10 @@ impl Confirmed {
     /// the run of samples above level 0 having started at `run_start`: its confirmed level.
     #[inline(always)]
     fn push(&mut self, entry: Entry, run_start: u64) -> (u32, f64) {
+        if self.n_c == 1 {
+            // The window is the sample: no queue (`apply_pending` keeps none either).
+            return (entry.level, entry.g);
+        }
         while self.queue.back().is_some_and(|e| e.g >= entry.g) {
             self.queue.pop_back();
         }
@@ -788,6 +805,12 @@ impl Scorer {
             k: self.next - 1,
         };
         for c in &mut self.confirmed {
+            if is_false {
+                c.false_samples[level as usize] += self.pending;
+            }
+            if c.n_c == 1 {
+                continue;
+            }
             // The queue's entries of the band's level all go; those below expire in time.
             while c.queue.back().is_some_and(|e| e.g >= entry.g) {
                 c.queue.pop_back();
@@ -796,9 +819,6 @@ impl Scorer {
             let n_c = u64::from(c.n_c);
             while c.queue.front().is_some_and(|e| e.k + n_c <= entry.k) {
                 c.queue.pop_front();
-            }
-            if is_false {
-                c.false_samples[level as usize] += self.pending;
             }
         }
         self.pending = 0;
