@@ -98,6 +98,7 @@ pub fn rows_of(table: &Table, run: u64) -> Vec<Vec<String>> {
         ColumnData::I64(v) => format!("{:?}", v[i]),
         ColumnData::Str(v) => format!("{:?}", v[i]),
         ColumnData::OptStr(v) => format!("{:?}", v[i]),
+        ColumnData::Labels(v) => format!("{:?}", v.get(i).unwrap()),
     };
     (0..ids.len())
         .filter(|&i| ids[i] == run)

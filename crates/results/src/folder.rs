@@ -161,8 +161,13 @@ impl CampaignFolder {
             return Ok(());
         };
         let (runs_file, scores_file) = chunk_files(&self.chunks, first.run_id..last.run_id + 1);
-        eha_store::write_parquet(&scores_file, &tables::scores_table(records), &self.meta)?;
-        eha_store::write_parquet(
+        // Scratch files: only this program reads them (the assembly, a resume, a stopping
+        // rule's looks), and the assembly removes them.
+        let kind = eha_store::FileKind::Scratch;
+        let scores = tables::scores_table(records);
+        eha_store::write_parquet_as(kind, &scores_file, &scores, &self.meta)?;
+        eha_store::write_parquet_as(
+            kind,
             &runs_file,
             &tables::runs_table(records, &self.detectors, &self.confirmations),
             &self.meta,

@@ -23,6 +23,7 @@ pub struct ResultFile {
 pub enum Texts<'a> {
     Full(&'a [String]),
     Opt(&'a [Option<String>]),
+    Labels(&'a eha_store::Labels),
 }
 
 impl<'a> Texts<'a> {
@@ -34,6 +35,7 @@ impl<'a> Texts<'a> {
         match self {
             Texts::Full(v) => Some(v[i].as_str()),
             Texts::Opt(v) => v[i].as_deref(),
+            Texts::Labels(v) => Some(v.get(i).expect("a row of the column")),
         }
     }
 }
@@ -114,6 +116,7 @@ impl ResultFile {
         match self.data(column)? {
             ColumnData::Str(v) => Ok(Texts::Full(v)),
             ColumnData::OptStr(v) => Ok(Texts::Opt(v)),
+            ColumnData::Labels(v) => Ok(Texts::Labels(v)),
             other => Err(self.wrong_kind(column, other, "text")),
         }
     }
@@ -122,6 +125,7 @@ impl ResultFile {
         match self.data(column)? {
             ColumnData::Str(v) => Ok(v.iter().cloned().map(Some).collect()),
             ColumnData::OptStr(v) => Ok(v.clone()),
+            ColumnData::Labels(v) => Ok(v.iter().map(|t| Some(t.to_owned())).collect()),
             other => Err(self.wrong_kind(column, other, "text")),
         }
     }

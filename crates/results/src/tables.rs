@@ -255,11 +255,10 @@ pub fn scores_table(records: &[RunRecord]) -> Table {
     Table {
         columns: vec![
             s::RUN_ID.column(rows.iter().map(|(id, _, _)| *id).collect::<Vec<_>>()),
-            s::DETECTOR.column(
-                rows.iter()
-                    .map(|(_, d, _)| d.as_str().to_owned())
-                    .collect::<Vec<_>>(),
-            ),
+            // A few names on many rows: no `String` per row.
+            s::DETECTOR.column(eha_store::Labels::from_texts(
+                rows.iter().map(|(_, d, _)| d.as_str()),
+            )),
             s::GAMMA.column(col(&|s| s.gamma)),
             s::N_C.column(rows.iter().map(|(_, _, s)| s.n_c).collect::<Vec<_>>()),
             s::FALSE_ALARM.column(

@@ -3,12 +3,15 @@
 //! This is the only crate of the workspace that depends on polars, and none of polars' types
 //! appear in its API: the other crates hand it plain Rust columns ([`Column`], gathered in a
 //! [`Table`]) and get plain columns back. Files are written atomically (temporary file in the
-//! same folder, synced, renamed), so a results folder only ever holds whole files, and
-//! zstd-compressed with the plain types `Float64`, `Boolean` (nullable too), `UInt32`, `UInt64`, `Int64`
-//! and `String`, with real nulls for the `Opt*` kinds. Key-value pairs ([`Metadata`]: the
-//! campaign seed, the code version) go into the Parquet footer.
+//! same folder, synced, renamed), so a results folder only ever holds whole files, with the
+//! plain types `Float64`, `Boolean` (nullable too), `UInt32`, `UInt64`, `Int64` and `String`,
+//! and real nulls for the `Opt*` kinds; results zstd-compressed with column statistics,
+//! scratch files that only this program reads back LZ4-compressed without ([`FileKind`]).
+//! Key-value pairs ([`Metadata`]: the campaign seed, the code version) go into the Parquet
+//! footer. A text column that takes few values can be handed over as [`Labels`], without a
+//! `String` per row.
 //!
-//! - [`write_parquet`] writes a whole table at once;
+//! - [`write_parquet`] writes a whole table at once ([`write_parquet_as`] a scratch file);
 //! - [`ParquetStream`] writes batch after batch, in bounded memory;
 //! - [`read_parquet`] reads a file back, for tests, replay and threshold tuning;
 //! - [`read_parquet_pieces`] reads it back piece by piece, for files larger than memory.
@@ -44,8 +47,8 @@ mod write;
 pub use atomic::write_file_atomic;
 pub use error::StoreError;
 pub use read::{ParquetPieces, read_parquet, read_parquet_pieces};
-pub use table::{Column, ColumnData, Table};
-pub use write::{ParquetStream, write_parquet};
+pub use table::{Column, ColumnData, Labels, Table};
+pub use write::{FileKind, ParquetStream, write_parquet, write_parquet_as};
 
 /// Parquet footer key-value metadata, in order. Keys may repeat; the keys `ARROW:schema`
 /// and `eha_store:optional_columns` are reserved.

@@ -274,6 +274,79 @@ mod tests {
     }
 
     #[test]
+    fn every_kind_round_trips_in_every_kind_of_file() {
+        let dir = tempfile::tempdir().unwrap();
+        // Rows `first..first + n`, with columns all null and never null besides.
+        let table = |first: u32, n: u32| {
+            let n_rows = n as usize;
+            every_kind(first, n)
+                .with(Column::opt_f64("never", vec![None; n_rows]))
+                .unwrap()
+                .with(Column::opt_f64("always", vec![Some(0.5); n_rows]))
+                .unwrap()
+        };
+        for kind in [crate::FileKind::Results, crate::FileKind::Scratch] {
+            // Few rows (polars then tries a dictionary whatever the values) and many.
+            let path = dir.path().join(format!("{kind:?}-64.parquet"));
+            crate::write_parquet_as(kind, &path, &table(0, 64), &Metadata::new()).unwrap();
+            assert_eq!(
+                read_parquet(&path).unwrap().0,
+                table(0, 64),
+                "{kind:?}, 64 rows"
+            );
+            let path = dir.path().join(format!("{kind:?}.parquet"));
+            crate::write_parquet_as(kind, &path, &table(0, 5000), &Metadata::new()).unwrap();
+            assert_eq!(read_parquet(&path).unwrap().0, table(0, 5000), "{kind:?}");
+            let mut first = 0;
+            for piece in read_parquet_pieces(&path, 1234).unwrap() {
+                let piece = piece.unwrap();
+                let n = piece.num_rows() as u32;
+                assert_eq!(piece, table(first, n), "{kind:?}, rows from {first}");
+                first += n;
+            }
+            assert_eq!(first, 5000, "{kind:?}");
+        }
+    }
+
+    #[test]
+    fn labels_are_written_as_the_texts_they_stand_for() {
+        let dir = tempfile::tempdir().unwrap();
+        let texts: Vec<String> = (0..3000)
+            .map(|i| ["pi", "fo", "eq10_reduced", "pi"][i / 7 % 4].to_owned())
+            .collect();
+        let with = |column: Column| {
+            Table::new()
+                .with(Column::u64("run_id", (0..3000).collect()))
+                .unwrap()
+                .with(column)
+                .unwrap()
+        };
+        let labels = crate::Labels::from_texts(texts.iter().map(String::as_str));
+        let (plain, coded) = (
+            dir.path().join("plain.parquet"),
+            dir.path().join("coded.parquet"),
+        );
+        write_parquet(
+            &plain,
+            &with(Column::str("detector", texts.clone())),
+            &Metadata::new(),
+        )
+        .unwrap();
+        write_parquet(
+            &coded,
+            &with(Column::new("detector", labels)),
+            &Metadata::new(),
+        )
+        .unwrap();
+        assert_eq!(
+            std::fs::read(&plain).unwrap(),
+            std::fs::read(&coded).unwrap()
+        );
+        let (read_back, _) = read_parquet(&coded).unwrap();
+        assert_eq!(read_back, with(Column::str("detector", texts)));
+    }
+
+    #[test]
     fn an_optional_column_without_nulls_stays_optional() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("opt.parquet");

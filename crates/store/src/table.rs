@@ -15,6 +15,65 @@ pub enum ColumnData {
     I64(Vec<i64>),
     Str(Vec<String>),
     OptStr(Vec<Option<String>>),
+    /// Text from a short list, without a `String` per row ([`Labels`]). A text column in the
+    /// file, the same bytes as [`ColumnData::Str`] of the same texts; files read back as
+    /// `Str`.
+    Labels(Labels),
+}
+
+/// Texts of a column that takes few values (a detector's name on each score row): the
+/// distinct texts once, and per row the index of its own.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Labels {
+    names: Vec<String>,
+    codes: Vec<u32>,
+}
+
+impl Labels {
+    /// The column of `texts`, row by row. Each row's text is looked up among those seen
+    /// before it, one after another: for the few distinct texts this is for.
+    pub fn from_texts<'a>(texts: impl IntoIterator<Item = &'a str>) -> Self {
+        let mut labels = Self::default();
+        let mut last = None;
+        for text in texts {
+            // Rows come in runs of one text: try the last one's first.
+            let code = match last {
+                Some(code) if labels.names[code as usize] == text => code,
+                _ => match labels.names.iter().position(|n| n == text) {
+                    Some(i) => i as u32,
+                    None => {
+                        labels.names.push(text.to_owned());
+                        (labels.names.len() - 1) as u32
+                    }
+                },
+            };
+            labels.codes.push(code);
+            last = Some(code);
+        }
+        labels
+    }
+
+    pub fn len(&self) -> usize {
+        self.codes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.codes.is_empty()
+    }
+
+    /// Row `i`'s text.
+    pub fn get(&self, i: usize) -> Option<&str> {
+        self.codes.get(i).map(|&c| self.names[c as usize].as_str())
+    }
+
+    /// The texts, row by row.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = &str> + '_ {
+        self.codes.iter().map(|&c| self.names[c as usize].as_str())
+    }
+
+    fn truncate(&mut self, rows: usize) {
+        self.codes.truncate(rows);
+    }
 }
 
 impl ColumnData {
@@ -30,6 +89,7 @@ impl ColumnData {
             Self::I64(v) => v.len(),
             Self::Str(v) => v.len(),
             Self::OptStr(v) => v.len(),
+            Self::Labels(v) => v.len(),
         }
     }
 
@@ -49,6 +109,8 @@ impl ColumnData {
             Self::I64(_) => "i64",
             Self::Str(_) => "String",
             Self::OptStr(_) => "Option<String>",
+            // A text column like `Str`: the same in the file and in a stream's schema.
+            Self::Labels(_) => "String",
         }
     }
 
@@ -64,6 +126,7 @@ impl ColumnData {
             Self::I64(v) => v.truncate(rows),
             Self::Str(v) => v.truncate(rows),
             Self::OptStr(v) => v.truncate(rows),
+            Self::Labels(v) => v.truncate(rows),
         }
     }
 
@@ -94,6 +157,12 @@ from_vec!(
     String => Str,
     Option<String> => OptStr,
 );
+
+impl From<Labels> for ColumnData {
+    fn from(labels: Labels) -> Self {
+        Self::Labels(labels)
+    }
+}
 
 /// A named column.
 #[derive(Debug, Clone, PartialEq)]
@@ -253,6 +322,22 @@ mod tests {
             ColumnData::OptStr(vec![None, Some("x".into())])
         );
         table.validate().unwrap();
+    }
+
+    #[test]
+    fn labels_keep_each_text_once_and_every_row() {
+        let rows = ["pi", "pi", "fo", "pi", "eq10_full", "fo"];
+        let mut labels = Labels::from_texts(rows);
+        assert_eq!(labels.names, ["pi", "fo", "eq10_full"]);
+        assert_eq!(labels.iter().collect::<Vec<_>>(), rows);
+        assert_eq!((labels.get(4), labels.get(6)), (Some("eq10_full"), None));
+        let mut data = ColumnData::from(labels.clone());
+        assert_eq!((data.len(), data.type_name()), (6, "String"));
+        data.truncate(3);
+        labels.truncate(3);
+        assert_eq!(data, ColumnData::Labels(labels.clone()));
+        assert_eq!(labels.iter().collect::<Vec<_>>(), ["pi", "pi", "fo"]);
+        assert!(Labels::from_texts([]).is_empty());
     }
 
     #[test]

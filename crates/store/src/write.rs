@@ -5,14 +5,46 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use polars_core::prelude::{Column as PlColumn, DataFrame, PolarsError, PolarsResult, Schema};
-use polars_io::prelude::{BatchedWriter, KeyValueMetadata, ParquetCompression, ParquetWriter};
+use polars_core::prelude::{
+    Column as PlColumn, DataFrame, IntoColumn, NewChunkedArray, PolarsError, PolarsResult, Schema,
+    StringChunked,
+};
+use polars_io::prelude::{
+    BatchedWriter, KeyValueMetadata, ParquetCompression, ParquetWriter, StatisticsOptions,
+};
 
 use crate::atomic::TempFile;
 use crate::{ARROW_SCHEMA_KEY, Column, ColumnData, Metadata, OPTIONAL_KEY, StoreError, Table};
 
-/// Zstd at its default level: compact, and read by pyarrow, DuckDB and polars alike.
-const COMPRESSION: ParquetCompression = ParquetCompression::Zstd(None);
+/// What a file is for, which decides how it is encoded. Either is read by pyarrow, DuckDB and
+/// polars alike, and holds the same rows: the kind changes the bytes, not what they decode to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FileKind {
+    /// Results users open: zstd at its default level (compact), and each column chunk's
+    /// statistics (min, max, null count), which readers use to skip row groups.
+    #[default]
+    Results,
+    /// Files only this program reads back, and soon (a campaign's chunks, laid end to end into
+    /// its results and then removed): LZ4 and no statistics, cheaper to encode and to decode,
+    /// and smaller for small files, whose statistics are much of their bytes.
+    Scratch,
+}
+
+impl FileKind {
+    fn compression(self) -> ParquetCompression {
+        match self {
+            Self::Results => ParquetCompression::Zstd(None),
+            Self::Scratch => ParquetCompression::Lz4Raw,
+        }
+    }
+
+    fn statistics(self) -> StatisticsOptions {
+        match self {
+            Self::Results => StatisticsOptions::default(),
+            Self::Scratch => StatisticsOptions::empty(),
+        }
+    }
+}
 
 /// Rows per row group at most. Small batches are gathered up to this, so that one-run batches
 /// do not make one-run row groups. Close to DuckDB's own 122 880, a size its parallel scan
@@ -48,7 +80,17 @@ fn group_rows(schema: &[(String, &'static str)]) -> usize {
 /// file there stays untouched) and the temporary is removed. `metadata` goes into the
 /// Parquet footer as key-value pairs.
 pub fn write_parquet(path: &Path, table: &Table, metadata: &Metadata) -> Result<(), StoreError> {
-    let mut stream = ParquetStream::create(path, metadata.clone())?;
+    write_parquet_as(FileKind::Results, path, table, metadata)
+}
+
+/// [`write_parquet`] for a file of the kind `kind`.
+pub fn write_parquet_as(
+    kind: FileKind,
+    path: &Path,
+    table: &Table,
+    metadata: &Metadata,
+) -> Result<(), StoreError> {
+    let mut stream = ParquetStream::create(path, metadata.clone())?.of_kind(kind);
     stream.write(table)?;
     stream.finish().map(drop)
 }
@@ -76,6 +118,7 @@ pub struct ParquetStream {
     group_rows: usize,
     rows: u64,
     failed: bool,
+    kind: FileKind,
 }
 
 impl ParquetStream {
@@ -106,7 +149,14 @@ impl ParquetStream {
             group_rows: ROW_GROUP_ROWS,
             rows: 0,
             failed: false,
+            kind: FileKind::Results,
         })
+    }
+
+    /// The stream, writing a file of the kind `kind` ([`FileKind::Results`] unless told).
+    pub fn of_kind(mut self, kind: FileKind) -> Self {
+        self.kind = kind;
+        self
     }
 
     /// Adds a batch of rows. A batch whose schema differs from the first batch's is refused
@@ -224,7 +274,8 @@ impl ParquetStream {
         metadata.push((OPTIONAL_KEY.to_owned(), self.optional_columns()));
         let file = self.file.try_clone()?;
         ParquetWriter::new(BufWriter::new(file))
-            .with_compression(COMPRESSION)
+            .with_compression(self.kind.compression())
+            .with_statistics(self.kind.statistics())
             .with_key_value_metadata(Some(KeyValueMetadata::from_static(metadata)))
             .batched(schema)
     }
@@ -329,6 +380,7 @@ fn to_polars(column: &Column) -> PlColumn {
         ColumnData::I64(v) => PlColumn::new(name, v.as_slice()),
         ColumnData::Str(v) => PlColumn::new(name, v.as_slice()),
         ColumnData::OptStr(v) => PlColumn::new(name, v.as_slice()),
+        ColumnData::Labels(v) => StringChunked::from_iter_values(name, v.iter()).into_column(),
     }
 }
 
