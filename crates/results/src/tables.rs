@@ -8,7 +8,7 @@ use eha_campaign::{
     SummaryRow,
 };
 use eha_plant::FaultKind;
-use eha_sim::{DetectorName, Score, Trace};
+use eha_sim::{DetectorName, Trace};
 use eha_store::{Metadata, Table};
 
 use crate::schema::{runs as r, scores as s, summary as m, trace as t};
@@ -241,41 +241,59 @@ pub fn runs_table(
 
 /// `scores.parquet`: one row per (run, detector, gamma, n_c).
 pub fn scores_table(records: &[RunRecord]) -> Table {
-    let rows = records.iter().flat_map(|r| {
+    // One pass over the scores fills every column, with no table of row references first (a
+    // chunk's scores are tens of MB on a fine grid).
+    let rows: usize = records
+        .iter()
+        .flat_map(|r| &r.outcome.detectors)
+        .map(|d| d.scores.len())
+        .sum();
+    let mut run_id = Vec::with_capacity(rows);
+    let mut gamma = Vec::with_capacity(rows);
+    let mut n_c = Vec::with_capacity(rows);
+    let mut false_alarm = Vec::with_capacity(rows);
+    let mut fa_episodes = Vec::with_capacity(rows);
+    let mut fa_time = Vec::with_capacity(rows);
+    let mut detected = Vec::with_capacity(rows);
+    let mut latency = Vec::with_capacity(rows);
+    let mut fall = Vec::with_capacity(rows);
+    let mut clear = Vec::with_capacity(rows);
+    for r in records {
+        for d in &r.outcome.detectors {
+            for score in &d.scores {
+                run_id.push(r.run_id);
+                gamma.push(score.gamma);
+                n_c.push(score.n_c);
+                false_alarm.push(score.false_alarm);
+                fa_episodes.push(score.fa_episodes);
+                fa_time.push(score.fa_time);
+                detected.push(score.detected);
+                latency.push(score.latency);
+                fall.push(score.fall);
+                clear.push(score.clear_after_release);
+            }
+        }
+    }
+    // A few names on many rows: no `String` per row.
+    let detector = eha_store::Labels::from_texts(records.iter().flat_map(|r| {
         r.outcome
             .detectors
             .iter()
-            .flat_map(move |d| d.scores.iter().map(move |s| (r.run_id, &d.id, s)))
-    });
-    let rows: Vec<_> = rows.collect();
-    let col = |get: &dyn Fn(&Score) -> f64| rows.iter().map(|(_, _, s)| get(s)).collect::<Vec<_>>();
-    let opt = |get: &dyn Fn(&Score) -> Option<f64>| {
-        rows.iter().map(|(_, _, s)| get(s)).collect::<Vec<_>>()
-    };
+            .flat_map(|d| std::iter::repeat_n(d.id.as_str(), d.scores.len()))
+    }));
     Table {
         columns: vec![
-            s::RUN_ID.column(rows.iter().map(|(id, _, _)| *id).collect::<Vec<_>>()),
-            // A few names on many rows: no `String` per row.
-            s::DETECTOR.column(eha_store::Labels::from_texts(
-                rows.iter().map(|(_, d, _)| d.as_str()),
-            )),
-            s::GAMMA.column(col(&|s| s.gamma)),
-            s::N_C.column(rows.iter().map(|(_, _, s)| s.n_c).collect::<Vec<_>>()),
-            s::FALSE_ALARM.column(
-                rows.iter()
-                    .map(|(_, _, s)| s.false_alarm)
-                    .collect::<Vec<_>>(),
-            ),
-            s::FA_EPISODES.column(
-                rows.iter()
-                    .map(|(_, _, s)| s.fa_episodes)
-                    .collect::<Vec<_>>(),
-            ),
-            s::FA_TIME_S.column(col(&|s| s.fa_time)),
-            s::DETECTED.column(rows.iter().map(|(_, _, s)| s.detected).collect::<Vec<_>>()),
-            s::LATENCY_S.column(opt(&|s| s.latency)),
-            s::FALL_S.column(opt(&|s| s.fall)),
-            s::OFF_AFTER_RELEASE_S.column(opt(&|s| s.clear_after_release)),
+            s::RUN_ID.column(run_id),
+            s::DETECTOR.column(detector),
+            s::GAMMA.column(gamma),
+            s::N_C.column(n_c),
+            s::FALSE_ALARM.column(false_alarm),
+            s::FA_EPISODES.column(fa_episodes),
+            s::FA_TIME_S.column(fa_time),
+            s::DETECTED.column(detected),
+            s::LATENCY_S.column(latency),
+            s::FALL_S.column(fall),
+            s::OFF_AFTER_RELEASE_S.column(clear),
         ],
     }
 }
