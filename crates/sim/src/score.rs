@@ -679,10 +679,15 @@ impl Scorer {
             (g, self.levels.of(g))
         };
         self.level = level;
+        // Whether every `n_c`'s alarm is off after a release, and every confirmed level the
+        // sample's own (a scorer that may settle): found in the pass that scores the sample,
+        // not in two passes more.
+        let (mut cleared, mut even) = (true, level > 0);
         if level == 0 {
             self.run_start = k + 1;
             for c in &mut self.confirmed {
                 c.zero(t, region);
+                cleared &= c.clear_min == 0;
             }
         } else {
             let entry = Entry { g, level, k };
@@ -690,24 +695,31 @@ impl Scorer {
             for c in &mut self.confirmed {
                 let (confirmed, rho) = c.push(entry, run_start);
                 c.score(t, confirmed, rho, region);
+                cleared &= c.clear_min == 0;
+                even &= confirmed == level;
             }
         }
-        self.cleared = self.confirmed.iter().all(|c| c.clear_min == 0);
-        self.settled = self.settle(region);
+        self.cleared = cleared;
+        // Stored in place in either arm: an `Option` built in a temporary first (a byte for
+        // `None`) and copied whole made a load wait on a smaller store at every tally.
+        if even {
+            self.settled = self.settle(region);
+        } else {
+            self.settled = None;
+        }
     }
 
-    /// The band the scorer is settled in after a sample in `region`, if it is
-    /// ([`Settled`]): every confirmed level is the sample's own, above 0. A partial band
-    /// ends at the lowest false-alarm gamma of the `n_c`s where that is below the band's
+    /// The band the scorer is settled in after a sample in `region` whose level, above 0, is
+    /// every confirmed level (`tally` calls it only then), if it is ([`Settled`]). A partial
+    /// band ends at the lowest false-alarm gamma of the `n_c`s where that is below the band's
     /// gamma (samples counted in it can then not raise one), and there is none if that is at
     /// its bottom or below; but inside the fault window of a scorer whose grace time
     /// outlasts the windows (no window where alarms are false holds a sample of it) the band
     /// is whole.
+    #[inline]
     fn settle(&self, region: Region) -> Option<Settled> {
         let level = self.level;
-        if level == 0 || self.confirmed.iter().any(|c| c.level != level) {
-            return None;
-        }
+        debug_assert!(level > 0 && self.confirmed.iter().all(|c| c.level == level));
         let sorted = &self.levels.sorted;
         let levels = sorted.len() as u32;
         let lo = sorted[level as usize - 1];
