@@ -430,7 +430,6 @@ impl Confirmed {
 /// Positive floats are ordered as their bits, so the table cuts the bits from the lowest gamma
 /// to the highest into at most `2^LEVEL_BUCKET_BITS` equal buckets and keeps, per bucket, the
 /// number of gammas below it.
-#[derive(Debug)]
 struct Levels {
     sorted: Vec<f64>,
     /// Bits of the lowest gamma, and the shift from bits above them to a bucket.
@@ -446,6 +445,17 @@ struct Levels {
 /// (0.14-0.27 %) on a grid that spans up to 2^9; gammas closer than a bucket share one and
 /// cost a comparison more each.
 const LEVEL_BUCKET_BITS: u32 = 12;
+
+/// The gammas and the table's size, not its thousands of entries: a scorer's `Debug` (in a
+/// failed test's message, say) stays readable.
+impl std::fmt::Debug for Levels {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Levels")
+            .field("sorted", &self.sorted)
+            .field("buckets", &self.starts.len())
+            .finish_non_exhaustive()
+    }
+}
 
 impl Levels {
     fn new(sorted: Vec<f64>) -> Self {

@@ -236,6 +236,27 @@ fn critical_gamma_is_the_last_float_above() {
 /// with ties, with gammas closer than a bucket (many to a bucket), spanning 600 binades, of
 /// one gamma, and at the gammas themselves, their neighbours and floats between; a table
 /// one bucket off (tried: `starts` shifted by one) fails it.
+/// A scorer's `Debug` shows the grid's gammas and the level table's size, not the table's
+/// thousands of entries (on a grid like `tune.toml`'s it
+/// printed some 3 000 numbers).
+#[test]
+fn a_scorer_prints_its_gammas_not_its_level_table() {
+    let grid = Grid {
+        gammas: (0..75).map(|i| 0.5 + 0.05 * f64::from(i)).collect(),
+        confirmations: vec![1, 5, 20],
+    };
+    let scorer = Scorer::new(&grid, T_S);
+    let printed = format!("{scorer:?}");
+    let table = scorer.levels.starts.len();
+    assert!(printed.contains(&format!("buckets: {table}")), "{printed}");
+    assert!(printed.contains("4.2"), "the gammas are shown");
+    assert!(
+        table > 3000 && printed.len() < 8000,
+        "{} characters",
+        printed.len()
+    );
+}
+
 #[test]
 fn levels_are_the_binary_search() {
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
