@@ -232,13 +232,8 @@ fn critical_gamma_is_the_last_float_above() {
     assert!(tried > 100_000 && far > 1000, "{tried} {far}");
 }
 
-/// The level table counts the gammas at or below a float as a binary search does, on grids
-/// with ties, with gammas closer than a bucket (many to a bucket), spanning 600 binades, of
-/// one gamma, and at the gammas themselves, their neighbours and floats between; a table
-/// one bucket off (tried: `starts` shifted by one) fails it.
 /// A scorer's `Debug` shows the grid's gammas and the level table's size, not the table's
-/// thousands of entries (on a grid like `tune.toml`'s it
-/// printed some 3 000 numbers).
+/// thousands of entries (on a grid like `tune.toml`'s it printed some 3 000 numbers).
 #[test]
 fn a_scorer_prints_its_gammas_not_its_level_table() {
     let grid = Grid {
@@ -249,7 +244,10 @@ fn a_scorer_prints_its_gammas_not_its_level_table() {
     let printed = format!("{scorer:?}");
     let table = scorer.levels.starts.len();
     assert!(printed.contains(&format!("buckets: {table}")), "{printed}");
-    assert!(printed.contains("4.2"), "the gammas are shown");
+    assert!(
+        printed.contains("sorted: [0.5, 0.55, 0.6,"),
+        "the gammas are shown"
+    );
     assert!(
         table > 3000 && printed.len() < 8000,
         "{} characters",
@@ -257,6 +255,10 @@ fn a_scorer_prints_its_gammas_not_its_level_table() {
     );
 }
 
+/// The level table counts the gammas at or below a float as a binary search does, on grids
+/// with ties, with gammas closer than a bucket (many to a bucket), spanning 600 binades, of
+/// one gamma, and at the gammas themselves, their neighbours and floats between; a table
+/// one bucket off (tried: `starts` shifted by one) fails it.
 #[test]
 fn levels_are_the_binary_search() {
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
