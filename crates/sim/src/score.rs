@@ -355,15 +355,8 @@ impl Confirmed {
             // The window is the sample: no queue (`apply_pending` keeps none either).
             return (entry.level, entry.g);
         }
-        while self.queue.back().is_some_and(|e| e.g >= entry.g) {
-            self.queue.pop_back();
-        }
-        self.queue.push_back(entry);
-        let n_c = u64::from(self.n_c);
-        while self.queue.front().is_some_and(|e| e.k + n_c <= entry.k) {
-            self.queue.pop_front();
-        }
-        if entry.k + 1 >= run_start + n_c {
+        self.enqueue(entry);
+        if entry.k + 1 >= run_start + u64::from(self.n_c) {
             let front = self
                 .queue
                 .front()
@@ -371,6 +364,21 @@ impl Confirmed {
             (front.level, front.g)
         } else {
             (0, f64::NEG_INFINITY)
+        }
+    }
+
+    /// Put `entry` at the back of the sliding minimum's queue: the entries it is not above
+    /// leave (none of them can be a window's minimum again), and so do those older than the
+    /// window.
+    #[inline(always)]
+    fn enqueue(&mut self, entry: Entry) {
+        while self.queue.back().is_some_and(|e| e.g >= entry.g) {
+            self.queue.pop_back();
+        }
+        self.queue.push_back(entry);
+        let n_c = u64::from(self.n_c);
+        while self.queue.front().is_some_and(|e| e.k + n_c <= entry.k) {
+            self.queue.pop_front();
         }
     }
 
@@ -830,17 +838,9 @@ impl Scorer {
             if is_false {
                 c.false_samples[level as usize] += self.pending;
             }
-            if c.n_c == 1 {
-                continue;
-            }
             // The queue's entries of the band's level all go; those below expire in time.
-            while c.queue.back().is_some_and(|e| e.g >= entry.g) {
-                c.queue.pop_back();
-            }
-            c.queue.push_back(entry);
-            let n_c = u64::from(c.n_c);
-            while c.queue.front().is_some_and(|e| e.k + n_c <= entry.k) {
-                c.queue.pop_front();
+            if c.n_c > 1 {
+                c.enqueue(entry);
             }
         }
         self.pending = 0;
