@@ -1,8 +1,8 @@
 //! `campaign`: run a campaign's runs (or one shard's) in parallel into its results folder.
 //!
 //! The folder's protocol (the lock, chunks saved as runs finish, `--resume` and `--force`,
-//! damaged chunks set aside, the assembly with `summary.parquet` last) is eha-results'
-//! [`CampaignFolder`]; this module adds what a terminal needs: the progress bar, the
+//! damaged chunks set aside, the assembly with `summary.parquet` last, done as the chunks are
+//! saved in a fresh start) is eha-results' [`CampaignFolder`]; this module adds what a terminal needs: the progress bar, the
 //! messages, and the signals.
 //!
 //! A campaign with a stopping rule (`[stop]`) runs look by look: the runs up to each look,
@@ -171,6 +171,12 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     let progress = progress_bar(ids.end - ids.start);
     progress.set_position(saved_before);
     let started = Instant::now();
+    // A fresh start with no stopping rule assembles the results as the chunks are saved; a
+    // resume, or a campaign a rule may cut short, lays the saved chunks end to end at the end.
+    let mut assembly = match rule {
+        None => folder.assembly(&campaign)?,
+        Some(_) => None,
+    };
     let mut ran = 0u64;
     let mut run = |gaps: Vec<Range<u64>>| -> Result<()> {
         gaps.into_iter().try_for_each(|gap| {
@@ -180,9 +186,12 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
                 gap,
                 chunk_runs,
                 |chunk| -> Result<()> {
-                    folder.write_chunk(chunk)?;
+                    let saved = folder.save_chunk(chunk)?;
                     progress.inc(chunk.len() as u64);
                     ran += chunk.len() as u64;
+                    if let (Some(assembly), Some(saved)) = (assembly.as_mut(), saved) {
+                        assembly.add(saved)?;
+                    }
                     if signalled.load(Ordering::SeqCst) {
                         return Err(Interrupted {
                             saved: saved_before + ran,
@@ -226,9 +235,10 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         folder.saved_chunks()?.len(),
         folder.path().display()
     );
-    let assembled = match &decision {
-        None => folder.assemble(&campaign),
-        Some(decision) => folder.assemble_decided(&campaign, decision),
+    let assembled = match (&decision, assembly) {
+        (None, Some(assembly)) => assembly.finish(),
+        (None, None) => folder.assemble(&campaign),
+        (Some(decision), _) => folder.assemble_decided(&campaign, decision),
     };
     let rows = assembled.with_context(|| {
         format!(

@@ -21,7 +21,7 @@ use eha_campaign::{Campaign, Decision, RunRecord, Shard, StopRule, SummaryRow};
 use eha_sim::DetectorName;
 use eha_store::Metadata;
 
-use crate::assemble::{Part, assemble};
+use crate::assemble::{Assembly, Part, SavedChunk, assemble};
 use crate::chunks::{self, CHUNKS, DAMAGED, Expected, SetAside, chunk_files};
 use crate::error::{Result, ResultsError};
 use crate::lock::FolderLock;
@@ -157,8 +157,14 @@ impl CampaignFolder {
 
     /// Save a chunk of consecutive runs, scores first: the runs file completes the chunk.
     pub fn write_chunk(&self, records: &[RunRecord]) -> Result<()> {
+        self.save_chunk(records).map(drop)
+    }
+
+    /// Save a chunk as [`CampaignFolder::write_chunk`] does, and keep its tables for an
+    /// [`Assembly`] (`None` for no records).
+    pub fn save_chunk(&self, records: &[RunRecord]) -> Result<Option<SavedChunk>> {
         let (Some(first), Some(last)) = (records.first(), records.last()) else {
-            return Ok(());
+            return Ok(None);
         };
         let (runs_file, scores_file) = chunk_files(&self.chunks, first.run_id..last.run_id + 1);
         // Scratch files: only this program reads them (the assembly, a resume, a stopping
@@ -166,13 +172,32 @@ impl CampaignFolder {
         let kind = eha_store::FileKind::Scratch;
         let scores = tables::scores_table(records);
         eha_store::write_parquet_as(kind, &scores_file, &scores, &self.meta)?;
-        eha_store::write_parquet_as(
-            kind,
-            &runs_file,
-            &tables::runs_table(records, &self.detectors, &self.confirmations),
+        let runs = tables::runs_table(records, &self.detectors, &self.confirmations);
+        eha_store::write_parquet_as(kind, &runs_file, &runs, &self.meta)?;
+        Ok(Some(SavedChunk {
+            runs,
+            scores,
+            files: (runs_file, scores_file),
+        }))
+    }
+
+    /// The results assembled as the chunks are saved ([`Assembly::add`] each
+    /// [`CampaignFolder::save_chunk`] returns, in run-id order), for a folder that holds
+    /// no saved chunk (a fresh start): `None` for one that resumes, whose saved chunks
+    /// [`CampaignFolder::assemble`] lays end to end at the end. Finish it with
+    /// [`Assembly::finish`] once every run is saved.
+    pub fn assembly(&self, campaign: &Campaign) -> Result<Option<Assembly>> {
+        if !self.done.is_empty() {
+            return Ok(None);
+        }
+        Assembly::new(
+            self.ids.clone(),
+            &self.folder,
+            campaign,
+            &self.detectors,
             &self.meta,
-        )?;
-        Ok(())
+        )
+        .map(Some)
     }
 
     /// The saved chunks now, in run-id order.
@@ -480,5 +505,84 @@ mod tests {
             let read = |d: &Path| eha_store::read_parquet(&d.join(file)).unwrap();
             assert_eq!(read(&whole), read(&out), "{file}");
         }
+    }
+
+    /// A campaign assembled as its chunks are saved writes the files that its saved chunks
+    /// laid end to end make, byte for byte, whatever the chunks; until it is finished, and
+    /// when it is dropped unfinished, no result file is there. A folder that resumes has no
+    /// such assembly: its saved chunks are laid end to end at the end.
+    #[test]
+    fn an_assembly_as_the_chunks_come_is_the_saved_chunks_laid_end_to_end() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = campaign();
+        let all = records(&c, 0..c.runs);
+        let n = all.len();
+        let whole = dir.path().join("whole");
+        let folder = ready(open(&whole, &c, Existing::Refuse));
+        for range in [0..5, 5..n] {
+            folder.write_chunk(&all[range]).unwrap();
+        }
+        let want = folder.assemble(&c).unwrap();
+
+        let results_there = |out: &Path| {
+            std::fs::read_dir(out)
+                .unwrap()
+                .map(|e| e.unwrap().file_name().into_string().unwrap())
+                .filter(|name| name != "campaign.toml" && name != CHUNKS)
+                .collect::<Vec<_>>()
+        };
+        let out = dir.path().join("streamed");
+        let folder = ready(open(&out, &c, Existing::Refuse));
+        let mut assembly = folder.assembly(&c).unwrap().expect("a fresh folder");
+        for range in [0..3, 3..4, 4..n] {
+            let saved = folder.save_chunk(&all[range]).unwrap().unwrap();
+            assembly.add(saved).unwrap();
+            assert!(!out.join("summary.parquet").exists(), "not before the end");
+        }
+        assert!(
+            folder.save_chunk(&[]).unwrap().is_none(),
+            "no records, no chunk"
+        );
+        assert_eq!(assembly.finish().unwrap(), want);
+        for file in RESULTS {
+            let bytes = |d: &Path| std::fs::read(d.join(file)).unwrap();
+            assert!(bytes(&whole) == bytes(&out), "{file}: other bytes");
+        }
+        folder.remove_chunks().unwrap();
+
+        // Dropped part-way: its temporaries go, the saved chunks stay, and the folder resumes
+        // from them (with no assembly of its own).
+        let out = dir.path().join("dropped");
+        let folder = ready(open(&out, &c, Existing::Refuse));
+        let mut assembly = folder.assembly(&c).unwrap().unwrap();
+        assembly
+            .add(folder.save_chunk(&all[0..6]).unwrap().unwrap())
+            .unwrap();
+        drop(assembly);
+        assert_eq!(results_there(&out), Vec::<String>::new());
+        drop(folder);
+        let folder = ready(open(&out, &c, Existing::Resume));
+        assert!(
+            folder.assembly(&c).unwrap().is_none(),
+            "a resume has saved chunks"
+        );
+        folder.write_chunk(&all[6..]).unwrap();
+        assert_eq!(folder.assemble(&c).unwrap(), want);
+
+        // Finished before every run came, or given a chunk out of order: an error that says
+        // so, and no result file.
+        let out = dir.path().join("short");
+        let folder = ready(open(&out, &c, Existing::Refuse));
+        let mut assembly = folder.assembly(&c).unwrap().unwrap();
+        assembly
+            .add(folder.save_chunk(&all[0..6]).unwrap().unwrap())
+            .unwrap();
+        let err = assembly.finish().unwrap_err().to_string();
+        assert!(err.contains("the parts end at run 6"), "{err}");
+        assert_eq!(results_there(&out), Vec::<String>::new());
+        let mut assembly = folder.assembly(&c).unwrap().unwrap();
+        let late = folder.save_chunk(&all[6..8]).unwrap().unwrap();
+        let err = assembly.add(late).unwrap_err().to_string();
+        assert!(err.contains("run 6 where run 0 was expected"), "{err}");
     }
 }

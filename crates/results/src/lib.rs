@@ -70,7 +70,7 @@ pub mod tables;
 pub mod worst;
 
 pub use analysis::{Analysis, KindRow, PeakMax, TunedScore, spearman};
-pub use assemble::{Part, assemble};
+pub use assemble::{Assembly, Part, SavedChunk, assemble};
 pub use error::ResultsError;
 pub use folder::{CampaignFolder, Existing, Opened, RESULTS};
 pub use lock::FolderLock;
