@@ -22,9 +22,13 @@
 //!   gammas `z..z'`).
 //!
 //! Samples within the grid's lowest threshold are level 0 and change nothing in a resting
-//! scorer; samples in the band of a *settled* scorer (the same level as the last `n_c`
-//! samples, whichever `n_c`) are only counted. The lanes (module `lanes::scores`) test both
-//! for every lane at once.
+//! scorer; samples in the band of a *settled* scorer (the level of the last sample: inside
+//! the fault window and the grace time only once every `n_c`'s window is of that level,
+//! where alarms are false at once, the confirmed levels that lag rising as the older samples
+//! leave the windows) are only counted, and applied in one go at the next other sample. The
+//! lanes (module `lanes::scores`) test both for every lane at once. Where the estimates drift
+//! across a fine grid, most samples are at the last one's level but few windows of 20 are of
+//! one level: settling at once where alarms are false spares most of those samples a tally.
 //!
 //! The monotonicity holds for every bound of zero or above, NaN, and below zero but for a
 //! zero estimate against a negative bound so small that `gamma * bound` rounds to `-0` at
@@ -38,6 +42,7 @@
 //! with none at the lowest gamma has none, one at the highest has the highest.
 
 use std::cmp::Ordering;
+use std::ops::Range;
 use std::sync::Arc;
 
 use eha_plant::Phase;
@@ -429,6 +434,44 @@ impl Confirmed {
         self.queue.clear();
         self.score(t, 0, f64::NEG_INFINITY, region);
     }
+
+    /// Score `samples`, counted while settled where alarms are false in the band of `top`'s
+    /// level (its top `top.g`), at which this `n_c`'s confirmed level is not yet: it is
+    /// that of the queue's front while the front (a sample of a lower level before the
+    /// band) is in the window, 0 while the window reaches back past `run_start`, and the
+    /// band's once neither holds. The samples of the band push no front out (their critical
+    /// gammas are above every lower level's), so the fronts leave in turn, each at its
+    /// sample's number plus `n_c`, and the samples score in as many stretches. The
+    /// confirmed ratio is the front's critical gamma while a front holds, the band's top
+    /// after (which raises no false-alarm gamma but a saturated band's, where it is exact:
+    /// `Scorer::settle`).
+    fn catch_up(&mut self, samples: Range<u64>, top: Entry, run_start: u64) {
+        let n_c = u64::from(self.n_c);
+        let mut k = samples.start;
+        while k < samples.end {
+            while self.queue.front().is_some_and(|e| e.k + n_c <= k) {
+                self.queue.pop_front();
+            }
+            let (level, rho, until) = if k + 1 < run_start + n_c {
+                (0, f64::NEG_INFINITY, run_start + n_c - 1)
+            } else {
+                match self.queue.front() {
+                    Some(e) if e.level < top.level => (e.level, e.g, e.k + n_c),
+                    _ => (top.level, top.g, samples.end),
+                }
+            };
+            let until = until.min(samples.end);
+            self.level = level;
+            if level > self.false_level {
+                self.rises[self.false_level as usize] += 1;
+                self.rises[level as usize] -= 1;
+            }
+            self.false_samples[level as usize] += until - k;
+            self.fa_gamma = self.fa_gamma.max(rho);
+            self.false_level = level;
+            k = until;
+        }
+    }
 }
 
 /// The grid's gammas in order (ties kept: a sample exceeds both or neither) and a table that
@@ -533,11 +576,13 @@ pub struct Scorer {
     isolated: bool,
 }
 
-/// Every confirmed alarm at the same level `L`, that of the last `n_c` samples whatever the
-/// `n_c`, in a region of the kind `kind` (`Region::kind`): the alarms at the gammas up to
-/// `lo` on, those above `hi` off. An estimate `lo * bound < |f_hat| <= hi * bound` (bound
-/// at zero or above) is at that level too, and changes nothing but counts (where alarms are
-/// false, false-alarm time at the gammas up to `lo`). `hi` is the grid's next gamma, or the
+/// The last sample at level `L`, in a region of the kind `kind` (`Region::kind`), and every
+/// confirmed alarm at `L` too (the alarms at the gammas up to `lo` on, those above `hi` off)
+/// or, where alarms are false, on its way there: an `n_c`'s confirmed level below `L` rises
+/// to it as the samples of lower levels leave its window (`Scorer::apply_pending`). An
+/// estimate `lo * bound < |f_hat| <= hi * bound` (bound at zero or above) is at that level
+/// too, and changes nothing but counts (where alarms are false, false-alarm time at each
+/// `n_c`'s confirmed level). `hi` is the grid's next gamma, or the
 /// lowest false-alarm gamma of the `n_c`s where that is below it and a counted sample could
 /// otherwise raise one (`Scorer::settle`). `hi` infinite is the saturated scorer, every alarm
 /// on through a detection or a false alarm; otherwise a partial one.
@@ -662,10 +707,9 @@ impl Scorer {
 
     /// The decision `a_k` at grid point `i` after the last sample (false past the grid).
     pub fn alarm(&self, i: usize) -> bool {
-        // Samples counted while settled leave every confirmed level as it is.
-        self.points
-            .get(i)
-            .is_some_and(|&(_, _, rank, c)| rank < self.confirmed[c].level as usize)
+        self.points.get(i).is_some_and(|&(_, _, rank, c)| {
+            rank < self.confirmed_level(&self.confirmed[c]) as usize
+        })
     }
 
     /// Take in the sample numbered `k` at `t`: all of [`Scorer::update`] but the peak ratio
@@ -719,16 +763,23 @@ impl Scorer {
         }
         self.cleared = cleared;
         // Stored in place in either arm: an `Option` built in a temporary first (a byte for
-        // `None`) and copied whole made a load wait on a smaller store at every tally.
-        if even {
+        // `None`) and copied whole made a load wait on a smaller store at every tally. Where
+        // alarms are false a sample above level 0 settles the scorer even while some `n_c`'s
+        // confirmed level lags below its own (`settle`).
+        if even || (level > 0 && region.alarm_is_false()) {
             self.settled = self.settle(region);
         } else {
             self.settled = None;
         }
     }
 
-    /// The band the scorer is settled in after a sample in `region` whose level, above 0, is
-    /// every confirmed level (`tally` calls it only then), if it is ([`Settled`]). A partial
+    /// The band the scorer is settled in after a sample in `region` whose level is above 0,
+    /// and, outside the regions where alarms are false, every confirmed level (`tally` calls
+    /// it only then), if it is ([`Settled`]). Where alarms are false, a confirmed level
+    /// below the sample's (older samples of lower levels, or the run's start, still in its
+    /// window) rises to it as they leave the window while samples are counted in the band,
+    /// which `apply_pending` works out from the queue: no time is recorded there, only
+    /// counts. A partial
     /// band ends at the lowest false-alarm gamma of the `n_c`s where that is below the band's
     /// gamma (samples counted in it can then not raise one), and there is none if that is at
     /// its bottom or below; but inside the fault window of a scorer whose grace time
@@ -737,7 +788,10 @@ impl Scorer {
     #[inline]
     fn settle(&self, region: Region) -> Option<Settled> {
         let level = self.level;
-        debug_assert!(level > 0 && self.confirmed.iter().all(|c| c.level == level));
+        debug_assert!(
+            level > 0
+                && (region.alarm_is_false() || self.confirmed.iter().all(|c| c.level == level))
+        );
         let sorted = &self.levels.sorted;
         let levels = sorted.len() as u32;
         let lo = sorted[level as usize - 1];
@@ -764,6 +818,16 @@ impl Scorer {
             hi
         };
         Some(Settled { kind, lo, hi })
+    }
+
+    /// Settled, with some `n_c`'s confirmed level below the band's (`settle`): for tests.
+    #[cfg(test)]
+    pub(crate) fn lags(&self) -> bool {
+        self.settled.is_some()
+            && self
+                .confirmed
+                .iter()
+                .any(|c| self.confirmed_level(c) < self.level)
     }
 
     /// Every scorer rests ([`Scorer::tally`] would change nothing for a sample within the
@@ -811,7 +875,9 @@ impl Scorer {
     /// Apply the samples counted while settled: each is one more sample at the band's level,
     /// standing in the queues for the last of them as the band's top (its critical gamma is
     /// below it, and no window holding it can raise a false-alarm gamma: `settle`), and
-    /// where alarms are false, false-alarm time at that level.
+    /// where alarms are false, false-alarm time at each `n_c`'s confirmed level, which
+    /// rises to the band's as the samples of lower levels before the band leave the window
+    /// ([`Confirmed::catch_up`]).
     #[inline(never)]
     fn apply_pending(&mut self) {
         let Some(Settled {
@@ -829,13 +895,17 @@ impl Scorer {
         } else {
             f64::from_bits(hi.to_bits() - 1)
         };
+        let samples = self.next - self.pending..self.next;
         let entry = Entry {
             g,
             level,
             k: self.next - 1,
         };
         for c in &mut self.confirmed {
-            if is_false {
+            if c.level < level {
+                debug_assert!(is_false, "a lagging band is one where alarms are false");
+                c.catch_up(samples.clone(), entry, self.run_start);
+            } else if is_false {
                 c.false_samples[level as usize] += self.pending;
             }
             // The queue's entries of the band's level all go; those below expire in time.
@@ -844,6 +914,25 @@ impl Scorer {
             }
         }
         self.pending = 0;
+    }
+
+    /// The confirmed level of `c` after the last sample, those counted while settled
+    /// included: the confirmed level of the last sample scored, or the level it has
+    /// risen to since (`Confirmed::catch_up`), without changing the queue.
+    fn confirmed_level(&self, c: &Confirmed) -> u32 {
+        let level = self.level;
+        if self.pending == 0 || c.level >= level {
+            return c.level;
+        }
+        let (k, n_c) = (self.next - 1, u64::from(c.n_c));
+        if k + 1 < self.run_start + n_c {
+            return 0;
+        }
+        c.queue.entries[c.queue.front..]
+            .iter()
+            .find(|e| e.k + n_c > k)
+            .filter(|e| e.level < level)
+            .map_or(level, |e| e.level)
     }
 
     /// The largest `|F_hat| / bound` where an alarm would be false: the smallest `gamma`
@@ -858,7 +947,13 @@ impl Scorer {
     /// above), within the grid's range: the grid's highest gamma stands for it or above,
     /// `None` for below the lowest (no false alarm on the grid).
     pub fn fa_gammas(&self) -> Vec<Option<f64>> {
-        // Samples counted while settled cannot raise it (`settle`).
+        // Samples counted while settled may raise it where a confirmed level lags (a
+        // saturated band's windows still holding a sample of a lower level).
+        if self.pending > 0 {
+            let mut applied = self.clone();
+            applied.apply_pending();
+            return applied.fa_gammas();
+        }
         self.confirmed
             .iter()
             .map(|c| (c.fa_gamma > f64::NEG_INFINITY).then_some(c.fa_gamma))
@@ -873,16 +968,14 @@ impl Scorer {
     /// [`Scorer::scores`] of a run whose fault engaged at `t_on` (`None`: never), for the
     /// lanes, which feed the scorer only [`Scorer::tally`].
     pub(crate) fn scores_given(&self, t_on: Option<f64>) -> Vec<Score> {
+        if self.pending > 0 {
+            // Samples counted while settled, applied to a copy: the scores are read once a run.
+            let mut applied = self.clone();
+            applied.apply_pending();
+            return applied.scores_given(t_on);
+        }
         let engaged = t_on.is_some();
         let levels = self.levels.sorted.len();
-        // Samples counted while settled where alarms are false are false-alarm time at the
-        // band's level.
-        let pending_false = match self.settled {
-            Some(Settled {
-                kind: (_, true), ..
-            }) => self.pending,
-            _ => 0,
-        };
         // Per `n_c`, per sorted gamma.
         struct Column {
             episodes: Vec<u32>,
@@ -895,8 +988,7 @@ impl Scorer {
             .confirmed
             .iter()
             .map(|c| {
-                let mut false_samples = c.false_samples.clone();
-                false_samples[self.level as usize] += pending_false;
+                let false_samples = &c.false_samples;
                 // Samples at level `l` are false alarms at the gammas below `l`.
                 let mut above = 0u64;
                 let mut fa = vec![0u64; levels];

@@ -456,6 +456,8 @@ fn grids() -> Vec<Grid> {
 fn the_scorer_is_the_grid_scorer() {
     let mut rng = Rng(0x2545_f491_4f6c_dd1d);
     let (mut saturated, mut partial, mut runs_between) = (0u64, 0u64, 0u32);
+    // Samples counted in a band where some `n_c`'s confirmed level is still below it.
+    let (mut lagging_saturated, mut lagging_partial) = (0u64, 0u64);
     let (mut detected, mut fallen, mut cleared, mut episodes) = (0u32, 0u32, 0u32, 0u32);
     for (g, grid) in grids().iter().enumerate() {
         let runs = if grid.gammas.len() > 100 { 40 } else { 120 };
@@ -470,6 +472,9 @@ fn the_scorer_is_the_grid_scorer() {
                     Some(b) if b.kind == region.kind() && b.holds(f_hat, bound) => {
                         saturated += u64::from(b.hi.is_infinite());
                         partial += u64::from(b.hi.is_finite());
+                        let lags = scorer.lags();
+                        lagging_saturated += u64::from(lags && b.hi.is_infinite());
+                        lagging_partial += u64::from(lags && b.hi.is_finite());
                     }
                     _ => {}
                 }
@@ -534,6 +539,10 @@ fn the_scorer_is_the_grid_scorer() {
     assert!(
         saturated > 10_000 && partial > 1_000,
         "{saturated} {partial}"
+    );
+    assert!(
+        lagging_saturated > 5_000 && lagging_partial > 5_000,
+        "{lagging_saturated} {lagging_partial}"
     );
     assert!(
         detected > 100 && fallen > 50 && cleared > 20 && episodes > 50 && runs_between > 20,

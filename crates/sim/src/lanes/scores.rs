@@ -16,8 +16,8 @@
 //!   grace time ends, so it is kept, with its masks, and worked out again only then, found by
 //!   a pass that compares each lane's kind of phase with the last one's;
 //! - each lane's estimate is tested once, against its own thresholds: where its scorer is
-//!   settled ([`Scorer::settled`]: the alarms below the estimate on, those above it off),
-//!   the band between them (a sample within it is then only counted), the lowest threshold
+//!   settled ([`Scorer::settled`]: at the last sample's level), the band between the
+//!   gammas around it (a sample within it is then only counted), the lowest threshold
 //!   elsewhere (a sample within it then changes nothing in a resting scorer);
 //! - the healthy samples and the samples a settled scorer only counts are counted as runs
 //!   ([`Runs`]), which change only where a lane's bit flips;
@@ -383,7 +383,8 @@ impl ScoreLanes {
                 bank.peak[i] = bank.peak[i].max(f_hat[i].abs() / bound[i]);
                 bank.floor[i] = peak_floor(bank.peak[i]);
             }
-            // A settled scorer does not rest (some alarm is on): there `over | !rests` holds.
+            // A settled scorer does not rest (its last sample is above level 0): there
+            // `over | !rests` holds.
             let rests = bank.rests & !released | bank.rests_released & released;
             let mut busy = live & !bank.deferred & !counted & (over | !rests);
             while busy != 0 {
@@ -566,7 +567,7 @@ mod tests {
         for k in 0..n {
             let t = k as f64 * t_s;
             let live: [bool; BATCH] =
-                std::array::from_fn(|i| i < batch.len() && k < n - 300 * i as u64);
+                std::array::from_fn(|i| i < batch.len() && k < n - 150 * i as u64);
             // Engaged from 1 s + i/10 s for 1.5 s, lane 3's fault never engages.
             let phases: [Phase; BATCH] = std::array::from_fn(|i| {
                 let (on, off) = (1.0 + 0.1 * i as f64, 2.5 + 0.1 * i as f64);
