@@ -11,7 +11,9 @@
 //! lanes sent under 1.3 % of `bench.toml`'s samples there, about 9 % of `tune.toml`'s and
 //! 26 % of a 1 000-gamma grid's on `tune.toml`'s runs). Each iteration scores one sample; at
 //! the end of the run the scores of every point are taken (so their cost is in the figure)
-//! and the run starts again.
+//! and the run starts again. `scorer_grid225_drifting` feeds the first-order generator's
+//! estimate (50 um rms) on the 225 points: healthy, it drifts across the low gammas a level at
+//! a time, as most of `tune.toml`'s tallied samples do.
 
 mod common;
 
@@ -22,15 +24,15 @@ use eha_detect::Detector;
 use eha_plant::{ClosedLoop, FullPlant, Integrator};
 use eha_sim::{DetectorSettings, Detectors, Grid, PlantKind, Region, Scenario, Scorer};
 
-/// `(t, F_hat, bound, region)` per sample of the paper's run, with measurements of noise
-/// `sigma` (m rms).
-fn feed(s: &Scenario, sigma: f64) -> Vec<(f64, f64, f64, Region)> {
+/// `(t, F_hat, bound, region)` per sample of the paper's run through the detector `name`,
+/// with measurements of noise `sigma` (m rms).
+fn feed(s: &Scenario, sigma: f64, name: &str) -> Vec<(f64, f64, f64, Region)> {
     let detectors = Detectors::design(&s.params, &DetectorSettings::default(), s.t_s)
         .expect("the paper's detectors");
-    let (_, mut pi) = detectors
+    let (_, mut detector) = detectors
         .list
         .iter()
-        .find(|(id, _)| *id == "pi")
+        .find(|(id, _)| *id == name)
         .cloned()
         .expect("designed");
     let plant = FullPlant::new(s.params, s.load);
@@ -57,7 +59,7 @@ fn feed(s: &Scenario, sigma: f64) -> Vec<(f64, f64, f64, Region)> {
         let (t, y, u) = (sim.time(), sim.position() + noise, sim.reference());
         scored.push((
             t,
-            pi.update(y, u),
+            detector.update(y, u),
             s.bounds.at(y),
             Region::of(sim.phase(), t, s.t_grace),
         ));
@@ -105,7 +107,7 @@ fn grids() -> Vec<(&'static str, Grid)> {
 
 fn scoring(c: &mut Criterion) {
     let s = black_box(Scenario::paper(PlantKind::Full));
-    let feeds = [("", feed(&s, 5e-5)), ("_noisy", feed(&s, 6e-4))];
+    let feeds = [("", feed(&s, 5e-5, "pi")), ("_noisy", feed(&s, 6e-4, "pi"))];
     let mut group = c.benchmark_group("scoring");
     group.throughput(Throughput::Elements(1));
     for ((name, grid), (noise, scored)) in grids()
@@ -148,6 +150,27 @@ fn scoring(c: &mut Criterion) {
                 let (t, f_hat, bound, region) = scored[next[j]];
                 next[j] += 1;
                 scorers[j].update(t, f_hat, bound, region);
+            });
+        });
+    }
+    // The first-order generator's estimate on `tune.toml`'s grid, at the bench campaign's
+    // middle noise: where it is healthy it drifts across the low gammas a level at a time,
+    // a few samples at each (the pattern of most of `tune.toml`'s tallies, part 9 of
+    // `benches/README.md`), rather than jumping as the noisy feed does.
+    if let Some((name, grid)) = grids().into_iter().nth(1) {
+        let scored = feed(&s, 5e-5, "fo");
+        let grid = black_box(grid);
+        let mut scorer = Scorer::new(&grid, s.t_s);
+        let mut k = 0;
+        group.bench_function(format!("{name}_drifting"), |b| {
+            b.iter(|| {
+                if k == scored.len() {
+                    black_box(scorer.scores());
+                    (scorer, k) = (Scorer::new(&grid, s.t_s), 0);
+                }
+                let (t, f_hat, bound, region) = scored[k];
+                k += 1;
+                scorer.update(t, f_hat, bound, region);
             });
         });
     }

@@ -22,10 +22,10 @@
 //!   gammas `z..z'`).
 //!
 //! Samples within the grid's lowest threshold are level 0 and change nothing in a resting
-//! scorer; samples in the band of a *settled* scorer (the level of the last sample: inside
-//! the fault window and the grace time only once every `n_c`'s window is of that level,
-//! where alarms are false at once, the confirmed levels that lag rising as the older samples
-//! leave the windows) are only counted, and applied in one go at the next other sample. The
+//! scorer; samples in the band of a *settled* scorer (at the last sample's level: where
+//! alarms are false at once, the confirmed levels that lag rising as the older samples leave
+//! the windows; inside the fault window and the grace time only once every `n_c`'s window is
+//! of that level) are only counted, and applied in one go at the next other sample. The
 //! lanes (module `lanes::scores`) test both for every lane at once. Where the estimates drift
 //! across a fine grid, most samples are at the last one's level but few windows of 20 are of
 //! one level: settling at once where alarms are false spares most of those samples a tally.
@@ -779,12 +779,11 @@ impl Scorer {
     /// below the sample's (older samples of lower levels, or the run's start, still in its
     /// window) rises to it as they leave the window while samples are counted in the band,
     /// which `apply_pending` works out from the queue: no time is recorded there, only
-    /// counts. A partial
-    /// band ends at the lowest false-alarm gamma of the `n_c`s where that is below the band's
-    /// gamma (samples counted in it can then not raise one), and there is none if that is at
-    /// its bottom or below; but inside the fault window of a scorer whose grace time
-    /// outlasts the windows (no window where alarms are false holds a sample of it) the band
-    /// is whole.
+    /// counts. A partial band ends at the lowest false-alarm gamma of the `n_c`s where that
+    /// is below the band's gamma (samples counted in it can then not raise one), and there is
+    /// none if that is at its bottom or below; but inside the fault window of a scorer whose
+    /// grace time outlasts the windows (no window where alarms are false holds a sample of
+    /// it) the band is whole.
     #[inline]
     fn settle(&self, region: Region) -> Option<Settled> {
         let level = self.level;
