@@ -22,13 +22,13 @@
 //!   gammas `z..z'`).
 //!
 //! Samples within the grid's lowest threshold are level 0 and change nothing in a resting
-//! scorer; samples in the band of a *settled* scorer (at the last sample's level: where
-//! alarms are false at once, the confirmed levels that lag rising as the older samples leave
-//! the windows; inside the fault window and the grace time only once every `n_c`'s window is
-//! of that level) are only counted, and applied in one go at the next other sample. The
-//! lanes (module `lanes::scores`) test both for every lane at once. Where the estimates drift
-//! across a fine grid, most samples are at the last one's level but few windows of 20 are of
-//! one level: settling at once where alarms are false spares most of those samples a tally.
+//! scorer; samples in the band of a *settled* scorer (at the last sample's level, the
+//! confirmed levels that lag rising as the older samples leave the windows; inside the fault
+//! window only at a level it has reached before) are only counted, and applied in one go at
+//! the next other sample. The lanes (module `lanes::scores`) test both for every lane at
+//! once. Where the estimates drift across a fine grid, most samples are at the last one's
+//! level but few windows of 20 are of one level: settling before the windows are spares most
+//! of those samples a tally.
 //!
 //! The monotonicity holds for every bound of zero or above, NaN, and below zero but for a
 //! zero estimate against a negative bound so small that `gamma * bound` rounds to `-0` at
@@ -435,17 +435,23 @@ impl Confirmed {
         self.score(t, 0, f64::NEG_INFINITY, region);
     }
 
-    /// Score `samples`, counted while settled where alarms are false in the band of `top`'s
-    /// level (its top `top.g`), at which this `n_c`'s confirmed level is not yet: it is
-    /// that of the queue's front while the front (a sample of a lower level before the
-    /// band) is in the window, 0 while the window reaches back past `run_start`, and the
-    /// band's once neither holds. The samples of the band push no front out (their critical
-    /// gammas are above every lower level's), so the fronts leave in turn, each at its
-    /// sample's number plus `n_c`, and the samples score in as many stretches. The
-    /// confirmed ratio is the front's critical gamma while a front holds, the band's top
-    /// after (which raises no false-alarm gamma but a saturated band's, where it is exact:
-    /// `Scorer::settle`).
-    fn catch_up(&mut self, samples: Range<u64>, top: Entry, run_start: u64) {
+    /// Score `samples`, counted while settled in the band of `top`'s level (its top
+    /// `top.g`), at which this `n_c`'s confirmed level is not yet: it is that of the queue's
+    /// front while the front (a sample of a lower level before the band) is in the window, 0
+    /// while the window reaches back past `run_start`, and the band's once neither holds. The
+    /// samples of the band push no front out (their critical gammas are above every lower
+    /// level's), so the fronts leave in turn, each at its sample's number plus `n_c`, and the
+    /// samples score in as many stretches, the confirmed level rising from one to the next.
+    /// Where alarms are false (`kind`, `Region::kind`) each stretch is false-alarm time at
+    /// its level, with an episode where it rises, and its confirmed ratio (the front's
+    /// critical gamma while a front holds, the band's top after, which raises no false-alarm
+    /// gamma but a saturated band's, where it is exact: `Scorer::settle`) a candidate for the
+    /// false-alarm gamma. In the fault window the rises stay within the window's highest
+    /// level so far (`settle`), which records no detection, and of the falls' stack only the
+    /// entry of the last level stays open, for the next sample scored to close; in the grace
+    /// time a rise records nothing.
+    fn catch_up(&mut self, samples: Range<u64>, top: Entry, run_start: u64, kind: (bool, bool)) {
+        let (fault, is_false) = kind;
         let n_c = u64::from(self.n_c);
         let mut k = samples.start;
         while k < samples.end {
@@ -462,14 +468,25 @@ impl Confirmed {
             };
             let until = until.min(samples.end);
             self.level = level;
-            if level > self.false_level {
-                self.rises[self.false_level as usize] += 1;
-                self.rises[level as usize] -= 1;
+            if is_false {
+                if level > self.false_level {
+                    self.rises[self.false_level as usize] += 1;
+                    self.rises[level as usize] -= 1;
+                }
+                self.false_samples[level as usize] += until - k;
+                self.fa_gamma = self.fa_gamma.max(rho);
+                self.false_level = level;
             }
-            self.false_samples[level as usize] += until - k;
-            self.fa_gamma = self.fa_gamma.max(rho);
-            self.false_level = level;
             k = until;
+        }
+        if fault && self.level > 0 {
+            debug_assert!(self.level <= self.fault_max, "no detection while counted");
+            // Each sample of the stretches closed the open entry (with its own time) and
+            // replaced it: what stays is the last level's, open.
+            while self.falls.last().is_some_and(|e| e.0 <= self.level) {
+                self.falls.pop();
+            }
+            self.falls.push((self.level, f64::NAN));
         }
     }
 }
@@ -578,8 +595,8 @@ pub struct Scorer {
 
 /// The last sample at level `L`, in a region of the kind `kind` (`Region::kind`), and every
 /// confirmed alarm at `L` too (the alarms at the gammas up to `lo` on, those above `hi` off)
-/// or, where alarms are false, on its way there: an `n_c`'s confirmed level below `L` rises
-/// to it as the samples of lower levels leave its window (`Scorer::apply_pending`). An
+/// or on its way there: an `n_c`'s confirmed level below `L` rises to it as the samples of
+/// lower levels leave its window (`Scorer::apply_pending`). An
 /// estimate `lo * bound < |f_hat| <= hi * bound` (bound at zero or above) is at that level
 /// too, and changes nothing but counts (where alarms are false, false-alarm time at each
 /// `n_c`'s confirmed level). `hi` is the grid's next gamma, or the
@@ -763,10 +780,13 @@ impl Scorer {
         }
         self.cleared = cleared;
         // Stored in place in either arm: an `Option` built in a temporary first (a byte for
-        // `None`) and copied whole made a load wait on a smaller store at every tally. Where
-        // alarms are false a sample above level 0 settles the scorer even while some `n_c`'s
-        // confirmed level lags below its own (`settle`).
-        if even || (level > 0 && region.alarm_is_false()) {
+        // `None`) and copied whole made a load wait on a smaller store at every tally. A
+        // sample above level 0 settles the scorer even while some `n_c`'s confirmed level
+        // lags below its own, but in the fault window only below the window's highest
+        // (`settle`).
+        let may_lag =
+            |c: &Confirmed| !matches!(region, Region::Fault { .. }) || c.fault_max >= level;
+        if even || (level > 0 && self.confirmed.iter().all(may_lag)) {
             self.settled = self.settle(region);
         } else {
             self.settled = None;
@@ -774,12 +794,13 @@ impl Scorer {
     }
 
     /// The band the scorer is settled in after a sample in `region` whose level is above 0,
-    /// and, outside the regions where alarms are false, every confirmed level (`tally` calls
-    /// it only then), if it is ([`Settled`]). Where alarms are false, a confirmed level
-    /// below the sample's (older samples of lower levels, or the run's start, still in its
-    /// window) rises to it as they leave the window while samples are counted in the band,
-    /// which `apply_pending` works out from the queue: no time is recorded there, only
-    /// counts. A partial band ends at the lowest false-alarm gamma of the `n_c`s where that
+    /// and in the fault window at most its highest confirmed level there so far (`tally`
+    /// calls it only then), if it is ([`Settled`]). A confirmed level below the sample's
+    /// (older samples of lower levels, or the run's start, still in its window) rises to it
+    /// as they leave the window while samples are counted in the band, which `apply_pending`
+    /// works out from the queue: nothing there records a time (where alarms are false only
+    /// counts, and in the fault window a rise to a level it has had records no detection;
+    /// `Confirmed::catch_up`). A partial band ends at the lowest false-alarm gamma of the `n_c`s where that
     /// is below the band's gamma (samples counted in it can then not raise one), and there is
     /// none if that is at its bottom or below; but inside the fault window of a scorer whose
     /// grace time outlasts the windows (no window where alarms are false holds a sample of
@@ -789,7 +810,8 @@ impl Scorer {
         let level = self.level;
         debug_assert!(
             level > 0
-                && (region.alarm_is_false() || self.confirmed.iter().all(|c| c.level == level))
+                && (!matches!(region, Region::Fault { .. })
+                    || self.confirmed.iter().all(|c| c.fault_max >= level))
         );
         let sorted = &self.levels.sorted;
         let levels = sorted.len() as u32;
@@ -880,7 +902,7 @@ impl Scorer {
     #[inline(never)]
     fn apply_pending(&mut self) {
         let Some(Settled {
-            kind: (_, is_false),
+            kind: kind @ (_, is_false),
             hi,
             ..
         }) = self.settled
@@ -902,8 +924,7 @@ impl Scorer {
         };
         for c in &mut self.confirmed {
             if c.level < level {
-                debug_assert!(is_false, "a lagging band is one where alarms are false");
-                c.catch_up(samples.clone(), entry, self.run_start);
+                c.catch_up(samples.clone(), entry, self.run_start, kind);
             } else if is_false {
                 c.false_samples[level as usize] += self.pending;
             }

@@ -458,6 +458,8 @@ fn the_scorer_is_the_grid_scorer() {
     let (mut saturated, mut partial, mut runs_between) = (0u64, 0u64, 0u32);
     // Samples counted in a band where some `n_c`'s confirmed level is still below it.
     let (mut lagging_saturated, mut lagging_partial) = (0u64, 0u64);
+    // Of those, in the fault window and in the grace time.
+    let (mut lagging_fault, mut lagging_grace) = (0u64, 0u64);
     let (mut detected, mut fallen, mut cleared, mut episodes) = (0u32, 0u32, 0u32, 0u32);
     for (g, grid) in grids().iter().enumerate() {
         let runs = if grid.gammas.len() > 100 { 40 } else { 120 };
@@ -475,6 +477,8 @@ fn the_scorer_is_the_grid_scorer() {
                         let lags = scorer.lags();
                         lagging_saturated += u64::from(lags && b.hi.is_infinite());
                         lagging_partial += u64::from(lags && b.hi.is_finite());
+                        lagging_fault += u64::from(lags && matches!(region, Region::Fault { .. }));
+                        lagging_grace += u64::from(lags && matches!(region, Region::Grace { .. }));
                     }
                     _ => {}
                 }
@@ -541,8 +545,11 @@ fn the_scorer_is_the_grid_scorer() {
         "{saturated} {partial}"
     );
     assert!(
-        lagging_saturated > 5_000 && lagging_partial > 5_000,
-        "{lagging_saturated} {lagging_partial}"
+        lagging_saturated > 5_000
+            && lagging_partial > 5_000
+            && lagging_fault > 5_000
+            && lagging_grace > 200,
+        "{lagging_saturated} {lagging_partial} {lagging_fault} {lagging_grace}"
     );
     assert!(
         detected > 100 && fallen > 50 && cleared > 20 && episodes > 50 && runs_between > 20,
