@@ -2,8 +2,8 @@
 //!
 //! The folder's protocol (the lock, chunks saved as runs finish, `--resume` and `--force`,
 //! damaged chunks set aside, the assembly with `summary.parquet` last, done as the chunks are
-//! saved in a fresh start) is eha-results' [`CampaignFolder`]; this module adds what a terminal needs: the progress bar, the
-//! messages, and the signals.
+//! saved in a fresh start) is eha-results' [`CampaignFolder`]; this module adds what a
+//! terminal needs: the progress bar, the messages, and the signals.
 //!
 //! A campaign with a stopping rule (`[stop]`) runs look by look: the runs up to each look,
 //! then the look, judged from the chunks on disk (so a resumed campaign judges exactly what
@@ -167,16 +167,22 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
             out.display()
         );
     }
+    // A fresh start with no stopping rule assembles the results as the chunks are saved; a
+    // resume, or a campaign a rule may cut short, lays the saved chunks end to end at the end.
+    let mut assembly = match rule.map_or_else(|| folder.assembly(&campaign), |_| Ok(None)) {
+        Ok(assembly) => assembly,
+        Err(err) => {
+            if folder.created() {
+                // Nothing run yet in a folder we made: leave no trace.
+                folder.discard();
+            }
+            return Err(err.into());
+        }
+    };
     let signalled = stop_on_signals()?;
     let progress = progress_bar(ids.end - ids.start);
     progress.set_position(saved_before);
     let started = Instant::now();
-    // A fresh start with no stopping rule assembles the results as the chunks are saved; a
-    // resume, or a campaign a rule may cut short, lays the saved chunks end to end at the end.
-    let mut assembly = match rule {
-        None => folder.assembly(&campaign)?,
-        Some(_) => None,
-    };
     let mut ran = 0u64;
     let mut run = |gaps: Vec<Range<u64>>| -> Result<()> {
         gaps.into_iter().try_for_each(|gap| {
