@@ -236,11 +236,15 @@ pub fn campaign(path: &Path, out: &Path, opts: &Options) -> Result<()> {
         }
     };
 
-    eprintln!(
-        "assembling the results of {} chunks in {}",
-        folder.saved_chunks()?.len(),
-        folder.path().display()
-    );
+    if assembly.is_some() {
+        eprintln!("finishing the results in {}", folder.path().display());
+    } else {
+        eprintln!(
+            "assembling the results of {} chunks in {}",
+            folder.saved_chunks()?.len(),
+            folder.path().display()
+        );
+    }
     let assembled = match (&decision, assembly) {
         (None, Some(assembly)) => assembly.finish(),
         (None, None) => folder.assemble(&campaign),
