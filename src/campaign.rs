@@ -425,8 +425,9 @@ fn stop_on_signals() -> Result<Arc<AtomicBool>> {
     Ok(flag)
 }
 
-/// Rate and time left on stderr; indicatif hides it when stderr is not a terminal.
-fn progress_bar(runs: u64) -> ProgressBar {
+/// Runs done, rate and time left on stderr; indicatif hides it when stderr is not a terminal,
+/// so a log or a pipe gets no control characters. Also `sensitivity`'s.
+pub(crate) fn progress_bar(runs: u64) -> ProgressBar {
     let bar = ProgressBar::new(runs);
     bar.set_style(
         ProgressStyle::with_template(

@@ -85,10 +85,12 @@ pub fn sensitivity(path: &Path, out: &Path, opts: &Options) -> Result<()> {
     );
     let started = Instant::now();
     let total = study.design.evaluations();
+    let progress = crate::campaign::progress_bar(total as u64);
     let outcome = study.run(opts.bootstrap, seed, |done| {
-        eprint!("\r{done} of {total} runs");
-    })?;
-    eprintln!();
+        progress.set_position(done as u64)
+    });
+    progress.finish_and_clear();
+    let outcome = outcome?;
     let wall = started.elapsed().as_secs_f64();
     crate::with_output_folder(out, || write(out, &study, &outcome, opts.bootstrap, seed))?;
     print(&study, &outcome, wall, out);
