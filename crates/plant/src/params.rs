@@ -205,7 +205,15 @@ impl AeroLoad {
             LoadForm::Eq19 if self.v_s > 0.0 => eha_simd::math::tanh(v / self.v_s),
             LoadForm::Eq19 => sgn(v),
         };
-        self.k_aero * self.magnitude(x) * sgn(x) * direction + self.f_0
+        // `|x| sgn(x)` is `x` (the product by `sgn(x) = +-1` is exact): two tests and a
+        // select less per stage where `alpha = 1`. Only a zero's sign differs (`x = -0`),
+        // which the sum with `F_0` drops but for `F_0 = -0`.
+        let signed = if self.alpha == 1.0 {
+            x
+        } else {
+            self.magnitude(x) * sgn(x)
+        };
+        self.k_aero * signed * direction + self.f_0
     }
 
     /// The part of the load that flips with the rod's direction, `K_aero |x|^alpha sgn(x)`
