@@ -205,9 +205,10 @@ impl AeroLoad {
             LoadForm::Eq19 if self.v_s > 0.0 => eha_simd::math::tanh(v / self.v_s),
             LoadForm::Eq19 => sgn(v),
         };
-        // `|x| sgn(x)` is `x` (the product by `sgn(x) = +-1` is exact): two tests and a
-        // select less per stage where `alpha = 1`. Only a zero's sign differs (`x = -0`),
-        // which the sum with `F_0` drops but for `F_0 = -0`.
+        // `K_aero |x| sgn(x)` is `K_aero x` (rounding is symmetric, and the product by
+        // `sgn(x) = +-1` exact): two tests and a select less per stage where `alpha = 1`.
+        // Only a zero's sign differs (`x = -0`), which the sum with `F_0` drops but for
+        // `F_0 = -0`.
         let signed = if self.alpha == 1.0 {
             x
         } else {
