@@ -19,7 +19,8 @@ mod common;
 
 use std::hint::black_box;
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use eha_detect::Detector;
 use eha_plant::{ClosedLoop, FullPlant, Integrator};
 use eha_sim::{DetectorSettings, Detectors, Grid, PlantKind, Region, Scenario, Scorer};
@@ -114,21 +115,7 @@ fn scoring(c: &mut Criterion) {
         .into_iter()
         .flat_map(|g| feeds.iter().map(move |f| (g.clone(), f)))
     {
-        let grid = black_box(grid);
-        let name = format!("{name}{noise}");
-        let mut scorer = Scorer::new(&grid, s.t_s);
-        let mut k = 0;
-        group.bench_function(&name, |b| {
-            b.iter(|| {
-                if k == scored.len() {
-                    black_box(scorer.scores());
-                    (scorer, k) = (Scorer::new(&grid, s.t_s), 0);
-                }
-                let (t, f_hat, bound, region) = scored[k];
-                k += 1;
-                scorer.update(t, f_hat, bound, region);
-            });
-        });
+        one_scorer(&mut group, &format!("{name}{noise}"), &grid, scored, s.t_s);
     }
     // The noisy feed on `tune.toml`'s grid to 64 scorers in turn, a sample each, as the
     // lanes once fed their scorers (32 lanes, two detectors): against one scorer fed alone,
@@ -159,22 +146,40 @@ fn scoring(c: &mut Criterion) {
     // `benches/README.md`), rather than jumping as the noisy feed does.
     if let Some((name, grid)) = grids().into_iter().nth(1) {
         let scored = feed(&s, 5e-5, "fo");
-        let grid = black_box(grid);
-        let mut scorer = Scorer::new(&grid, s.t_s);
-        let mut k = 0;
-        group.bench_function(format!("{name}_drifting"), |b| {
-            b.iter(|| {
-                if k == scored.len() {
-                    black_box(scorer.scores());
-                    (scorer, k) = (Scorer::new(&grid, s.t_s), 0);
-                }
-                let (t, f_hat, bound, region) = scored[k];
-                k += 1;
-                scorer.update(t, f_hat, bound, region);
-            });
-        });
+        one_scorer(
+            &mut group,
+            &format!("{name}_drifting"),
+            &grid,
+            &scored,
+            s.t_s,
+        );
     }
     group.finish();
+}
+
+/// The bench `name`: one scorer on `grid` fed `scored` a sample an iteration, its scores taken
+/// at the end of the feed and the feed started again with a new scorer.
+fn one_scorer(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    name: &str,
+    grid: &Grid,
+    scored: &[(f64, f64, f64, Region)],
+    t_s: f64,
+) {
+    let grid = black_box(grid);
+    let mut scorer = Scorer::new(grid, t_s);
+    let mut k = 0;
+    group.bench_function(name, |b| {
+        b.iter(|| {
+            if k == scored.len() {
+                black_box(scorer.scores());
+                (scorer, k) = (Scorer::new(grid, t_s), 0);
+            }
+            let (t, f_hat, bound, region) = scored[k];
+            k += 1;
+            scorer.update(t, f_hat, bound, region);
+        });
+    });
 }
 
 criterion_group! {
