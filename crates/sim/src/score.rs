@@ -435,6 +435,19 @@ impl Confirmed {
         self.score(t, 0, f64::NEG_INFINITY, region);
     }
 
+    /// The queue's entry that is the window's minimum at sample `k` while samples of a band
+    /// at `level` are counted after the last sample scored, if it is of a lower level (a
+    /// sample before the band, still in the window until its number plus `n_c`): then the
+    /// confirmed level is its level. The band's samples push no such entry out.
+    fn lower_front(&self, k: u64, level: u32) -> Option<Entry> {
+        let n_c = u64::from(self.n_c);
+        self.queue.entries[self.queue.front..]
+            .iter()
+            .find(|e| e.k + n_c > k)
+            .filter(|e| e.level < level)
+            .copied()
+    }
+
     /// Score `samples`, counted while settled in the band of `top`'s level (its top
     /// `top.g`), at which this `n_c`'s confirmed level is not yet: it is that of the queue's
     /// front while the front (a sample of a lower level before the band) is in the window, 0
@@ -455,15 +468,14 @@ impl Confirmed {
         let n_c = u64::from(self.n_c);
         let mut k = samples.start;
         while k < samples.end {
-            while self.queue.front().is_some_and(|e| e.k + n_c <= k) {
-                self.queue.pop_front();
-            }
+            // The fronts that left stay in the queue until `Scorer::apply_pending` enqueues
+            // the band's stand-in, which drops them.
             let (level, rho, until) = if k + 1 < run_start + n_c {
                 (0, f64::NEG_INFINITY, run_start + n_c - 1)
             } else {
-                match self.queue.front() {
-                    Some(e) if e.level < top.level => (e.level, e.g, e.k + n_c),
-                    _ => (top.level, top.g, samples.end),
+                match self.lower_front(k, top.level) {
+                    Some(e) => (e.level, e.g, e.k + n_c),
+                    None => (top.level, top.g, samples.end),
                 }
             };
             let until = until.min(samples.end);
@@ -944,15 +956,11 @@ impl Scorer {
         if self.pending == 0 || c.level >= level {
             return c.level;
         }
-        let (k, n_c) = (self.next - 1, u64::from(c.n_c));
-        if k + 1 < self.run_start + n_c {
+        let k = self.next - 1;
+        if k + 1 < self.run_start + u64::from(c.n_c) {
             return 0;
         }
-        c.queue.entries[c.queue.front..]
-            .iter()
-            .find(|e| e.k + n_c > k)
-            .filter(|e| e.level < level)
-            .map_or(level, |e| e.level)
+        c.lower_front(k, level).map_or(level, |e| e.level)
     }
 
     /// The largest `|F_hat| / bound` where an alarm would be false: the smallest `gamma`
