@@ -375,8 +375,16 @@ impl Campaign {
     pub fn draw(&self, run_id: u64, key: &str, dist: &Dist) -> f64 {
         match self.sobol_coordinate(run_id, key) {
             Some(u) => dist.quantile(u),
-            None => dist.sample(&mut self.rng(run_id, key)),
+            None => self.draw_independent(run_id, key, dist),
         }
+    }
+
+    /// Run `run_id`'s independent draw of the quantity drawn under `key`, whatever the
+    /// campaign's `sampling`: [`Campaign::draw`] under `random`. For estimators that assume
+    /// independent runs (importance sampling, `eha-rare`), which a Sobol point's coordinates
+    /// are not.
+    pub fn draw_independent(&self, run_id: u64, key: &str, dist: &Dist) -> f64 {
+        dist.sample(&mut self.rng(run_id, key))
     }
 
     /// Run `run_id`'s sensor-noise seed (random under either sampling).

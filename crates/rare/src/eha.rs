@@ -22,6 +22,13 @@
 //! distribution, seeded from (seed, run id) as in a campaign; `choice` quantities (the
 //! command period) are drawn from their own distribution; neither enters the weight. A
 //! diverged run keeps the score of its samples before divergence and is reported.
+//!
+//! **Independent runs whatever the campaign's `sampling`.** The estimate and its normal
+//! interval assume independent runs. Under `sampling = "sobol"` a campaign's own draws of
+//! the untilted quantities would be coordinates of one scrambled Sobol sequence over the
+//! estimate's run ids, each uniform but not independent of the others; they are drawn
+//! independently instead ([`Campaign::draw_independent`]), as under `random`, so an estimate
+//! is the same for either sampling of a campaign.
 
 use eha_campaign::{Campaign, Dist};
 use eha_sim::{BATCH, Detectors, Grid, Scenario, run_batch};
@@ -201,7 +208,7 @@ impl FalseAlarm {
                 if q.tilted {
                     space::from_normal(&q.dist, *zs.next().expect("one z per tilted quantity"))
                 } else {
-                    self.campaign.draw(run_id, q.key, &q.dist)
+                    self.campaign.draw_independent(run_id, q.key, &q.dist)
                 }
             })
             .collect()
@@ -212,7 +219,7 @@ impl FalseAlarm {
         let mut scenario = self.campaign.scenario_with(run_id, |key, dist| {
             match self.quantities.iter().position(|q| q.key == key) {
                 Some(i) => values[i],
-                None => self.campaign.draw(run_id, key, dist),
+                None => self.campaign.draw_independent(run_id, key, dist),
             }
         });
         scenario.fault = None;
@@ -277,6 +284,44 @@ mod tests {
 
     fn campaign(text: &str) -> Campaign {
         Campaign::parse(text, Path::new("small.toml")).unwrap()
+    }
+
+    /// The runs of an estimate are independent draws under either sampling of the campaign:
+    /// the same values and scenarios for `sampling = "sobol"` as for `random`, where the
+    /// campaign's own runs differ (its untilted `choice` of the period among them).
+    #[test]
+    fn the_runs_are_independent_whatever_the_campaigns_sampling() {
+        let random = campaign(SMALL);
+        let sobol =
+            campaign(&SMALL.replace("runs = 10", "runs = 10\n        sampling = \"sobol\""));
+        assert!(!sobol.sobol_keys().is_empty());
+        let differ = (0..16).any(|run_id| sobol.scenario(run_id) != random.scenario(run_id));
+        assert!(
+            differ,
+            "the campaigns' own runs are the same: the test shows nothing"
+        );
+        let (a, b) = (
+            FalseAlarm::new(random, "pi", 1.2, 1, 0.01).unwrap(),
+            FalseAlarm::new(sobol, "pi", 1.2, 1, 0.01).unwrap(),
+        );
+        let untilted = a.quantities.iter().filter(|q| !q.tilted).count();
+        assert!(untilted > 0, "no untilted quantity: the test shows nothing");
+        let mut periods = std::collections::BTreeSet::new();
+        for run_id in 0..64 {
+            let z: Vec<f64> = (0..a.dim())
+                .map(|j| 0.1 * (run_id as f64 - 30.0) * (j as f64 + 1.0))
+                .collect();
+            let (va, vb) = (a.values(run_id, &z), b.values(run_id, &z));
+            assert_eq!(va, vb, "run {run_id}");
+            let (sa, sb) = (a.scenario(run_id, &va), b.scenario(run_id, &vb));
+            assert_eq!(sa, sb, "run {run_id}");
+            periods.insert(sa.command.period.to_bits());
+        }
+        assert_eq!(
+            periods.len(),
+            2,
+            "the untilted period takes both its values"
+        );
     }
 
     #[test]
