@@ -14,12 +14,37 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use eha_campaign::{
-    PER_HOUR_ASSUMPTION, SummaryRow, choose_threshold, per_hour_from_per_run,
+    Decision, PER_HOUR_ASSUMPTION, SummaryRow, choose_threshold, per_hour_from_per_run,
     per_run_from_per_hour, runs_to_show_zero, wilson95,
 };
 
 use eha_results::schema::runs as r;
 use eha_results::{ResultFile, read_summary};
+
+/// Where the bounds come from. A fixed-count campaign's runs are one look: Wilson 95 %
+/// intervals, as in `summary.parquet`. A campaign its stopping rule stopped (`stop.toml`)
+/// chose its run count from what its looks saw: the rule's own intervals
+/// ([`Decision::interval`]), for every threshold.
+#[derive(Clone, Copy, Debug)]
+enum Bounds<'a> {
+    Wilson,
+    Stopped(&'a Decision),
+}
+
+impl Bounds<'_> {
+    /// The estimate and two-sided interval of `k` events in `n` runs.
+    fn of(self, k: u64, n: u64) -> Option<(f64, f64, f64)> {
+        match self {
+            Bounds::Wilson => wilson95(k, n),
+            Bounds::Stopped(decision) => decision.interval(k, n),
+        }
+    }
+
+    /// The upper bound of `k` events in `n` runs (NaN for no runs).
+    fn upper(self, k: u64, n: u64) -> f64 {
+        self.of(k, n).map_or(f64::NAN, |b| b.2)
+    }
+}
 
 /// A false-alarm target: a probability per run, or a rate per fault-free flight hour.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -40,8 +65,26 @@ pub fn tune(dir: &Path, target: Target, only: Option<&str>) -> Result<()> {
     }
     let folder = crate::results_folder(dir)?;
     let path = folder.join("summary.parquet");
-    let rows = read_summary(&path)
+    let mut rows = read_summary(&path)
         .with_context(|| format!("{} is not a campaign output folder", dir.display()))?;
+    let decision = eha_results::read_decision(&folder)?;
+    let bounds = match &decision {
+        None => Bounds::Wilson,
+        Some(decision) => {
+            println!(
+                "this campaign's stopping rule stopped it at {} runs, look {} of {} planned \
+                 (stop.toml): every bound below is Clopper-Pearson at confidence {:.4}, the \
+                 rule's own, which holds at every planned look together (Bonferroni) and so at \
+                 the look it stopped at; a single look's 95 % interval would not",
+                decision.runs,
+                decision.looks.len(),
+                decision.planned_looks.len(),
+                decision.confidence
+            );
+            decision.claim(&mut rows);
+            Bounds::Stopped(decision)
+        }
+    };
     let (max_false_alarm, hours) = match target {
         Target::PerRun(p) => (p, None),
         Target::PerHour(r) => {
@@ -73,7 +116,15 @@ pub fn tune(dir: &Path, target: Target, only: Option<&str>) -> Result<()> {
         }
         detectors.retain(|d| *d == name);
     }
-    println!("target: upper 95 % bound of P(false alarm) <= {max_false_alarm}");
+    match bounds {
+        Bounds::Wilson => {
+            println!("target: upper 95 % bound of P(false alarm) <= {max_false_alarm}")
+        }
+        Bounds::Stopped(decision) => println!(
+            "target: upper bound of P(false alarm) at confidence {:.4} <= {max_false_alarm}",
+            decision.confidence
+        ),
+    }
     for det in detectors {
         let of_det: Vec<&SummaryRow> = rows.iter().filter(|r| r.detector == det).collect();
         match choose_threshold(&rows, det, max_false_alarm) {
@@ -86,7 +137,7 @@ pub fn tune(dir: &Path, target: Target, only: Option<&str>) -> Result<()> {
                     );
                 }
             }
-            None => no_threshold(det, &of_det, max_false_alarm),
+            None => no_threshold(det, &of_det, max_false_alarm, bounds),
         }
         let mut counts: Vec<u32> = of_det.iter().map(|r| r.n_c).collect();
         counts.sort_unstable();
@@ -94,7 +145,7 @@ pub fn tune(dir: &Path, target: Target, only: Option<&str>) -> Result<()> {
         for n_c in counts {
             let on_grid: Vec<&SummaryRow> =
                 of_det.iter().copied().filter(|r| r.n_c == n_c).collect();
-            let line = between_points(&runs, det, n_c, &on_grid, max_false_alarm)?;
+            let line = between_points(&runs, det, n_c, &on_grid, max_false_alarm, bounds)?;
             println!("{det}, n_c = {n_c}: {line}");
         }
     }
@@ -118,6 +169,7 @@ fn between_points(
     n_c: u32,
     on_grid: &[&SummaryRow],
     max_false_alarm: f64,
+    bounds: Bounds,
 ) -> Result<String> {
     let column = r::FA_GAMMA.of(det, n_c);
     let Ok(values) = runs.f64s(&column) else {
@@ -155,7 +207,7 @@ fn between_points(
         .fold((f64::INFINITY, 0.0f64), |(lo, hi), g| {
             (lo.min(g), hi.max(g))
         });
-    let meets = |k: u64| wilson95(k, n).is_some_and(|w| w.2 <= max_false_alarm);
+    let meets = |k: u64| bounds.of(k, n).is_some_and(|w| w.2 <= max_false_alarm);
     if !meets(0) {
         return Ok("no gamma meets the target with these runs (see above)".into());
     }
@@ -176,7 +228,7 @@ fn between_points(
         ));
     }
     let gamma = f64::from_bits(next.to_bits() + 1);
-    let bound = |g: f64| wilson95(runs_with(g), n).map_or(f64::NAN, |w| w.2);
+    let bound = |g: f64| bounds.upper(runs_with(g), n);
     Ok(format!(
         "smallest gamma {gamma}, exact for these {n} runs ({} of them alarm falsely at it, \
          P(false alarm) <= {:.4}; at the float below it {} do, <= {:.4}); {} rounded up to 4 \
@@ -227,7 +279,7 @@ pub fn costs(row: &SummaryRow) -> String {
     format!("P(false alarm) <= {fa_hi:.4}; P(missed) = {md}; {latency}")
 }
 
-fn no_threshold(det: &str, rows: &[&SummaryRow], max_false_alarm: f64) {
+fn no_threshold(det: &str, rows: &[&SummaryRow], max_false_alarm: f64, bounds: Bounds) {
     let closest = rows
         .iter()
         .filter_map(|r| r.fa.map(|f| (f.2, r)))
@@ -240,14 +292,17 @@ fn no_threshold(det: &str, rows: &[&SummaryRow], max_false_alarm: f64) {
     });
     println!("{}: no threshold on the grid meets the target{hint}", det);
     let runs = rows[0].runs;
-    let floor = wilson95(0, runs).map_or(1.0, |w| w.2);
+    let floor = bounds.of(0, runs).map_or(1.0, |w| w.2);
     if floor > max_false_alarm {
-        let needed = runs_to_show_zero(max_false_alarm);
-        println!(
-            "{}: with {runs} runs even zero false alarms only show P <= {floor:.4}; \
-             about {needed} runs could show P <= {max_false_alarm}",
-            det
-        );
+        // The count one look needs; a stopping rule's correction asks for more.
+        let more = match bounds {
+            Bounds::Wilson => format!(
+                "; about {} runs could show P <= {max_false_alarm}",
+                runs_to_show_zero(max_false_alarm)
+            ),
+            Bounds::Stopped(_) => String::new(),
+        };
+        println!("{det}: with {runs} runs even zero false alarms only show P <= {floor:.4}{more}");
     }
 }
 
@@ -305,7 +360,7 @@ mod tests {
         let (runs, rows) = fixture(2);
         let rows: Vec<&SummaryRow> = rows.iter().collect();
         // Wilson's upper bound for 10 runs: 0.28 at none, 0.40 at one, 0.51 at two.
-        let line = between_points(&runs, "pi", 1, &rows, 0.45).unwrap();
+        let line = between_points(&runs, "pi", 1, &rows, 0.45, Bounds::Wilson).unwrap();
         assert!(
             line.starts_with(
                 "smallest gamma 1.5000000000000002, exact for these 10 runs (1 of them alarm"
@@ -314,28 +369,78 @@ mod tests {
         );
         assert!(line.contains("1.501 rounded up"), "{line}");
         // No false alarm allowed: the run at the grid's highest gamma (or above) fails it.
-        let line = between_points(&runs, "pi", 1, &rows, 0.3).unwrap();
+        let line = between_points(&runs, "pi", 1, &rows, 0.3, Bounds::Wilson).unwrap();
         assert!(
             line.starts_with("no gamma up to the grid's highest, 2,"),
             "{line}"
         );
-        let line = between_points(&runs, "pi", 1, &rows, 0.9).unwrap();
+        let line = between_points(&runs, "pi", 1, &rows, 0.9, Bounds::Wilson).unwrap();
         assert!(
             line.starts_with("every gamma from the grid's lowest"),
             "{line}"
         );
         assert!(
-            between_points(&runs, "pi", 5, &rows, 0.45)
+            between_points(&runs, "pi", 5, &rows, 0.45, Bounds::Wilson)
                 .unwrap()
                 .starts_with("no `fa_gamma_n5_pi` column")
         );
+    }
+
+    /// A stopped campaign's bounds are the stopping rule's Clopper-Pearson ones: wider than
+    /// Wilson's 95 %, so fewer false alarms are allowed and the answer moves up.
+    #[test]
+    fn a_stopped_campaigns_answer_takes_the_rules_intervals() {
+        let (runs, rows) = fixture(2);
+        let rows: Vec<&SummaryRow> = rows.iter().collect();
+        // A rule with three planned looks (4, 8, 10 runs) that stopped at its last.
+        let rule = eha_campaign::StopRule {
+            detector: eha_sim::DetectorName::new("pi").unwrap(),
+            gamma: 1.5,
+            n_c: 1,
+            question: eha_campaign::Question::RelativeWidth(0.01),
+            first_look: 4,
+        };
+        let tally = |runs| eha_campaign::Tally {
+            runs,
+            counted: runs,
+            false_alarms: runs / 5,
+        };
+        let decision = rule.decision(10, rule.looks_made(10, 10, tally)).unwrap();
+        let confidence = 1.0 - 0.05 / 3.0;
+        assert_eq!(decision.confidence, confidence);
+        let stopped = Bounds::Stopped(&decision);
+        let cp = |k: u64| eha_campaign::clopper_pearson(k, 10, confidence).unwrap().2;
+        // The false-alarm gammas of the counted runs (not the diverged one), largest first.
+        let values: [f64; 5] = [2.0, 1.5, 1.3, 1.25, 1.2];
+        for target in [0.45, 0.6, 0.75] {
+            let allowed = (0..10).take_while(|&k| cp(k + 1) <= target).count();
+            let wilson = (0..10)
+                .take_while(|&k| wilson95(k + 1, 10).unwrap().2 <= target)
+                .count();
+            assert!(allowed < wilson, "at {target}: the correction allows fewer");
+            let line = between_points(&runs, "pi", 1, &rows, target, stopped).unwrap();
+            if values[allowed] >= 2.0 {
+                assert!(
+                    line.starts_with("no gamma up to the grid's highest"),
+                    "{line}"
+                );
+                continue;
+            }
+            let gamma = f64::from_bits(values[allowed].to_bits() + 1);
+            let expected = format!(
+                "smallest gamma {gamma}, exact for these 10 runs ({allowed} of them alarm \
+                 falsely at it, P(false alarm) <= {:.4};",
+                cp(allowed as u64)
+            );
+            assert!(line.starts_with(&expected), "{line}\nnot\n{expected}");
+        }
     }
 
     #[test]
     fn files_that_disagree_are_refused() {
         let (runs, rows) = fixture(3);
         let rows: Vec<&SummaryRow> = rows.iter().collect();
-        let err = between_points(&runs, "pi", 1, &rows, 0.45).unwrap_err();
+        let err = between_points(&runs, "pi", 1, &rows, 0.45, Bounds::Wilson).unwrap_err();
         assert!(err.to_string().contains("disagree"), "{err}");
     }
 

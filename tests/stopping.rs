@@ -169,6 +169,69 @@ fn a_stopped_campaign_equals_the_fixed_count_campaign_of_its_count() {
     campaign(&fixed_file, &fixed, &["--runs", &d.runs.to_string()], 2);
     assert_equal_to_fixed_count(&fixed, &stopped, max);
 
+    // `tune` takes the rule's intervals on the stopped folder and Wilson's on the fixed one:
+    // the same runs, a wider bound where the run count was chosen by the looks.
+    let tune = |out: &Path| {
+        let args = [
+            "tune",
+            arg(out),
+            "--max-false-alarm",
+            "0.01",
+            "--detector",
+            "pi",
+        ];
+        ok(eha_mc(&args, Some(1)))
+    };
+    let (on_stopped, on_fixed) = (tune(&stopped), tune(&fixed));
+    let note = format!("Clopper-Pearson at confidence {:.4}", d.confidence);
+    assert!(on_stopped.contains(&note), "{on_stopped}");
+    assert!(!on_fixed.contains("Clopper-Pearson"), "{on_fixed}");
+    let row = summary_row(&stopped, 2.0);
+    let corrected = eha_campaign::clopper_pearson(row.fa_runs, row.runs, d.confidence).unwrap();
+    assert!(
+        corrected.2 > row.fa.unwrap().2,
+        "{corrected:?} against {:?}",
+        row.fa
+    );
+    // The grid's answer (or, where none meets the target, its closest point) carries the
+    // rule's bound of that point.
+    let grid_line = on_stopped
+        .lines()
+        .find(|l| l.starts_with("pi: "))
+        .expect("a grid line for pi");
+    let (gamma, n_c, bound) = if let Some(rest) = grid_line.strip_prefix("pi: gamma = ") {
+        let (gamma, rest) = rest.split_once(", n_c = ").unwrap();
+        let (n_c, rest) = rest.split_once(" (P(false alarm) <= ").unwrap();
+        (gamma, n_c, rest.split_once(';').unwrap().0)
+    } else {
+        let rest = grid_line
+            .split_once("the lowest bound is ")
+            .expect(grid_line)
+            .1;
+        let (bound, rest) = rest.split_once(" at gamma = ").unwrap();
+        let (gamma, n_c) = rest.split_once(", n_c = ").unwrap();
+        (gamma, n_c, bound)
+    };
+    let at = eha_results::read_summary(&stopped.join("summary.parquet"))
+        .unwrap()
+        .into_iter()
+        .find(|r| r.detector == "pi" && r.gamma.to_string() == gamma && r.n_c.to_string() == n_c)
+        .expect(grid_line);
+    let rule = eha_campaign::clopper_pearson(at.fa_runs, at.runs, d.confidence).unwrap();
+    assert_eq!(bound, format!("{:.4}", rule.2), "{grid_line}");
+    // A report says so too, and tunes on the same intervals.
+    let report = |out: &Path| {
+        let args = ["report", arg(out), "--max-false-alarm", "0.01"];
+        ok(eha_mc(&args, Some(1)));
+        std::fs::read_to_string(out.join("report").join("report.md")).unwrap()
+    };
+    let (stopped_md, fixed_md) = (report(&stopped), report(&fixed));
+    assert!(
+        stopped_md.contains("stopping rule stopped it"),
+        "{stopped_md}"
+    );
+    assert!(!fixed_md.contains("stopping rule stopped it"), "{fixed_md}");
+
     // Looks are at run counts, not at chunk ends: another chunk size and thread count give
     // the same decision and the same files.
     let other = dir.path().join("other");

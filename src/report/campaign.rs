@@ -133,6 +133,19 @@ fn header(page: &mut Page, analysis: &Analysis, regenerate: &str) {
     page.line(format!(
         "Intervals: {INTERVAL_METHOD}. Latency percentiles: {PERCENTILE_METHOD}.\n"
     ));
+    if let Some(d) = &analysis.stopped {
+        page.line(format!(
+            "The campaign's stopping rule stopped it at {} runs, look {} of {} planned \
+             (`stop.toml`): the headline's intervals, and the thresholds tuned on them, are the \
+             rule's, Clopper-Pearson at confidence {:.4}, which hold at every planned look \
+             together (Bonferroni) and so at the one it stopped at; the curves below keep one \
+             look's 95 % intervals.\n",
+            d.runs,
+            d.looks.len(),
+            d.planned_looks.len(),
+            d.confidence
+        ));
+    }
 }
 
 /// The paper's and the tuned threshold of each detector, with what they cost.
@@ -937,10 +950,19 @@ fn by_fault_kind(page: &mut Page, analysis: &Analysis) {
 fn findings(page: &mut Page, analysis: &Analysis, tuned: &Picked, paper: &Picked) {
     let target = analysis.target;
     let md = |r: &SummaryRow| r.md.map_or(0.0, |m| m.0);
+    let bound = analysis.stopped.as_ref().map_or_else(
+        || "upper 95 % bound".to_owned(),
+        |d| {
+            format!(
+                "upper bound at confidence {:.4}, the stopping rule's",
+                d.confidence
+            )
+        },
+    );
     match analysis.best() {
         Some((det, r)) => page.line(format!(
             "- **Use the {} at gamma = {}, n_c = {}.** It is the detector that meets P(false alarm) <= {target} \
-             (upper 95 % bound) while missing fewest faults: {}.",
+             ({bound}) while missing fewest faults: {}.",
             label(det),
             r.gamma,
             r.n_c,

@@ -49,6 +49,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::interval::clopper_pearson;
 use crate::spec::StopSpec;
+use crate::summary::SummaryRow;
 
 /// `first_look` when the file gives none.
 pub const DEFAULT_FIRST_LOOK: u64 = 1000;
@@ -194,6 +195,24 @@ impl Decision {
     /// A decision read back from `stop.toml`'s text.
     pub fn from_toml(text: &str) -> Result<Self, String> {
         toml::from_str(text).map_err(|e| e.to_string())
+    }
+
+    /// The interval of `k` events in `n` runs for any claim from the results of the campaign
+    /// this decision stopped: its run count was chosen by the looks, so a single look's 95 %
+    /// interval at that count holds less often than 95 %; the rule's Clopper-Pearson at
+    /// [`Decision::confidence`] (`1 - 0.05 / J`) holds at every planned look together
+    /// (Bonferroni), so at the one it stopped at, whatever the threshold.
+    pub fn interval(&self, k: u64, n: u64) -> Option<(f64, f64, f64)> {
+        clopper_pearson(k, n, self.confidence)
+    }
+
+    /// The stopped campaign's `summary.parquet` rows with every false-alarm and missed-detection
+    /// interval [`Decision::interval`]: the rows `tune` and a report's chosen thresholds judge.
+    pub fn claim(&self, rows: &mut [SummaryRow]) {
+        for row in rows {
+            row.fa = self.interval(row.fa_runs, row.runs);
+            row.md = self.interval(row.missed, row.fault_runs);
+        }
     }
 }
 

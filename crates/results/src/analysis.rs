@@ -6,7 +6,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use eha_campaign::{Campaign, SummaryRow, choose_threshold};
+use eha_campaign::{Campaign, Decision, SummaryRow, choose_threshold};
 use eha_sim::DetectorName;
 
 use crate::error::Result;
@@ -28,6 +28,10 @@ pub struct Analysis {
     pub detectors: Vec<DetectorName>,
     /// The false-alarm target the thresholds are tuned for.
     pub target: f64,
+    /// The decision of the stopping rule that stopped the campaign (`stop.toml`), if one
+    /// did: then `tuned` and `paper` carry its intervals ([`Decision::claim`]), as `tune`
+    /// judges them, and `rows` the summary's one-look intervals.
+    pub stopped: Option<Decision>,
     /// Per detector (as `detectors`), its tuned threshold, if one meets the target.
     pub tuned: Vec<Option<SummaryRow>>,
     /// Per detector, the paper's threshold (gamma = 1 at the first confirmation count), if
@@ -92,14 +96,21 @@ impl Analysis {
                 detectors.push(r.detector.clone());
             }
         }
+        // The rows claims are judged on: a stopped campaign's with its rule's intervals.
+        let stopped = crate::read_decision(dir)?;
+        let mut claims = rows.clone();
+        if let Some(decision) = &stopped {
+            decision.claim(&mut claims);
+        }
         let tuned: Vec<Option<SummaryRow>> = detectors
             .iter()
-            .map(|d| choose_threshold(&rows, d.as_str(), max_false_alarm).cloned())
+            .map(|d| choose_threshold(&claims, d.as_str(), max_false_alarm).cloned())
             .collect();
         let paper = detectors
             .iter()
             .map(|d| {
-                rows.iter()
+                claims
+                    .iter()
                     .find(|r| {
                         r.detector == *d && (r.gamma - 1.0).abs() < 1e-12 && r.n_c == first_nc
                     })
@@ -117,6 +128,7 @@ impl Analysis {
             rows,
             detectors,
             target: max_false_alarm,
+            stopped,
             tuned,
             paper,
             tuned_scores,
