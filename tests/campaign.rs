@@ -270,6 +270,30 @@ fn tune_reports_a_threshold_or_says_none_meets_the_target() {
         text.contains("runs could show"),
         "24 runs cannot show 1 %: {text}"
     );
+    assert!(
+        !text.contains("Sobol"),
+        "independent runs get no note: {text}"
+    );
+    // A quasi-random campaign's bounds are said not to be its uncertainty.
+    let sobol_file = dir.path().join("sobol.toml");
+    let sobol_text = SMALL.replacen("runs = 24\n", "runs = 24\nsampling = \"sobol\"\n", 1);
+    assert!(sobol_text.contains("sampling"));
+    std::fs::write(&sobol_file, sobol_text).unwrap();
+    let sobol_out = dir.path().join("sobol");
+    run_campaign(&sobol_file, &sobol_out, None);
+    let text = ok(eha_mc(
+        &[
+            "tune",
+            sobol_out.to_str().unwrap(),
+            "--max-false-alarm",
+            "0.5",
+        ],
+        None,
+    ));
+    assert!(text.contains("scrambled Sobol sequence"), "{text}");
+    ok(eha_mc(&["report", sobol_out.to_str().unwrap()], None));
+    let report = std::fs::read_to_string(sobol_out.join("report").join("report.md")).unwrap();
+    assert!(report.contains("scrambled Sobol sequence"), "{report}");
     let res = eha_mc(
         &[
             "tune",

@@ -133,6 +133,9 @@ fn header(page: &mut Page, analysis: &Analysis, regenerate: &str) {
     page.line(format!(
         "Intervals: {INTERVAL_METHOD}. Latency percentiles: {PERCENTILE_METHOD}.\n"
     ));
+    if !campaign.spec.sampling.is_random() {
+        page.line(format!("Note: {}.\n", crate::tune::SOBOL_BOUNDS));
+    }
     if let Some(d) = &analysis.stopped {
         page.line(format!(
             "The campaign's stopping rule stopped it at {} runs, look {} of {} planned \
