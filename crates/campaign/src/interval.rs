@@ -191,6 +191,41 @@ mod tests {
         assert!(lo2 < p && p < hi2);
     }
 
+    /// A stopping rule's intervals (Clopper-Pearson at `1 - 0.05 / J`, `J >= 2` planned
+    /// looks) contain Wilson's 95 % interval of the same counts, which `tune` relies on to say
+    /// that its answers on a stopped campaign are at or above the fixed-count ones (README,
+    /// `tune`): every count up to 200 runs, and a sample up to 10 000. With one planned look
+    /// they need not: Clopper-Pearson's 95 % upper bound of 0 in 46 is a hair below Wilson's.
+    #[test]
+    fn a_stopping_rules_intervals_contain_wilsons() {
+        let counts = (1..=200u64).chain([500, 1000, 2000, 5000, 10_000]);
+        for n in counts {
+            let ks: Vec<u64> = if n <= 200 {
+                (0..=n).collect()
+            } else {
+                (0..=200)
+                    .chain((n / 10..=n).step_by((n / 50) as usize))
+                    .collect()
+            };
+            for looks in [2u32, 3, 5, 8] {
+                let confidence = 1.0 - 0.05 / f64::from(looks);
+                for &k in &ks {
+                    let (_, lo, hi) = clopper_pearson(k, n, confidence).unwrap();
+                    let (_, w_lo, w_hi) = wilson95(k, n).unwrap();
+                    assert!(
+                        lo <= w_lo && hi >= w_hi,
+                        "{k} in {n}, {looks} looks: [{lo}, {hi}] against [{w_lo}, {w_hi}]"
+                    );
+                }
+            }
+        }
+        let (one_look, wilson) = (
+            clopper_pearson(0, 46, 0.95).unwrap(),
+            wilson95(0, 46).unwrap(),
+        );
+        assert!(one_look.2 < wilson.2, "{one_look:?} {wilson:?}");
+    }
+
     #[test]
     fn per_hour_conversions_meet_their_closed_forms() {
         // A 40 s run is 1/90 h: 1e-5 per hour allows 1 - exp(-1e-5 / 90) per run, about
