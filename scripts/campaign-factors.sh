@@ -21,14 +21,11 @@ if [ $# -ne 3 ]; then
     exit 2
 fi
 bin=$1 runs=$2 rounds=$3
-for tool in taskset /usr/bin/time; do
-    command -v "$tool" >/dev/null || { echo "$0: $tool not found" >&2; exit 2; }
-done
-[ -x "$bin" ] || { echo "$0: $bin is not an executable" >&2; exit 2; }
+. "$(dirname "$0")/checks.sh"
+require_tools taskset /usr/bin/time
+require_builds "$bin"
 shipped="$(dirname "$0")/../campaigns"
-for c in bench robustness tune; do
-    [ -f "$shipped/$c.toml" ] || { echo "$0: no campaign file $shipped/$c.toml" >&2; exit 2; }
-done
+require_campaigns "$shipped/bench.toml" "$shipped/robustness.toml" "$shipped/tune.toml"
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

@@ -18,11 +18,10 @@ if [ $# -lt 4 ]; then
 fi
 bin=$1 runs=$2 rounds=$3
 shift 3
-[ -x "$bin" ] || { echo "$0: $bin is not an executable" >&2; exit 2; }
+. "$(dirname "$0")/checks.sh"
+require_builds "$bin"
 bench="$(dirname "$0")/../campaigns/bench.toml"
-for campaign in "$bench" "$@"; do
-    [ -f "$campaign" ] || { echo "$0: no campaign file $campaign" >&2; exit 2; }
-done
+require_campaigns "$bench" "$@"
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

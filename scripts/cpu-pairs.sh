@@ -18,13 +18,10 @@ if [ $# -ne 5 ]; then
     exit 2
 fi
 old=$1 new=$2 campaign=$3 runs=$4 rounds=$5
-for tool in taskset /usr/bin/time; do
-    command -v "$tool" >/dev/null || { echo "$0: $tool not found" >&2; exit 2; }
-done
-for bin in "$old" "$new"; do
-    [ -x "$bin" ] || { echo "$0: $bin is not an executable" >&2; exit 2; }
-done
-[ -f "$campaign" ] || { echo "$0: no campaign file $campaign" >&2; exit 2; }
+. "$(dirname "$0")/checks.sh"
+require_tools taskset /usr/bin/time
+require_builds "$old" "$new"
+require_campaigns "$campaign"
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

@@ -22,13 +22,10 @@ if [ $# -lt 4 ]; then
 fi
 campaign=$1 runs=$2 rounds=$3
 shift 3
-for tool in taskset /usr/bin/time; do
-    command -v "$tool" >/dev/null || { echo "$0: $tool not found" >&2; exit 2; }
-done
-for bin in "$@"; do
-    [ -x "$bin" ] || { echo "$0: $bin is not an executable" >&2; exit 2; }
-done
-[ -f "$campaign" ] || { echo "$0: no campaign file $campaign" >&2; exit 2; }
+. "$(dirname "$0")/checks.sh"
+require_tools taskset /usr/bin/time
+require_builds "$@"
+require_campaigns "$campaign"
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
