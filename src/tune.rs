@@ -85,14 +85,9 @@ pub fn tune(dir: &Path, target: Target, only: Option<&str>) -> Result<()> {
         None => Bounds::Wilson,
         Some(decision) => {
             println!(
-                "this campaign's stopping rule stopped it at {} runs, look {} of {} planned \
-                 (stop.toml): every bound below is Clopper-Pearson at confidence {:.4}, the \
-                 rule's own, which holds at every planned look together (Bonferroni) and so at \
-                 the look it stopped at; a single look's 95 % interval would not",
-                decision.runs,
-                decision.looks.len(),
-                decision.planned_looks.len(),
-                decision.confidence
+                "this campaign's {}: every bound below is one of them (a single look's 95 % \
+                 interval would not hold there)",
+                decision.claims_basis()
             );
             decision.claim(&mut rows);
             Bounds::Stopped(decision)

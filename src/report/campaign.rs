@@ -138,15 +138,9 @@ fn header(page: &mut Page, analysis: &Analysis, regenerate: &str) {
     }
     if let Some(d) = &analysis.stopped {
         page.line(format!(
-            "The campaign's stopping rule stopped it at {} runs, look {} of {} planned \
-             (`stop.toml`): the headline's intervals, and the thresholds tuned on them, are the \
-             rule's, Clopper-Pearson at confidence {:.4}, which hold at every planned look \
-             together (Bonferroni) and so at the one it stopped at; the curves below keep one \
-             look's 95 % intervals.\n",
-            d.runs,
-            d.looks.len(),
-            d.planned_looks.len(),
-            d.confidence
+            "The campaign's {}: the headline's intervals, and the thresholds tuned on them, are \
+             those; the curves below keep one look's 95 % intervals.\n",
+            d.claims_basis()
         ));
     }
 }

@@ -206,6 +206,22 @@ impl Decision {
         clopper_pearson(k, n, self.confidence)
     }
 
+    /// What the claims on the stopped campaign rest on, for `tune` and reports to say before
+    /// them: "stopping rule stopped it at ... runs, look ... of ... planned (`stop.toml`), and
+    /// its intervals, Clopper-Pearson at confidence ..., hold at every planned look together
+    /// (Bonferroni), so at the one it stopped at".
+    pub fn claims_basis(&self) -> String {
+        format!(
+            "stopping rule stopped it at {} runs, look {} of {} planned (`stop.toml`), and its \
+             intervals, Clopper-Pearson at confidence {:.4}, hold at every planned look together \
+             (Bonferroni), so at the one it stopped at",
+            self.runs,
+            self.looks.len(),
+            self.planned_looks.len(),
+            self.confidence
+        )
+    }
+
     /// The stopped campaign's `summary.parquet` rows with every false-alarm and missed-detection
     /// interval [`Decision::interval`]: the rows `tune` and a report's chosen thresholds judge.
     pub fn claim(&self, rows: &mut [SummaryRow]) {
