@@ -503,6 +503,9 @@ pub fn print_summary(campaign: &Campaign, rows: &[SummaryRow]) {
         eha_campaign::PER_HOUR_ASSUMPTION
     );
     println!("intervals: {}", eha_campaign::INTERVAL_METHOD);
+    if !campaign.spec.sampling.is_random() {
+        println!("note: {}", eha_campaign::SOBOL_INTERVALS);
+    }
     if shown.len() < rows.len() {
         println!(
             "{} of {} rows shown (at most {PRINTED_PER_GROUP} gammas per detector and n_c, the \

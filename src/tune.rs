@@ -46,12 +46,6 @@ impl Bounds<'_> {
     }
 }
 
-/// What the bounds of a campaign with `sampling = "sobol"` are, for `tune` and reports.
-pub const SOBOL_BOUNDS: &str = "this campaign's runs are points of a scrambled Sobol sequence \
-    (sampling = \"sobol\"), not independent draws: the bounds assume independent runs and are \
-    not its uncertainty (usually wider than it); for an interval that is, run the campaign under \
-    several seeds and take the spread of their estimates (README, \"Quasi-random campaigns\")";
-
 /// A false-alarm target: a probability per run, or a rate per fault-free flight hour.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Target {
@@ -78,7 +72,7 @@ pub fn tune(dir: &Path, target: Target, only: Option<&str>) -> Result<()> {
     let sobol = eha_campaign::Campaign::load(&folder.join("campaign.toml"))
         .is_ok_and(|c| !c.spec.sampling.is_random());
     if sobol {
-        println!("note: {SOBOL_BOUNDS}");
+        println!("note: {}", eha_campaign::SOBOL_INTERVALS);
     }
     let decision = eha_results::read_decision(&folder)?;
     let bounds = match &decision {

@@ -252,7 +252,8 @@ fn tune_reports_a_threshold_or_says_none_meets_the_target() {
     let dir = tempfile::tempdir().unwrap();
     let file = small_campaign(dir.path());
     let out = dir.path().join("campaign");
-    run_campaign(&file, &out, None);
+    let printed = run_campaign(&file, &out, None);
+    assert!(!printed.contains("Sobol"), "{printed}");
     let text = ok(eha_mc(
         &["tune", out.to_str().unwrap(), "--max-false-alarm", "0.5"],
         None,
@@ -280,7 +281,21 @@ fn tune_reports_a_threshold_or_says_none_meets_the_target() {
     assert!(sobol_text.contains("sampling"));
     std::fs::write(&sobol_file, sobol_text).unwrap();
     let sobol_out = dir.path().join("sobol");
-    run_campaign(&sobol_file, &sobol_out, None);
+    let printed = run_campaign(&sobol_file, &sobol_out, None);
+    assert!(printed.contains("scrambled Sobol sequence"), "{printed}");
+    // And so do the files' footers, where the intervals are: a Sobol campaign's carry the
+    // caveat beside the interval method, an independent one's do not.
+    let caveat = |folder: &Path, file: &str| {
+        let (_, meta) = common::read_with_metadata(&folder.join(file));
+        meta.into_iter()
+            .find(|(k, _)| k == eha_results::tables::INTERVAL_CAVEAT_KEY)
+            .map(|(_, v)| v)
+    };
+    for file in ["summary.parquet", "scores.parquet", "runs.parquet"] {
+        assert_eq!(caveat(&out, file), None, "{file}");
+        let text = caveat(&sobol_out, file).unwrap_or_else(|| panic!("{file}: no caveat"));
+        assert!(text.contains("not independent draws"), "{file}: {text}");
+    }
     let text = ok(eha_mc(
         &[
             "tune",

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use eha_campaign::{INTERVAL_METHOD, PERCENTILE_METHOD, SummaryRow};
+use eha_campaign::{INTERVAL_METHOD, PERCENTILE_METHOD, SOBOL_INTERVALS, SummaryRow};
 use eha_report::{
     Band, Bar, Marker, Plot, Series, bar_plot, histogram, interval_bar_plot, line_plot,
 };
@@ -134,7 +134,7 @@ fn header(page: &mut Page, analysis: &Analysis, regenerate: &str) {
         "Intervals: {INTERVAL_METHOD}. Latency percentiles: {PERCENTILE_METHOD}.\n"
     ));
     if !campaign.spec.sampling.is_random() {
-        page.line(format!("Note: {}.\n", crate::tune::SOBOL_BOUNDS));
+        page.line(format!("Note: {SOBOL_INTERVALS}.\n"));
     }
     if let Some(d) = &analysis.stopped {
         page.line(format!(

@@ -54,5 +54,6 @@ pub use stop::{
     DEFAULT_FIRST_LOOK, Decision, Look, Outcome, Question, STOP_INTERVAL_METHOD, StopRule, Tally,
 };
 pub use summary::{
-    INTERVAL_METHOD, PERCENTILE_METHOD, ScoreFacts, Summary, SummaryRow, choose_threshold,
+    INTERVAL_METHOD, PERCENTILE_METHOD, SOBOL_INTERVALS, ScoreFacts, Summary, SummaryRow,
+    choose_threshold,
 };

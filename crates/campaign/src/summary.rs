@@ -19,6 +19,14 @@ use crate::interval::wilson95;
 
 /// How `fa_lo`/`fa_hi` and `md_lo`/`md_hi` are computed (recorded in the results).
 pub const INTERVAL_METHOD: &str = "Wilson score interval, 95 %, two-sided";
+/// What [`INTERVAL_METHOD`]'s intervals (and the bounds `tune` and the report take from them)
+/// are on a campaign with `sampling = "sobol"`, whose runs are not the independent draws they
+/// assume (recorded in the results of such a campaign, and printed where they are used).
+pub const SOBOL_INTERVALS: &str = "this campaign's runs are points of a scrambled Sobol \
+    sequence (sampling = \"sobol\"), not independent draws: the intervals and bounds assume \
+    independent runs and are not its uncertainty (usually wider than it); for an interval that \
+    is, run the campaign under several seeds and take the spread of their estimates (README, \
+    \"Quasi-random campaigns\")";
 /// How the latency percentiles are computed (recorded in the results).
 pub const PERCENTILE_METHOD: &str = "nearest rank over detected fault runs: exact for up to 16 384 detections per threshold, beyond that from an HdrHistogram at 3 significant digits (never below the true value, at most 0.1 % above)";
 

@@ -7,18 +7,17 @@ use eha_rare::eha::{FalseAlarm, RunFacts};
 use eha_store::{Metadata, Table};
 
 use crate::schema::rare as c;
-use crate::tables::metadata;
+use crate::tables::{INTERVAL_METHOD_KEY, study_metadata};
 
 /// The footer of the files: the campaign's, with the method and the event.
 pub fn rare_metadata(problem: &FalseAlarm, settings: &Settings) -> Metadata {
-    let mut meta = metadata(problem.campaign());
-    meta.retain(|(k, _)| k != "eha_mc.interval_method" && k != "eha_mc.percentile_method");
+    let mut meta = study_metadata(problem.campaign());
     meta.push((
         "eha_mc.method".into(),
         ce::method(1 + settings.starts.len(), settings.defensive),
     ));
     meta.push(("eha_mc.assumptions".into(), ce::ASSUMPTIONS.into()));
-    meta.push(("eha_mc.interval_method".into(), ce::INTERVAL_METHOD.into()));
+    meta.push((INTERVAL_METHOD_KEY.into(), ce::INTERVAL_METHOD.into()));
     meta.push((
         "eha_mc.event".into(),
         format!(

@@ -6,7 +6,7 @@ use eha_sens::eha::{Study, StudyOutcome};
 use eha_store::{Metadata, Table};
 
 use crate::schema::sobol as c;
-use crate::tables::metadata;
+use crate::tables::study_metadata;
 
 /// The method, as the files and the printout name it.
 pub const METHOD: &str = "Sobol indices: Saltelli design (A, B and A_B^i from one \
@@ -18,8 +18,7 @@ pub const METHOD: &str = "Sobol indices: Saltelli design (A, B and A_B^i from on
 /// The footer of the files: the campaign's, with the method, the objective, the design.
 pub fn sobol_metadata(study: &Study, bootstrap: usize, seed: u64) -> Metadata {
     let problem = study.problem();
-    let mut meta = metadata(study.campaign());
-    meta.retain(|(k, _)| k != "eha_mc.interval_method" && k != "eha_mc.percentile_method");
+    let mut meta = study_metadata(study.campaign());
     meta.push(("eha_mc.method".into(), METHOD.into()));
     meta.push(("eha_mc.objective".into(), objective(study)));
     meta.push((

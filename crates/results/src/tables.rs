@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use eha_campaign::{
-    Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, RunRecord, STOP_INTERVAL_METHOD, Shard,
-    SummaryRow,
+    Campaign, INTERVAL_METHOD, PERCENTILE_METHOD, RunRecord, SOBOL_INTERVALS, STOP_INTERVAL_METHOD,
+    Shard, SummaryRow,
 };
 use eha_plant::FaultKind;
 use eha_sim::{DetectorName, Trace};
@@ -30,20 +30,46 @@ pub const ALARM_THRESHOLD_KEY: &str = "eha_mc.alarm_threshold";
 
 /// Metadata key of a stopping rule's interval method (only a campaign with `[stop]`).
 pub const STOP_METHOD_KEY: &str = "eha_mc.stop_interval_method";
+/// Metadata keys of the summary's interval and percentile methods, and of what the intervals
+/// are on a quasi-random campaign ([`SOBOL_INTERVALS`], only a campaign with `sampling =
+/// "sobol"`).
+pub const INTERVAL_METHOD_KEY: &str = "eha_mc.interval_method";
+pub const PERCENTILE_METHOD_KEY: &str = "eha_mc.percentile_method";
+pub const INTERVAL_CAVEAT_KEY: &str = "eha_mc.interval_caveat";
 
 /// Key-value metadata of every result file: program version, methods, resolved campaign;
-/// for a campaign with a stopping rule also the rule's interval method.
+/// for a quasi-random campaign also what its intervals are, and for a campaign with a
+/// stopping rule the rule's interval method.
 pub fn metadata(campaign: &Campaign) -> Metadata {
     let mut meta: Metadata = vec![
         (VERSION_KEY.into(), VERSION.into()),
         ("eha_mc.campaign".into(), campaign.name.clone()),
-        ("eha_mc.interval_method".into(), INTERVAL_METHOD.into()),
-        ("eha_mc.percentile_method".into(), PERCENTILE_METHOD.into()),
+        (INTERVAL_METHOD_KEY.into(), INTERVAL_METHOD.into()),
+        (PERCENTILE_METHOD_KEY.into(), PERCENTILE_METHOD.into()),
     ];
+    if !campaign.spec.sampling.is_random() {
+        meta.push((INTERVAL_CAVEAT_KEY.into(), SOBOL_INTERVALS.into()));
+    }
     if campaign.stop.is_some() {
         meta.push((STOP_METHOD_KEY.into(), STOP_INTERVAL_METHOD.into()));
     }
     meta.push((CAMPAIGN_KEY.into(), campaign.resolved_toml()));
+    meta
+}
+
+/// The metadata of a study's files (`rare`, `sensitivity`, `worst-case`) on `campaign`: the
+/// campaign's, less its summary's interval and percentile methods and their caveat, which
+/// describe files the study does not write (each study adds its own methods).
+pub fn study_metadata(campaign: &Campaign) -> Metadata {
+    let mut meta = metadata(campaign);
+    meta.retain(|(k, _)| {
+        ![
+            INTERVAL_METHOD_KEY,
+            PERCENTILE_METHOD_KEY,
+            INTERVAL_CAVEAT_KEY,
+        ]
+        .contains(&k.as_str())
+    });
     meta
 }
 
@@ -349,6 +375,48 @@ mod tests {
 
     fn listed(specs: &[schema::ColumnSpec]) -> Vec<(&str, &str)> {
         specs.iter().map(|c| (c.name(), c.data_kind())).collect()
+    }
+
+    /// The keys of `meta`.
+    fn keys(meta: &Metadata) -> Vec<&str> {
+        meta.iter().map(|(k, _)| k.as_str()).collect()
+    }
+
+    #[test]
+    fn a_quasi_random_campaigns_footer_says_what_its_intervals_are_and_a_studys_does_not() {
+        let random = crate::testing::campaign();
+        let sobol = {
+            let mut c = random.clone();
+            c.spec.sampling = eha_campaign::Sampling::Sobol;
+            c
+        };
+        let caveat = |meta: &Metadata| {
+            meta.iter()
+                .find(|(k, _)| k == INTERVAL_CAVEAT_KEY)
+                .map(|(_, v)| v.clone())
+        };
+        assert_eq!(caveat(&metadata(&random)), None);
+        assert_eq!(caveat(&metadata(&sobol)).as_deref(), Some(SOBOL_INTERVALS));
+        // Beside the method it qualifies.
+        let keys_of = keys(&metadata(&sobol)).join(" ");
+        assert!(
+            keys_of.contains(&format!(
+                "{INTERVAL_METHOD_KEY} {PERCENTILE_METHOD_KEY} {INTERVAL_CAVEAT_KEY}"
+            )),
+            "{keys_of}"
+        );
+        // A study's files hold none of the summary's intervals: none of their keys.
+        for campaign in [&random, &sobol] {
+            let study = study_metadata(campaign);
+            for key in [
+                INTERVAL_METHOD_KEY,
+                PERCENTILE_METHOD_KEY,
+                INTERVAL_CAVEAT_KEY,
+            ] {
+                assert!(!keys(&study).contains(&key), "{key}");
+            }
+            assert!(keys(&study).contains(&CAMPAIGN_KEY));
+        }
     }
 
     #[test]

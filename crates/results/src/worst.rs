@@ -6,13 +6,12 @@ use eha_worst::Outcome;
 use eha_worst::eha::{RunFacts, WorstCase};
 
 use crate::schema::worst as c;
-use crate::tables::metadata;
+use crate::tables::study_metadata;
 
 /// The footer of the files: the campaign's, with the method, the objective, the noise and
 /// the box.
 pub fn worst_metadata(problem: &WorstCase, method: &str) -> Metadata {
-    let mut meta = metadata(problem.campaign());
-    meta.retain(|(k, _)| k != "eha_mc.interval_method" && k != "eha_mc.percentile_method");
+    let mut meta = study_metadata(problem.campaign());
     meta.push(("eha_mc.method".into(), method.into()));
     meta.push(("eha_mc.objective".into(), objective(problem)));
     meta.push(("eha_mc.detector".into(), problem.detector_name.clone()));
