@@ -220,7 +220,9 @@ impl Campaign {
         let dir = crate::detectors_spec::campaign_dir(path);
         let builtin = crate::detectors_spec::builtins(&mut spec.detectors)
             .map_err(|(key, m)| invalid(&key, m))?;
-        let user = crate::detectors_spec::user_detectors(&mut spec.detectors, &dir, t_s)
+        let hold = crate::detectors_spec::hold(&mut spec.detectors)
+            .map_err(|(key, m)| invalid(&key, m))?;
+        let user = crate::detectors_spec::user_detectors(&mut spec.detectors, &dir, t_s, hold)
             .map_err(|(key, m)| invalid(&key, m))?;
         if builtin.is_empty() && user.is_empty() {
             return Err(invalid(
@@ -234,6 +236,7 @@ impl Campaign {
             full_order: FullOrderSettings { w_f, rho: None },
             builtin,
             user,
+            hold,
         };
 
         let dec = &spec.decision;

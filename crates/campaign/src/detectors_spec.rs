@@ -14,7 +14,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use eha_detect::{DetectError, StateSpace};
+use eha_detect::{DetectError, Hold, StateSpace};
 use eha_sim::{BUILTINS, Builtin, DetectorName, TimeBase, UserDetector, default_builtins};
 use nalgebra::DMatrix;
 use serde::de::{self, Deserializer, MapAccess, Visitor};
@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::spec::{DetectorsSpec, UserDetectorSpec};
 
 /// The scalar keys of `[detectors]`, for messages.
-const SCALAR_KEYS: &str = "`k_f`, `w_f`, `q_x`, `q_v`, `q_d`, `r_y` and `builtin`";
+const SCALAR_KEYS: &str = "`k_f`, `w_f`, `q_x`, `q_v`, `q_d`, `r_y`, `builtin` and `hold`";
 
 impl<'de> Deserialize<'de> for DetectorsSpec {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
@@ -52,6 +52,7 @@ impl<'de> Visitor<'de> for DetectorsVisitor {
                 "q_d" => spec.q_d = map.next_value()?,
                 "r_y" => spec.r_y = map.next_value()?,
                 "builtin" => spec.builtin = Some(map.next_value()?),
+                "hold" => spec.hold = Some(map.next_value()?),
                 _ => {
                     let value: toml::Value = map.next_value()?;
                     if !value.is_table() {
@@ -84,6 +85,9 @@ impl Serialize for DetectorsSpec {
         map.serialize_entry("r_y", &self.r_y)?;
         if let Some(builtin) = &self.builtin {
             map.serialize_entry("builtin", builtin)?;
+        }
+        if let Some(hold) = &self.hold {
+            map.serialize_entry("hold", hold)?;
         }
         for (name, user) in &self.user {
             map.serialize_entry(name, user)?;
@@ -127,12 +131,35 @@ pub(crate) fn builtins(spec: &mut DetectorsSpec) -> Result<Vec<&'static Builtin>
     Ok(chosen)
 }
 
-/// Every user detector of `spec`, checked at sample period `t_s`; those given by `file`
+/// The hold `spec.hold` names, checked. The default written out (`"zoh"`) is written back as
+/// absent, so that a campaign file that spells it out resolves to the same campaign (and the
+/// same outputs) as one that leaves it out.
+pub(crate) fn hold(spec: &mut DetectorsSpec) -> Result<Hold, KeyError> {
+    let Some(name) = &spec.hold else {
+        return Ok(Hold::default());
+    };
+    let hold = Hold::from_name(name).ok_or_else(|| {
+        (
+            "detectors.hold".to_owned(),
+            format!(
+                "`{name}`: allowed `zoh` (zero-order hold, the spec's reference and the default) \
+                 or `foh` (first-order hold)"
+            ),
+        )
+    })?;
+    if hold == Hold::default() {
+        spec.hold = None;
+    }
+    Ok(hold)
+}
+
+/// Every user detector of `spec`, checked at sample period `t_s` with `hold`; those given by `file`
 /// (relative to `dir`) are read and written back into `spec` inline.
 pub(crate) fn user_detectors(
     spec: &mut DetectorsSpec,
     dir: &Path,
     t_s: f64,
+    hold: Hold,
 ) -> Result<Vec<UserDetector>, KeyError> {
     let mut users = Vec::with_capacity(spec.user.len());
     for (name, user) in &mut spec.user {
@@ -169,7 +196,7 @@ pub(crate) fn user_detectors(
             Some(p) => format!("{m} (in {})", p.display()),
             None => m,
         };
-        let detector = user_detector(detector_name, user, t_s)
+        let detector = user_detector(detector_name, user, t_s, hold)
             .map_err(|(sub, m)| (format!("{key}{sub}"), in_file(m)))?;
         users.push(detector);
     }
@@ -201,6 +228,7 @@ fn user_detector(
     name: DetectorName,
     spec: &UserDetectorSpec,
     t_s: f64,
+    hold: Hold,
 ) -> Result<UserDetector, KeyError> {
     let time = match spec.time.as_deref() {
         Some("discrete") => TimeBase::Discrete,
@@ -229,7 +257,7 @@ fn user_detector(
     let detector = UserDetector { name, time, filter };
     // The checks of the kernel itself: shapes, order, stability (after the hold).
     detector
-        .detector(t_s)
+        .detector(t_s, hold)
         .map_err(|e| detect_error(e, time, t_s))?;
     Ok(detector)
 }

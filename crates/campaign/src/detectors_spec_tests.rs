@@ -327,3 +327,59 @@ fn user_detectors_keep_the_file_order() {
     let again = parse(&c.resolved_toml()).unwrap();
     assert_eq!(again.detectors().unwrap().names(), ["fo", "zeta", "alpha"]);
 }
+
+#[test]
+fn the_hold_key_chooses_how_every_continuous_design_is_discretised() {
+    let every = "builtin = [\"pi\", \"fo\", \"eq10_reduced\", \"eq10_full\"]";
+    let cont = "[detectors.cont]\ntime = \"continuous\"\na = [[-30.0]]\nb = [[30.0, -30.0]]\nc = [[-1e3]]\nd = [[0.0, 0.0]]\n";
+    let disc = "[detectors.disc]\ntime = \"discrete\"\na = [[0.5]]\nb = [[0.1, -0.1]]\nc = [[-1e3]]\nd = [[0.0, 0.0]]\n";
+    let text = |hold: &str| with(&format!("{every}\n{hold}\n{cont}{disc}"));
+    let zoh = parse(&text("")).unwrap();
+    let foh = parse(&text("hold = \"foh\"")).unwrap();
+    // Written out when it is not the default, and read back the same.
+    assert!(foh.resolved_toml().contains("hold = \"foh\""));
+    assert!(!zoh.resolved_toml().contains("hold"));
+    assert_eq!(
+        parse(&foh.resolved_toml()).unwrap().resolved_toml(),
+        foh.resolved_toml()
+    );
+    // Spelling out the default resolves like leaving it out (the same outputs).
+    let spelt = parse(&text("hold = \"zoh\"")).unwrap();
+    assert_eq!(spelt.resolved_toml(), zoh.resolved_toml());
+    // Every continuous design differs by its hold, as the hold's own discretisation of it; a
+    // discrete user filter does not.
+    let (z, f) = (zoh.detectors().unwrap(), foh.detectors().unwrap());
+    let nominal = foh.nominal.clone();
+    let settings = |hold| DetectorSettings {
+        hold,
+        builtin: BUILTINS.iter().collect(),
+        ..DetectorSettings::default()
+    };
+    for (i, (name, detector)) in f.list.iter().enumerate() {
+        let other = &z.list[i].1;
+        if name == "disc" {
+            assert_eq!(detector, other, "{name}");
+            continue;
+        }
+        assert_ne!(detector, other, "{name}: the hold changes it");
+        // The same transition matrix (to rounding: `fo`'s zero-order hold is the spec's
+        // closed form, its first-order hold a matrix exponential): the hold changes how the
+        // inputs enter, not the dynamics.
+        let (a, b) = (detector.state_space().a, other.state_space().a);
+        assert!(
+            a.iter().zip(b.iter()).all(|(x, y)| (x - y).abs() <= 1e-14),
+            "{name}: {a} against {b}"
+        );
+        if let Some(b) = name.builtin() {
+            let want = b
+                .design(&nominal, &settings(eha_detect::Hold::First), 1e-3)
+                .unwrap();
+            assert_eq!(detector, &want, "{name}");
+        }
+    }
+    let bad = message(&text("hold = \"linear\""));
+    assert!(
+        bad.contains("`detectors.hold`") && bad.contains("`zoh`") && bad.contains("`foh`"),
+        "{bad}"
+    );
+}

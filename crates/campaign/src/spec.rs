@@ -295,6 +295,9 @@ pub struct DetectorsSpec {
     pub r_y: f64,
     /// The built-ins to score, in this order; `None`: `eha_sim::DEFAULT_BUILTINS`.
     pub builtin: Option<Vec<String>>,
+    /// How the continuous designs take `(y, u)` between samples: `"zoh"` or `"foh"`;
+    /// `None`: `"zoh"` (the spec's reference).
+    pub hold: Option<String>,
     /// User detectors, in file order.
     pub user: Vec<(String, UserDetectorSpec)>,
 }
@@ -311,6 +314,7 @@ impl Default for DetectorsSpec {
             q_d: w.q_d,
             r_y: w.r_y,
             builtin: None,
+            hold: None,
             user: Vec::new(),
         }
     }

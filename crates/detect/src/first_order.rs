@@ -3,7 +3,7 @@
 use crate::error::{DetectError, positive};
 use nalgebra::DMatrix;
 
-use crate::{DesignModel, Detector, LinearDetector, StateSpace};
+use crate::{DesignModel, Detector, Hold, LinearDetector, StateSpace};
 
 /// Settings of the [`FirstOrder`] residual generator.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -28,6 +28,9 @@ impl Default for FirstOrderSettings {
 pub struct FirstOrder {
     /// `1 - exp(-K_f T_s)`.
     blend: f64,
+    /// `K_f` (1/s) and `T_s` (s), for the first-order hold's discretisation.
+    k_f: f64,
+    t_s: f64,
     /// Design stiffness `k`, N/m: turns the residual into a load.
     stiffness: f64,
     /// Residual `r_k`, m.
@@ -47,6 +50,8 @@ impl FirstOrder {
         Ok(Self {
             // expm1 keeps the blend accurate when K_f T_s is small.
             blend: -(-k_f * t_s).exp_m1(),
+            k_f,
+            t_s,
             stiffness: design.stiffness,
             residual: 0.0,
         })
@@ -89,6 +94,30 @@ impl FirstOrder {
             c: DMatrix::from_element(1, 1, -self.stiffness),
             d: DMatrix::zeros(1, 2),
         })
+    }
+}
+
+impl FirstOrder {
+    /// The continuous generator from `(y, u)` to `F_hat`: `r' = K_f (y - u - r)`, `F_hat =
+    /// -k r`.
+    #[must_use]
+    pub fn continuous(&self) -> StateSpace {
+        StateSpace {
+            a: DMatrix::from_element(1, 1, -self.k_f),
+            b: DMatrix::from_row_slice(1, 2, &[self.k_f, -self.k_f]),
+            c: DMatrix::from_element(1, 1, -self.stiffness),
+            d: DMatrix::zeros(1, 2),
+        }
+    }
+
+    /// The generator with `(y, u)` taken between samples by `hold`: [`Hold::Zero`] is
+    /// [`FirstOrder::detector`] (the spec's exact formula), [`Hold::First`] the continuous
+    /// generator's [`StateSpace::foh`].
+    pub fn detector_held(&self, hold: Hold) -> Result<LinearDetector, DetectError> {
+        match hold {
+            Hold::Zero => self.detector(),
+            Hold::First => LinearDetector::held(&self.continuous(), self.t_s, hold),
+        }
     }
 }
 

@@ -18,7 +18,7 @@ use nalgebra::{Complex, DMatrix, DVector, RowDVector};
 
 use crate::error::{DetectError, positive};
 use crate::transfer::{self, NEGLIGIBLE, Poly};
-use crate::{DesignModel, LinearDetector, StateSpace};
+use crate::{DesignModel, Hold, LinearDetector, StateSpace};
 
 /// Settings of a [`FullOrder`] generator.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -269,6 +269,12 @@ impl FullOrder {
     #[must_use]
     pub fn continuous(&self) -> &StateSpace {
         &self.continuous
+    }
+
+    /// The discrete filter at `t_s` by `hold` ([`FullOrder::detector`] is the zero-order
+    /// hold's at the `t_s` it was built for).
+    pub fn detector_held(&self, t_s: f64, hold: Hold) -> Result<LinearDetector, DetectError> {
+        LinearDetector::held(&self.continuous, t_s, hold)
     }
 
     /// The two norms against the reference design, when one was given.

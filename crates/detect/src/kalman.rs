@@ -1,6 +1,6 @@
 //! Discretisation and the steady-state Kalman filter: the linear algebra behind the PI observer.
 
-use nalgebra::{Complex, Matrix3, Matrix4, RowVector3, Schur, Vector3};
+use nalgebra::{Complex, Matrix3, Matrix4, Matrix5, RowVector3, Schur, Vector3};
 
 use crate::error::{DetectError, positive};
 
@@ -31,6 +31,20 @@ pub fn zoh(a: &Matrix3<f64>, b: &Vector3<f64>, t_s: f64) -> (Matrix3<f64>, Vecto
         exp.fixed_view::<3, 3>(0, 0).into_owned(),
         exp.fixed_view::<3, 1>(0, 3).into_owned(),
     )
+}
+
+/// The first-order hold's `Lambda` of `z' = A z + b u`, the integral over the period of
+/// `exp(A (t_s - s)) (s / t_s) b` ([`crate::StateSpace::foh`]): with `(Phi, Gamma)` of
+/// [`zoh`], the update `z_{k+1} = Phi z_k + (Gamma - Lambda) u_k + Lambda u_{k+1}` is exact
+/// for an input linear over the period. From one exponential of `[[A t_s, b t_s, 0], [0, 0,
+/// 1], [0, 0, 0]]`.
+#[must_use]
+pub fn foh_lambda(a: &Matrix3<f64>, b: &Vector3<f64>, t_s: f64) -> Vector3<f64> {
+    let mut augmented = Matrix5::zeros();
+    augmented.fixed_view_mut::<3, 3>(0, 0).copy_from(&(a * t_s));
+    augmented.fixed_view_mut::<3, 1>(0, 3).copy_from(&(b * t_s));
+    augmented[(3, 4)] = 1.0;
+    augmented.exp().fixed_view::<3, 1>(0, 4).into_owned()
 }
 
 /// Steady-state a-priori covariance `P` of the discrete Kalman filter for

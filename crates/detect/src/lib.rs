@@ -58,8 +58,8 @@ pub use first_order::{FirstOrder, FirstOrderSettings};
 pub use full_order::{
     DesignNorms, FullOrder, FullOrderSettings, NORM_GRID_POINTS, SisoModel, discrete_norms,
 };
-pub use kalman::{riccati_residual, solve_dare, zoh};
-pub use linear::{LinearDetector, MAX_STATES, StateSpace};
+pub use kalman::{foh_lambda, riccati_residual, solve_dare, zoh};
+pub use linear::{Hold, LinearDetector, MAX_STATES, StateSpace};
 /// The matrix types [`StateSpace`] and [`SisoModel::new`] take, and the complex numbers of
 /// frequency responses: re-exported so that callers use the same `nalgebra`.
 pub use nalgebra::{Complex, DMatrix, DVector, RowDVector};

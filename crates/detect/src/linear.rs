@@ -21,6 +21,38 @@ use crate::error::{DetectError, positive};
 /// Most states a linear detector may have.
 pub const MAX_STATES: usize = 8;
 
+/// How a continuous filter's inputs are taken between samples when it is discretised (spec
+/// section 7: the zero-order hold is the reference, a first-order hold an option).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Hold {
+    /// Each input held at its sample's value over the sample period.
+    #[default]
+    Zero,
+    /// Each input taken as the straight line from its sample's value to the next one's (the
+    /// triangle hold): exact for inputs linear over the sample, where the zero-order hold lags
+    /// by half a sample (the spec's bias of `k x_r' T_s / 2` on a command ramp).
+    First,
+}
+
+impl Hold {
+    /// The name a campaign file gives it: `zoh` or `foh`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Hold::Zero => "zoh",
+            Hold::First => "foh",
+        }
+    }
+
+    /// The hold of a name ([`Hold::name`]).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Hold::Zero, Hold::First]
+            .into_iter()
+            .find(|h| h.name() == name)
+    }
+}
+
 /// A linear filter from `w = (y, u)` to the load estimate, in state space:
 /// `a` is `n x n`, `b` is `n x 2` (columns: `y`, then `u`), `c` is `1 x n`, `d` is `1 x 2`.
 ///
@@ -99,6 +131,51 @@ impl StateSpace {
         })
     }
 
+    /// First-order-hold discretisation at `t_s` of this continuous filter: both inputs taken
+    /// as straight lines from one sample to the next ([`Hold::First`]). With `Phi = exp(a
+    /// t_s)`, `Gamma` the zero-order hold's input matrix and `Lambda` the integral over the
+    /// sample of `exp(a (t_s - s)) (s / t_s) b`, the exact update `xi_{k+1} = Phi xi_k +
+    /// (Gamma - Lambda) w_k + Lambda w_{k+1}` needs the next sample's input; in the state
+    /// `zeta_k = xi_k - Lambda w_k` it is the causal filter `zeta_{k+1} = Phi zeta_k + (Phi Lambda + Gamma - Lambda) w_k`,
+    /// `F_hat_k = c zeta_k + (d + c Lambda) w_k` (Franklin, Powell and Workman, *Digital
+    /// Control of Dynamic Systems*, the triangle hold), which this returns. Its state starts at
+    /// `zeta_0 = 0`, that is `xi_0 = Lambda w_0`: at a run's start (the rod at rest, the
+    /// command at zero) the sensor noise's share of one sample. `Phi`, `Gamma` and `Lambda`
+    /// come from one exponential of `[[a t_s, b t_s, 0], [0, 0, I], [0, 0, 0]]`.
+    pub fn foh(&self, t_s: f64) -> Result<StateSpace, DetectError> {
+        self.check()?;
+        let t_s = positive("t_s", t_s)?;
+        let n = self.order();
+        let mut augmented = DMatrix::zeros(n + 4, n + 4);
+        augmented
+            .view_mut((0, 0), (n, n))
+            .copy_from(&(&self.a * t_s));
+        augmented
+            .view_mut((0, n), (n, 2))
+            .copy_from(&(&self.b * t_s));
+        augmented
+            .view_mut((n, n + 2), (2, 2))
+            .copy_from(&DMatrix::identity(2, 2));
+        let exp = augmented.exp();
+        let phi = exp.view((0, 0), (n, n)).into_owned();
+        let gamma = exp.view((0, n), (n, 2)).into_owned();
+        let lambda = exp.view((0, n + 2), (n, 2)).into_owned();
+        Ok(StateSpace {
+            b: &phi * &lambda + gamma - &lambda,
+            a: phi,
+            d: &self.d + &self.c * &lambda,
+            c: self.c.clone(),
+        })
+    }
+
+    /// The discretisation at `t_s` by `hold`: [`StateSpace::zoh`] or [`StateSpace::foh`].
+    pub fn discretise(&self, t_s: f64, hold: Hold) -> Result<StateSpace, DetectError> {
+        match hold {
+            Hold::Zero => self.zoh(t_s),
+            Hold::First => self.foh(t_s),
+        }
+    }
+
     /// Largest eigenvalue modulus of `a` (0 for a filter without states).
     pub fn spectral_radius(&self) -> Result<f64, DetectError> {
         if self.order() == 0 {
@@ -160,6 +237,11 @@ impl LinearDetector {
     /// The detector of a continuous filter discretised by zero-order hold at `t_s`.
     pub fn continuous(filter: &StateSpace, t_s: f64) -> Result<Self, DetectError> {
         Self::new(&filter.zoh(t_s)?)
+    }
+
+    /// The detector of a continuous filter discretised at `t_s` by `hold`.
+    pub fn held(filter: &StateSpace, t_s: f64, hold: Hold) -> Result<Self, DetectError> {
+        Self::new(&filter.discretise(t_s, hold)?)
     }
 
     /// The filter's state dimension.
@@ -281,6 +363,7 @@ impl Detector for LinearDetector {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DVector;
 
     fn first_order(pole: f64) -> StateSpace {
         // xi' = -p xi + p (y - u), F = xi.
@@ -391,5 +474,149 @@ mod tests {
             LinearDetector::new(&detector.state_space()).unwrap(),
             detector
         );
+    }
+
+    /// A second-order filter with both inputs and a direct term, lightly damped: its output
+    /// moves within a sample, so a half-sample lag shows.
+    fn resonant() -> StateSpace {
+        StateSpace {
+            a: DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -900.0, -12.0]),
+            b: DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 900.0, -450.0]),
+            c: DMatrix::from_row_slice(1, 2, &[2.0, 0.01]),
+            d: DMatrix::from_row_slice(1, 2, &[0.5, -0.25]),
+        }
+    }
+
+    /// The continuous filter's output at the samples under inputs `w(t)` (from `xi(0) = 0`),
+    /// by classical RK4 at 2 000 steps a sample: the reference, independent of any hold.
+    fn continuous_output(
+        f: &StateSpace,
+        w: impl Fn(f64) -> [f64; 2],
+        t_s: f64,
+        n: usize,
+    ) -> Vec<f64> {
+        let rate = |xi: &DVector<f64>, t: f64| {
+            let w = w(t);
+            &f.a * xi + &f.b * DVector::from_column_slice(&w)
+        };
+        let steps = 2_000;
+        let h = t_s / steps as f64;
+        let mut xi = DVector::zeros(f.order());
+        let mut out = Vec::with_capacity(n);
+        for k in 0..n {
+            let t_k = k as f64 * t_s;
+            let w_k = w(t_k);
+            out.push((&f.c * &xi)[0] + f.d[(0, 0)] * w_k[0] + f.d[(0, 1)] * w_k[1]);
+            for j in 0..steps {
+                let t = t_k + j as f64 * h;
+                let k1 = rate(&xi, t);
+                let k2 = rate(&(&xi + &k1 * (h / 2.0)), t + h / 2.0);
+                let k3 = rate(&(&xi + &k2 * (h / 2.0)), t + h / 2.0);
+                let k4 = rate(&(&xi + &k3 * h), t + h);
+                xi += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+            }
+        }
+        out
+    }
+
+    fn outputs(
+        f: &StateSpace,
+        w: impl Fn(f64) -> [f64; 2],
+        t_s: f64,
+        n: usize,
+        hold: Hold,
+    ) -> Vec<f64> {
+        let mut detector = LinearDetector::held(f, t_s, hold).unwrap();
+        (0..n)
+            .map(|k| {
+                let [y, u] = w(k as f64 * t_s);
+                detector.update(y, u)
+            })
+            .collect()
+    }
+
+    fn worst(a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn the_first_order_hold_is_exact_for_inputs_linear_over_each_sample() {
+        // Ramps from zero that change slope at sample instants (so linear over every sample),
+        // as a prefiltered command is nearly: the first-order hold follows the continuous
+        // filter to rounding and the RK4 reference's error; the zero-order hold lags.
+        let t_s = 1e-3;
+        let n = 400;
+        let w = |t: f64| {
+            let knee = 0.1;
+            let u = if t < knee {
+                3.0 * t
+            } else {
+                3.0 * knee - 2.0 * (t - knee)
+            };
+            [0.5 * t, u]
+        };
+        let f = resonant();
+        let reference = continuous_output(&f, w, t_s, n);
+        let scale = reference.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let foh = worst(&outputs(&f, w, t_s, n, Hold::First), &reference);
+        let zoh = worst(&outputs(&f, w, t_s, n, Hold::Zero), &reference);
+        assert!(
+            foh < 1e-12 * scale,
+            "first-order hold off by {foh} of {scale}"
+        );
+        assert!(
+            zoh > 1e-4 * scale,
+            "zero-order hold off by only {zoh} of {scale}"
+        );
+    }
+
+    #[test]
+    fn on_a_smooth_input_the_first_order_holds_error_falls_with_the_square_of_the_sample() {
+        // A sine of the inputs: the first-order hold's error is second order in T_s, the
+        // zero-order hold's first order (the half-sample lag).
+        let f = resonant();
+        let w = |t: f64| [(20.0 * t).sin(), 0.5 * (13.0 * t).sin()];
+        let errors = |t_s: f64, hold| {
+            let n = (0.3 / t_s).round() as usize;
+            let reference = continuous_output(&f, w, t_s, n);
+            worst(&outputs(&f, w, t_s, n, hold), &reference)
+        };
+        let (foh_1, foh_2) = (errors(2e-3, Hold::First), errors(1e-3, Hold::First));
+        let (zoh_1, zoh_2) = (errors(2e-3, Hold::Zero), errors(1e-3, Hold::Zero));
+        let foh_order = (foh_1 / foh_2).log2();
+        let zoh_order = (zoh_1 / zoh_2).log2();
+        assert!(
+            (1.8..2.2).contains(&foh_order),
+            "first-order hold: order {foh_order}"
+        );
+        assert!(
+            (0.8..1.2).contains(&zoh_order),
+            "zero-order hold: order {zoh_order}"
+        );
+        assert!(foh_2 < 0.1 * zoh_2, "{foh_2} against {zoh_2}");
+    }
+
+    #[test]
+    fn both_holds_keep_the_static_gain() {
+        let f = resonant();
+        for hold in [Hold::Zero, Hold::First] {
+            let mut detector = LinearDetector::held(&f, 1e-3, hold).unwrap();
+            let mut last = f64::NAN;
+            for _ in 0..5_000 {
+                last = detector.update(0.2, -0.1);
+            }
+            // xi = -a^-1 b w: x1 = (900 * 0.2 - 450 * -0.1) / 900 = 0.25, x2 = 0.
+            let expected = 2.0 * 0.25 + 0.5 * 0.2 - 0.25 * -0.1;
+            assert!(
+                (last - expected).abs() < 1e-12,
+                "{hold:?}: {last} vs {expected}"
+            );
+        }
+        assert_eq!(Hold::from_name("foh"), Some(Hold::First));
+        assert_eq!(Hold::from_name("zoh"), Some(Hold::Zero));
+        assert_eq!(Hold::from_name("FOH"), None);
     }
 }

@@ -3,8 +3,8 @@
 use nalgebra::{Complex, DMatrix, Matrix3, RowVector3, Vector3};
 
 use crate::error::{DetectError, non_negative, positive};
-use crate::kalman::{eigenvalues, error_dynamics, filter_gain, solve_dare, zoh};
-use crate::{DesignModel, Detector, LinearDetector, StateSpace};
+use crate::kalman::{eigenvalues, error_dynamics, filter_gain, foh_lambda, solve_dare, zoh};
+use crate::{DesignModel, Detector, Hold, LinearDetector, StateSpace};
 
 /// Noise intensities that set the PI observer's Kalman gain. They are tuning knobs rather
 /// than measured noise: the ratio `q_d / r_y` sets how fast the disturbance estimate follows.
@@ -45,6 +45,8 @@ impl Default for KalmanWeights {
 pub struct PiObserver {
     phi: Matrix3<f64>,
     gamma: Vector3<f64>,
+    /// The first-order hold's `Lambda` of the extended model ([`foh_lambda`]).
+    lambda: Vector3<f64>,
     gain: Vector3<f64>,
     prior_covariance: Matrix3<f64>,
     error_poles: [Complex<f64>; 3],
@@ -68,6 +70,7 @@ impl PiObserver {
         let r = positive("r_y", weights.r_y)?;
 
         let (phi, gamma) = zoh(&design.a_ext(), &design.b_ext(), t_s);
+        let lambda = foh_lambda(&design.a_ext(), &design.b_ext(), t_s);
         let c = output();
         let prior_covariance = solve_dare(&phi, &c, &Matrix3::from_diagonal(&(q * t_s)), r)?;
         let gain = filter_gain(&c, r, &prior_covariance);
@@ -78,6 +81,7 @@ impl PiObserver {
         Ok(Self {
             phi,
             gamma,
+            lambda,
             gain,
             prior_covariance,
             error_poles,
@@ -153,6 +157,41 @@ impl PiObserver {
             c: DMatrix::from_row_slice(1, 3, &[k * l2, 0.0, -k]),
             d: DMatrix::from_row_slice(1, 2, &[-k * l2, 0.0]),
         })
+    }
+}
+
+impl PiObserver {
+    /// The observer with the command `u` taken between samples by `hold`, as the one
+    /// [`LinearDetector`] kernel. [`Hold::Zero`] is [`PiObserver::detector`]. With
+    /// [`Hold::First`] the model's exact update for a command linear over the sample, `z_{k+1}
+    /// = Phi z_k + (Gamma - Lambda) u_k + Lambda u_{k+1}`, is run in the state `zeta = z -
+    /// Lambda u` ([`StateSpace::foh`]), measured as `y_k = C zeta_k + C Lambda u_k`; the gain
+    /// is the same (it depends on `Phi`, `C` and the noise only), and so is the disturbance
+    /// estimate (`Lambda`'s disturbance entry is zero: nothing drives `d_0`). The state is the
+    /// a-priori `zeta-`: `A = Phi (I - L C)`, `B = (Phi L, Phi Lambda + Gamma - Lambda - Phi L
+    /// C Lambda)`, `C = (k L_2, 0, -k)`, `D = (-k L_2, k L_2 C Lambda)`.
+    pub fn detector_held(&self, hold: Hold) -> Result<LinearDetector, DetectError> {
+        if hold == Hold::Zero {
+            return self.detector();
+        }
+        let k = self.stiffness;
+        let phi_l = self.phi * self.gain;
+        let a = self.phi * (Matrix3::identity() - self.gain * output());
+        let l2 = self.gain.z;
+        let c_lambda = self.lambda.x;
+        let b_u = self.phi * self.lambda + self.gamma - self.lambda - phi_l * c_lambda;
+        LinearDetector::new(&StateSpace {
+            a: DMatrix::from_fn(3, 3, |r, c| a[(r, c)]),
+            b: DMatrix::from_fn(3, 2, |r, c| if c == 0 { phi_l[r] } else { b_u[r] }),
+            c: DMatrix::from_row_slice(1, 3, &[k * l2, 0.0, -k]),
+            d: DMatrix::from_row_slice(1, 2, &[-k * l2, k * l2 * c_lambda]),
+        })
+    }
+
+    /// `Lambda`, the first-order hold's input vector of the extended model ([`foh_lambda`]).
+    #[must_use]
+    pub fn lambda(&self) -> Vector3<f64> {
+        self.lambda
     }
 }
 
@@ -276,6 +315,87 @@ mod tests {
         }
         // Rounding of sums of terms of k * 0.2 m = 5e4 N: a few ulp of that.
         assert!(worst < 1e-9, "largest difference {worst:e} N");
+    }
+
+    /// The design model's exact samples `x(k T_s)` from rest under the command ramp `u(t) =
+    /// slope * t` (no disturbance), from the closed form of its (overdamped) ramp response:
+    /// `x = slope (t - c / k + R_1 e^{p_1 t} + R_2 e^{p_2 t})`.
+    fn ramp_response(design: &DesignModel, slope: f64, samples: usize) -> Vec<f64> {
+        let DesignModel {
+            mass: m,
+            damping: c,
+            stiffness: k,
+        } = *design;
+        let root = (c * c - 4.0 * m * k).sqrt();
+        let (p1, p2) = ((-c + root) / (2.0 * m), (-c - root) / (2.0 * m));
+        let (r1, r2) = (k / (m * p1 * p1 * (p1 - p2)), k / (m * p2 * p2 * (p2 - p1)));
+        assert!(
+            (-c / k + r1 + r2).abs() < 1e-12,
+            "the closed form starts at rest"
+        );
+        (0..samples)
+            .map(|i| {
+                let t = i as f64 * T_S;
+                slope * (t - c / k + r1 * (p1 * t).exp() + r2 * (p2 * t).exp())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_first_order_hold_removes_the_zero_order_holds_bias_on_a_command_ramp() {
+        // Spec section 7: holding u over the sample biases the estimate on a ramp by about
+        // k x_r' T_s / 2. The first-order hold is exact for a ramp, so on the design model's
+        // own response the estimate of a zero load settles at zero.
+        let design = paper_design();
+        let slope = 0.1; // m/s
+        let observer = paper_observer();
+        let ys = ramp_response(&design, slope, 3_000);
+        let settled = |hold| {
+            let mut detector = observer.detector_held(hold).unwrap();
+            let mut last = f64::NAN;
+            for (k, y) in ys.iter().enumerate() {
+                last = detector.update(*y, slope * k as f64 * T_S);
+            }
+            last
+        };
+        let (zoh, foh) = (settled(Hold::Zero), settled(Hold::First));
+        let spec = design.stiffness * slope * T_S / 2.0;
+        assert!(
+            (zoh.abs() / spec - 1.0).abs() < 0.05,
+            "zero-order hold: {zoh} N against the spec's {spec} N"
+        );
+        assert!(foh.abs() < 1e-6 * spec, "first-order hold: {foh} N");
+    }
+
+    #[test]
+    fn the_first_order_holds_linear_form_is_its_textbook_observer() {
+        // Measurement update with the hold's share of u, estimate, time update with the
+        // first-order hold's input vector: the same filter as detector_held(Hold::First).
+        let observer = paper_observer();
+        let (phi, gamma, lambda, gain) = (
+            observer.phi(),
+            observer.gamma(),
+            observer.lambda(),
+            observer.gain(),
+        );
+        assert_eq!(lambda.z, 0.0, "nothing drives the disturbance");
+        let mut linear = observer.detector_held(Hold::First).unwrap();
+        let mut prior: Vector3<f64> = Vector3::zeros();
+        let mut worst = 0.0f64;
+        for k in 0..20_000 {
+            let u = if (k / 2_500) % 2 == 0 { 0.2 } else { 0.0 } + 1e-5 * k as f64;
+            let y = 0.99 * u + 1e-4 * ((k as f64) * 0.37).sin();
+            let posterior = prior + gain * (y - prior.x - lambda.x * u);
+            let want = -observer.stiffness() * posterior.z;
+            prior = phi * posterior + (phi * lambda + gamma - lambda) * u;
+            worst = worst.max((want - linear.update(y, u)).abs());
+        }
+        assert!(worst < 1e-9, "largest difference {worst:e} N");
+        // The zero-order hold's is the observer's own form.
+        assert_eq!(
+            observer.detector_held(Hold::Zero).unwrap(),
+            observer.detector().unwrap()
+        );
     }
 
     #[test]

@@ -13,8 +13,8 @@ use std::sync::Arc;
 
 use eha_detect::{
     DMatrix, DVector, DesignModel, DesignNorms, DetectError, FirstOrder, FirstOrderSettings,
-    FullOrder, FullOrderSettings, KalmanWeights, LinearDetector, PiObserver, RowDVector, SisoModel,
-    StateSpace,
+    FullOrder, FullOrderSettings, Hold, KalmanWeights, LinearDetector, PiObserver, RowDVector,
+    SisoModel, StateSpace,
 };
 use eha_plant::Params;
 
@@ -134,12 +134,14 @@ pub const BUILTINS: &[Builtin] = &[
     Builtin {
         name: "pi",
         label: "PI observer",
-        design: |p, s, t_s| PiObserver::new(design_model(p), s.pi, t_s)?.detector(),
+        design: |p, s, t_s| PiObserver::new(design_model(p), s.pi, t_s)?.detector_held(s.hold),
     },
     Builtin {
         name: "fo",
         label: "first-order (eq. 11)",
-        design: |p, s, t_s| FirstOrder::new(design_model(p), s.first_order, t_s)?.detector(),
+        design: |p, s, t_s| {
+            FirstOrder::new(design_model(p), s.first_order, t_s)?.detector_held(s.hold)
+        },
     },
     Builtin {
         name: "eq10_reduced",
@@ -201,7 +203,10 @@ fn full_order(
 ) -> Result<LinearDetector, DetectError> {
     let k = design_model(nominal).stiffness;
     let generator = FullOrder::new(model, k, settings.full_order, t_s, None)?;
-    Ok(generator.detector().clone())
+    match settings.hold {
+        Hold::Zero => Ok(generator.detector().clone()),
+        hold => generator.detector_held(t_s, hold),
+    }
 }
 
 /// Whether a user filter's matrices are discrete at the campaign's `T_s` or continuous.
@@ -209,7 +214,8 @@ fn full_order(
 pub enum TimeBase {
     /// `xi_{k+1} = A xi_k + B w_k` at the campaign's sample period.
     Discrete,
-    /// `xi' = A xi + B w`, discretised by zero-order hold at the campaign's sample period.
+    /// `xi' = A xi + B w`, discretised at the campaign's sample period by its hold
+    /// ([`DetectorSettings::hold`]).
     Continuous,
 }
 
@@ -223,11 +229,11 @@ pub struct UserDetector {
 
 impl UserDetector {
     /// The detector at sample period `t_s`: checked (shape, finite, stable) and, for a
-    /// continuous filter, discretised first.
-    pub fn detector(&self, t_s: f64) -> Result<LinearDetector, DetectError> {
+    /// continuous filter, discretised first by `hold`.
+    pub fn detector(&self, t_s: f64, hold: Hold) -> Result<LinearDetector, DetectError> {
         match self.time {
             TimeBase::Discrete => LinearDetector::new(&self.filter),
-            TimeBase::Continuous => LinearDetector::continuous(&self.filter, t_s),
+            TimeBase::Continuous => LinearDetector::held(&self.filter, t_s, hold),
         }
     }
 }
@@ -244,6 +250,11 @@ pub struct DetectorSettings {
     pub builtin: Vec<&'static Builtin>,
     /// User detectors, scored after the built-ins in this order.
     pub user: Vec<UserDetector>,
+    /// How the continuous designs (every built-in, and a user's continuous filter) take
+    /// `(y, u)` between samples: the zero-order hold (the spec's reference, the default) or
+    /// the first-order hold, which removes the zero-order hold's half-sample lag on a
+    /// command ramp (spec section 7).
+    pub hold: Hold,
 }
 
 impl Default for DetectorSettings {
@@ -257,6 +268,7 @@ impl Default for DetectorSettings {
             },
             builtin: default_builtins(),
             user: Vec::new(),
+            hold: Hold::Zero,
         }
     }
 }
@@ -280,7 +292,7 @@ impl Detectors {
             list.push((b.detector_name(), b.design(nominal, settings, t_s)?));
         }
         for u in &settings.user {
-            list.push((u.name.clone(), u.detector(t_s)?));
+            list.push((u.name.clone(), u.detector(t_s, settings.hold)?));
         }
         Ok(Self { list })
     }
