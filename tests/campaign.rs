@@ -494,3 +494,71 @@ fn results_open_in_duckdb() {
     assert!(res.status.success(), "{text}");
     assert!(text.contains("read and consistent"), "{text}");
 }
+
+#[test]
+fn a_first_order_hold_campaign_runs_in_the_lanes_as_alone_and_lowers_the_pi_observers_peaks() {
+    let dir = tempfile::tempdir().unwrap();
+    let every = "[detectors]\nbuiltin = [\"pi\", \"fo\", \"eq10_reduced\", \"eq10_full\"]\n";
+    let text = |hold: &str| SMALL.replacen("[decision]", &format!("{every}{hold}\n[decision]"), 1);
+    let (zoh, foh) = (dir.path().join("zoh.toml"), dir.path().join("foh.toml"));
+    std::fs::write(&zoh, text("")).unwrap();
+    std::fs::write(&foh, text("hold = \"foh\"")).unwrap();
+    let (zoh_out, foh_out) = (dir.path().join("zoh"), dir.path().join("foh"));
+    run_campaign(&zoh, &zoh_out, None);
+    run_campaign(&foh, &foh_out, None);
+    let resolved = std::fs::read_to_string(foh_out.join("campaign.toml")).unwrap();
+    assert!(resolved.contains("hold = \"foh\""), "{resolved}");
+
+    // A run replayed alone (the one-run path) scores as it did in the lanes.
+    let scores = read(foh_out.join("scores.parquet"));
+    for run in [0u64, 5, 11] {
+        let replay = dir.path().join(format!("replay-{run}"));
+        ok(eha_mc(
+            &[
+                "simulate",
+                "--from",
+                foh_out.to_str().unwrap(),
+                "--run",
+                &run.to_string(),
+                "--out",
+                replay.to_str().unwrap(),
+            ],
+            None,
+        ));
+        assert_eq!(
+            rows_of(&read(replay.join("scores.parquet")), run),
+            rows_of(&scores, run),
+            "run {run} alone and in the lanes"
+        );
+    }
+
+    // The same runs: the PI observer's fault-free peaks fall with the first-order hold (the
+    // zero-order hold's lag on the command's ramps is most of them), in most runs.
+    let peaks = |out: &Path| match &read(out.join("runs.parquet"))
+        .column("peak_ratio_pi")
+        .unwrap()
+        .data
+    {
+        ColumnData::OptF64(v) => v.iter().map(|p| p.unwrap()).collect::<Vec<f64>>(),
+        other => panic!("peak_ratio_pi: {}", other.type_name()),
+    };
+    let (z, f) = (peaks(&zoh_out), peaks(&foh_out));
+    let lower = z.iter().zip(&f).filter(|(z, f)| f < z).count();
+    assert!(
+        lower * 4 >= 3 * z.len(),
+        "lower in {lower} of {} runs",
+        z.len()
+    );
+
+    // The report says which hold, where it is not the spec's.
+    for (out, said) in [(&foh_out, true), (&zoh_out, false)] {
+        ok(eha_mc(&["report", out.to_str().unwrap()], None));
+        let report = std::fs::read_to_string(out.join("report").join("report.md")).unwrap();
+        assert_eq!(
+            report.contains("first-order hold"),
+            said,
+            "{}",
+            out.display()
+        );
+    }
+}

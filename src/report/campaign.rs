@@ -524,6 +524,13 @@ fn detectors_table(page: &mut Page, analysis: &Analysis) -> Result<()> {
          measured position (an error of `e` there turns a motion of amplitude `Y` into a \
          load of up to `k Y e`).\n"
     ));
+    if settings.hold != eha_detect::Hold::Zero {
+        page.line(
+            "The continuous designs (the built-ins, a continuous filter of your own) are \
+             discretised by the first-order hold (`detectors.hold = \"foh\"`), not the spec's \
+             zero-order hold: `(y, u)` are taken as straight lines from sample to sample.\n",
+        );
+    }
     let rows: Vec<Vec<String>> = facts
         .iter()
         .map(|f| {

@@ -349,7 +349,7 @@ fn the_hold_key_chooses_how_every_continuous_design_is_discretised() {
     // Every continuous design differs by its hold, as the hold's own discretisation of it; a
     // discrete user filter does not.
     let (z, f) = (zoh.detectors().unwrap(), foh.detectors().unwrap());
-    let nominal = foh.nominal.clone();
+    let nominal = foh.nominal;
     let settings = |hold| DetectorSettings {
         hold,
         builtin: BUILTINS.iter().collect(),
