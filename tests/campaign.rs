@@ -165,21 +165,9 @@ fn lane_runs_do_not_depend_on_the_thread_count_or_the_batching() {
         let scores = read(one.join("scores.parquet"));
         for kind in ["jam", "force"] {
             let run = kinds.iter().position(|k| k == kind).unwrap() as u64;
-            let replay = dir.path().join(format!("replay-{run}"));
-            ok(eha_mc(
-                &[
-                    "simulate",
-                    "--from",
-                    one.to_str().unwrap(),
-                    "--run",
-                    &run.to_string(),
-                    "--out",
-                    replay.to_str().unwrap(),
-                ],
-                None,
-            ));
+            let (_, again) = common::replay(&one, run, dir.path());
             assert_eq!(
-                rows_of(&read(replay.join("scores.parquet")), run),
+                rows_of(&again, run),
                 rows_of(&scores, run),
                 "{integrator}: run {run} ({kind}) alone and in the lanes"
             );
@@ -209,19 +197,7 @@ fn replay_reproduces_a_runs_scores_and_marks_its_fault_window() {
     // One replay per fault kind (and a fault-free run).
     for kind in ["none", "jam", "friction", "force"] {
         let run = kinds.iter().position(|k| k == kind).unwrap() as u64;
-        let replay = dir.path().join(format!("replay-{run}"));
-        let args = [
-            "simulate",
-            "--from",
-            out.to_str().unwrap(),
-            "--run",
-            &run.to_string(),
-        ];
-        ok(eha_mc(
-            &[&args[..], &["--out", replay.to_str().unwrap()]].concat(),
-            None,
-        ));
-        let again = read(replay.join("scores.parquet"));
+        let (replay, again) = common::replay(&out, run, dir.path());
         assert_eq!(
             rows_of(&again, run),
             rows_of(&scores, run),
@@ -512,21 +488,9 @@ fn a_first_order_hold_campaign_runs_in_the_lanes_as_alone_and_lowers_the_pi_obse
     // A run replayed alone (the one-run path) scores as it did in the lanes.
     let scores = read(foh_out.join("scores.parquet"));
     for run in [0u64, 5, 11] {
-        let replay = dir.path().join(format!("replay-{run}"));
-        ok(eha_mc(
-            &[
-                "simulate",
-                "--from",
-                foh_out.to_str().unwrap(),
-                "--run",
-                &run.to_string(),
-                "--out",
-                replay.to_str().unwrap(),
-            ],
-            None,
-        ));
+        let (_, again) = common::replay(&foh_out, run, dir.path());
         assert_eq!(
-            rows_of(&read(replay.join("scores.parquet")), run),
+            rows_of(&again, run),
             rows_of(&scores, run),
             "run {run} alone and in the lanes"
         );

@@ -76,6 +76,26 @@ pub fn run_campaign(file: &Path, out: &Path, threads: Option<usize>) -> String {
     ))
 }
 
+/// `eha-mc simulate --from FOLDER --run RUN --out DIR/replay-RUN`: the run alone, by the
+/// one-run path; its scores.
+pub fn replay(folder: &Path, run: u64, dir: &Path) -> (PathBuf, Table) {
+    let out = dir.join(format!("replay-{run}"));
+    ok(eha_mc(
+        &[
+            "simulate",
+            "--from",
+            folder.to_str().unwrap(),
+            "--run",
+            &run.to_string(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        None,
+    ));
+    let scores = read(out.join("scores.parquet"));
+    (out, scores)
+}
+
 pub fn read(path: PathBuf) -> Table {
     eha_store::read_parquet(&path)
         .unwrap_or_else(|e| panic!("{e}"))

@@ -140,9 +140,9 @@ pub(crate) mod test_support {
         }
     }
 
-    /// Exact samples `x(k T_s)` of the design model started at rest at `x = 0` under a
-    /// constant `u + d`, from the closed form of its (overdamped) step response.
-    pub fn step_response(design: &DesignModel, input: f64, samples: usize) -> Vec<f64> {
+    /// The design model's two real poles `p_1 > p_2` (1/s); the closed forms below are for
+    /// the overdamped loop.
+    fn poles(design: &DesignModel) -> (f64, f64) {
         let DesignModel {
             mass: m,
             damping: c,
@@ -150,11 +150,36 @@ pub(crate) mod test_support {
         } = *design;
         let root = (c * c - 4.0 * m * k).sqrt();
         assert!(root > 0.0, "closed form is for the overdamped loop");
-        let (p1, p2) = ((-c + root) / (2.0 * m), (-c - root) / (2.0 * m));
+        ((-c + root) / (2.0 * m), (-c - root) / (2.0 * m))
+    }
+
+    /// Exact samples `x(k T_s)` of the design model started at rest at `x = 0` under a
+    /// constant `u + d`, from the closed form of its (overdamped) step response.
+    pub fn step_response(design: &DesignModel, input: f64, samples: usize) -> Vec<f64> {
+        let (p1, p2) = poles(design);
         (0..samples)
             .map(|i| {
                 let t = i as f64 * T_S;
                 input * (1.0 - (p2 * (p1 * t).exp() - p1 * (p2 * t).exp()) / (p2 - p1))
+            })
+            .collect()
+    }
+
+    /// Exact samples `x(k T_s)` of the design model from rest under the ramp `u(t) = slope *
+    /// t` (no disturbance), from the closed form of its ramp response: `x = slope (t - c / k +
+    /// R_1 e^{p_1 t} + R_2 e^{p_2 t})`.
+    pub fn ramp_response(design: &DesignModel, slope: f64, samples: usize) -> Vec<f64> {
+        let (m, c, k) = (design.mass, design.damping, design.stiffness);
+        let (p1, p2) = poles(design);
+        let (r1, r2) = (k / (m * p1 * p1 * (p1 - p2)), k / (m * p2 * p2 * (p2 - p1)));
+        assert!(
+            (-c / k + r1 + r2).abs() < 1e-12,
+            "the closed form starts at rest"
+        );
+        (0..samples)
+            .map(|i| {
+                let t = i as f64 * T_S;
+                slope * (t - c / k + r1 * (p1 * t).exp() + r2 * (p2 * t).exp())
             })
             .collect()
     }

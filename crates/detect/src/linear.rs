@@ -112,16 +112,7 @@ impl StateSpace {
     /// ds) b` from one exponential of the augmented `[[a, b], [0, 0]] t_s`, which stays valid
     /// when `a` is singular; `c` and `d` are unchanged.
     pub fn zoh(&self, t_s: f64) -> Result<StateSpace, DetectError> {
-        self.check()?;
-        let t_s = positive("t_s", t_s)?;
-        let n = self.order();
-        let mut augmented = DMatrix::zeros(n + 2, n + 2);
-        augmented
-            .view_mut((0, 0), (n, n))
-            .copy_from(&(&self.a * t_s));
-        augmented
-            .view_mut((0, n), (n, 2))
-            .copy_from(&(&self.b * t_s));
+        let (n, augmented) = self.augmented(t_s, 2)?;
         let exp = augmented.exp();
         Ok(StateSpace {
             a: exp.view((0, 0), (n, n)).into_owned(),
@@ -143,16 +134,7 @@ impl StateSpace {
     /// command at zero) the sensor noise's share of one sample. `Phi`, `Gamma` and `Lambda`
     /// come from one exponential of `[[a t_s, b t_s, 0], [0, 0, I], [0, 0, 0]]`.
     pub fn foh(&self, t_s: f64) -> Result<StateSpace, DetectError> {
-        self.check()?;
-        let t_s = positive("t_s", t_s)?;
-        let n = self.order();
-        let mut augmented = DMatrix::zeros(n + 4, n + 4);
-        augmented
-            .view_mut((0, 0), (n, n))
-            .copy_from(&(&self.a * t_s));
-        augmented
-            .view_mut((0, n), (n, 2))
-            .copy_from(&(&self.b * t_s));
+        let (n, mut augmented) = self.augmented(t_s, 4)?;
         augmented
             .view_mut((n, n + 2), (2, 2))
             .copy_from(&DMatrix::identity(2, 2));
@@ -166,6 +148,22 @@ impl StateSpace {
             d: &self.d + &self.c * &lambda,
             c: self.c.clone(),
         })
+    }
+
+    /// This filter checked, its order `n`, and the `(n + extra) x (n + extra)` matrix whose
+    /// exponential discretises it: `[[a t_s, b t_s, ...], [0, 0, ...], ...]`, zero elsewhere.
+    fn augmented(&self, t_s: f64, extra: usize) -> Result<(usize, DMatrix<f64>), DetectError> {
+        self.check()?;
+        let t_s = positive("t_s", t_s)?;
+        let n = self.order();
+        let mut augmented = DMatrix::zeros(n + extra, n + extra);
+        augmented
+            .view_mut((0, 0), (n, n))
+            .copy_from(&(&self.a * t_s));
+        augmented
+            .view_mut((0, n), (n, 2))
+            .copy_from(&(&self.b * t_s));
+        Ok((n, augmented))
     }
 
     /// The discretisation at `t_s` by `hold`: [`StateSpace::zoh`] or [`StateSpace::foh`].

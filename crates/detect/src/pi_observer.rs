@@ -215,7 +215,7 @@ fn output() -> RowVector3<f64> {
 mod tests {
     use super::*;
     use crate::kalman::riccati_residual;
-    use crate::test_support::{T_S, paper_design, step_response};
+    use crate::test_support::{T_S, paper_design, ramp_response, step_response};
 
     fn paper_observer() -> PiObserver {
         PiObserver::new(paper_design(), KalmanWeights::default(), T_S).unwrap()
@@ -315,30 +315,6 @@ mod tests {
         }
         // Rounding of sums of terms of k * 0.2 m = 5e4 N: a few ulp of that.
         assert!(worst < 1e-9, "largest difference {worst:e} N");
-    }
-
-    /// The design model's exact samples `x(k T_s)` from rest under the command ramp `u(t) =
-    /// slope * t` (no disturbance), from the closed form of its (overdamped) ramp response:
-    /// `x = slope (t - c / k + R_1 e^{p_1 t} + R_2 e^{p_2 t})`.
-    fn ramp_response(design: &DesignModel, slope: f64, samples: usize) -> Vec<f64> {
-        let DesignModel {
-            mass: m,
-            damping: c,
-            stiffness: k,
-        } = *design;
-        let root = (c * c - 4.0 * m * k).sqrt();
-        let (p1, p2) = ((-c + root) / (2.0 * m), (-c - root) / (2.0 * m));
-        let (r1, r2) = (k / (m * p1 * p1 * (p1 - p2)), k / (m * p2 * p2 * (p2 - p1)));
-        assert!(
-            (-c / k + r1 + r2).abs() < 1e-12,
-            "the closed form starts at rest"
-        );
-        (0..samples)
-            .map(|i| {
-                let t = i as f64 * T_S;
-                slope * (t - c / k + r1 * (p1 * t).exp() + r2 * (p2 * t).exp())
-            })
-            .collect()
     }
 
     #[test]
