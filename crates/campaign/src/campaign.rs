@@ -230,14 +230,23 @@ impl Campaign {
                 "no detector to score: list a built-in or give a table [detectors.NAME]".into(),
             ));
         }
-        let detector_settings = DetectorSettings {
+        let mut detector_settings = DetectorSettings {
             first_order,
             pi,
             full_order: FullOrderSettings { w_f, rho: None },
             builtin,
             user,
             hold,
+            rho_reduced: spec.detectors.rho_reduced,
+            rho_full: spec.detectors.rho_full,
         };
+        crate::detectors_spec::orders_of_m(
+            &mut spec.detectors,
+            &mut detector_settings,
+            &nominal,
+            t_s,
+        )
+        .map_err(|(key, m)| invalid(&key, m))?;
 
         let dec = &spec.decision;
         in_range("decision.k_max", dec.k_max, 0.0, 1e9)?;

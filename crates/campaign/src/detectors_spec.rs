@@ -15,7 +15,10 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use eha_detect::{DetectError, Hold, StateSpace};
-use eha_sim::{BUILTINS, Builtin, DetectorName, TimeBase, UserDetector, default_builtins};
+use eha_plant::Params;
+use eha_sim::{
+    BUILTINS, Builtin, DetectorName, DetectorSettings, TimeBase, UserDetector, default_builtins,
+};
 use nalgebra::DMatrix;
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::ser::{SerializeMap, Serializer};
@@ -24,7 +27,8 @@ use serde::{Deserialize, Serialize};
 use crate::spec::{DetectorsSpec, UserDetectorSpec};
 
 /// The scalar keys of `[detectors]`, for messages.
-const SCALAR_KEYS: &str = "`k_f`, `w_f`, `q_x`, `q_v`, `q_d`, `r_y`, `builtin` and `hold`";
+const SCALAR_KEYS: &str =
+    "`k_f`, `w_f`, `rho_reduced`, `rho_full`, `q_x`, `q_v`, `q_d`, `r_y`, `builtin` and `hold`";
 
 impl<'de> Deserialize<'de> for DetectorsSpec {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
@@ -47,6 +51,8 @@ impl<'de> Visitor<'de> for DetectorsVisitor {
             match key.as_str() {
                 "k_f" => spec.k_f = map.next_value()?,
                 "w_f" => spec.w_f = Some(map.next_value()?),
+                "rho_reduced" => spec.rho_reduced = Some(map.next_value()?),
+                "rho_full" => spec.rho_full = Some(map.next_value()?),
                 "q_x" => spec.q_x = map.next_value()?,
                 "q_v" => spec.q_v = map.next_value()?,
                 "q_d" => spec.q_d = map.next_value()?,
@@ -78,6 +84,12 @@ impl Serialize for DetectorsSpec {
         map.serialize_entry("k_f", &self.k_f)?;
         if let Some(w_f) = self.w_f {
             map.serialize_entry("w_f", &w_f)?;
+        }
+        if let Some(rho) = self.rho_reduced {
+            map.serialize_entry("rho_reduced", &rho)?;
+        }
+        if let Some(rho) = self.rho_full {
+            map.serialize_entry("rho_full", &rho)?;
         }
         map.serialize_entry("q_x", &self.q_x)?;
         map.serialize_entry("q_v", &self.q_v)?;
@@ -151,6 +163,71 @@ pub(crate) fn hold(spec: &mut DetectorsSpec) -> Result<Hold, KeyError> {
         spec.hold = None;
     }
     Ok(hold)
+}
+
+/// The orders of `M(s)` that `spec` sets for the full-order generators (`rho_reduced`,
+/// `rho_full`), checked by designing each on `nominal` at `t_s`: its generator must be scored,
+/// `rho` at least its design model's relative degree, the filter within the kernel's states.
+/// An order equal to the default (the relative degree) is written back as absent, in `spec`
+/// and `settings`, so that spelling it out resolves to the same campaign.
+pub(crate) fn orders_of_m(
+    spec: &mut DetectorsSpec,
+    settings: &mut DetectorSettings,
+    nominal: &Params,
+    t_s: f64,
+) -> Result<(), KeyError> {
+    type Slot<T> = fn(&mut T) -> &mut Option<usize>;
+    let orders: [(&str, &str, Slot<DetectorsSpec>, Slot<DetectorSettings>); 2] = [
+        (
+            "rho_reduced",
+            "eq10_reduced",
+            |s| &mut s.rho_reduced,
+            |s| &mut s.rho_reduced,
+        ),
+        (
+            "rho_full",
+            "eq10_full",
+            |s| &mut s.rho_full,
+            |s| &mut s.rho_full,
+        ),
+    ];
+    for (key, builtin, in_spec, in_settings) in orders {
+        let key = format!("detectors.{key}");
+        let Some(rho) = *in_settings(settings) else {
+            continue;
+        };
+        let b = Builtin::find(builtin).expect("a built-in");
+        if !settings.builtin.contains(&b) {
+            return Err((
+                key,
+                format!(
+                    "sets the order of M(s) of `{builtin}`, which is not scored: add it to \
+                     `detectors.builtin`, or remove this key"
+                ),
+            ));
+        }
+        let designed = b.design(nominal, settings, t_s).map_err(|e| {
+            let why = match e {
+                DetectError::RhoTooSmall {
+                    relative_degree, ..
+                } => format!(
+                    "{rho} is below the relative degree {relative_degree} of `{builtin}`'s design \
+                     model: M G^dagger would not be proper; give at least {relative_degree}"
+                ),
+                other => format!("{rho}: {other}"),
+            };
+            (key.clone(), why)
+        })?;
+        let mut default = settings.clone();
+        *in_settings(&mut default) = None;
+        if b.design(nominal, &default, t_s)
+            .is_ok_and(|d| d == designed)
+        {
+            *settings = default;
+            *in_spec(spec) = None;
+        }
+    }
+    Ok(())
 }
 
 /// Every user detector of `spec`, checked at sample period `t_s` with `hold`; those given by `file`
@@ -306,7 +383,7 @@ fn detect_error(e: DetectError, time: TimeBase, t_s: f64) -> KeyError {
         DetectError::Unstable { .. } if time == TimeBase::Continuous => (
             String::new(),
             format!(
-                "{e} (after zero-order hold at T_s = {t_s} s: a continuous A needs every eigenvalue in the open left half-plane)"
+                "{e} (after discretisation at T_s = {t_s} s, the same for either hold: a continuous A needs every eigenvalue in the open left half-plane)"
             ),
         ),
         _ => (String::new(), e.to_string()),

@@ -383,3 +383,56 @@ fn the_hold_key_chooses_how_every_continuous_design_is_discretised() {
         "{bad}"
     );
 }
+
+#[test]
+fn the_order_of_m_is_set_per_full_order_generator_and_checked() {
+    let every = "builtin = [\"pi\", \"fo\", \"eq10_reduced\", \"eq10_full\"]";
+    let text = |keys: &str| with(&format!("{every}\n{keys}"));
+    let order = |c: &Campaign, name: &str| {
+        let d = c.detectors().unwrap();
+        d.list.iter().find(|(n, _)| n == name).unwrap().1.order()
+    };
+    let plain = parse(&text("")).unwrap();
+    assert_eq!(
+        (order(&plain, "eq10_reduced"), order(&plain, "eq10_full")),
+        (2, 4)
+    );
+    // A larger rho: M(s) of that order, the filter one state longer per order; written out,
+    // read back the same.
+    let set = parse(&text("rho_reduced = 3\nrho_full = 5")).unwrap();
+    assert_eq!(
+        (order(&set, "eq10_reduced"), order(&set, "eq10_full")),
+        (3, 5)
+    );
+    let resolved = set.resolved_toml();
+    assert!(resolved.contains("rho_reduced = 3") && resolved.contains("rho_full = 5"));
+    assert_eq!(parse(&resolved).unwrap().resolved_toml(), resolved);
+    // The default spelt out resolves like leaving it out.
+    let spelt = parse(&text("rho_reduced = 2\nrho_full = 4")).unwrap();
+    assert_eq!(spelt.resolved_toml(), plain.resolved_toml());
+    // Refused, naming the key: below the relative degree, a generator not scored, too many
+    // states, not a whole number.
+    for (keys, expected) in [
+        (
+            "rho_full = 3",
+            &["`detectors.rho_full`", "relative degree 4", "at least 4"][..],
+        ),
+        (
+            "rho_reduced = 1",
+            &["`detectors.rho_reduced`", "relative degree 2"][..],
+        ),
+        ("rho_full = 9", &["`detectors.rho_full`", "9"][..]),
+    ] {
+        let m = message(&text(keys));
+        for e in expected {
+            assert!(m.contains(e), "{keys}: {m}");
+        }
+    }
+    let unscored = message(&with("builtin = [\"pi\", \"eq10_reduced\"]\nrho_full = 5"));
+    assert!(
+        unscored.contains("`detectors.rho_full`") && unscored.contains("not scored"),
+        "{unscored}"
+    );
+    let m = message(&text("rho_full = 4.5"));
+    assert!(m.contains("rho_full"), "{m}");
+}

@@ -288,6 +288,10 @@ pub struct DetectorsSpec {
     pub k_f: f64,
     /// Bandwidth `w_f` of the full-order generators' `M(s)`, rad/s; `None`: `k_f`.
     pub w_f: Option<f64>,
+    /// Order `rho` of `M(s)` of the generator on the reduced model and of the one on the full
+    /// linearisation; `None`: the design model's relative degree (2 and 4).
+    pub rho_reduced: Option<usize>,
+    pub rho_full: Option<usize>,
     /// PI observer weights.
     pub q_x: f64,
     pub q_v: f64,
@@ -309,6 +313,8 @@ impl Default for DetectorsSpec {
         Self {
             k_f: fo.k_f,
             w_f: None,
+            rho_reduced: None,
+            rho_full: None,
             q_x: w.q_x,
             q_v: w.q_v,
             q_d: w.q_d,

@@ -146,12 +146,12 @@ pub const BUILTINS: &[Builtin] = &[
     Builtin {
         name: "eq10_reduced",
         label: "eq. 10, reduced model",
-        design: |p, s, t_s| full_order(p, s, t_s, &design_model(p).siso()),
+        design: |p, s, t_s| full_order(p, s, t_s, &design_model(p).siso(), s.rho_reduced),
     },
     Builtin {
         name: "eq10_full",
         label: "eq. 10, full linearisation",
-        design: |p, s, t_s| full_order(p, s, t_s, &full_linearisation(p)),
+        design: |p, s, t_s| full_order(p, s, t_s, &full_linearisation(p), s.rho_full),
     },
 ];
 
@@ -193,16 +193,22 @@ pub fn full_linearisation(nominal: &Params) -> SisoModel {
     .expect("the linearisation of finite parameters is finite")
 }
 
-/// The eq. 10 generator on `model`, with the design stiffness `k` of the reduced model (the
-/// same `F_hat = -k r` for every design).
+/// The eq. 10 generator on `model` with `M(s)` of order `rho` (`None`: the model's relative
+/// degree), with the design stiffness `k` of the reduced model (the same `F_hat = -k r` for
+/// every design).
 fn full_order(
     nominal: &Params,
     settings: &DetectorSettings,
     t_s: f64,
     model: &SisoModel,
+    rho: Option<usize>,
 ) -> Result<LinearDetector, DetectError> {
     let k = design_model(nominal).stiffness;
-    let generator = FullOrder::new(model, k, settings.full_order, t_s, None)?;
+    let m = FullOrderSettings {
+        rho,
+        ..settings.full_order
+    };
+    let generator = FullOrder::new(model, k, m, t_s, None)?;
     match settings.hold {
         Hold::Zero => Ok(generator.detector().clone()),
         hold => generator.detector_held(t_s, hold),
@@ -244,8 +250,13 @@ impl UserDetector {
 pub struct DetectorSettings {
     pub first_order: FirstOrderSettings,
     pub pi: KalmanWeights,
-    /// `M(s)` of the full-order generators (`w_f` = `K_f` unless a campaign sets it).
+    /// `M(s)` of the full-order generators (`w_f` = `K_f` unless a campaign sets it; its `rho`
+    /// is set per design, below).
     pub full_order: FullOrderSettings,
+    /// Order `rho` of `M(s)` of the generator on the reduced model (`eq10_reduced`) and of the
+    /// one on the full linearisation (`eq10_full`); `None`: the model's relative degree.
+    pub rho_reduced: Option<usize>,
+    pub rho_full: Option<usize>,
     /// The built-ins scored, in this order (default: [`DEFAULT_BUILTINS`]).
     pub builtin: Vec<&'static Builtin>,
     /// User detectors, scored after the built-ins in this order.
@@ -269,6 +280,8 @@ impl Default for DetectorSettings {
             builtin: default_builtins(),
             user: Vec::new(),
             hold: Hold::Zero,
+            rho_reduced: None,
+            rho_full: None,
         }
     }
 }
@@ -304,7 +317,8 @@ impl Detectors {
 
     /// What a report says of each detector, designed on `nominal` at `t_s` with `settings`:
     /// order, spectral radius, white-noise gain and the paper's two norms against the eq. 10
-    /// generator on the full linearisation (with `settings`' `w_f`), all on the discrete
+    /// generator on the full linearisation (with `settings`' `w_f` and hold, and `M`'s order
+    /// the linearisation's relative degree whatever `rho_full` is: a fixed reference), all on the discrete
     /// filters ([`eha_detect::discrete_norms`]), so that every detector, built-in or not, is
     /// measured the same way.
     pub fn facts(
@@ -313,7 +327,7 @@ impl Detectors {
         settings: &DetectorSettings,
         t_s: f64,
     ) -> Result<Vec<DetectorFacts>, DetectError> {
-        let reference = full_order(nominal, settings, t_s, &full_linearisation(nominal))?;
+        let reference = full_order(nominal, settings, t_s, &full_linearisation(nominal), None)?;
         let k = design_model(nominal).stiffness;
         self.list
             .iter()
