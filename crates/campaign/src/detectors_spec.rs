@@ -230,8 +230,8 @@ pub(crate) fn orders_of_m(
     Ok(())
 }
 
-/// Every user detector of `spec`, checked at sample period `t_s` with `hold`; those given by `file`
-/// (relative to `dir`) are read and written back into `spec` inline.
+/// Every user detector of `spec`, checked at sample period `t_s` with `hold`; those given by
+/// `file` (relative to `dir`) are read and written back into `spec` inline.
 pub(crate) fn user_detectors(
     spec: &mut DetectorsSpec,
     dir: &Path,

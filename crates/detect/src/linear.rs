@@ -127,9 +127,10 @@ impl StateSpace {
     /// t_s)`, `Gamma` the zero-order hold's input matrix and `Lambda` the integral over the
     /// sample of `exp(a (t_s - s)) (s / t_s) b`, the exact update `xi_{k+1} = Phi xi_k +
     /// (Gamma - Lambda) w_k + Lambda w_{k+1}` needs the next sample's input; in the state
-    /// `zeta_k = xi_k - Lambda w_k` it is the causal filter `zeta_{k+1} = Phi zeta_k + (Phi Lambda + Gamma - Lambda) w_k`,
-    /// `F_hat_k = c zeta_k + (d + c Lambda) w_k` (Franklin, Powell and Workman, *Digital
-    /// Control of Dynamic Systems*, the triangle hold), which this returns. Its state starts at
+    /// `zeta_k = xi_k - Lambda w_k` it is the causal filter `zeta_{k+1} = Phi zeta_k + (Phi
+    /// Lambda + Gamma - Lambda) w_k`, `F_hat_k = c zeta_k + (d + c Lambda) w_k` (Franklin,
+    /// Powell and Workman, *Digital Control of Dynamic Systems*, the triangle hold), which this
+    /// returns. Its state starts at
     /// `zeta_0 = 0`, that is `xi_0 = Lambda w_0`: at a run's start (the rod at rest, the
     /// command at zero) the sensor noise's share of one sample. `Phi`, `Gamma` and `Lambda`
     /// come from one exponential of `[[a t_s, b t_s, 0], [0, 0, I], [0, 0, 0]]`.

@@ -318,9 +318,9 @@ impl Detectors {
     /// What a report says of each detector, designed on `nominal` at `t_s` with `settings`:
     /// order, spectral radius, white-noise gain and the paper's two norms against the eq. 10
     /// generator on the full linearisation (with `settings`' `w_f` and hold, and `M`'s order
-    /// the linearisation's relative degree whatever `rho_full` is: a fixed reference), all on the discrete
-    /// filters ([`eha_detect::discrete_norms`]), so that every detector, built-in or not, is
-    /// measured the same way.
+    /// the linearisation's relative degree whatever `rho_full` is: a fixed reference), all on
+    /// the discrete filters ([`eha_detect::discrete_norms`]), so that every detector, built-in
+    /// or not, is measured the same way.
     pub fn facts(
         &self,
         nominal: &Params,
