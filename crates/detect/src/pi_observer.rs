@@ -147,15 +147,22 @@ impl PiObserver {
     /// `D = (-k L_2, 0)`. The same filter as [`Detector::update`] below, with the products
     /// formed once: estimates agree to rounding (`linear_form_is_the_observer`).
     pub fn detector(&self) -> Result<LinearDetector, DetectError> {
+        self.linear(self.gamma, 0.0)
+    }
+
+    /// The observer's kernel with the command entering the state update by `b_u` and the
+    /// estimate by `d_u`; the rest (the gain's measurement update, `F_hat = -k d_0+`) is the
+    /// same for either hold.
+    fn linear(&self, b_u: Vector3<f64>, d_u: f64) -> Result<LinearDetector, DetectError> {
         let k = self.stiffness;
         let phi_l = self.phi * self.gain;
         let a = self.phi * (Matrix3::identity() - self.gain * output());
         let l2 = self.gain.z;
         LinearDetector::new(&StateSpace {
             a: DMatrix::from_fn(3, 3, |r, c| a[(r, c)]),
-            b: DMatrix::from_fn(3, 2, |r, c| if c == 0 { phi_l[r] } else { self.gamma[r] }),
+            b: DMatrix::from_fn(3, 2, |r, c| if c == 0 { phi_l[r] } else { b_u[r] }),
             c: DMatrix::from_row_slice(1, 3, &[k * l2, 0.0, -k]),
-            d: DMatrix::from_row_slice(1, 2, &[-k * l2, 0.0]),
+            d: DMatrix::from_row_slice(1, 2, &[-k * l2, d_u]),
         })
     }
 }
@@ -174,18 +181,10 @@ impl PiObserver {
         if hold == Hold::Zero {
             return self.detector();
         }
-        let k = self.stiffness;
-        let phi_l = self.phi * self.gain;
-        let a = self.phi * (Matrix3::identity() - self.gain * output());
-        let l2 = self.gain.z;
         let c_lambda = self.lambda.x;
+        let phi_l = self.phi * self.gain;
         let b_u = self.phi * self.lambda + self.gamma - self.lambda - phi_l * c_lambda;
-        LinearDetector::new(&StateSpace {
-            a: DMatrix::from_fn(3, 3, |r, c| a[(r, c)]),
-            b: DMatrix::from_fn(3, 2, |r, c| if c == 0 { phi_l[r] } else { b_u[r] }),
-            c: DMatrix::from_row_slice(1, 3, &[k * l2, 0.0, -k]),
-            d: DMatrix::from_row_slice(1, 2, &[-k * l2, k * l2 * c_lambda]),
-        })
+        self.linear(b_u, self.stiffness * self.gain.z * c_lambda)
     }
 
     /// `Lambda`, the first-order hold's input vector of the extended model ([`foh_lambda`]).

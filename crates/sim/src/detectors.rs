@@ -208,11 +208,7 @@ fn full_order(
         rho,
         ..settings.full_order
     };
-    let generator = FullOrder::new(model, k, m, t_s, None)?;
-    match settings.hold {
-        Hold::Zero => Ok(generator.detector().clone()),
-        hold => generator.detector_held(t_s, hold),
-    }
+    FullOrder::new(model, k, m, t_s, None)?.detector_held(t_s, settings.hold)
 }
 
 /// Whether a user filter's matrices are discrete at the campaign's `T_s` or continuous.
